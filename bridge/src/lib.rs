@@ -1,0 +1,1 @@
+//! Wire contract, iceoryx2 transport, clocks and recording.

@@ -1,0 +1,1 @@
+//! Fault-tolerant controller (§5).
