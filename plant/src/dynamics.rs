@@ -79,14 +79,8 @@ pub fn eval<T: Scalar>(robot: &Robot, x: &[T; 6], q: &Joints<T>, scale: &[f64; N
     let w = wrench(&cg, &tau);
     let m = robot.mass_diag();
     let d = robot.body.damping;
-    let xdot = [
-        x[3],
-        x[4],
-        x[5],
-        (w[0] - x[3] * d[0]) / m[0],
-        (w[1] - x[4] * d[1]) / m[1],
-        (w[2] - x[5] * d[2]) / m[2],
-    ];
+    let xdot =
+        [x[3], x[4], x[5], (w[0] - x[3] * d[0]) / m[0], (w[1] - x[4] * d[1]) / m[1], (w[2] - x[5] * d[2]) / m[2]];
     DynamicsEval { xdot, tau, k, lp: cg.lp }
 }
 

@@ -126,7 +126,11 @@ impl WinchParams {
         ParamError::positive(errs, prefix, "settling_s", self.settling_s);
         ParamError::positive(errs, prefix, "min_m", self.min_m);
         if !(self.max_m.is_finite() && self.max_m > self.min_m) {
-            errs.push(ParamError::new(format!("{prefix}.max_m"), self.max_m, format!("greater than min_m = {}", self.min_m)));
+            errs.push(ParamError::new(
+                format!("{prefix}.max_m"),
+                self.max_m,
+                format!("greater than min_m = {}", self.min_m),
+            ));
         }
     }
 }

@@ -91,7 +91,15 @@ impl Plant {
         let process_sigma = params.noise.process_var.map(|v| s * v.sqrt());
         let pose_sigma = params.noise.pose_var.map(|v| s * v.sqrt());
         let joint_sigma = s * params.noise.joint_sigma_m;
-        Self { robot, params, state: initial, rng: ChaCha8Rng::seed_from_u64(seed), process_sigma, pose_sigma, joint_sigma }
+        Self {
+            robot,
+            params,
+            state: initial,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            process_sigma,
+            pose_sigma,
+            joint_sigma,
+        }
     }
 
     /// Current state.
