@@ -1,0 +1,119 @@
+//! The `[estimator]` section of a scenario: Markov matrix, initial covariance, filter
+//! noise and the probability floor, with their defaults, where they come from, and how
+//! they were tuned.
+//!
+//! # Tuning (measured with `tests/detection.rs`, Table-1 plant noise, 1 kHz)
+//!
+//! - **Q** is the filter's process-noise *intensity* on `[x, y, φ, ẋ, ẏ, φ̇]`: the
+//!   per-step covariance of eq. (11) is `Q Δt`, exactly how the plant injects its noise
+//!   (`ω √Δt`, eq. 7). The default is Table 1, `diag(1e-10 I3, 1e-3 I3)`: the plant's
+//!   true noise is strong (≈15 mm/s RMS velocity at rest) and the filter has to believe
+//!   it, otherwise every mode's velocity lags and the likelihoods lose their contrast.
+//! - **R** is Table 1, `1e-5 I3` (σ ≈ 3.2 mm, 3.2 mrad).
+//! - **Markov matrix** `a_ij` = P(mode j at k | mode i at k−1) (Bar-Shalom; rows sum to
+//!   1). The 2022 setup used 0.70 / 0.05, which at 1 kHz lets the weights hop to a
+//!   wrong mode on a single unlucky measurement. We keep its shape (symmetric, uniform
+//!   off-diagonal: any mode can be left again, so a wrong choice is abandoned — §7) and
+//!   make it stickier: see [`DEFAULT_MARKOV_STAY`].
+//! - **Probability floor**: every weight is kept ≥ `prob_floor` (then renormalised), so a
+//!   mode whose likelihood was crushed for a while can still take over within a few
+//!   steps once the data favour it.
+
+use serde::{Deserialize, Serialize};
+
+use rcdpr_plant::{N_MODES, ParamError};
+
+/// Default probability of staying in the same mode for one 1 ms step; the rest is split
+/// evenly over the six other modes. Tuned (see the module docs and the detection test).
+pub const DEFAULT_MARKOV_STAY: f64 = 0.97;
+
+/// Default probability floor of each mode weight.
+pub const DEFAULT_PROB_FLOOR: f64 = 1e-6;
+
+/// Estimator configuration (§4.2, Table 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    /// Markov transition matrix, `markov[i][j]` = `a_ij` = P(mode j+1 at k | mode i+1 at
+    /// k−1) (Bar-Shalom's convention, rows sum to 1). Default: [`DEFAULT_MARKOV_STAY`] on
+    /// the diagonal, the rest spread evenly (tuned; the 2022 setup used 0.70 / 0.05).
+    pub markov: [[f64; N_MODES]; N_MODES],
+    /// Initial mode weights `w_0` (sum 1). Default: certain of mode 1 (no failure) up to
+    /// the probability floor.
+    pub initial_weights: [f64; N_MODES],
+    /// Diagonal of the initial covariance `P_0` of every mode filter (m², m², rad², then
+    /// per s²). Default: the measurement variance on the pose, `(15 mm/s)²` on the
+    /// velocities (the plant's RMS velocity at rest).
+    pub initial_cov: [f64; 6],
+    /// Diagonal of the filter's process-noise intensity `Q` (per-step covariance `Q Δt`).
+    /// Default Table 1: `diag(1e-10 I3, 1e-3 I3)`.
+    pub q: [f64; 6],
+    /// Diagonal of the pose measurement covariance `R`. Default Table 1: `1e-5 I3`.
+    pub r: [f64; 3],
+    /// Floor of every mode weight (weights are floored, then renormalised). 0 disables
+    /// it (as in `filterpy`). Must be below `1/7`.
+    pub prob_floor: f64,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        let mut initial_weights = [DEFAULT_PROB_FLOOR; N_MODES];
+        initial_weights[0] = 1.0 - (N_MODES - 1) as f64 * DEFAULT_PROB_FLOOR;
+        Self {
+            markov: Self::uniform_markov(DEFAULT_MARKOV_STAY),
+            initial_weights,
+            initial_cov: [1e-5, 1e-5, 1e-5, 2.25e-4, 2.25e-4, 2.25e-4],
+            q: [1e-10, 1e-10, 1e-10, 1e-3, 1e-3, 1e-3],
+            r: [1e-5; 3],
+            prob_floor: DEFAULT_PROB_FLOOR,
+        }
+    }
+}
+
+impl EstimatorConfig {
+    /// A symmetric Markov matrix with `stay` on the diagonal and `(1 − stay)/6` elsewhere.
+    pub fn uniform_markov(stay: f64) -> [[f64; N_MODES]; N_MODES] {
+        let off = (1.0 - stay) / (N_MODES - 1) as f64;
+        core::array::from_fn(|i| core::array::from_fn(|j| if i == j { stay } else { off }))
+    }
+
+    /// Check ranges; keys are reported under `prefix` (e.g. `estimator`).
+    pub fn validate(&self, prefix: &str, errs: &mut Vec<ParamError>) {
+        let key = |name: String| if prefix.is_empty() { name } else { format!("{prefix}.{name}") };
+        for (i, row) in self.markov.iter().enumerate() {
+            for (j, a) in row.iter().enumerate() {
+                ParamError::in_range(errs, prefix, &format!("markov[{i}][{j}]"), *a, 0.0, 1.0);
+            }
+            let s: f64 = row.iter().sum();
+            if !((s - 1.0).abs() <= 1e-9) {
+                errs.push(ParamError::new(key(format!("markov[{i}]")), s, "a row summing to 1 (±1e-9)".into()));
+            }
+        }
+        for (i, w) in self.initial_weights.iter().enumerate() {
+            ParamError::in_range(errs, prefix, &format!("initial_weights[{i}]"), *w, 0.0, 1.0);
+        }
+        let s: f64 = self.initial_weights.iter().sum();
+        if !((s - 1.0).abs() <= 1e-9) {
+            errs.push(ParamError::new(key("initial_weights".into()), s, "weights summing to 1 (±1e-9)".into()));
+        }
+        for (i, v) in self.initial_cov.iter().enumerate() {
+            ParamError::positive(errs, prefix, &format!("initial_cov[{i}]"), *v);
+        }
+        for (i, v) in self.q.iter().enumerate() {
+            ParamError::non_negative(errs, prefix, &format!("q[{i}]"), *v);
+        }
+        for (i, v) in self.r.iter().enumerate() {
+            ParamError::positive(errs, prefix, &format!("r[{i}]"), *v);
+        }
+        if !(self.prob_floor.is_finite() && self.prob_floor >= 0.0 && self.prob_floor < 1.0 / N_MODES as f64) {
+            errs.push(ParamError::new(key("prob_floor".into()), self.prob_floor, "a number in [0, 1/7)".into()));
+        }
+    }
+
+    /// Validate, turning the collected errors into [`crate::EstimatorError::Config`].
+    pub fn check(&self) -> Result<(), crate::EstimatorError> {
+        let mut errs = Vec::new();
+        self.validate("estimator", &mut errs);
+        if errs.is_empty() { Ok(()) } else { Err(crate::EstimatorError::Config(errs)) }
+    }
+}

@@ -1,0 +1,255 @@
+//! The Interacting Multiple Model filter of §4.2, eqs. (9)–(15), generic over the bank of
+//! mode models and the number of modes `K`.
+//!
+//! Conventions (MODEL.md): Bar-Shalom's `a_ij` = P(mode j at k | mode i at k−1), rows sum
+//! to 1; the mode-probability update multiplies each likelihood by the *predicted*
+//! probability `c̄_j` (eq. 14 as printed uses the previous weight); likelihoods are kept
+//! as logarithms and normalised by log-sum-exp, so a measurement far from every model
+//! does not underflow to 0/0; weights are floored so a mode can come back. The step is
+//! allocation-free (fixed-size arrays and matrices) and transactional: on error nothing
+//! changes.
+
+use nalgebra::Cholesky;
+
+use crate::EstimatorError;
+use crate::ekf::{self, Matrix3, Matrix6, Vector3, Vector6};
+
+/// The motion models of the `K` modes: propagation of eq. (11) for one mode.
+pub trait ModeBank<const K: usize> {
+    /// The model input (for the robot: the measured joints `q̃'`).
+    type Input: ?Sized;
+
+    /// Refuse an input the models cannot use (called once per step, before anything
+    /// else).
+    fn check_input(&self, input: &Self::Input) -> Result<(), EstimatorError>;
+
+    /// The prediction `x̂⁻ = φ(x̂⁺⁰, q')` and the transition matrix `Φ = ∂φ/∂x` of `mode`
+    /// (eq. 11) over one step `dt`.
+    fn propagate(&self, mode: usize, x: &Vector6, dt: f64, input: &Self::Input) -> (Vector6, Matrix6);
+}
+
+/// IMM parameters: the generic counterpart of [`crate::EstimatorConfig`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImmParams<const K: usize> {
+    /// Markov matrix `a_ij` (rows sum to 1).
+    pub markov: [[f64; K]; K],
+    /// Process-noise intensity `Q`: the per-step covariance is `Q Δt`.
+    pub q: Matrix6,
+    /// Measurement covariance `R`.
+    pub r: Matrix3,
+    /// Weight floor (0 = none).
+    pub prob_floor: f64,
+}
+
+/// The IMM filter state: per-mode estimates and weights, and the combined estimate.
+#[derive(Clone, Debug)]
+pub struct Imm<B, const K: usize> {
+    bank: B,
+    params: ImmParams<K>,
+    /// Posterior weights `w_k^j`.
+    mu: [f64; K],
+    /// Per-mode posteriors `x̂⁺ʲ`, `P⁺ʲ`.
+    x: [Vector6; K],
+    p: [Matrix6; K],
+    /// Combined posterior of eq. (15).
+    x_comb: Vector6,
+    p_comb: Matrix6,
+    /// Last step's log-likelihoods `ln p(ỹ | x̂⁻ʲ)` and predicted probabilities `c̄_j`.
+    log_lik: [f64; K],
+    cbar: [f64; K],
+}
+
+impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
+    /// A filter whose every mode starts at `(x0, p0)` with weights `mu0`.
+    ///
+    /// Checks that `x0` is finite, `p0` positive definite and `mu0` a probability vector
+    /// (the parameters themselves are validated by the configuration layer).
+    pub fn new(
+        bank: B,
+        params: ImmParams<K>,
+        x0: Vector6,
+        p0: Matrix6,
+        mu0: [f64; K],
+    ) -> Result<Self, EstimatorError> {
+        let mut imm = Self {
+            bank,
+            params,
+            mu: mu0,
+            x: [x0; K],
+            p: [p0; K],
+            x_comb: x0,
+            p_comb: p0,
+            log_lik: [0.0; K],
+            cbar: mu0,
+        };
+        imm.reset(x0, p0, mu0)?;
+        Ok(imm)
+    }
+
+    /// Restart every mode at `(x0, p0)` with weights `mu0`.
+    pub fn reset(&mut self, x0: Vector6, p0: Matrix6, mu0: [f64; K]) -> Result<(), EstimatorError> {
+        if let Some((index, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(EstimatorError::NonFiniteState { index, value });
+        }
+        let p0 = ekf::symmetrize(&p0);
+        if Cholesky::new(p0).is_none() {
+            return Err(EstimatorError::NotPositiveDefinite { mode: K, what: "initial covariance P0" });
+        }
+        let s: f64 = mu0.iter().sum();
+        if mu0.iter().any(|m| !(m.is_finite() && *m >= 0.0)) || !(s > 0.0) {
+            return Err(EstimatorError::NotPositiveDefinite { mode: K, what: "initial weight vector" });
+        }
+        self.mu = mu0.map(|m| m / s);
+        self.x = [x0; K];
+        self.p = [p0; K];
+        self.x_comb = x0;
+        self.p_comb = p0;
+        self.log_lik = [0.0; K];
+        self.cbar = self.mu;
+        Ok(())
+    }
+
+    /// One IMM cycle (eqs. 9–15) over `dt` with the pose measurement `z` and the model
+    /// input. On error the filter is left unchanged.
+    pub fn step(&mut self, dt: f64, z: &[f64; 3], input: &B::Input) -> Result<(), EstimatorError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(EstimatorError::BadTimeStep(dt));
+        }
+        if let Some((index, &value)) = z.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(EstimatorError::NonFiniteMeasurement { index, value });
+        }
+        self.bank.check_input(input)?;
+        let a = &self.params.markov;
+        let z = Vector3::from(*z);
+        let qd = self.params.q * dt;
+
+        // 1. Interaction and mixing, eqs. (9)–(10): c̄_j = Σ_i w_i a_ij, w_(i|j) = w_i a_ij / c̄_j.
+        let mut cbar = [0.0; K];
+        for (j, c) in cbar.iter_mut().enumerate() {
+            *c = (0..K).map(|i| self.mu[i] * a[i][j]).sum();
+        }
+        let mut x_post = [Vector6::zeros(); K];
+        let mut p_post = [Matrix6::zeros(); K];
+        let mut log_lik = [0.0; K];
+        for j in 0..K {
+            // A mode nobody can enter (c̄_j = 0, only with a zero floor) gets weight 0
+            // anyway; mix it from the current weights so its filter stays defined.
+            let w: [f64; K] = if cbar[j] > 0.0 {
+                core::array::from_fn(|i| self.mu[i] * a[i][j] / cbar[j])
+            } else {
+                self.mu
+            };
+            let mut x0 = Vector6::zeros();
+            for i in 0..K {
+                x0 += self.x[i] * w[i];
+            }
+            let mut p0 = Matrix6::zeros();
+            for i in 0..K {
+                if w[i] != 0.0 {
+                    let d = self.x[i] - x0;
+                    p0 += (self.p[i] + d * d.transpose()) * w[i];
+                }
+            }
+
+            // 2. Model-matched filtering, eqs. (11)–(13).
+            let (x_pred, phi) = self.bank.propagate(j, &x0, dt, input);
+            if x_pred.iter().chain(phi.iter()).any(|v| !v.is_finite()) {
+                return Err(EstimatorError::NonFinitePrediction { mode: j });
+            }
+            let p_pred = ekf::predict_cov(&phi, &p0, &qd);
+            let up = ekf::update(&x_pred, &p_pred, &z, &self.params.r)
+                .ok_or(EstimatorError::NotPositiveDefinite { mode: j, what: "innovation covariance E" })?;
+            if Cholesky::new(up.p).is_none() {
+                return Err(EstimatorError::NotPositiveDefinite { mode: j, what: "posterior covariance P+" });
+            }
+            x_post[j] = up.x;
+            p_post[j] = up.p;
+            log_lik[j] = up.log_likelihood;
+        }
+
+        // 3. Mode probability update, eq. (14) with the predicted probabilities, in logs.
+        let ln_w: [f64; K] = core::array::from_fn(|j| log_lik[j] + cbar[j].ln());
+        let mu = normalize_log(&ln_w, self.params.prob_floor);
+
+        // 4. Combination, eq. (15).
+        let mut xc = Vector6::zeros();
+        for j in 0..K {
+            xc += x_post[j] * mu[j];
+        }
+        let mut pc = Matrix6::zeros();
+        for j in 0..K {
+            let d = x_post[j] - xc;
+            pc += (p_post[j] + d * d.transpose()) * mu[j];
+        }
+        let pc = ekf::symmetrize(&pc);
+
+        self.mu = mu;
+        self.x = x_post;
+        self.p = p_post;
+        self.x_comb = xc;
+        self.p_comb = pc;
+        self.log_lik = log_lik;
+        self.cbar = cbar;
+        Ok(())
+    }
+
+    /// Combined estimate `x̂⁺` of eq. (15).
+    pub fn x(&self) -> &Vector6 {
+        &self.x_comb
+    }
+    /// Combined covariance `P⁺` of eq. (15).
+    pub fn p(&self) -> &Matrix6 {
+        &self.p_comb
+    }
+    /// Mode weights `w_k`.
+    pub fn weights(&self) -> &[f64; K] {
+        &self.mu
+    }
+    /// Mode `j`'s posterior mean `x̂⁺ʲ`.
+    pub fn mode_x(&self, j: usize) -> &Vector6 {
+        &self.x[j]
+    }
+    /// Mode `j`'s posterior covariance `P⁺ʲ`.
+    pub fn mode_p(&self, j: usize) -> &Matrix6 {
+        &self.p[j]
+    }
+    /// Last step's log-likelihoods `ln p(ỹ_k | x̂⁻ʲ)` (eq. 13).
+    pub fn log_likelihoods(&self) -> &[f64; K] {
+        &self.log_lik
+    }
+    /// Last step's predicted mode probabilities `c̄_j` (eq. 9).
+    pub fn predicted_weights(&self) -> &[f64; K] {
+        &self.cbar
+    }
+    /// Index of the most probable mode (the first on a tie).
+    pub fn most_probable(&self) -> usize {
+        let mut best = 0;
+        for j in 1..K {
+            if self.mu[j] > self.mu[best] {
+                best = j;
+            }
+        }
+        best
+    }
+    /// The mode models.
+    pub fn bank(&self) -> &B {
+        &self.bank
+    }
+    /// The parameters.
+    pub fn params(&self) -> &ImmParams<K> {
+        &self.params
+    }
+}
+
+/// Weights from log-weights: `w_j = exp(ℓ_j − ln Σ exp ℓ_i)` (log-sum-exp), then each
+/// floored at `floor` and the vector renormalised.
+pub fn normalize_log<const K: usize>(ln_w: &[f64; K], floor: f64) -> [f64; K] {
+    let max = ln_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut w: [f64; K] = core::array::from_fn(|j| (ln_w[j] - max).exp());
+    let s: f64 = w.iter().sum();
+    for v in w.iter_mut() {
+        *v = (*v / s).max(floor);
+    }
+    let s: f64 = w.iter().sum();
+    w.map(|v| v / s)
+}
