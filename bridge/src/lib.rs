@@ -1,1 +1,38 @@
-//! Wire contract, iceoryx2 transport, clocks and recording.
+//! The rCDPR wire contract, its iceoryx2 transport, clocks and recording.
+//!
+//! - [`samples`]: every sample type that crosses a process boundary (`#[repr(C)]`,
+//!   `ZeroCopySend`, versioned type names) and [`PROTOCOL_VERSION`];
+//! - [`wire`]: one field list per type, and from it the byte encoding, JSON, JSON Schema
+//!   and the layout tables of `bridge/README.md`;
+//! - [`services`]: run ids, service names `rcdpr/<run>/…`, quality of service;
+//! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`];
+//! - [`control`]: hello handshake with version check, status reporting, peer watching;
+//! - [`clock`]: lockstep and realtime pacing, loop statistics;
+//! - [`record`]: MCAP writer (JSON messages with JSON Schemas).
+//!
+//! This crate knows nothing of the plant, estimator or controller: the root package
+//! converts between these samples and the math crates' types.
+
+pub mod clock;
+pub mod control;
+mod error;
+pub mod record;
+pub mod samples;
+pub mod services;
+pub mod transport;
+pub mod wire;
+
+pub use clock::{Clock, LoopStats, RealtimeClock, Tick, TimingSummary};
+pub use control::{Handshake, PeerMonitor, StatusReporter, check_hello};
+pub use error::BridgeError;
+pub use record::{McapWriter, RecordOptions};
+pub use samples::{Command, Estimate, Header, Hello, Measurement, Plan, Role, RunState, Status, Truth};
+pub use services::{Delivery, RunId, Topic, TopicKind};
+pub use transport::{Node, PeerState, Publisher, Signals, Subscriber, Waiter, WakeReason, WakeSource};
+pub use wire::Message;
+
+/// The protocol version of this contract. Bump it on any change to a sample layout, a
+/// service name or QoS, or the handshake; the non-frozen type names end in `::v<version>`
+/// (a test checks), so processes of different versions cannot exchange data samples, and
+/// the hello check refuses them by name.
+pub const PROTOCOL_VERSION: u32 = 1;

@@ -1,0 +1,268 @@
+//! The control plane: the hello handshake with its protocol-version check, status
+//! reporting (state changes and heartbeats) and watching the peers' status.
+//!
+//! Start-up, as `bridge/README.md` describes it: every process creates its node, its
+//! [`Handshake`] (which announces its hello) and all its publishers and subscribers, then
+//! reports [`RunState::Ready`]; the launcher waits for every role's hello (refusing a
+//! version mismatch) and `Ready`, then the stages run. Both sides of a mismatch refuse: a
+//! newcomer sees the older hellos in the service history, the others see its hello.
+
+use core::time::Duration;
+use std::time::Instant;
+
+use crate::clock::wall_now_ns;
+use crate::samples::{HELLO_MAGIC, Hello, Role, RunState, Status};
+use crate::services::{self, TopicKind};
+use crate::transport::{Node, Publisher, Subscriber, Waiter, WakeReason, WakeSource};
+use crate::{BridgeError, PROTOCOL_VERSION};
+
+/// Checks a received hello: right magic and our protocol version.
+pub fn check_hello(hello: &Hello) -> Result<(), BridgeError> {
+    if hello.magic != HELLO_MAGIC {
+        return Err(BridgeError::BadHello { pid: hello.pid, magic: hello.magic, expected: HELLO_MAGIC });
+    }
+    if hello.header.protocol != PROTOCOL_VERSION {
+        let role = match Role::from_code(hello.role) {
+            Some(r) => format!("{r} (pid {})", hello.pid),
+            None => format!("process with role code {} (pid {})", hello.role, hello.pid),
+        };
+        return Err(BridgeError::ProtocolMismatch { ours: PROTOCOL_VERSION, theirs: hello.header.protocol, role });
+    }
+    Ok(())
+}
+
+/// Our hello on `control/hello`, and the hellos of everyone else.
+///
+/// Keep it alive for the whole run: the hello publisher's history (1 sample) is what a
+/// process that connects later sees.
+#[derive(Debug)]
+pub struct Handshake {
+    publisher: Publisher<Hello>,
+    subscriber: Subscriber<Hello>,
+    seen: [Option<Hello>; Role::ALL.len()],
+    role: u32,
+}
+
+impl Handshake {
+    /// Subscribes to the hello service and announces our hello (role, version, pid).
+    pub fn new(node: &Node) -> Result<Handshake, BridgeError> {
+        let subscriber = node.subscriber(services::HELLO, 64)?;
+        let mut publisher = node.publisher(services::HELLO)?;
+        let hello = Hello { magic: HELLO_MAGIC, role: node.role().code(), pid: std::process::id(), ..Hello::default() };
+        publisher.send(0, hello)?;
+        Ok(Handshake { publisher, subscriber, seen: [None; Role::ALL.len()], role: node.role().code() })
+    }
+
+    /// Takes the hellos received so far; the first one that fails [`check_hello`] is
+    /// returned as the error (and remembered as not seen).
+    pub fn poll(&mut self) -> Result<(), BridgeError> {
+        self.subscriber.poll()?;
+        let mut result = Ok(());
+        for hello in self.subscriber.drain() {
+            match check_hello(&hello) {
+                Ok(()) => {
+                    if let Some(role) = Role::from_code(hello.role) {
+                        self.seen[role.code() as usize - 1] = Some(hello);
+                    }
+                }
+                Err(e) => {
+                    if result.is_ok() {
+                        result = Err(e);
+                    }
+                }
+            }
+        }
+        result
+    }
+
+    /// The last valid hello seen from `role`.
+    pub fn seen(&self, role: Role) -> Option<&Hello> {
+        self.seen[role.code() as usize - 1].as_ref()
+    }
+
+    /// Waits until a valid hello from each of `roles` has arrived. Errors: a mismatch
+    /// ([`BridgeError::ProtocolMismatch`]), [`BridgeError::Timeout`] naming the missing
+    /// roles, [`BridgeError::Terminated`].
+    pub fn wait_for(&mut self, waiter: &Waiter, roles: &[Role], timeout: Duration) -> Result<(), BridgeError> {
+        let start = Instant::now();
+        loop {
+            self.poll()?;
+            let missing: Vec<&str> = roles.iter().filter(|r| self.seen(**r).is_none()).map(|r| r.name()).collect();
+            if missing.is_empty() {
+                return Ok(());
+            }
+            let waited = start.elapsed();
+            if waited >= timeout {
+                return Err(BridgeError::Timeout { what: format!("the hello of: {}", missing.join(", ")), waited });
+            }
+            if waiter.wait(&[&self.subscriber], timeout - waited)? == WakeReason::Terminated {
+                return Err(BridgeError::Terminated);
+            }
+        }
+    }
+
+    /// Re-announces our hello (e.g. after a replacement peer appeared).
+    pub fn announce_again(&mut self) -> Result<(), BridgeError> {
+        let hello = Hello { magic: HELLO_MAGIC, role: self.role, pid: std::process::id(), ..Hello::default() };
+        self.publisher.send(0, hello).map(|_| ())
+    }
+}
+
+impl WakeSource for Handshake {
+    fn listener(&self) -> &iceoryx2::port::listener::Listener<iceoryx2::prelude::ipc::Service> {
+        self.subscriber.listener()
+    }
+}
+
+/// Publishes this process's [`Status`] on `<role>/status`: immediately on every state
+/// change, and as a heartbeat at most every `heartbeat` of wall time from [`Self::tick`].
+#[derive(Debug)]
+pub struct StatusReporter {
+    publisher: Publisher<Status>,
+    status: Status,
+    heartbeat_ns: u64,
+    last_sent_ns: u64,
+}
+
+impl StatusReporter {
+    /// Creates the publisher and sends `Starting`.
+    pub fn new(node: &Node, heartbeat: Duration) -> Result<StatusReporter, BridgeError> {
+        let publisher = node.publisher(services::status(node.role()))?;
+        let status = Status {
+            role: node.role().code(),
+            pid: std::process::id(),
+            state: RunState::Starting.code(),
+            ..Status::default()
+        };
+        let mut r = StatusReporter { publisher, status, heartbeat_ns: heartbeat.as_nanos() as u64, last_sent_ns: 0 };
+        r.send()?;
+        Ok(r)
+    }
+    /// Changes the state (and error code, 0 unless `Failed`) and sends at once.
+    pub fn set(&mut self, state: RunState, error: u32) -> Result<(), BridgeError> {
+        self.status.state = state.code();
+        self.status.error = error;
+        self.send()
+    }
+    /// Notes that the tick stamped `t_sim_ns` is complete; sends a heartbeat if one is due.
+    pub fn tick(&mut self, t_sim_ns: u64) -> Result<(), BridgeError> {
+        self.status.header.t_sim_ns = t_sim_ns;
+        self.status.ticks += 1;
+        if wall_now_ns().saturating_sub(self.last_sent_ns) >= self.heartbeat_ns { self.send() } else { Ok(()) }
+    }
+    /// The current status.
+    pub fn status(&self) -> &Status {
+        &self.status
+    }
+    fn send(&mut self) -> Result<(), BridgeError> {
+        let t = self.status.header.t_sim_ns;
+        self.publisher.send(t, self.status)?;
+        self.last_sent_ns = wall_now_ns();
+        Ok(())
+    }
+}
+
+/// Watches the status of some roles: last status, when it arrived, failures, silence.
+#[derive(Debug)]
+pub struct PeerMonitor {
+    peers: Vec<Peer>,
+}
+
+/// One watched role: its status subscriber and its last status with the wall time it came.
+type Peer = (Role, Subscriber<Status>, Option<(Status, u64)>);
+
+impl PeerMonitor {
+    /// Subscribes to the status of each of `roles` (history: the last status is delivered
+    /// even if it was sent before).
+    pub fn new(node: &Node, roles: &[Role]) -> Result<PeerMonitor, BridgeError> {
+        let peers = roles
+            .iter()
+            .map(|&r| Ok((r, node.subscriber(services::status(r), 16)?, None)))
+            .collect::<Result<Vec<_>, BridgeError>>()?;
+        Ok(PeerMonitor { peers })
+    }
+    /// Takes the received statuses.
+    pub fn poll(&mut self) -> Result<(), BridgeError> {
+        let now = wall_now_ns();
+        for (_, sub, last) in &mut self.peers {
+            sub.poll()?;
+            if let Some(s) = sub.drain().next_back() {
+                *last = Some((s, now));
+            }
+        }
+        Ok(())
+    }
+    /// The last status of `role`.
+    pub fn status(&self, role: Role) -> Option<&Status> {
+        self.peers.iter().find(|p| p.0 == role).and_then(|p| p.2.as_ref().map(|(s, _)| s))
+    }
+    /// True when every watched role's last status is `state`.
+    pub fn all_in(&self, state: RunState) -> bool {
+        self.peers.iter().all(|p| p.2.is_some_and(|(s, _)| s.run_state() == Some(state)))
+    }
+    /// Errors if a watched role reported `Failed` ([`BridgeError::PeerFailed`]) or, having
+    /// reported before and not being `Done`, has been silent longer than `max_silence`
+    /// ([`BridgeError::PeerSilent`]).
+    pub fn check(&self, max_silence: Duration) -> Result<(), BridgeError> {
+        let now = wall_now_ns();
+        for (role, _, last) in &self.peers {
+            if let Some((s, at)) = last {
+                match s.run_state() {
+                    Some(RunState::Failed) => {
+                        return Err(BridgeError::PeerFailed { role: role.to_string(), code: s.error });
+                    }
+                    Some(RunState::Done) => {}
+                    _ => {
+                        let silent = Duration::from_nanos(now.saturating_sub(*at));
+                        if silent > max_silence {
+                            return Err(BridgeError::PeerSilent { role: role.to_string(), silent_for: silent });
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+    /// Waits until every watched role reports `state`, checking failures on the way.
+    pub fn wait_all(&mut self, waiter: &Waiter, state: RunState, timeout: Duration) -> Result<(), BridgeError> {
+        let start = Instant::now();
+        loop {
+            self.poll()?;
+            self.check(Duration::MAX)?;
+            if self.all_in(state) {
+                return Ok(());
+            }
+            let waited = start.elapsed();
+            if waited >= timeout {
+                let missing: Vec<String> = self
+                    .peers
+                    .iter()
+                    .filter(|p| !p.2.is_some_and(|(s, _)| s.run_state() == Some(state)))
+                    .map(|p| p.0.to_string())
+                    .collect();
+                return Err(BridgeError::Timeout {
+                    what: format!("status {state:?} from: {}", missing.join(", ")),
+                    waited,
+                });
+            }
+            let sources: Vec<&dyn WakeSource> = self.peers.iter().map(|p| &p.1 as &dyn WakeSource).collect();
+            if waiter.wait(&sources, timeout - waited)? == WakeReason::Terminated {
+                return Err(BridgeError::Terminated);
+            }
+        }
+    }
+    /// The subscribers, to wait on together with other sources.
+    pub fn sources(&self) -> Vec<&dyn WakeSource> {
+        self.peers.iter().map(|p| &p.1 as &dyn WakeSource).collect()
+    }
+}
+
+/// The topic kinds a recorder subscribes to, in MCAP channel order: the five data
+/// services, hello, and the status of every role.
+pub fn recorded_topics() -> Vec<TopicKind> {
+    let mut v =
+        vec![TopicKind::Measurement, TopicKind::Truth, TopicKind::Estimate, TopicKind::Command, TopicKind::Plan];
+    v.push(TopicKind::Hello);
+    v.extend(Role::ALL.iter().map(|&r| TopicKind::Status(r)));
+    v
+}

@@ -1,0 +1,137 @@
+//! MCAP recording of contract samples, readable by Foxglove and PlotJuggler.
+//!
+//! Encoding: one channel per service, topic `/<short name>` (e.g. `/plant/measurement`),
+//! `message_encoding = "json"`, one schema per sample type with `encoding = "jsonschema"`
+//! (name = the iceoryx2 type name, data = [`Message::schema_json`]). Each message is
+//! [`Message::to_json`]; `log_time` = the header's `t_sim_ns` (sim time, ns since the start
+//! of the run), `publish_time` = `t_wall_send_ns`, `sequence` = the header's `seq` (low 32
+//! bits). Channel metadata: `service` (full iceoryx2 service name), `type_name`,
+//! `protocol`. No compression (the workspace builds `mcap` without zstd/lz4).
+//!
+//! With [`RecordOptions::deterministic`] the wall-clock stamps are left out
+//! (`publish_time = log_time`, `t_wall_send_ns` written as 0), so a lockstep run that
+//! writes the same samples in the same order gives the same bytes.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::path::Path;
+
+use crate::services::{RunId, TopicKind};
+use crate::wire::Message;
+use crate::{BridgeError, PROTOCOL_VERSION};
+
+/// Options of a recording.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordOptions {
+    /// The run recorded (channel metadata `service` is built from it).
+    pub run: RunId,
+    /// Leave out wall-clock stamps (see the module docs).
+    pub deterministic: bool,
+}
+
+/// Writes contract samples to an MCAP file, one channel per service, created on first use.
+pub struct McapWriter<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    channels: HashMap<TopicKind, u16>,
+    schemas: HashMap<&'static str, u16>,
+    options: RecordOptions,
+    json: String,
+    messages: u64,
+}
+
+impl<W: Write + Seek> core::fmt::Debug for McapWriter<W> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("McapWriter").field("options", &self.options).field("messages", &self.messages).finish()
+    }
+}
+
+fn rec_err(e: impl core::fmt::Display) -> BridgeError {
+    BridgeError::Record(e.to_string())
+}
+
+impl McapWriter<BufWriter<File>> {
+    /// Creates (truncates) the file at `path`.
+    pub fn create(path: &Path, options: RecordOptions) -> Result<Self, BridgeError> {
+        let file = File::create(path).map_err(|e| BridgeError::Record(format!("create {}: {e}", path.display())))?;
+        McapWriter::new(BufWriter::new(file), options)
+    }
+}
+
+impl<W: Write + Seek> McapWriter<W> {
+    /// Starts a recording on `w`; writes a metadata record `rcdpr` with the run id and the
+    /// protocol version.
+    pub fn new(w: W, options: RecordOptions) -> Result<Self, BridgeError> {
+        let mut writer = mcap::WriteOptions::new().compression(None).profile("").create(w).map_err(rec_err)?;
+        let metadata = BTreeMap::from([
+            ("run_id".to_string(), options.run.to_string()),
+            ("protocol".to_string(), PROTOCOL_VERSION.to_string()),
+        ]);
+        writer.write_metadata(&mcap::records::Metadata { name: "rcdpr".into(), metadata }).map_err(rec_err)?;
+        Ok(McapWriter {
+            writer,
+            channels: HashMap::new(),
+            schemas: HashMap::new(),
+            options,
+            json: String::with_capacity(4096),
+            messages: 0,
+        })
+    }
+
+    fn channel<T: Message>(&mut self, topic: TopicKind) -> Result<u16, BridgeError> {
+        if let Some(&id) = self.channels.get(&topic) {
+            return Ok(id);
+        }
+        let schema_id = match self.schemas.get(T::TYPE_NAME) {
+            Some(&id) => id,
+            None => {
+                let id =
+                    self.writer.add_schema(T::TYPE_NAME, "jsonschema", T::schema_json().as_bytes()).map_err(rec_err)?;
+                self.schemas.insert(T::TYPE_NAME, id);
+                id
+            }
+        };
+        let metadata = BTreeMap::from([
+            ("service".to_string(), topic.service_name(&self.options.run)),
+            ("type_name".to_string(), T::TYPE_NAME.to_string()),
+            ("protocol".to_string(), PROTOCOL_VERSION.to_string()),
+        ]);
+        let id = self
+            .writer
+            .add_channel(schema_id, &format!("/{}", topic.short_name()), "json", &metadata)
+            .map_err(rec_err)?;
+        self.channels.insert(topic, id);
+        Ok(id)
+    }
+
+    /// Writes one sample received on `topic`.
+    pub fn write<T: Message>(&mut self, topic: TopicKind, sample: &T) -> Result<(), BridgeError> {
+        let channel_id = self.channel::<T>(topic)?;
+        let mut sample = *sample;
+        if self.options.deterministic {
+            sample.header_mut().t_wall_send_ns = 0;
+        }
+        let h = *sample.header();
+        let publish_time = if self.options.deterministic { h.t_sim_ns } else { h.t_wall_send_ns };
+        self.json.clear();
+        sample.write_json(&mut self.json);
+        let header =
+            mcap::records::MessageHeader { channel_id, sequence: h.seq as u32, log_time: h.t_sim_ns, publish_time };
+        self.writer.write_to_known_channel(&header, self.json.as_bytes()).map_err(rec_err)?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Writes the summary and footer and returns the underlying writer (flushed).
+    pub fn finish(mut self) -> Result<W, BridgeError> {
+        self.writer.finish().map_err(rec_err)?;
+        let mut w = self.writer.into_inner();
+        w.flush().map_err(rec_err)?;
+        Ok(w)
+    }
+}

@@ -1,0 +1,517 @@
+//! iceoryx2 transport: a [`Node`] per process, typed [`Publisher`]s that send zero-copy and
+//! notify, [`Subscriber`]s that drain into a fixed-capacity queue, and a [`Waiter`] on an
+//! iceoryx2 `WaitSet` for event-driven wake-ups with a timeout.
+//!
+//! Signals: a [`Node`] created with [`Signals::Handle`] (the default) installs iceoryx2's
+//! SIGINT/SIGTERM handler at once, so those signals no longer kill the process: they set a
+//! flag that [`Node::termination_requested`] and [`Waiter::wait`] report, and the role shuts
+//! down cleanly (status `Failed`/`TERMINATED`, recorder finishes its file).
+
+use core::time::Duration;
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use iceoryx2::config::Config;
+use iceoryx2::node::{NodeState, NodeView};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::{
+    BackpressureStrategy, CallbackProgression, LogLevel, NodeBuilder, NodeName, ServiceName, SignalHandlingMode,
+    WaitSet, WaitSetBuilder, WaitSetGuard, ipc,
+};
+use iceoryx2::waitset::WaitSetRunResult;
+
+use crate::clock::wall_now_ns;
+use crate::samples::Role;
+use crate::services::{Delivery, RunId, Topic, names};
+use crate::wire::Message;
+use crate::{BridgeError, PROTOCOL_VERSION};
+
+/// Whether the node takes over SIGINT/SIGTERM (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Signals {
+    /// Catch SIGINT/SIGTERM and report them ([`Node::termination_requested`]).
+    #[default]
+    Handle,
+    /// Leave the default signal dispositions alone (the signal kills the process).
+    Default,
+}
+
+/// Sets iceoryx2's log level to `Error` unless the environment variable `IOX2_LOG_LEVEL`
+/// says otherwise. [`Node::new`] calls it; errors reach the caller as [`BridgeError`]s.
+pub fn quiet_iceoryx2_logs() {
+    iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error);
+}
+
+/// One process's iceoryx2 node in one run, named `rcdpr/<run>/<role>`.
+///
+/// It uses iceoryx2's built-in default configuration (no config file is searched, so no
+/// "No config file was loaded" warning); isolation between runs comes from the service
+/// names, see [`crate::services`].
+#[derive(Debug)]
+pub struct Node {
+    inner: iceoryx2::node::Node<ipc::Service>,
+    run: RunId,
+    role: Role,
+    delivery: Delivery,
+}
+
+/// What [`Node::peer`] found about a role's node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PeerState {
+    /// A node of that role exists and its process is alive.
+    Alive {
+        /// Its process id.
+        pid: u32,
+    },
+    /// A node of that role exists but its process is gone (crashed, killed, or exited
+    /// without being reaped: the launcher must `wait()` on its children).
+    Dead,
+    /// No node of that role in this run.
+    Absent,
+}
+
+impl Node {
+    /// Creates the node of `role` in `run`, with [`Signals::Handle`].
+    pub fn new(run: &RunId, role: Role, delivery: Delivery) -> Result<Node, BridgeError> {
+        Node::with_signals(run, role, delivery, Signals::Handle)
+    }
+
+    /// As [`Node::new`], choosing the signal handling.
+    pub fn with_signals(run: &RunId, role: Role, delivery: Delivery, signals: Signals) -> Result<Node, BridgeError> {
+        quiet_iceoryx2_logs();
+        let name = names::node(run, role);
+        let node_name = NodeName::new(&name).map_err(|e| BridgeError::ipc("node name", &name, e))?;
+        let mode = match signals {
+            Signals::Handle => SignalHandlingMode::HandleTerminationRequests,
+            Signals::Default => SignalHandlingMode::Disabled,
+        };
+        let inner = NodeBuilder::new()
+            .name(&node_name)
+            .config(&Config::default())
+            .signal_handling_mode(mode)
+            .create::<ipc::Service>()
+            .map_err(|e| BridgeError::ipc("create node", &name, e))?;
+        let node = Node { inner, run: run.clone(), role, delivery };
+        if signals == Signals::Handle {
+            // Installs iceoryx2's handler now rather than at the first wait.
+            let _ = node.termination_requested();
+        }
+        Ok(node)
+    }
+
+    /// The run.
+    pub fn run(&self) -> &RunId {
+        &self.run
+    }
+    /// This process's role.
+    pub fn role(&self) -> Role {
+        self.role
+    }
+    /// The delivery rule of the run's data services.
+    pub fn delivery(&self) -> Delivery {
+        self.delivery
+    }
+    /// The underlying iceoryx2 node, for anything this wrapper does not cover.
+    pub fn iceoryx2(&self) -> &iceoryx2::node::Node<ipc::Service> {
+        &self.inner
+    }
+
+    /// True once SIGINT or SIGTERM was received (with [`Signals::Handle`]).
+    pub fn termination_requested(&self) -> bool {
+        self.inner.wait(Duration::ZERO).is_err()
+    }
+
+    /// Whether a node of `role` exists in this run and is alive. Dead nodes' resources are
+    /// cleaned up on the way (iceoryx2 does this too when a node or service is created).
+    pub fn peer(&self, role: Role) -> Result<PeerState, BridgeError> {
+        let wanted = names::node(&self.run, role);
+        let mut state = PeerState::Absent;
+        iceoryx2::node::Node::<ipc::Service>::list(self.inner.config(), |node| {
+            let (details, alive) = match &node {
+                NodeState::Alive(v) => (v.details().clone(), true),
+                NodeState::Dead(v) => (v.details().clone(), false),
+                _ => (None, false),
+            };
+            if let Some(d) = details
+                && d.name().as_str() == wanted
+            {
+                state = if alive { PeerState::Alive { pid: d.process_id().value() as u32 } } else { PeerState::Dead };
+                if alive {
+                    return CallbackProgression::Stop;
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| BridgeError::ipc("list nodes", &wanted, e))?;
+        if state == PeerState::Dead {
+            let _ = self.inner.try_cleanup_dead_nodes();
+        }
+        Ok(state)
+    }
+
+    fn event_ports(&self, name: &str, qos_publishers: usize) -> Result<EventService, BridgeError> {
+        let service_name = ServiceName::new(name).map_err(|e| BridgeError::ipc("service name", name, e))?;
+        self.inner
+            .service_builder(&service_name)
+            .event()
+            .max_notifiers(qos_publishers.max(2) * 2)
+            .max_listeners(16)
+            .open_or_create()
+            .map_err(|e| BridgeError::ipc("open event service", name, e))
+    }
+
+    /// A publisher on `topic` (creating the service if this is the first port).
+    pub fn publisher<T: Message>(&self, topic: Topic<T>) -> Result<Publisher<T>, BridgeError> {
+        let name = topic.service_name(&self.run);
+        let qos = topic.qos(self.delivery);
+        let service_name = ServiceName::new(&name).map_err(|e| BridgeError::ipc("service name", &name, e))?;
+        let service = self
+            .inner
+            .service_builder(&service_name)
+            .publish_subscribe::<T>()
+            .subscriber_max_buffer_size(qos.buffer)
+            .history_size(qos.history)
+            .max_publishers(qos.max_publishers)
+            .max_subscribers(qos.max_subscribers)
+            .enable_safe_overflow(qos.safe_overflow)
+            .open_or_create()
+            .map_err(|e| BridgeError::ipc("open publish-subscribe service", &name, e))?;
+        let publisher = service
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .create()
+            .map_err(|e| BridgeError::ipc("create publisher", &name, e))?;
+        let notifier = self
+            .event_ports(&name, qos.max_publishers)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| BridgeError::ipc("create notifier", &name, e))?;
+        Ok(Publisher { publisher, notifier, seq: 0, source: self.role.code(), name })
+    }
+
+    /// A subscriber on `topic` whose local queue holds `capacity` samples (at least the
+    /// service buffer is sensible, so a full iceoryx2 buffer always fits).
+    pub fn subscriber<T: Message>(&self, topic: Topic<T>, capacity: usize) -> Result<Subscriber<T>, BridgeError> {
+        let name = topic.service_name(&self.run);
+        let qos = topic.qos(self.delivery);
+        let service_name = ServiceName::new(&name).map_err(|e| BridgeError::ipc("service name", &name, e))?;
+        let service = self
+            .inner
+            .service_builder(&service_name)
+            .publish_subscribe::<T>()
+            .subscriber_max_buffer_size(qos.buffer)
+            .history_size(qos.history)
+            .max_publishers(qos.max_publishers)
+            .max_subscribers(qos.max_subscribers)
+            .enable_safe_overflow(qos.safe_overflow)
+            .open_or_create()
+            .map_err(|e| BridgeError::ipc("open publish-subscribe service", &name, e))?;
+        let subscriber =
+            service.subscriber_builder().create().map_err(|e| BridgeError::ipc("create subscriber", &name, e))?;
+        let listener = self
+            .event_ports(&name, qos.max_publishers)?
+            .listener_builder()
+            .create()
+            .map_err(|e| BridgeError::ipc("create listener", &name, e))?;
+        let capacity = capacity.max(1);
+        Ok(Subscriber {
+            subscriber,
+            listener,
+            queue: VecDeque::with_capacity(capacity),
+            capacity,
+            lossless: !qos.safe_overflow,
+            last_seq: None,
+            stats: SubscriberStats::default(),
+            name,
+        })
+    }
+
+    /// A [`Waiter`] for this process.
+    pub fn waiter(&self) -> Result<Waiter, BridgeError> {
+        let mode = self.inner.signal_handling_mode();
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(mode)
+            .create::<ipc::Service>()
+            .map_err(|e| BridgeError::ipc("create waitset", self.inner.name().as_str(), e))?;
+        Ok(Waiter { waitset })
+    }
+}
+
+type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+/// Publishes samples of one topic: stamps the header, writes into loaned shared memory,
+/// sends, then notifies the paired event service.
+#[derive(Debug)]
+pub struct Publisher<T: Message> {
+    publisher: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    seq: u64,
+    source: u32,
+    name: String,
+}
+
+impl<T: Message> Publisher<T> {
+    /// Stamps `sample`'s header (`seq` = next sequence number, `t_sim_ns`, `t_wall_send_ns` =
+    /// now, `protocol`, `source` = our role), sends it and notifies. Returns the header sent.
+    /// Under [`Delivery::Lossless`] this waits while a subscriber's buffer is full.
+    pub fn send(&mut self, t_sim_ns: u64, mut sample: T) -> Result<crate::Header, BridgeError> {
+        let h = sample.header_mut();
+        h.seq = self.seq;
+        h.t_sim_ns = t_sim_ns;
+        h.t_wall_send_ns = wall_now_ns();
+        h.protocol = PROTOCOL_VERSION;
+        h.source = self.source;
+        let header = *h;
+        self.send_raw(sample)?;
+        self.seq += 1;
+        Ok(header)
+    }
+
+    /// Sends `sample` exactly as given (header untouched) and notifies: for replaying a
+    /// recording, relaying, or a test that impersonates another peer.
+    pub fn send_raw(&mut self, sample: T) -> Result<(), BridgeError> {
+        let uninit = self.publisher.loan_uninit().map_err(|e| BridgeError::ipc("loan sample", &self.name, e))?;
+        uninit.write_payload(sample).send().map_err(|e| BridgeError::ipc("send sample", &self.name, e))?;
+        self.notifier.notify().map_err(|e| BridgeError::ipc("notify", &self.name, e))?;
+        Ok(())
+    }
+
+    /// The sequence number the next [`Publisher::send`] will use.
+    pub fn next_seq(&self) -> u64 {
+        self.seq
+    }
+    /// The service name.
+    pub fn service_name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// Counters of a [`Subscriber`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SubscriberStats {
+    /// Samples taken from iceoryx2.
+    pub received: u64,
+    /// Samples dropped from the local queue because it was full ([`Delivery::LatestWins`]).
+    pub dropped: u64,
+    /// Sequence numbers skipped (samples iceoryx2 overwrote before we read them). A
+    /// sequence number going backwards (a replacement publisher) is not a gap.
+    pub seq_gaps: u64,
+}
+
+/// Receives samples of one topic into a local queue of fixed capacity (allocated once).
+///
+/// [`Subscriber::poll`] moves everything iceoryx2 holds into the queue. Under
+/// [`Delivery::Lossless`] it stops when the queue is full, leaving the rest in iceoryx2 (so
+/// the publisher waits: nothing is lost); under [`Delivery::LatestWins`] the oldest queued
+/// sample is dropped instead.
+#[derive(Debug)]
+pub struct Subscriber<T: Message> {
+    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    queue: VecDeque<T>,
+    capacity: usize,
+    lossless: bool,
+    last_seq: Option<u64>,
+    stats: SubscriberStats,
+    name: String,
+}
+
+impl<T: Message> Subscriber<T> {
+    /// Moves the received samples into the queue; returns how many.
+    pub fn poll(&mut self) -> Result<usize, BridgeError> {
+        let mut n = 0;
+        loop {
+            if self.lossless && self.queue.len() == self.capacity {
+                break;
+            }
+            let Some(sample) = self.subscriber.receive().map_err(|e| BridgeError::ipc("receive", &self.name, e))?
+            else {
+                break;
+            };
+            let value: T = *sample;
+            drop(sample);
+            let seq = value.header().seq;
+            if let Some(last) = self.last_seq
+                && seq > last + 1
+            {
+                self.stats.seq_gaps += seq - last - 1;
+            }
+            self.last_seq = Some(seq);
+            if self.queue.len() == self.capacity {
+                self.queue.pop_front();
+                self.stats.dropped += 1;
+            }
+            self.queue.push_back(value);
+            self.stats.received += 1;
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Number of queued samples.
+    pub fn len(&self) -> usize {
+        self.queue.len()
+    }
+    /// True when nothing is queued.
+    pub fn is_empty(&self) -> bool {
+        self.queue.is_empty()
+    }
+    /// The queue capacity.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+    /// The newest queued sample.
+    pub fn latest(&self) -> Option<&T> {
+        self.queue.back()
+    }
+    /// The newest queued sample stamped `t_sim_ns ≤ t_ns` (queued samples are in arrival
+    /// order, which is stamp order for one publisher).
+    pub fn latest_at_or_before(&self, t_ns: u64) -> Option<&T> {
+        self.queue.iter().rev().find(|s| s.header().t_sim_ns <= t_ns)
+    }
+    /// Removes every queued sample stamped `≤ t_ns` and returns the newest of them: "consume
+    /// up to tick t". Samples stamped later stay queued.
+    pub fn take_at_or_before(&mut self, t_ns: u64) -> Option<T> {
+        let mut taken = None;
+        while let Some(front) = self.queue.front() {
+            if front.header().t_sim_ns > t_ns {
+                break;
+            }
+            taken = self.queue.pop_front();
+        }
+        taken
+    }
+    /// Removes and yields every queued sample, oldest first.
+    pub fn drain(&mut self) -> std::collections::vec_deque::Drain<'_, T> {
+        self.queue.drain(..)
+    }
+    /// Counters.
+    pub fn stats(&self) -> SubscriberStats {
+        self.stats
+    }
+    /// The service name.
+    pub fn service_name(&self) -> &str {
+        &self.name
+    }
+
+    /// Polls, and waits on `waiter` until a sample stamped `t_sim_ns ≥ t_ns` is queued; the
+    /// lockstep building block ("block until the sample of tick t has arrived").
+    ///
+    /// Errors: [`BridgeError::Timeout`] after `timeout` (a hung or dead peer),
+    /// [`BridgeError::Terminated`] on SIGINT/SIGTERM, [`BridgeError::QueueFull`] if the queue
+    /// is full of older samples under lossless delivery.
+    pub fn wait_for(&mut self, waiter: &Waiter, t_ns: u64, timeout: Duration) -> Result<&T, BridgeError> {
+        let start = Instant::now();
+        loop {
+            self.poll()?;
+            if let Some(newest) = self.queue.back()
+                && newest.header().t_sim_ns >= t_ns
+            {
+                return Ok(self.queue.back().expect("non-empty"));
+            }
+            if self.lossless && self.queue.len() == self.capacity {
+                return Err(BridgeError::QueueFull {
+                    service: self.name.clone(),
+                    capacity: self.capacity,
+                    newest_ns: self.queue.back().map_or(0, |s| s.header().t_sim_ns),
+                    wanted_ns: t_ns,
+                });
+            }
+            let waited = start.elapsed();
+            if waited >= timeout {
+                return Err(BridgeError::Timeout {
+                    what: format!("a sample stamped >= {t_ns} ns on {}", self.name),
+                    waited,
+                });
+            }
+            if let WakeReason::Terminated = waiter.wait(&[self], timeout - waited)? {
+                return Err(BridgeError::Terminated);
+            }
+        }
+    }
+}
+
+/// Something a [`Waiter`] can sleep on: it exposes the listener of its paired event service.
+pub trait WakeSource {
+    /// The listener notified whenever the source has new data.
+    fn listener(&self) -> &Listener<ipc::Service>;
+}
+
+impl<T: Message> WakeSource for Subscriber<T> {
+    fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+}
+
+/// Why [`Waiter::wait`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WakeReason {
+    /// Notifications arrived; bit `i` is set when `sources[i]` was notified (sources
+    /// beyond 64 are reported in bit 63).
+    Notified(u64),
+    /// The timeout passed with no notification.
+    Timeout,
+    /// SIGINT or SIGTERM was received.
+    Terminated,
+}
+
+/// Event-driven sleeping on several [`WakeSource`]s with a timeout, on an iceoryx2 `WaitSet`.
+///
+/// The sources are attached for the duration of one [`Waiter::wait`] call (the `WaitSet`'s
+/// guards borrow them), each woken listener is drained in the callback (otherwise the
+/// `WaitSet` would wake again at once and spin), and nothing else is consumed: the caller
+/// then [`Subscriber::poll`]s.
+#[derive(Debug)]
+pub struct Waiter {
+    waitset: WaitSet<ipc::Service>,
+}
+
+impl Waiter {
+    /// Sleeps until one of `sources` is notified, `timeout` passes, or a termination signal
+    /// arrives. Pending notifications count: a sample published before the call wakes it at
+    /// once. With no sources it just sleeps for `timeout`.
+    pub fn wait(&self, sources: &[&dyn WakeSource], timeout: Duration) -> Result<WakeReason, BridgeError> {
+        if sources.is_empty() {
+            std::thread::sleep(timeout);
+            return Ok(WakeReason::Timeout);
+        }
+        let mut guards: Vec<WaitSetGuard<'_, '_, ipc::Service>> = Vec::with_capacity(sources.len());
+        for s in sources {
+            let guard = self
+                .waitset
+                .attach_notification(s.listener())
+                .map_err(|e| BridgeError::ipc("attach listener to waitset", "", e))?;
+            guards.push(guard);
+        }
+        let start = Instant::now();
+        let mut mask = 0u64;
+        loop {
+            let remaining = timeout.saturating_sub(start.elapsed());
+            let result = self
+                .waitset
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        for (i, (guard, source)) in guards.iter().zip(sources).enumerate() {
+                            if id.has_event_from(guard) {
+                                // Drain, else the WaitSet reports the listener again at once.
+                                let _ = source.listener().try_wait(|_| {});
+                                mask |= 1u64 << i.min(63);
+                            }
+                        }
+                        CallbackProgression::Continue
+                    },
+                    remaining,
+                )
+                .map_err(|e| BridgeError::ipc("wait on waitset", "", e))?;
+            match result {
+                WaitSetRunResult::TerminationRequest => return Ok(WakeReason::Terminated),
+                // A signal interrupted the wait: go round again; if it was SIGINT/SIGTERM
+                // the WaitSet reports a termination request at once.
+                WaitSetRunResult::Interrupt if mask == 0 && !remaining.is_zero() => continue,
+                _ if mask != 0 => return Ok(WakeReason::Notified(mask)),
+                _ => return Ok(WakeReason::Timeout),
+            }
+        }
+    }
+}

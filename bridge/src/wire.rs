@@ -1,0 +1,235 @@
+//! One field description per sample type, and everything derived from it: the little-endian
+//! byte encoding, the JSON text and JSON Schema used in the MCAP recording, and the byte
+//! layout table of `bridge/README.md`.
+//!
+//! Each type lists its fields once, in declaration order ([`Message::visit`]); the tests
+//! check that the offsets computed from that list equal `core::mem::offset_of!`, so the
+//! description cannot drift from the `#[repr(C)]` struct.
+
+use core::fmt::Write as _;
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::samples::Header;
+
+/// A borrowed view of one field's values (a scalar is a slice of length 1).
+#[derive(Debug, Clone, Copy)]
+pub enum Values<'a> {
+    /// IEEE-754 binary64.
+    F64(&'a [f64]),
+    /// Unsigned 64-bit integers.
+    U64(&'a [u64]),
+    /// Unsigned 32-bit integers.
+    U32(&'a [u32]),
+}
+
+impl Values<'_> {
+    /// Number of elements.
+    pub fn len(&self) -> usize {
+        match self {
+            Values::F64(v) => v.len(),
+            Values::U64(v) => v.len(),
+            Values::U32(v) => v.len(),
+        }
+    }
+    /// True when there are no elements (never for a contract field).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Size of one element in bytes.
+    pub fn elem_size(&self) -> usize {
+        match self {
+            Values::F64(_) | Values::U64(_) => 8,
+            Values::U32(_) => 4,
+        }
+    }
+    /// The element type's name in the layout table: `f64`, `u64` or `u32`.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Values::F64(_) => "f64",
+            Values::U64(_) => "u64",
+            Values::U32(_) => "u32",
+        }
+    }
+}
+
+/// One field of a sample: name, shape (`[]` scalar, `[n]` vector, `[r, c]` row-major
+/// matrix), unit or meaning, values.
+#[derive(Debug, Clone, Copy)]
+pub struct Field<'a> {
+    /// Field name, as in the Rust struct and the JSON.
+    pub name: &'static str,
+    /// Shape; the product of the dimensions is the element count (1 for a scalar).
+    pub shape: &'static [usize],
+    /// Unit or meaning, for the docs and the schema.
+    pub unit: &'static str,
+    /// The values.
+    pub values: Values<'a>,
+}
+
+/// A sample type of the contract. Implemented by every type in [`crate::samples`].
+pub trait Message: Copy + core::fmt::Debug + Default + ZeroCopySend + Send + 'static {
+    /// The iceoryx2 type name (identical to the `#[type_name]` attribute; checked by a test).
+    const TYPE_NAME: &'static str;
+    /// One line saying what the sample is.
+    const DOC: &'static str;
+    /// The header.
+    fn header(&self) -> &Header;
+    /// The header, mutable (the publisher stamps it).
+    fn header_mut(&mut self) -> &mut Header;
+    /// Calls `f` on every field in declaration order; the header's five fields come first.
+    fn visit(&self, f: &mut dyn FnMut(&Field<'_>));
+
+    /// Appends the sample's bytes, little-endian, fields in order, no padding beyond the
+    /// explicit `_pad` fields: on a little-endian machine identical to the in-memory bytes.
+    fn encode(&self, out: &mut Vec<u8>) {
+        self.visit(&mut |field| match field.values {
+            Values::F64(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            Values::U64(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            Values::U32(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+        });
+    }
+    /// The sample as one JSON object (the header's fields flattened to top-level keys,
+    /// matrices as arrays of rows). Non-finite floats become `null`. Appends to `out`.
+    fn write_json(&self, out: &mut String) {
+        out.push('{');
+        let mut first = true;
+        self.visit(&mut |field| {
+            if !first {
+                out.push(',');
+            }
+            first = false;
+            let _ = write!(out, "\"{}\":", field.name);
+            write_json_values(out, field.shape, field.values);
+        });
+        out.push('}');
+    }
+    /// The sample as one JSON object (see [`Message::write_json`]).
+    fn to_json(&self) -> String {
+        let mut s = String::with_capacity(1024);
+        self.write_json(&mut s);
+        s
+    }
+    /// The JSON Schema (draft 2020-12) of [`Message::to_json`]'s output; `title` is the type name.
+    fn schema_json() -> String {
+        let mut props = String::new();
+        let mut required = String::new();
+        Self::default().visit(&mut |field| {
+            if !props.is_empty() {
+                props.push(',');
+                required.push(',');
+            }
+            let _ = write!(props, "\"{}\":", field.name);
+            let scalar = match field.values {
+                Values::F64(_) => r#"{"type":["number","null"]}"#.to_string(),
+                Values::U64(_) | Values::U32(_) => r#"{"type":"integer","minimum":0}"#.to_string(),
+            };
+            let mut schema = scalar;
+            for &n in field.shape.iter().rev() {
+                schema = format!(r#"{{"type":"array","items":{schema},"minItems":{n},"maxItems":{n}}}"#);
+            }
+            let desc = json_escape(field.unit);
+            // Insert the description into the outermost object.
+            let schema = format!(r#"{{"description":"{desc}",{}"#, &schema[1..]);
+            props.push_str(&schema);
+            let _ = write!(required, "\"{}\"", field.name);
+        });
+        format!(
+            r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"{}","description":"{}","type":"object","properties":{{{props}}},"required":[{required}]}}"#,
+            Self::TYPE_NAME,
+            json_escape(Self::DOC)
+        )
+    }
+    /// The byte layout, computed from the field list (see [`FieldLayout`]).
+    fn layout() -> Vec<FieldLayout> {
+        let mut rows = Vec::new();
+        let mut offset = 0;
+        Self::default().visit(&mut |field| {
+            let size = field.values.len() * field.values.elem_size();
+            rows.push(FieldLayout {
+                name: field.name,
+                type_name: field.values.type_name(),
+                shape: field.shape,
+                offset,
+                size,
+                unit: field.unit,
+            });
+            offset += size;
+        });
+        rows
+    }
+    /// The layout as a Markdown table (the one in `bridge/README.md`).
+    fn layout_markdown() -> String {
+        let mut s = String::from("| offset | size | field | type | unit / meaning |\n|---:|---:|---|---|---|\n");
+        for r in Self::layout() {
+            let ty = match r.shape {
+                [] => r.type_name.to_string(),
+                [n] => format!("{}[{n}]", r.type_name),
+                [a, b] => format!("{}[{a}][{b}]", r.type_name),
+                _ => format!("{}{:?}", r.type_name, r.shape),
+            };
+            let _ = writeln!(s, "| {} | {} | `{}` | `{ty}` | {} |", r.offset, r.size, r.name, r.unit);
+        }
+        s
+    }
+}
+
+/// One row of a type's byte layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FieldLayout {
+    /// Field name.
+    pub name: &'static str,
+    /// Element type: `f64`, `u64` or `u32`.
+    pub type_name: &'static str,
+    /// Shape (see [`Field::shape`]).
+    pub shape: &'static [usize],
+    /// Byte offset from the start of the sample.
+    pub offset: usize,
+    /// Size in bytes.
+    pub size: usize,
+    /// Unit or meaning.
+    pub unit: &'static str,
+}
+
+fn write_json_values(out: &mut String, shape: &[usize], values: Values<'_>) {
+    fn elem(out: &mut String, values: Values<'_>, i: usize) {
+        let _ = match values {
+            Values::F64(v) if v[i].is_finite() => write!(out, "{:?}", v[i]),
+            Values::F64(_) => write!(out, "null"),
+            Values::U64(v) => write!(out, "{}", v[i]),
+            Values::U32(v) => write!(out, "{}", v[i]),
+        };
+    }
+    fn array(out: &mut String, shape: &[usize], values: Values<'_>, start: usize) {
+        match shape {
+            [] => elem(out, values, start),
+            [n, rest @ ..] => {
+                let stride: usize = rest.iter().product();
+                out.push('[');
+                for k in 0..*n {
+                    if k > 0 {
+                        out.push(',');
+                    }
+                    array(out, rest, values, start + k * stride);
+                }
+                out.push(']');
+            }
+        }
+    }
+    array(out, shape, values, 0);
+}
+
+fn json_escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(out, "\\u{:04x}", c as u32);
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
