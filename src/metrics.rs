@@ -1,0 +1,410 @@
+//! How a run is judged (issue 5, MODEL.md "What a run is judged by"): pure functions from a
+//! recorded series at the plant rate to the numbers in `metrics.json`.
+//!
+//! Definitions (sim time; "smoothed" = centred 1 s moving average, truncated at the ends):
+//! - *detected_at*: first time ≥ onset after which the most probable mode is the true mode
+//!   for ≥ 0.5 s without interruption (`None` if never);
+//! - *wrong_mode_fraction*: share of ticks whose most probable mode is not the true one,
+//!   leaving out the first second after each onset;
+//! - *cross-track error*: distance of the true position from the path polyline;
+//! - *recovery window*: from an onset until the smoothed cross-track error has stayed below
+//!   the threshold for 1 s (the window ends when that second is complete);
+//! - *rejoin offset*: path arc length between the points nearest the end-effector at onset
+//!   and at the end of its recovery window;
+//! - *speed*: rate of change of the arc-length coordinate `s` of the nearest path point,
+//!   smoothed — the 1 s centred average of `ds/dt`, i.e. `(s(t+½) − s(t−½)) / 1 s`;
+//! - cross-track, speed and healthy-cable tension statistics are taken outside recovery
+//!   windows, after a 2 s start-up and before path completion.
+
+use serde::{Deserialize, Serialize};
+
+/// A polyline path with arc-length projection.
+#[derive(Clone, Debug)]
+pub struct Polyline {
+    points: Vec<[f64; 2]>,
+    /// Arc length at each vertex.
+    cumulative: Vec<f64>,
+}
+
+impl Polyline {
+    /// From vertices (at least two, consecutive ones distinct: the scenario checks it).
+    pub fn new(points: &[[f64; 2]]) -> Self {
+        let mut cumulative = vec![0.0];
+        for w in points.windows(2) {
+            let d = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+            cumulative.push(cumulative.last().copied().unwrap_or(0.0) + d);
+        }
+        Self { points: points.to_vec(), cumulative }
+    }
+
+    /// Total length, m.
+    pub fn length(&self) -> f64 {
+        self.cumulative.last().copied().unwrap_or(0.0)
+    }
+
+    /// The vertices.
+    pub fn points(&self) -> &[[f64; 2]] {
+        &self.points
+    }
+
+    /// Nearest point: `(arc length s, distance)`.
+    pub fn project(&self, p: [f64; 2]) -> (f64, f64) {
+        let mut best = (0.0, f64::INFINITY);
+        for (i, w) in self.points.windows(2).enumerate() {
+            let (a, b) = (w[0], w[1]);
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let len2 = d[0] * d[0] + d[1] * d[1];
+            let u = (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
+            let c = [a[0] + u * d[0], a[1] + u * d[1]];
+            let dist = (p[0] - c[0]).hypot(p[1] - c[1]);
+            if dist < best.1 {
+                best = (self.cumulative[i] + u * len2.sqrt(), dist);
+            }
+        }
+        best
+    }
+}
+
+/// One tick of a run as the metrics see it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Tick {
+    /// Sim time, s.
+    pub t: f64,
+    /// True position, m.
+    pub pos: [f64; 2],
+    /// Estimated position, m.
+    pub est: [f64; 2],
+    /// Most probable mode (1..=7).
+    pub most_probable: u8,
+    /// True mode (1..=7).
+    pub true_mode: u8,
+    /// True tensions, N.
+    pub tension: [f64; 4],
+    /// Whether each cable has failed (onset passed).
+    pub failed: [bool; 4],
+    /// Whether the controller has reached the last waypoint.
+    pub path_done: bool,
+}
+
+/// A failure as judged.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FailureMetrics {
+    /// Cable letter.
+    pub cable: String,
+    /// Onset, s.
+    pub at_s: f64,
+    /// The working mode after this failure.
+    pub mode: u8,
+    /// See the module docs.
+    pub detected_at_s: Option<f64>,
+    /// `detected_at_s − at_s`.
+    pub detection_delay_s: Option<f64>,
+    /// Length of the recovery window, s.
+    pub recovery_time_s: Option<f64>,
+    /// See the module docs, m.
+    pub rejoin_offset_m: Option<f64>,
+    /// Largest raw cross-track error in the 5 s after onset, m.
+    pub post_failure_max_cross_track_m: f64,
+}
+
+/// The judged numbers of a run (`metrics.json`, without the run identification).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Judgement {
+    /// Per failure.
+    pub failures: Vec<FailureMetrics>,
+    /// See the module docs.
+    pub wrong_mode_fraction: f64,
+    /// RMS raw cross-track error (outside recovery windows), m.
+    pub cross_track_rms_m: f64,
+    /// Max raw cross-track error (outside recovery windows), m.
+    pub cross_track_max_m: f64,
+    /// Max smoothed cross-track error (outside recovery windows), m.
+    pub cross_track_smoothed_max_m: f64,
+    /// RMS of (speed − v_ref) (outside recovery windows), m/s.
+    pub speed_rms_error_mps: f64,
+    /// Least tension of a cable not failed (outside recovery windows), N.
+    pub min_tension_healthy_n: f64,
+    /// RMS of |estimated − true position| over the run, m.
+    pub estimation_rms_m: f64,
+    /// Last waypoint reached before the end.
+    pub path_completed: bool,
+    /// When the last waypoint was reached, s.
+    pub completion_time_s: Option<f64>,
+}
+
+/// A failure onset to judge: `(cable letter, onset, resulting mode)`.
+#[derive(Clone, Debug)]
+pub struct Onset {
+    /// Cable letter.
+    pub cable: char,
+    /// Onset time, s.
+    pub at_s: f64,
+    /// Working mode after it.
+    pub mode: u8,
+}
+
+/// Centred moving average over `window` seconds of a uniformly sampled series.
+pub fn moving_average(x: &[f64], dt: f64, window: f64) -> Vec<f64> {
+    let half = ((0.5 * window / dt).round() as usize).max(0);
+    let mut prefix = Vec::with_capacity(x.len() + 1);
+    prefix.push(0.0);
+    for v in x {
+        prefix.push(prefix.last().copied().unwrap_or(0.0) + v);
+    }
+    (0..x.len())
+        .map(|i| {
+            let lo = i.saturating_sub(half);
+            let hi = (i + half + 1).min(x.len());
+            (prefix[hi] - prefix[lo]) / (hi - lo) as f64
+        })
+        .collect()
+}
+
+/// Judge a run. `ticks` are uniformly spaced at `dt`.
+pub fn judge(ticks: &[Tick], dt: f64, path: &Polyline, onsets: &[Onset], v_ref: f64, threshold: f64) -> Judgement {
+    let n = ticks.len();
+    let proj: Vec<(f64, f64)> = ticks.iter().map(|k| path.project(k.pos)).collect();
+    let ct: Vec<f64> = proj.iter().map(|p| p.1).collect();
+    let s: Vec<f64> = proj.iter().map(|p| p.0).collect();
+    let ct_smooth = moving_average(&ct, dt, 1.0);
+    let idx = |t: f64| -> usize { (((t - ticks.first().map_or(0.0, |k| k.t)) / dt).round().max(0.0) as usize).min(n) };
+    let one_s = (1.0 / dt).round() as usize;
+
+    let mut in_recovery = vec![false; n];
+    let mut failures = Vec::new();
+    for o in onsets {
+        let i0 = idx(o.at_s);
+        // Detection: the first tick ≥ onset starting an uninterrupted ≥ 0.5 s run of the true mode.
+        let need = (0.5 / dt).round() as usize;
+        let mut detected = None;
+        let mut run_start = None;
+        for (i, k) in ticks.iter().enumerate().skip(i0) {
+            if k.most_probable == o.mode {
+                let st = *run_start.get_or_insert(i);
+                if i + 1 - st >= need {
+                    detected = Some(ticks[st].t);
+                    break;
+                }
+            } else {
+                run_start = None;
+            }
+        }
+        // Recovery: the smoothed error below threshold for 1 s.
+        let mut end = None;
+        let mut below = None;
+        for i in i0..n {
+            if ct_smooth[i] < threshold {
+                let st = *below.get_or_insert(i);
+                if i - st >= one_s {
+                    end = Some(i);
+                    break;
+                }
+            } else {
+                below = None;
+            }
+        }
+        let stop = end.unwrap_or(n);
+        for r in in_recovery.iter_mut().take(stop).skip(i0) {
+            *r = true;
+        }
+        let post_end = (i0 + 5 * one_s).min(n);
+        let post_max = ct[i0.min(n)..post_end].iter().cloned().fold(0.0, f64::max);
+        failures.push(FailureMetrics {
+            cable: o.cable.to_string(),
+            at_s: o.at_s,
+            mode: o.mode,
+            detected_at_s: detected,
+            detection_delay_s: detected.map(|d| d - o.at_s),
+            recovery_time_s: end.map(|e| ticks[e].t - o.at_s),
+            rejoin_offset_m: end.map(|e| (s[e] - s[i0.min(n - 1)]).abs()),
+            post_failure_max_cross_track_m: post_max,
+        });
+    }
+
+    // Wrong-mode share, leaving out the first second after each onset.
+    let mut counted = 0usize;
+    let mut wrong = 0usize;
+    for k in ticks {
+        if onsets.iter().any(|o| k.t >= o.at_s && k.t < o.at_s + 1.0) {
+            continue;
+        }
+        counted += 1;
+        if k.most_probable != k.true_mode {
+            wrong += 1;
+        }
+    }
+
+    let completion = ticks.iter().find(|k| k.path_done).map(|k| k.t);
+    let t0 = ticks.first().map_or(0.0, |k| k.t);
+    let speed_half = one_s / 2;
+    let mut sum2 = 0.0;
+    let mut max: f64 = 0.0;
+    let mut smax: f64 = 0.0;
+    let mut count = 0usize;
+    let mut speed_sum2 = 0.0;
+    let mut speed_count = 0usize;
+    let mut min_tension = f64::INFINITY;
+    for i in 0..n {
+        let k = &ticks[i];
+        if in_recovery[i] || k.t < t0 + 2.0 || completion.is_some_and(|c| k.t >= c) {
+            continue;
+        }
+        sum2 += ct[i] * ct[i];
+        max = max.max(ct[i]);
+        smax = smax.max(ct_smooth[i]);
+        count += 1;
+        if i >= speed_half && i + speed_half < n {
+            let speed = (s[i + speed_half] - s[i - speed_half]) / (ticks[i + speed_half].t - ticks[i - speed_half].t);
+            speed_sum2 += (speed - v_ref).powi(2);
+            speed_count += 1;
+        }
+        for c in 0..4 {
+            if !k.failed[c] {
+                min_tension = min_tension.min(k.tension[c]);
+            }
+        }
+    }
+    let est2: f64 = ticks.iter().map(|k| (k.est[0] - k.pos[0]).powi(2) + (k.est[1] - k.pos[1]).powi(2)).sum();
+
+    Judgement {
+        failures,
+        wrong_mode_fraction: if counted > 0 { wrong as f64 / counted as f64 } else { 0.0 },
+        cross_track_rms_m: if count > 0 { (sum2 / count as f64).sqrt() } else { 0.0 },
+        cross_track_max_m: max,
+        cross_track_smoothed_max_m: smax,
+        speed_rms_error_mps: if speed_count > 0 { (speed_sum2 / speed_count as f64).sqrt() } else { 0.0 },
+        min_tension_healthy_n: if min_tension.is_finite() { min_tension } else { 0.0 },
+        estimation_rms_m: if n > 0 { (est2 / n as f64).sqrt() } else { 0.0 },
+        path_completed: completion.is_some(),
+        completion_time_s: completion,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn straight() -> Polyline {
+        Polyline::new(&[[0.2, 0.4], [0.6, 0.4]])
+    }
+
+    fn ticks(n: usize, dt: f64, f: impl Fn(f64) -> Tick) -> Vec<Tick> {
+        (0..n).map(|i| f(i as f64 * dt)).collect()
+    }
+
+    fn base(t: f64, x: f64, y: f64) -> Tick {
+        Tick { t, pos: [x, y], est: [x, y], most_probable: 1, true_mode: 1, tension: [1.0; 4], ..Default::default() }
+    }
+
+    #[test]
+    fn projection_on_and_off_the_polyline() {
+        let p = Polyline::new(&[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]);
+        assert_eq!(p.length(), 2.0);
+        let (s, d) = p.project([0.5, 0.1]);
+        assert!((s - 0.5).abs() < 1e-15 && (d - 0.1).abs() < 1e-15);
+        let (s, d) = p.project([1.2, 0.5]);
+        assert!((s - 1.5).abs() < 1e-15 && (d - 0.2).abs() < 1e-15);
+        // Beyond the start the nearest point is the end point.
+        let (s, d) = p.project([-0.3, -0.4]);
+        assert!(s.abs() < 1e-15 && (d - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn constant_offset_gives_that_offset_as_rms_and_max() {
+        let dt = 1e-3;
+        let tk = ticks(10_000, dt, |t| base(t, 0.25 + 0.005 * t, 0.403));
+        let j = judge(&tk, dt, &straight(), &[], 0.005, 0.001);
+        assert!((j.cross_track_rms_m - 0.003).abs() < 1e-12);
+        assert!((j.cross_track_max_m - 0.003).abs() < 1e-12);
+        assert!((j.cross_track_smoothed_max_m - 0.003).abs() < 1e-12);
+        // Moving at exactly v_ref along the path: no speed error.
+        assert!(j.speed_rms_error_mps < 1e-9, "{}", j.speed_rms_error_mps);
+        assert_eq!(j.wrong_mode_fraction, 0.0);
+        assert_eq!(j.min_tension_healthy_n, 1.0);
+        assert!(!j.path_completed);
+    }
+
+    #[test]
+    fn speed_error_and_estimation_error_known_answers() {
+        let dt = 1e-3;
+        // Twice v_ref; estimate 2 mm off in x and y: |e| = 2√2 mm.
+        let tk = ticks(10_000, dt, |t| {
+            let mut k = base(t, 0.25 + 0.01 * t, 0.4);
+            k.est = [k.pos[0] + 0.002, k.pos[1] - 0.002];
+            k
+        });
+        let j = judge(&tk, dt, &straight(), &[], 0.005, 0.001);
+        assert!((j.speed_rms_error_mps - 0.005).abs() < 1e-9);
+        assert!((j.estimation_rms_m - 0.002 * 2f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn failure_detection_recovery_and_rejoin_known_answers() {
+        let dt = 1e-3;
+        let onset = 5.0;
+        // The IMM switches 0.2 s after onset, after one 0.1 s false start at +0.05 s;
+        // the end-effector jumps 20 mm off the path, decays linearly back within 2 s,
+        // and progress along the path stops while off it.
+        let tk = ticks(20_000, dt, |t| {
+            let (mut x, mut y) = (0.25 + 0.005 * t.min(onset), 0.4);
+            if t >= onset {
+                let e = (0.02 * (1.0 - (t - onset) / 2.0)).max(0.0);
+                y += e;
+                x += 0.005 * (t - onset - 2.0).max(0.0);
+            }
+            let mut k = base(t, x, y);
+            if t >= onset {
+                k.true_mode = 2;
+                k.failed[0] = true;
+                k.tension[0] = 0.0;
+                let false_start = (onset + 0.05..onset + 0.15).contains(&t);
+                k.most_probable = if t >= onset + 0.2 || false_start { 2 } else { 1 };
+            }
+            k.path_done = t >= 19.0;
+            k
+        });
+        let onsets = [Onset { cable: 'A', at_s: onset, mode: 2 }];
+        let j = judge(&tk, dt, &straight(), &onsets, 0.005, 0.001);
+        let f = &j.failures[0];
+        assert!((f.detection_delay_s.unwrap() - 0.2).abs() < 1.5e-3, "{:?}", f.detection_delay_s);
+        assert!((f.post_failure_max_cross_track_m - 0.02).abs() < 1e-9);
+        // The smoothed error drops below 1 mm shortly before the raw one reaches 0 at +2 s
+        // (the centred average looks ahead): +1.9 s, then 1 s more.
+        let rec = f.recovery_time_s.unwrap();
+        assert!(rec > 2.7 && rec < 3.1, "{rec}");
+        // Progress resumed at +2 s at v_ref, so the rejoin offset is v_ref × (rec − 2).
+        assert!((f.rejoin_offset_m.unwrap() - 0.005 * (rec - 2.0)).abs() < 1e-4, "{:?}", f.rejoin_offset_m);
+        // Wrong modes: the IMM lagged only inside the first second after onset: none counted.
+        assert_eq!(j.wrong_mode_fraction, 0.0);
+        // Outside the recovery window the robot is on the path: the jump is not counted.
+        assert!(j.cross_track_max_m < 1e-12);
+        // The failed cable's zero tension is not counted.
+        assert_eq!(j.min_tension_healthy_n, 1.0);
+        assert!(j.path_completed);
+        assert!((j.completion_time_s.unwrap() - 19.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn wrong_mode_fraction_counts_ticks_outside_the_first_second() {
+        let dt = 1e-3;
+        let tk = ticks(10_000, dt, |t| {
+            let mut k = base(t, 0.3, 0.4);
+            // Wrong for 0.5 s out of 10.
+            if (3.0..3.5).contains(&t) {
+                k.most_probable = 4;
+            }
+            k
+        });
+        let j = judge(&tk, dt, &straight(), &[], 0.005, 0.001);
+        assert!((j.wrong_mode_fraction - 0.05).abs() < 2e-4, "{}", j.wrong_mode_fraction);
+    }
+
+    #[test]
+    fn moving_average_is_centred_and_truncated() {
+        let x: Vec<f64> = (0..11).map(|i| i as f64).collect();
+        let m = moving_average(&x, 0.1, 0.4); // half-window 2 samples
+        assert_eq!(m[5], 5.0);
+        assert_eq!(m[0], 1.0); // mean of 0, 1, 2
+        assert_eq!(m[10], 9.0); // mean of 8, 9, 10
+    }
+}

@@ -1,0 +1,522 @@
+//! Scenario files: TOML in, a validated [`Scenario`] out, before anything runs.
+//!
+//! Loading happens in three passes, each with errors that name the key and its line:
+//! 1. TOML syntax, unknown keys and wrong types (serde with `deny_unknown_fields`; the
+//!    `toml` crate reports line and column);
+//! 2. ranges and consistency ([`ParamError`]s from every crate's `validate`, plus the
+//!    cross-section checks here: rates divide the plant rate, the path lies inside the
+//!    frame, failures lie inside the run, no cable fails twice, the failed set is a
+//!    working mode);
+//! 3. the key path of each range error is looked up in the parsed document for its line.
+//!
+//! `--set key=value` overrides are applied to the document before pass 1, so a sweep
+//! changes a seed or the noise scale without editing files.
+
+use std::fmt;
+use std::path::Path;
+
+use rcdpr_controller::ControllerConfig;
+use rcdpr_estimator::EstimatorConfig;
+use rcdpr_plant::{
+    Body, Cable, CableSet, Failure, Geometry, Mode, NoiseParams, ParamError, PlantParams, Robot, SliderParams,
+    WinchParams,
+};
+use serde::{Deserialize, Serialize};
+
+/// How time advances in a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockKind {
+    /// Deterministic sim time, as fast as the slowest stage allows.
+    Lockstep,
+    /// Wall-clock paced at `speed` × real time.
+    Realtime,
+}
+
+impl fmt::Display for ClockKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ClockKind::Lockstep => "lockstep",
+            ClockKind::Realtime => "realtime",
+        })
+    }
+}
+
+/// `[run]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// Seed of every noise generator (each process derives its own stream from it).
+    pub seed: u64,
+    /// Clock kind.
+    #[serde(default = "default_clock")]
+    pub clock: ClockKind,
+    /// Real-time factor for `clock = "realtime"`.
+    #[serde(default = "one")]
+    pub speed: f64,
+}
+
+fn default_clock() -> ClockKind {
+    ClockKind::Lockstep
+}
+fn one() -> f64 {
+    1.0
+}
+
+/// `[rates]`, Hz (§6.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RatesSection {
+    /// Plant integration and measurement rate.
+    pub plant_hz: f64,
+    /// Estimator rate.
+    pub estimator_hz: f64,
+    /// LQR (command) rate.
+    pub lqr_hz: f64,
+    /// Feedforward (planning) rate.
+    pub ff_hz: f64,
+}
+
+impl Default for RatesSection {
+    fn default() -> Self {
+        Self { plant_hz: 1000.0, estimator_hz: 1000.0, lqr_hz: 50.0, ff_hz: 2.0 }
+    }
+}
+
+impl RatesSection {
+    /// Plant ticks per period of a stage running at `hz` (exact: validated to divide).
+    pub fn ticks_per(&self, hz: f64) -> u64 {
+        (self.plant_hz / hz).round() as u64
+    }
+    /// Plant period, s.
+    pub fn plant_dt(&self) -> f64 {
+        1.0 / self.plant_hz
+    }
+}
+
+/// `[path]` (§5.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathSection {
+    /// Polyline vertices, m.
+    pub points: Vec<[f64; 2]>,
+    /// Waypoint spacing (constant arc length, eq. 16), m.
+    pub spacing_m: f64,
+    /// Reference speed `v_ref`, m/s (§6.2: 5 mm/s).
+    #[serde(default = "default_speed")]
+    pub speed_mps: f64,
+}
+
+fn default_speed() -> f64 {
+    0.005
+}
+
+/// One `[[failure]]` entry as written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FailureEntry {
+    /// "A" | "B" | "C" | "D".
+    pub cable: String,
+    /// Onset, s.
+    pub at_s: f64,
+    /// Stiffness ramp, s (default `[model] failure_ramp_s`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ramp_s: Option<f64>,
+}
+
+/// `[model]`: the robot and plant parameters (MODEL.md, Table 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSection {
+    /// Multiplies every noise standard deviation: 0 = no noise, 1 = Table 1.
+    #[serde(default = "one")]
+    pub noise_scale: f64,
+    /// Default stiffness ramp of a failure `Δt_f`, s (Table 1: 0.1 s).
+    #[serde(default = "default_ramp")]
+    pub failure_ramp_s: f64,
+    /// Frame, rails and end-effector.
+    #[serde(default)]
+    pub geometry: Geometry,
+    /// Mass, cable constant, damping.
+    #[serde(default)]
+    pub body: Body,
+    /// Slider dynamics, eq. (1).
+    #[serde(default)]
+    pub slider: SliderParams,
+    /// Winch dynamics, eq. (2).
+    #[serde(default)]
+    pub winch: WinchParams,
+    /// Noise, Table 1.
+    #[serde(default)]
+    pub noise: NoiseParams,
+}
+
+fn default_ramp() -> f64 {
+    0.1
+}
+
+impl Default for ModelSection {
+    fn default() -> Self {
+        Self {
+            noise_scale: 1.0,
+            failure_ramp_s: default_ramp(),
+            geometry: Geometry::default(),
+            body: Body::default(),
+            slider: SliderParams::default(),
+            winch: WinchParams::default(),
+            noise: NoiseParams::default(),
+        }
+    }
+}
+
+/// `[metrics]`: how a run is judged.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsSection {
+    /// A recovery window ends when the smoothed cross-track error has stayed below this
+    /// for 1 s, m.
+    pub recovery_threshold_m: f64,
+}
+
+impl Default for MetricsSection {
+    fn default() -> Self {
+        Self { recovery_threshold_m: 0.001 }
+    }
+}
+
+/// The file as written (after overrides), before cross-checks.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// `[run]`.
+    pub run: RunSection,
+    /// `[rates]`.
+    #[serde(default)]
+    pub rates: RatesSection,
+    /// `[path]`.
+    pub path: PathSection,
+    /// `[[failure]]`.
+    #[serde(default)]
+    pub failure: Vec<FailureEntry>,
+    /// `[controller]`.
+    #[serde(default)]
+    pub controller: ControllerConfig,
+    /// `[estimator]`.
+    #[serde(default)]
+    pub estimator: EstimatorConfig,
+    /// `[model]`.
+    #[serde(default)]
+    pub model: ModelSection,
+    /// `[metrics]`.
+    #[serde(default)]
+    pub metrics: MetricsSection,
+}
+
+/// A validated scenario: everything a run needs, every value in range.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// Name (the file stem).
+    pub name: String,
+    /// The resolved file, with defaults filled in.
+    pub file: ScenarioFile,
+    /// Failures in onset order, cables parsed.
+    pub failures: Vec<Failure>,
+}
+
+impl Scenario {
+    /// The shared robot model.
+    pub fn robot(&self) -> Robot {
+        Robot { geometry: self.file.model.geometry.clone(), body: self.file.model.body.clone() }
+    }
+    /// The plant parameters.
+    pub fn plant_params(&self) -> PlantParams {
+        let m = &self.file.model;
+        PlantParams {
+            slider: m.slider.clone(),
+            winch: m.winch.clone(),
+            noise: m.noise.clone(),
+            noise_scale: m.noise_scale,
+            failures: self.failures.clone(),
+        }
+    }
+    /// The true working mode at time `t` (the failures with onset ≤ t).
+    pub fn true_mode(&self, t: f64) -> Mode {
+        let failed = self.failures.iter().filter(|f| f.at_s <= t).fold(CableSet::EMPTY, |s, f| s.with(f.cable));
+        Mode::from_failed(failed).unwrap_or(Mode::ALL[0])
+    }
+    /// The resolved configuration as TOML (defaults filled in).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&self.file).unwrap_or_else(|e| format!("# cannot print the configuration: {e}\n"))
+    }
+}
+
+/// Why a scenario was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario {path}: {source}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A `--set` override is malformed.
+    #[error("bad override `{0}`: expected key=value with a dotted key, e.g. run.seed=3")]
+    Override(String),
+    /// TOML syntax, an unknown key or a wrong type.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message (with line and column).
+        message: String,
+    },
+    /// Values out of range or inconsistent.
+    #[error("{path}: invalid scenario:\n{}", .errors.iter().map(|e| format!("  - {e}")).collect::<Vec<_>>().join("\n"))]
+    Invalid {
+        /// The file.
+        path: String,
+        /// Each problem, with its line.
+        errors: Vec<LocatedError>,
+    },
+}
+
+/// A [`ParamError`] with the line of the key in the file, where it is written there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocatedError {
+    /// The error.
+    pub error: ParamError,
+    /// 1-based line of the key, if the key appears in the file.
+    pub line: Option<usize>,
+}
+
+impl fmt::Display for LocatedError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line {
+            Some(l) => write!(f, "line {l}: {}", self.error),
+            None => write!(f, "{} (default value)", self.error),
+        }
+    }
+}
+
+/// Load, override and validate a scenario file.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| ScenarioError::Io { path: path.display().to_string(), source })?;
+    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scenario".into());
+    parse(&text, &path.display().to_string(), &name, overrides)
+}
+
+/// Parse, override and validate scenario text; `origin` names it in messages.
+pub fn parse(text: &str, origin: &str, name: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    let text = apply_overrides(text, origin, overrides)?;
+    let file: ScenarioFile =
+        toml::from_str(&text).map_err(|e| ScenarioError::Parse { path: origin.to_string(), message: e.to_string() })?;
+    let (failures, errors) = validate(&file);
+    if !errors.is_empty() {
+        let doc = toml_edit::Document::parse(text.as_str()).ok();
+        let errors = errors
+            .into_iter()
+            .map(|error| {
+                let line = doc.as_ref().and_then(|d| line_of(d, &text, &error.key));
+                LocatedError { error, line }
+            })
+            .collect();
+        return Err(ScenarioError::Invalid { path: origin.to_string(), errors });
+    }
+    Ok(Scenario { name: name.to_string(), file, failures })
+}
+
+fn apply_overrides(text: &str, origin: &str, overrides: &[String]) -> Result<String, ScenarioError> {
+    if overrides.is_empty() {
+        return Ok(text.to_string());
+    }
+    let mut doc: toml_edit::DocumentMut =
+        text.parse().map_err(|e: toml_edit::TomlError| ScenarioError::Parse { path: origin.into(), message: e.to_string() })?;
+    for o in overrides {
+        let (key, value) = o.split_once('=').ok_or_else(|| ScenarioError::Override(o.clone()))?;
+        let parts: Vec<&str> = key.trim().split('.').collect();
+        if parts.iter().any(|p| p.is_empty()) {
+            return Err(ScenarioError::Override(o.clone()));
+        }
+        let value: toml_edit::Value = value.trim().parse().or_else(|_| {
+            // A bare word is a string: `run.clock=realtime`.
+            format!("\"{}\"", value.trim()).parse()
+        })
+        .map_err(|_| ScenarioError::Override(o.clone()))?;
+        let mut table = doc.as_table_mut();
+        for p in &parts[..parts.len() - 1] {
+            let entry = table.entry(p).or_insert(toml_edit::Item::Table(toml_edit::Table::new()));
+            table = entry.as_table_mut().ok_or_else(|| ScenarioError::Override(o.clone()))?;
+        }
+        table.insert(parts[parts.len() - 1], toml_edit::Item::Value(value));
+    }
+    Ok(doc.to_string())
+}
+
+/// Cross-section checks plus every crate's own range checks.
+fn validate(file: &ScenarioFile) -> (Vec<Failure>, Vec<ParamError>) {
+    let mut errs = Vec::new();
+    let run = &file.run;
+    ParamError::positive(&mut errs, "run", "duration_s", run.duration_s);
+    ParamError::positive(&mut errs, "run", "speed", run.speed);
+
+    let r = &file.rates;
+    ParamError::positive(&mut errs, "rates", "plant_hz", r.plant_hz);
+    for (name, hz) in [("estimator_hz", r.estimator_hz), ("lqr_hz", r.lqr_hz), ("ff_hz", r.ff_hz)] {
+        if !(hz.is_finite() && hz > 0.0) {
+            errs.push(ParamError::new(format!("rates.{name}"), hz, "a rate > 0 Hz".into()));
+        } else if r.plant_hz > 0.0 {
+            let ratio = r.plant_hz / hz;
+            if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-9 {
+                errs.push(ParamError::new(
+                    format!("rates.{name}"),
+                    hz,
+                    format!("a rate that divides plant_hz = {} (an integer number of plant ticks)", r.plant_hz),
+                ));
+            }
+        }
+    }
+    if r.lqr_hz > 0.0 && r.ff_hz > r.lqr_hz {
+        errs.push(ParamError::new("rates.ff_hz".into(), r.ff_hz, format!("at most lqr_hz = {}", r.lqr_hz)));
+    }
+
+    let m = &file.model;
+    ParamError::non_negative(&mut errs, "model", "noise_scale", m.noise_scale);
+    ParamError::non_negative(&mut errs, "model", "failure_ramp_s", m.failure_ramp_s);
+    m.geometry.validate("model.geometry", &mut errs);
+    m.body.validate("model.body", &mut errs);
+    m.slider.validate("model.slider", &mut errs);
+    m.winch.validate("model.winch", &mut errs);
+    m.noise.validate("model.noise", &mut errs);
+    file.controller.validate("controller", &mut errs);
+    file.estimator.validate("estimator", &mut errs);
+    ParamError::positive(&mut errs, "metrics", "recovery_threshold_m", file.metrics.recovery_threshold_m);
+
+    let p = &file.path;
+    ParamError::positive(&mut errs, "path", "spacing_m", p.spacing_m);
+    ParamError::positive(&mut errs, "path", "speed_mps", p.speed_mps);
+    if p.points.len() < 2 {
+        errs.push(ParamError::new("path.points".into(), p.points.len(), "at least 2 points".into()));
+    }
+    let side = m.geometry.frame_side_m;
+    let margin = 0.5 * m.geometry.ee_width_m.hypot(m.geometry.ee_height_m);
+    let mut length = 0.0;
+    for (i, q) in p.points.iter().enumerate() {
+        let inside = q.iter().all(|c| c.is_finite() && *c >= margin && *c <= side - margin);
+        if !inside {
+            errs.push(ParamError::new(
+                format!("path.points[{i}]"),
+                format!("[{}, {}]", q[0], q[1]),
+                format!("a point inside the frame, {margin:.3} m clear of its sides (0..{side} m)"),
+            ));
+        }
+        if i > 0 {
+            let d = (q[0] - p.points[i - 1][0]).hypot(q[1] - p.points[i - 1][1]);
+            if d == 0.0 {
+                errs.push(ParamError::new(format!("path.points[{i}]"), "a repeated point", "distinct consecutive points".into()));
+            }
+            length += d;
+        }
+    }
+    if p.spacing_m > 0.0 && length > 0.0 && p.spacing_m > length {
+        errs.push(ParamError::new("path.spacing_m".into(), p.spacing_m, format!("at most the path length {length:.4} m")));
+    }
+
+    let mut failures = Vec::new();
+    let mut failed = CableSet::EMPTY;
+    for (i, f) in file.failure.iter().enumerate() {
+        let cable = Cable::parse(&f.cable);
+        if cable.is_none() {
+            errs.push(ParamError::new(format!("failure[{i}].cable"), format!("\"{}\"", f.cable), "one of \"A\", \"B\", \"C\", \"D\"".into()));
+        }
+        if !(f.at_s.is_finite() && f.at_s > 0.0 && f.at_s < run.duration_s) {
+            errs.push(ParamError::new(
+                format!("failure[{i}].at_s"),
+                f.at_s,
+                format!("a time inside the run, 0 < at_s < run.duration_s = {}", run.duration_s),
+            ));
+        }
+        let ramp = f.ramp_s.unwrap_or(m.failure_ramp_s);
+        if !(ramp.is_finite() && ramp >= 0.0) {
+            errs.push(ParamError::new(format!("failure[{i}].ramp_s"), ramp, "a finite number ≥ 0".into()));
+        }
+        let Some(cable) = cable else { continue };
+        if failed.contains(cable) {
+            errs.push(ParamError::new(format!("failure[{i}].cable"), format!("\"{}\"", f.cable), "a cable that has not failed already (each cable fails at most once)".into()));
+        }
+        failed = failed.with(cable);
+        failures.push(Failure { cable, at_s: f.at_s, ramp_s: ramp });
+    }
+    if Mode::from_failed(failed).is_none() {
+        errs.push(ParamError::new(
+            "failure".into(),
+            failed.iter().map(|c| c.letter().to_string()).collect::<Vec<_>>().join("+"),
+            "failures that leave a working mode (none, one cable, A+C or B+D; MODEL.md)".into(),
+        ));
+    }
+    failures.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+    (failures, errs)
+}
+
+/// A place in the parsed document while following a key path.
+#[derive(Clone, Copy)]
+enum Node<'a> {
+    Table(&'a toml_edit::Table),
+    Item(&'a toml_edit::Item),
+    Value(&'a toml_edit::Value),
+}
+
+impl<'a> Node<'a> {
+    fn span(self) -> Option<std::ops::Range<usize>> {
+        match self {
+            Node::Table(t) => t.span(),
+            Node::Item(i) => i.span(),
+            Node::Value(v) => v.span(),
+        }
+    }
+    fn child(self, name: &str) -> Option<Node<'a>> {
+        match self {
+            Node::Table(t) => t.get(name).map(Node::Item),
+            Node::Item(toml_edit::Item::Table(t)) => t.get(name).map(Node::Item),
+            Node::Item(toml_edit::Item::Value(v)) | Node::Value(v) => v.as_inline_table()?.get(name).map(Node::Value),
+            Node::Item(_) => None,
+        }
+    }
+    fn index(self, ix: usize) -> Option<Node<'a>> {
+        match self {
+            Node::Item(toml_edit::Item::ArrayOfTables(a)) => a.get(ix).map(Node::Table),
+            Node::Item(toml_edit::Item::Value(v)) | Node::Value(v) => v.as_array()?.get(ix).map(Node::Value),
+            _ => None,
+        }
+    }
+}
+
+/// The 1-based line of a dotted key path (`a.b[2].c`) in the parsed document: the deepest
+/// part of the path that is written in the file.
+fn line_of(doc: &toml_edit::Document<&str>, text: &str, key: &str) -> Option<usize> {
+    let mut node = Node::Table(doc.as_table());
+    let mut best = None;
+    for part in key.split('.') {
+        let (name, index) = match part.split_once('[') {
+            Some((nm, rest)) => (nm, rest.trim_end_matches(']').parse::<usize>().ok()),
+            None => (part, None),
+        };
+        let Some(next) = node.child(name) else { break };
+        node = next;
+        best = node.span().or(best);
+        if let Some(ix) = index {
+            let Some(next) = node.index(ix) else { break };
+            node = next;
+            best = node.span().or(best);
+        }
+    }
+    best.map(|s| line_at(text, s))
+}
+
+fn line_at(text: &str, span: std::ops::Range<usize>) -> usize {
+    text[..span.start.min(text.len())].bytes().filter(|b| *b == b'\n').count() + 1
+}

@@ -1,0 +1,132 @@
+//! Scenario loading: the shipped scenarios are valid; each kind of bad input is refused
+//! before anything runs, with a message naming the key (and its line), and `rcdpr
+//! validate` maps that to exit code 2 without a panic.
+
+use std::process::Command;
+
+use rcdpr::scenario::{self, ScenarioError};
+
+const PAPER: &str = include_str!("../scenarios/paper.toml");
+
+fn with(from: &str, to: &str) -> String {
+    assert!(PAPER.contains(from), "test fixture: `{from}` not in paper.toml");
+    PAPER.replacen(from, to, 1)
+}
+
+fn refused(text: &str) -> String {
+    match scenario::parse(text, "test.toml", "test", &[]) {
+        Ok(_) => panic!("accepted a bad scenario"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn shipped_scenarios_are_valid() {
+    for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            scenario::load(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        }
+    }
+    let s = scenario::parse(PAPER, "paper.toml", "paper", &[]).unwrap();
+    assert_eq!(s.failures.len(), 2);
+    assert_eq!(s.true_mode(0.0).number(), 1);
+    assert_eq!(s.true_mode(50.0).number(), 2);
+    assert_eq!(s.true_mode(100.0).number(), 6);
+    // The resolved configuration parses back to the same scenario.
+    let again = scenario::parse(&s.to_toml(), "resolved", "paper", &[]).unwrap();
+    assert_eq!(again.file, s.file);
+}
+
+#[test]
+fn misspelt_key_is_named_with_its_line() {
+    let msg = refused(&with("k0_n = 5.0", "k0n = 5.0"));
+    assert!(msg.contains("unknown field `k0n`"), "{msg}");
+    assert!(msg.contains("line 91"), "{msg}");
+}
+
+#[test]
+fn unknown_cable_is_named() {
+    let msg = refused(&with("cable = \"C\"", "cable = \"E\""));
+    assert!(msg.contains("failure[1].cable") && msg.contains("\"E\""), "{msg}");
+}
+
+#[test]
+fn negative_rate_is_named() {
+    let msg = refused(&with("lqr_hz = 50.0", "lqr_hz = -50.0"));
+    assert!(msg.contains("rates.lqr_hz") && msg.contains("-50") && msg.contains("line 18"), "{msg}");
+}
+
+#[test]
+fn rate_must_divide_the_plant_rate() {
+    let msg = refused(&with("lqr_hz = 50.0", "lqr_hz = 300.0"));
+    assert!(msg.contains("rates.lqr_hz") && msg.contains("divides plant_hz"), "{msg}");
+}
+
+#[test]
+fn failure_after_the_end_of_the_run_is_named() {
+    let msg = refused(&with("at_s = 80.0", "at_s = 180.0"));
+    assert!(msg.contains("failure[1].at_s") && msg.contains("180"), "{msg}");
+}
+
+#[test]
+fn a_cable_cannot_fail_twice_and_the_result_must_be_a_working_mode() {
+    let msg = refused(&with("cable = \"C\"", "cable = \"A\""));
+    assert!(msg.contains("failure[1].cable") && msg.contains("fails at most once"), "{msg}");
+    let msg = refused(&with("cable = \"C\"", "cable = \"B\""));
+    assert!(msg.contains("A+B") && msg.contains("working mode"), "{msg}");
+}
+
+#[test]
+fn path_outside_the_frame_is_named() {
+    let msg = refused(&with("[0.2500, 0.4300]", "[0.9, 0.43]"));
+    assert!(msg.contains("path.points[0]"), "{msg}");
+}
+
+#[test]
+fn out_of_range_model_parameter_is_named_with_its_line() {
+    let msg = refused(&with("mass_kg = 0.5", "mass_kg = -0.5"));
+    assert!(msg.contains("model.body.mass_kg") && msg.contains("line 90"), "{msg}");
+}
+
+#[test]
+fn overrides_are_applied_before_validation() {
+    let s = scenario::parse(PAPER, "p", "p", &["run.seed=42".into(), "model.noise_scale=0".into()]).unwrap();
+    assert_eq!(s.file.run.seed, 42);
+    assert_eq!(s.file.model.noise_scale, 0.0);
+    let e = scenario::parse(PAPER, "p", "p", &["run.seed".into()]).unwrap_err();
+    assert!(matches!(e, ScenarioError::Override(_)));
+    let msg = scenario::parse(PAPER, "p", "p", &["rates.ff_hz=-1".into()]).unwrap_err().to_string();
+    assert!(msg.contains("rates.ff_hz"), "{msg}");
+}
+
+#[test]
+fn validate_command_exit_codes() {
+    let exe = env!("CARGO_BIN_EXE_rcdpr");
+    let ok = Command::new(exe).args(["validate", "scenarios/paper.toml"]).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    assert_eq!(ok.status.code(), Some(0), "{}", String::from_utf8_lossy(&ok.stderr));
+    let out = String::from_utf8_lossy(&ok.stdout);
+    assert!(out.contains("[model.slider]") && out.contains("noise_scale"), "{out}");
+
+    let dir = std::env::temp_dir().join(format!("rcdpr-validate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (i, (from, to, key)) in [
+        ("k0_n = 5.0", "k0n = 5.0", "k0n"),
+        ("cable = \"C\"", "cable = \"E\"", "failure[1].cable"),
+        ("lqr_hz = 50.0", "lqr_hz = -50.0", "rates.lqr_hz"),
+        ("at_s = 80.0", "at_s = 180.0", "failure[1].at_s"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let path = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&path, with(from, to)).unwrap();
+        let out = Command::new(exe).arg("validate").arg(&path).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(key), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    let missing = Command::new(exe).args(["validate", "/nonexistent/x.toml"]).output().unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+}
