@@ -11,24 +11,42 @@
 //!   it, otherwise every mode's velocity lags and the likelihoods lose their contrast.
 //! - **R** is Table 1, `1e-5 I3` (σ ≈ 3.2 mm, 3.2 mrad).
 //! - **Markov matrix** `a_ij` = P(mode j at k | mode i at k−1) (Bar-Shalom; rows sum to
-//!   1). The 2022 setup used 0.70 / 0.05, which at 1 kHz lets the weights hop to a
-//!   wrong mode on a single unlucky measurement. We keep its shape (symmetric, uniform
-//!   off-diagonal: any mode can be left again, so a wrong choice is abandoned — §7) and
-//!   make it stickier: see [`DEFAULT_MARKOV_STAY`].
-//! - **Probability floor**: every weight is kept ≥ `prob_floor` (then renormalised), so a
-//!   mode whose likelihood was crushed for a while can still take over within a few
-//!   steps once the data favour it.
+//!   1). We keep the 2022 setup's shape (symmetric, uniform off-diagonal: any mode can be
+//!   left again, so a wrongly chosen mode is abandoned — §7) but not its 0.70 / 0.05,
+//!   which at 1 kHz is far too loose. Why: with the Euler model of eq. (11) the modes
+//!   differ only in their predicted *velocity*, which reaches the measured pose a step
+//!   later, so a mode gathers evidence only while it keeps its own history, and the
+//!   per-step log-likelihood ratio between two models is a Gaussian shift whose mean
+//!   (`b²/2R`) equals half its variance: a wrong mode's weight makes excursions of `D`
+//!   nats above its floor with probability ≈ `e^{−D}`. The depth `D` is set by the
+//!   Markov inflow `(1 − a_ii)/6` a wrong mode receives every step. Measured (sweep in
+//!   `examples/tune_detection.rs`): stay 0.97 → a wrong mode most probable ≈1.5 % of the
+//!   healthy time, detections beyond 1 s; 0.999 → a few false steps per 10 s, slow
+//!   second detections in the pairs (near the two-cable equilibrium the modes differ
+//!   mainly in stiffness); 0.9999 → a few false steps in 2 of 20 seeds, one 0.46 s
+//!   detection; 0.99999 → clean over 20 seeds, detection 0.06–0.19 s; 0.999999 →
+//!   likewise. Default 0.99999 ([`DEFAULT_MARKOV_STAY`]). A real failure gives ≈1 nat
+//!   per step once the wrong model's bias has built up (≈1/ω ≈ 60 ms, the filter
+//!   bandwidth), so the deeper well costs little delay.
+//! - **Probability floor** ([`DEFAULT_PROB_FLOOR`] = 1e-8): every weight is kept ≥ the
+//!   floor, then renormalised. It lies below the inflow (1.7e-6 per step), so with the
+//!   default matrix it only binds when a likelihood crushes a mode; it guarantees that a
+//!   user matrix with zero entries still lets every mode come back. A floor above the
+//!   inflow makes the well shallower (at stay 0.99999, floor 1e-4 gave a false step
+//!   in 8 × 10 s) and keeps wrong modes' own (biased) history alive.
+//! - **Initial covariance**: the measurement variance on the pose, `(15 mm/s)²` on the
+//!   velocities: the filter starts from the first measured pose at zero velocity.
 
 use serde::{Deserialize, Serialize};
 
 use rcdpr_plant::{N_MODES, ParamError};
 
 /// Default probability of staying in the same mode for one 1 ms step; the rest is split
-/// evenly over the six other modes. Tuned (see the module docs and the detection test).
-pub const DEFAULT_MARKOV_STAY: f64 = 0.97;
+/// evenly over the six other modes. Tuned (module docs; `tests/detection.rs`).
+pub const DEFAULT_MARKOV_STAY: f64 = 0.99999;
 
 /// Default probability floor of each mode weight.
-pub const DEFAULT_PROB_FLOOR: f64 = 1e-6;
+pub const DEFAULT_PROB_FLOOR: f64 = 1e-8;
 
 /// Estimator configuration (§4.2, Table 1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -36,7 +54,8 @@ pub const DEFAULT_PROB_FLOOR: f64 = 1e-6;
 pub struct EstimatorConfig {
     /// Markov transition matrix, `markov[i][j]` = `a_ij` = P(mode j+1 at k | mode i+1 at
     /// k−1) (Bar-Shalom's convention, rows sum to 1). Default: [`DEFAULT_MARKOV_STAY`] on
-    /// the diagonal, the rest spread evenly (tuned; the 2022 setup used 0.70 / 0.05).
+    /// the diagonal, the rest spread evenly (tuned, see the module docs; the 2022 setup used
+    /// 0.70 / 0.05).
     pub markov: [[f64; N_MODES]; N_MODES],
     /// Initial mode weights `w_0` (sum 1). Default: certain of mode 1 (no failure) up to
     /// the probability floor.

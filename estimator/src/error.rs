@@ -21,7 +21,9 @@ pub enum EstimatorError {
     },
     /// A measured joint `q̃'` is NaN or infinite, or a payout is not positive (the
     /// free-length stiffness `k0 / l_c` needs `l_c > 0`).
-    #[error("measured joint {index} (0..4 sliders l_s, 4..8 payouts l_c) is {value}: expected a finite number (payouts > 0)")]
+    #[error(
+        "measured joint {index} (0..4 sliders l_s, 4..8 payouts l_c) is {value}: expected a finite number (payouts > 0)"
+    )]
     BadJoints {
         /// Index into `[l_s, l_c]`.
         index: usize,

@@ -57,6 +57,8 @@ pub struct Imm<B, const K: usize> {
     /// Last step's log-likelihoods `ln p(ỹ | x̂⁻ʲ)` and predicted probabilities `c̄_j`.
     log_lik: [f64; K],
     cbar: [f64; K],
+    /// Last step's innovations `e⁻ʲ = ỹ − H x̂⁻ʲ` (eq. 13).
+    innov: [Vector3; K],
 }
 
 impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
@@ -64,13 +66,7 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
     ///
     /// Checks that `x0` is finite, `p0` positive definite and `mu0` a probability vector
     /// (the parameters themselves are validated by the configuration layer).
-    pub fn new(
-        bank: B,
-        params: ImmParams<K>,
-        x0: Vector6,
-        p0: Matrix6,
-        mu0: [f64; K],
-    ) -> Result<Self, EstimatorError> {
+    pub fn new(bank: B, params: ImmParams<K>, x0: Vector6, p0: Matrix6, mu0: [f64; K]) -> Result<Self, EstimatorError> {
         let mut imm = Self {
             bank,
             params,
@@ -81,6 +77,7 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
             p_comb: p0,
             log_lik: [0.0; K],
             cbar: mu0,
+            innov: [Vector3::zeros(); K],
         };
         imm.reset(x0, p0, mu0)?;
         Ok(imm)
@@ -106,6 +103,7 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
         self.p_comb = p0;
         self.log_lik = [0.0; K];
         self.cbar = self.mu;
+        self.innov = [Vector3::zeros(); K];
         Ok(())
     }
 
@@ -131,14 +129,12 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
         let mut x_post = [Vector6::zeros(); K];
         let mut p_post = [Matrix6::zeros(); K];
         let mut log_lik = [0.0; K];
+        let mut innov = [Vector3::zeros(); K];
         for j in 0..K {
             // A mode nobody can enter (c̄_j = 0, only with a zero floor) gets weight 0
             // anyway; mix it from the current weights so its filter stays defined.
-            let w: [f64; K] = if cbar[j] > 0.0 {
-                core::array::from_fn(|i| self.mu[i] * a[i][j] / cbar[j])
-            } else {
-                self.mu
-            };
+            let w: [f64; K] =
+                if cbar[j] > 0.0 { core::array::from_fn(|i| self.mu[i] * a[i][j] / cbar[j]) } else { self.mu };
             let mut x0 = Vector6::zeros();
             for i in 0..K {
                 x0 += self.x[i] * w[i];
@@ -165,6 +161,7 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
             x_post[j] = up.x;
             p_post[j] = up.p;
             log_lik[j] = up.log_likelihood;
+            innov[j] = up.innovation;
         }
 
         // 3. Mode probability update, eq. (14) with the predicted probabilities, in logs.
@@ -190,6 +187,7 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
         self.p_comb = pc;
         self.log_lik = log_lik;
         self.cbar = cbar;
+        self.innov = innov;
         Ok(())
     }
 
@@ -220,6 +218,10 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
     /// Last step's predicted mode probabilities `c̄_j` (eq. 9).
     pub fn predicted_weights(&self) -> &[f64; K] {
         &self.cbar
+    }
+    /// Last step's innovations `e⁻ʲ = ỹ_k − H x̂⁻ʲ` (eq. 13).
+    pub fn innovations(&self) -> &[Vector3; K] {
+        &self.innov
     }
     /// Index of the most probable mode (the first on a tie).
     pub fn most_probable(&self) -> usize {
