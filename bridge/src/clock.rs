@@ -163,7 +163,7 @@ impl Histogram {
         let shift = b / SUB - 1;
         let mantissa = b % SUB;
         let lo = (SUB + mantissa) << shift;
-        (lo, lo + (1u64 << shift) - 1)
+        (lo, lo + ((1u64 << shift) - 1))
     }
     /// Adds one value.
     pub fn record(&mut self, v: u64) {

@@ -54,15 +54,25 @@ impl Handshake {
     }
 
     /// Takes the hellos received so far; the first one that fails [`check_hello`] is
-    /// returned as the error (and remembered as not seen).
+    /// returned as the error (and not recorded as seen). When a peer appears that we have
+    /// not seen before (new role or new pid), we announce our hello again, so that a peer
+    /// that subscribed after our first hello hears from us (history alone is delivered
+    /// only when a publisher next sends). Call it from the start-up wait loop.
     pub fn poll(&mut self) -> Result<(), BridgeError> {
         self.subscriber.poll()?;
         let mut result = Ok(());
+        let mut new_peer = false;
+        let me = std::process::id();
         for hello in self.subscriber.drain() {
             match check_hello(&hello) {
                 Ok(()) => {
                     if let Some(role) = Role::from_code(hello.role) {
-                        self.seen[role.code() as usize - 1] = Some(hello);
+                        let slot = &mut self.seen[role.code() as usize - 1];
+                        let is_me = hello.pid == me && hello.role == self.role;
+                        if !is_me && slot.is_none_or(|h| h.pid != hello.pid) {
+                            new_peer = true;
+                        }
+                        *slot = Some(hello);
                     }
                 }
                 Err(e) => {
@@ -71,6 +81,9 @@ impl Handshake {
                     }
                 }
             }
+        }
+        if new_peer {
+            self.announce_again()?;
         }
         result
     }
@@ -101,7 +114,7 @@ impl Handshake {
         }
     }
 
-    /// Re-announces our hello (e.g. after a replacement peer appeared).
+    /// Sends our hello again.
     pub fn announce_again(&mut self) -> Result<(), BridgeError> {
         let hello = Hello { magic: HELLO_MAGIC, role: self.role, pid: std::process::id(), ..Hello::default() };
         self.publisher.send(0, hello).map(|_| ())

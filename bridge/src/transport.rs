@@ -277,6 +277,13 @@ impl<T: Message> Publisher<T> {
         Ok(())
     }
 
+    /// Connects subscribers that appeared since the last send and delivers the service
+    /// history to them (iceoryx2 does this implicitly on every send).
+    pub fn update_connections(&self) -> Result<(), BridgeError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.publisher.update_connections().map_err(|e| BridgeError::ipc("update connections", &self.name, e))
+    }
+
     /// The sequence number the next [`Publisher::send`] will use.
     pub fn next_seq(&self) -> u64 {
         self.seq

@@ -1,0 +1,261 @@
+//! In-process transport tests: two nodes of one run exchange samples through iceoryx2;
+//! stamps, sequence numbers, `latest_at_or_before`, lockstep waiting, timeouts, run
+//! isolation, lossless delivery, the hello handshake and its version check, status watching.
+
+use core::time::Duration;
+
+use rcdpr_bridge::samples::{HELLO_MAGIC, error_code};
+use rcdpr_bridge::services::{self, names};
+use rcdpr_bridge::{
+    BridgeError, Command, Delivery, Handshake, Hello, Measurement, Node, PROTOCOL_VERSION, PeerMonitor, PeerState,
+    Role, RunId, RunState, StatusReporter, WakeReason,
+};
+
+fn run(tag: &str) -> RunId {
+    RunId::new(&format!("{}-{tag}", RunId::fresh())).unwrap()
+}
+
+const MS: u64 = 1_000_000;
+
+fn measurement(x: f64) -> Measurement {
+    Measurement { pose: [x, 0.0, 0.0], ..Measurement::default() }
+}
+
+#[test]
+fn run_ids_are_validated_and_names_namespaced() {
+    assert!(RunId::new("abc-DEF_09").is_ok());
+    for bad in ["", "a/b", "a b", "ü", &"x".repeat(65)] {
+        assert!(matches!(RunId::new(bad), Err(BridgeError::InvalidRunId(_))), "{bad:?}");
+    }
+    let r = RunId::new("r1").unwrap();
+    assert_eq!(names::measurement(&r), "rcdpr/r1/plant/measurement");
+    assert_eq!(names::truth(&r), "rcdpr/r1/plant/truth");
+    assert_eq!(names::estimate(&r), "rcdpr/r1/estimator/estimate");
+    assert_eq!(names::command(&r), "rcdpr/r1/controller/command");
+    assert_eq!(names::plan(&r), "rcdpr/r1/controller/plan");
+    assert_eq!(names::hello(&r), "rcdpr/r1/control/hello");
+    assert_eq!(names::status(&r, Role::Estimator), "rcdpr/r1/estimator/status");
+    assert_eq!(services::COMMAND.service_name(&r), names::command(&r));
+}
+
+#[test]
+fn publish_subscribe_round_trip_and_latest_at_or_before() {
+    let run = run("rt");
+    let plant = Node::new(&run, Role::Plant, Delivery::Lossless).unwrap();
+    let estimator = Node::new(&run, Role::Estimator, Delivery::Lossless).unwrap();
+    let mut sub = estimator.subscriber(services::MEASUREMENT, 256).unwrap();
+    let mut publ = plant.publisher(services::MEASUREMENT).unwrap();
+
+    for k in 0..10u64 {
+        let h = publ.send(k * MS, measurement(k as f64)).unwrap();
+        assert_eq!((h.seq, h.t_sim_ns, h.protocol, h.source), (k, k * MS, PROTOCOL_VERSION, Role::Plant.code()));
+    }
+    assert_eq!(sub.poll().unwrap(), 10);
+    assert_eq!(sub.stats().received, 10);
+    assert_eq!(sub.stats().seq_gaps, 0);
+    assert_eq!(sub.latest().unwrap().pose[0], 9.0);
+    // Stamped ≤ 4.5 ms → tick 4; before the first → none.
+    assert_eq!(sub.latest_at_or_before(4 * MS + MS / 2).unwrap().pose[0], 4.0);
+    assert_eq!(sub.latest_at_or_before(3 * MS).unwrap().header.t_sim_ns, 3 * MS);
+    let mut none = sub.latest_at_or_before(0).copied();
+    assert_eq!(none.take().unwrap().pose[0], 0.0);
+    // Consume up to tick 6: returns tick 6, leaves 7..9.
+    assert_eq!(sub.take_at_or_before(6 * MS).unwrap().pose[0], 6.0);
+    assert_eq!(sub.len(), 3);
+    assert!(sub.latest_at_or_before(6 * MS).is_none());
+    let rest: Vec<f64> = sub.drain().map(|m| m.pose[0]).collect();
+    assert_eq!(rest, [7.0, 8.0, 9.0]);
+    assert!(sub.is_empty());
+    // The wall stamp is a plausible epoch time in ns.
+    publ.send(10 * MS, measurement(10.0)).unwrap();
+    sub.poll().unwrap();
+    assert!(sub.latest().unwrap().header.t_wall_send_ns > 1_600_000_000 * 1_000_000_000);
+}
+
+#[test]
+fn wait_for_wakes_on_the_event_and_times_out_without_one() {
+    let run = run("wait");
+    let ctrl = Node::new(&run, Role::Controller, Delivery::Lossless).unwrap();
+    let plant = Node::new(&run, Role::Plant, Delivery::Lossless).unwrap();
+    let mut cmd_pub = ctrl.publisher(services::COMMAND).unwrap();
+    let mut cmd_sub = plant.subscriber(services::COMMAND, 16).unwrap();
+    let waiter = plant.waiter().unwrap();
+
+    // Nothing sent: the wait ends with a timeout error naming the service.
+    match cmd_sub.wait_for(&waiter, 20 * MS, Duration::from_millis(50)) {
+        Err(BridgeError::Timeout { what, .. }) => assert!(what.contains("controller/command"), "{what}"),
+        other => panic!("expected a timeout, got {other:?}"),
+    }
+    // A command stamped earlier than wanted does not end the wait; one stamped at the tick does.
+    cmd_pub.send(0, Command::default()).unwrap();
+    assert!(matches!(cmd_sub.wait_for(&waiter, 20 * MS, Duration::from_millis(50)), Err(BridgeError::Timeout { .. })));
+    // Ports are not `Send` (iceoryx2 ipc::Service): the sending thread has its own node.
+    let run2 = run.clone();
+    let sender = std::thread::spawn(move || {
+        let node = Node::new(&run2, Role::Controller, Delivery::Lossless).unwrap();
+        let mut cmd_pub = node.publisher(services::COMMAND).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+        let mut c = Command::default();
+        c.q[0] = 0.5;
+        cmd_pub.send(20 * MS, c).unwrap();
+        // Stay alive until the sample was read (a publisher's samples go with it).
+        std::thread::sleep(Duration::from_millis(500));
+    });
+    let got = *cmd_sub.wait_for(&waiter, 20 * MS, Duration::from_secs(10)).unwrap();
+    assert_eq!((got.header.t_sim_ns, got.q[0]), (20 * MS, 0.5));
+    let _ = sender.join();
+    // The plant uses "the latest command stamped ≤ t_k".
+    assert_eq!(cmd_sub.latest_at_or_before(39 * MS).unwrap().header.t_sim_ns, 20 * MS);
+    assert_eq!(cmd_sub.latest_at_or_before(19 * MS).unwrap().header.t_sim_ns, 0);
+}
+
+#[test]
+fn waiter_reports_which_source_fired() {
+    let run = run("which");
+    let a = Node::new(&run, Role::Plant, Delivery::LatestWins).unwrap();
+    let b = Node::new(&run, Role::Recorder, Delivery::LatestWins).unwrap();
+    let mut m_pub = a.publisher(services::MEASUREMENT).unwrap();
+    let m_sub = b.subscriber(services::MEASUREMENT, 8).unwrap();
+    let t_sub = b.subscriber(services::TRUTH, 8).unwrap();
+    let waiter = b.waiter().unwrap();
+    assert_eq!(waiter.wait(&[&t_sub, &m_sub], Duration::from_millis(20)).unwrap(), WakeReason::Timeout);
+    m_pub.send(0, measurement(1.0)).unwrap();
+    assert_eq!(waiter.wait(&[&t_sub, &m_sub], Duration::from_secs(5)).unwrap(), WakeReason::Notified(0b10));
+    // The notification was drained: no spurious wake-up.
+    assert_eq!(waiter.wait(&[&t_sub, &m_sub], Duration::from_millis(20)).unwrap(), WakeReason::Timeout);
+}
+
+#[test]
+fn runs_do_not_see_each_other() {
+    let (r1, r2) = (run("iso1"), run("iso2"));
+    let p1 = Node::new(&r1, Role::Plant, Delivery::Lossless).unwrap();
+    let e2 = Node::new(&r2, Role::Estimator, Delivery::Lossless).unwrap();
+    let mut publ = p1.publisher(services::MEASUREMENT).unwrap();
+    let mut sub = e2.subscriber(services::MEASUREMENT, 8).unwrap();
+    publ.send(0, measurement(1.0)).unwrap();
+    assert_eq!(sub.poll().unwrap(), 0);
+}
+
+#[test]
+fn lossless_delivery_never_drops_and_latest_wins_counts_gaps() {
+    // Lossless: the local queue (4) is smaller than what is sent (12); poll stops when it is
+    // full and the rest waits in iceoryx2 (buffer 16), nothing is lost.
+    let run_l = run("lossless");
+    let p = Node::new(&run_l, Role::Controller, Delivery::Lossless).unwrap();
+    let s = Node::new(&run_l, Role::Plant, Delivery::Lossless).unwrap();
+    let mut sub = s.subscriber(services::COMMAND, 4).unwrap();
+    let mut publ = p.publisher(services::COMMAND).unwrap();
+    for k in 0..12 {
+        publ.send(k * 20 * MS, Command::default()).unwrap();
+    }
+    let mut seen = Vec::new();
+    while sub.poll().unwrap() > 0 || !sub.is_empty() {
+        seen.extend(sub.drain().map(|c| c.header.seq));
+    }
+    assert_eq!(seen, (0..12).collect::<Vec<u64>>());
+    assert_eq!((sub.stats().dropped, sub.stats().seq_gaps), (0, 0));
+
+    // Latest-wins: iceoryx2 overwrites the oldest of its 16-sample buffer; the gap is counted.
+    let run_w = run("latest");
+    let p = Node::new(&run_w, Role::Controller, Delivery::LatestWins).unwrap();
+    let s = Node::new(&run_w, Role::Plant, Delivery::LatestWins).unwrap();
+    let mut sub = s.subscriber(services::COMMAND, 64).unwrap();
+    let mut publ = p.publisher(services::COMMAND).unwrap();
+    for k in 0..10 {
+        publ.send(k * 20 * MS, Command::default()).unwrap();
+    }
+    sub.poll().unwrap();
+    for k in 10..40 {
+        publ.send(k * 20 * MS, Command::default()).unwrap();
+    }
+    sub.poll().unwrap();
+    // 0..9 read, 10..23 overwritten, 24..39 (16) read.
+    assert_eq!(sub.latest().unwrap().header.seq, 39);
+    assert_eq!((sub.stats().received, sub.stats().seq_gaps), (26, 14));
+}
+
+#[test]
+fn mixed_delivery_modes_cannot_share_a_run() {
+    let run = run("mixed");
+    let p = Node::new(&run, Role::Plant, Delivery::Lossless).unwrap();
+    let e = Node::new(&run, Role::Estimator, Delivery::LatestWins).unwrap();
+    let _publ = p.publisher(services::MEASUREMENT).unwrap();
+    assert!(matches!(e.subscriber(services::MEASUREMENT, 8), Err(BridgeError::Ipc { .. })));
+}
+
+#[test]
+fn handshake_sees_every_role_and_late_joiners_get_the_history() {
+    let run = run("hello");
+    let launcher = Node::new(&run, Role::Launcher, Delivery::Lossless).unwrap();
+    let plant = Node::new(&run, Role::Plant, Delivery::Lossless).unwrap();
+    // The plant announces before the launcher listens; in its start-up loop it polls, sees
+    // the launcher's hello and announces again.
+    let mut plant_hs = Handshake::new(&plant).unwrap();
+    let mut hs = Handshake::new(&launcher).unwrap();
+    plant_hs.poll().unwrap();
+    assert!(plant_hs.seen(Role::Launcher).is_some());
+    let waiter = launcher.waiter().unwrap();
+    hs.wait_for(&waiter, &[Role::Plant, Role::Launcher], Duration::from_secs(10)).unwrap();
+    assert_eq!(hs.seen(Role::Plant).unwrap().pid, std::process::id());
+    match hs.wait_for(&waiter, &[Role::Plant, Role::Estimator], Duration::from_millis(50)) {
+        Err(BridgeError::Timeout { what, .. }) => assert!(what.contains("estimator"), "{what}"),
+        other => panic!("expected a timeout naming the estimator, got {other:?}"),
+    }
+    assert_eq!(plant.peer(Role::Plant).unwrap(), PeerState::Alive { pid: std::process::id() });
+    assert_eq!(plant.peer(Role::Controller).unwrap(), PeerState::Absent);
+}
+
+#[test]
+fn protocol_mismatch_is_refused_naming_both_versions() {
+    let run = run("mismatch");
+    let launcher = Node::new(&run, Role::Launcher, Delivery::Lossless).unwrap();
+    let impostor = Node::new(&run, Role::Estimator, Delivery::Lossless).unwrap();
+    let mut hs = Handshake::new(&launcher).unwrap();
+    // An estimator built for protocol 999 announces itself (the hello layout is frozen).
+    let mut publ = impostor.publisher(services::HELLO).unwrap();
+    let mut hello = Hello { magic: HELLO_MAGIC, role: Role::Estimator.code(), pid: 4242, ..Hello::default() };
+    hello.header.protocol = 999;
+    publ.send_raw(hello).unwrap();
+    let waiter = launcher.waiter().unwrap();
+    let err = hs.wait_for(&waiter, &[Role::Estimator], Duration::from_secs(10)).unwrap_err();
+    match &err {
+        BridgeError::ProtocolMismatch { ours, theirs, role } => {
+            assert_eq!((*ours, *theirs), (PROTOCOL_VERSION, 999));
+            assert!(role.contains("estimator") && role.contains("4242"), "{role}");
+        }
+        other => panic!("expected a protocol mismatch, got {other:?}"),
+    }
+    let msg = err.to_string();
+    assert!(msg.contains("version 999") && msg.contains(&format!("version {PROTOCOL_VERSION}")), "{msg}");
+    assert!(hs.seen(Role::Estimator).is_none());
+}
+
+#[test]
+fn status_reporting_and_peer_monitoring() {
+    let run = run("status");
+    let launcher = Node::new(&run, Role::Launcher, Delivery::Lossless).unwrap();
+    let est = Node::new(&run, Role::Estimator, Delivery::Lossless).unwrap();
+    let mut monitor = PeerMonitor::new(&launcher, &[Role::Estimator]).unwrap();
+    let waiter = launcher.waiter().unwrap();
+    let mut reporter = StatusReporter::new(&est, Duration::from_secs(3600)).unwrap();
+    reporter.set(RunState::Ready, 0).unwrap();
+    monitor.wait_all(&waiter, RunState::Ready, Duration::from_secs(10)).unwrap();
+    reporter.set(RunState::Running, 0).unwrap();
+    for k in 1..=5 {
+        reporter.tick(k * MS).unwrap(); // no heartbeat due (period 1 h)
+    }
+    monitor.poll().unwrap();
+    assert_eq!(monitor.status(Role::Estimator).unwrap().run_state(), Some(RunState::Running));
+    assert_eq!(monitor.status(Role::Estimator).unwrap().ticks, 0);
+    // Silence is detected relative to the last status received.
+    std::thread::sleep(Duration::from_millis(30));
+    assert!(matches!(monitor.check(Duration::from_millis(10)), Err(BridgeError::PeerSilent { .. })));
+    reporter.set(RunState::Failed, error_code::STAGE).unwrap();
+    let err = monitor.wait_all(&waiter, RunState::Done, Duration::from_secs(10)).unwrap_err();
+    match err {
+        BridgeError::PeerFailed { role, code } => assert_eq!((role.as_str(), code), ("estimator", error_code::STAGE)),
+        other => panic!("expected PeerFailed, got {other:?}"),
+    }
+    assert_eq!(monitor.status(Role::Estimator).unwrap().ticks, 5);
+    assert_eq!(monitor.status(Role::Estimator).unwrap().header.t_sim_ns, 5 * MS);
+}
