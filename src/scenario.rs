@@ -334,19 +334,23 @@ fn apply_overrides(text: &str, origin: &str, overrides: &[String]) -> Result<Str
     if overrides.is_empty() {
         return Ok(text.to_string());
     }
-    let mut doc: toml_edit::DocumentMut =
-        text.parse().map_err(|e: toml_edit::TomlError| ScenarioError::Parse { path: origin.into(), message: e.to_string() })?;
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .map_err(|e: toml_edit::TomlError| ScenarioError::Parse { path: origin.into(), message: e.to_string() })?;
     for o in overrides {
         let (key, value) = o.split_once('=').ok_or_else(|| ScenarioError::Override(o.clone()))?;
         let parts: Vec<&str> = key.trim().split('.').collect();
         if parts.iter().any(|p| p.is_empty()) {
             return Err(ScenarioError::Override(o.clone()));
         }
-        let value: toml_edit::Value = value.trim().parse().or_else(|_| {
-            // A bare word is a string: `run.clock=realtime`.
-            format!("\"{}\"", value.trim()).parse()
-        })
-        .map_err(|_| ScenarioError::Override(o.clone()))?;
+        let value: toml_edit::Value = value
+            .trim()
+            .parse()
+            .or_else(|_| {
+                // A bare word is a string: `run.clock=realtime`.
+                format!("\"{}\"", value.trim()).parse()
+            })
+            .map_err(|_| ScenarioError::Override(o.clone()))?;
         let mut table = doc.as_table_mut();
         for p in &parts[..parts.len() - 1] {
             let entry = table.entry(p).or_insert(toml_edit::Item::Table(toml_edit::Table::new()));
@@ -417,13 +421,21 @@ fn validate(file: &ScenarioFile) -> (Vec<Failure>, Vec<ParamError>) {
         if i > 0 {
             let d = (q[0] - p.points[i - 1][0]).hypot(q[1] - p.points[i - 1][1]);
             if d == 0.0 {
-                errs.push(ParamError::new(format!("path.points[{i}]"), "a repeated point", "distinct consecutive points".into()));
+                errs.push(ParamError::new(
+                    format!("path.points[{i}]"),
+                    "a repeated point",
+                    "distinct consecutive points".into(),
+                ));
             }
             length += d;
         }
     }
     if p.spacing_m > 0.0 && length > 0.0 && p.spacing_m > length {
-        errs.push(ParamError::new("path.spacing_m".into(), p.spacing_m, format!("at most the path length {length:.4} m")));
+        errs.push(ParamError::new(
+            "path.spacing_m".into(),
+            p.spacing_m,
+            format!("at most the path length {length:.4} m"),
+        ));
     }
 
     let mut failures = Vec::new();
@@ -431,7 +443,11 @@ fn validate(file: &ScenarioFile) -> (Vec<Failure>, Vec<ParamError>) {
     for (i, f) in file.failure.iter().enumerate() {
         let cable = Cable::parse(&f.cable);
         if cable.is_none() {
-            errs.push(ParamError::new(format!("failure[{i}].cable"), format!("\"{}\"", f.cable), "one of \"A\", \"B\", \"C\", \"D\"".into()));
+            errs.push(ParamError::new(
+                format!("failure[{i}].cable"),
+                format!("\"{}\"", f.cable),
+                "one of \"A\", \"B\", \"C\", \"D\"".into(),
+            ));
         }
         if !(f.at_s.is_finite() && f.at_s > 0.0 && f.at_s < run.duration_s) {
             errs.push(ParamError::new(
@@ -446,7 +462,11 @@ fn validate(file: &ScenarioFile) -> (Vec<Failure>, Vec<ParamError>) {
         }
         let Some(cable) = cable else { continue };
         if failed.contains(cable) {
-            errs.push(ParamError::new(format!("failure[{i}].cable"), format!("\"{}\"", f.cable), "a cable that has not failed already (each cable fails at most once)".into()));
+            errs.push(ParamError::new(
+                format!("failure[{i}].cable"),
+                format!("\"{}\"", f.cable),
+                "a cable that has not failed already (each cable fails at most once)".into(),
+            ));
         }
         failed = failed.with(cable);
         failures.push(Failure { cable, at_s: f.at_s, ramp_s: ramp });

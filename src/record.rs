@@ -1,0 +1,341 @@
+//! The recorder: joins the sample streams of a run by tick and turns them into the run's
+//! outputs — `timeseries.csv`, `metrics.json`, `run.mcap`, `scenario.toml` and
+//! `report.html`. The single-process `simulate` and the recorder process of `launch` feed
+//! it the same samples, so they write the same files.
+//!
+//! `timeseries.csv` has one row per 10 ms (every `plant_hz / 100`-th plant tick; every
+//! tick if the plant runs at ≤ 100 Hz); the metrics use every tick.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use rcdpr_bridge::{Command, Estimate, McapWriter, Measurement, Plan, RecordOptions, RunId, TopicKind, Truth};
+use serde::Serialize;
+
+use crate::metrics::{Judgement, Onset, Polyline, Tick, judge};
+use crate::scenario::Scenario;
+use crate::stages::{tick_ns, tick_of};
+
+/// The CSV columns, in order (units in the names).
+pub const COLUMNS: &[&str] = &[
+    "t_s",
+    "x_m",
+    "y_m",
+    "phi_rad",
+    "vx_mps",
+    "vy_mps",
+    "est_x_m",
+    "est_y_m",
+    "est_phi_rad",
+    "meas_x_m",
+    "meas_y_m",
+    "meas_phi_rad",
+    "w1",
+    "w2",
+    "w3",
+    "w4",
+    "w5",
+    "w6",
+    "w7",
+    "mode_est",
+    "mode_true",
+    "cmd_ls_A_m",
+    "cmd_ls_B_m",
+    "cmd_ls_C_m",
+    "cmd_ls_D_m",
+    "cmd_lc_A_m",
+    "cmd_lc_B_m",
+    "cmd_lc_C_m",
+    "cmd_lc_D_m",
+    "ls_A_m",
+    "ls_B_m",
+    "ls_C_m",
+    "ls_D_m",
+    "lc_A_m",
+    "lc_B_m",
+    "lc_C_m",
+    "lc_D_m",
+    "meas_ls_A_m",
+    "meas_ls_B_m",
+    "meas_ls_C_m",
+    "meas_ls_D_m",
+    "meas_lc_A_m",
+    "meas_lc_B_m",
+    "meas_lc_C_m",
+    "meas_lc_D_m",
+    "tension_A_N",
+    "tension_B_N",
+    "tension_C_N",
+    "tension_D_N",
+    "health_A",
+    "health_B",
+    "health_C",
+    "health_D",
+    "kappa",
+    "lambda",
+    "cross_track_m",
+    "path_s_m",
+    "carrot_x_m",
+    "carrot_y_m",
+    "vdes_x_mps",
+    "vdes_y_mps",
+    "path_done",
+];
+
+/// `metrics.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Metrics {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed.
+    pub seed: u64,
+    /// "lockstep" | "realtime".
+    pub clock: String,
+    /// Noise scale.
+    pub noise_scale: f64,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall time of the run, s.
+    pub wall_time_s: f64,
+    /// `sim_time_s / wall_time_s`.
+    pub realtime_factor: f64,
+    /// The judged numbers.
+    #[serde(flatten)]
+    pub judgement: Judgement,
+    /// Loop statistics per process (realtime runs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing: Option<serde_json::Value>,
+}
+
+#[derive(Default)]
+struct Slot {
+    truth: Option<Truth>,
+    meas: Option<Measurement>,
+    est: Option<Estimate>,
+}
+
+/// Joins the streams by tick and writes the outputs.
+pub struct Recorder {
+    scenario: Scenario,
+    dir: PathBuf,
+    path: Polyline,
+    onsets: Vec<Onset>,
+    csv: BufWriter<File>,
+    mcap: McapWriter<BufWriter<File>>,
+    decimate: u64,
+    pending: BTreeMap<u64, Slot>,
+    commands: Vec<Command>,
+    plans: Vec<Plan>,
+    ticks: Vec<Tick>,
+    next: u64,
+    line: String,
+}
+
+impl Recorder {
+    /// Create the output directory and files.
+    pub fn create(scenario: &Scenario, dir: &Path, run: &RunId) -> Result<Self> {
+        std::fs::create_dir_all(dir).with_context(|| format!("create output directory {}", dir.display()))?;
+        std::fs::write(dir.join("scenario.toml"), scenario.to_toml()).context("write scenario.toml")?;
+        let csv_path = dir.join("timeseries.csv");
+        let mut csv =
+            BufWriter::new(File::create(&csv_path).with_context(|| format!("create {}", csv_path.display()))?);
+        writeln!(csv, "{}", COLUMNS.join(","))?;
+        let mcap = McapWriter::create(&dir.join("run.mcap"), RecordOptions { run: run.clone(), deterministic: true })
+            .context("create run.mcap")?;
+        let onsets = scenario
+            .failures
+            .iter()
+            .map(|f| Onset { cable: f.cable.letter(), at_s: f.at_s, mode: scenario.true_mode(f.at_s).number() })
+            .collect();
+        let r = &scenario.file.rates;
+        let decimate = ((r.plant_hz / 100.0).round() as u64).max(1);
+        Ok(Self {
+            scenario: scenario.clone(),
+            dir: dir.to_path_buf(),
+            path: Polyline::new(&scenario.file.path.points),
+            onsets,
+            csv,
+            mcap,
+            decimate,
+            pending: BTreeMap::new(),
+            commands: Vec::new(),
+            plans: Vec::new(),
+            ticks: Vec::new(),
+            next: 0,
+            line: String::with_capacity(2048),
+        })
+    }
+
+    /// A plant truth sample.
+    pub fn truth(&mut self, s: &Truth) -> Result<()> {
+        self.mcap.write(TopicKind::Truth, s)?;
+        self.pending.entry(tick_of(&self.scenario, s.header.t_sim_ns)).or_default().truth = Some(*s);
+        Ok(())
+    }
+    /// A measurement.
+    pub fn measurement(&mut self, s: &Measurement) -> Result<()> {
+        self.mcap.write(TopicKind::Measurement, s)?;
+        self.pending.entry(tick_of(&self.scenario, s.header.t_sim_ns)).or_default().meas = Some(*s);
+        Ok(())
+    }
+    /// An estimate.
+    pub fn estimate(&mut self, s: &Estimate) -> Result<()> {
+        self.mcap.write(TopicKind::Estimate, s)?;
+        self.pending.entry(tick_of(&self.scenario, s.header.t_sim_ns)).or_default().est = Some(*s);
+        Ok(())
+    }
+    /// A command.
+    pub fn command(&mut self, s: &Command) -> Result<()> {
+        self.mcap.write(TopicKind::Command, s)?;
+        self.commands.push(*s);
+        Ok(())
+    }
+    /// A plan.
+    pub fn plan(&mut self, s: &Plan) -> Result<()> {
+        self.mcap.write(TopicKind::Plan, s)?;
+        self.plans.push(*s);
+        Ok(())
+    }
+
+    /// Write every complete tick up to `upto` (inclusive). Commands and plans stamped ≤ a
+    /// tick must have been fed before it is flushed.
+    pub fn flush(&mut self, upto: u64) -> Result<()> {
+        while self.next <= upto {
+            let k = self.next;
+            let complete =
+                self.pending.get(&k).is_some_and(|s| s.truth.is_some() && s.meas.is_some() && s.est.is_some());
+            if !complete {
+                break;
+            }
+            let slot = self.pending.remove(&k).unwrap_or_default();
+            let (Some(tr), Some(m), Some(e)) = (slot.truth, slot.meas, slot.est) else { break };
+            self.row(k, &tr, &m, &e)?;
+            self.next += 1;
+        }
+        Ok(())
+    }
+
+    /// Number of ticks written so far.
+    pub fn ticks_done(&self) -> u64 {
+        self.next
+    }
+
+    fn latest<T: Copy>(list: &[T], t_ns: u64, stamp: impl Fn(&T) -> u64) -> Option<T> {
+        let i = list.partition_point(|c| stamp(c) <= t_ns);
+        (i > 0).then(|| list[i - 1])
+    }
+
+    fn row(&mut self, k: u64, tr: &Truth, m: &Measurement, e: &Estimate) -> Result<()> {
+        let t_ns = tick_ns(&self.scenario, k);
+        let t = k as f64 / self.scenario.file.rates.plant_hz;
+        let cmd = Self::latest(&self.commands, t_ns, |c| c.header.t_sim_ns);
+        let plan = Self::latest(&self.plans, t_ns, |p| p.header.t_sim_ns);
+        let pos = [tr.state[0], tr.state[1]];
+        let (s, ct) = self.path.project(pos);
+        let true_mode = self.scenario.true_mode(t).number();
+        let failed: [bool; 4] =
+            core::array::from_fn(|c| self.scenario.failures.iter().any(|f| f.cable.index() == c && f.at_s <= t));
+        let path_done = cmd.is_some_and(|c| c.path_done != 0);
+        self.ticks.push(Tick {
+            t,
+            pos,
+            est: [e.x[0], e.x[1]],
+            most_probable: e.most_probable as u8,
+            true_mode,
+            tension: tr.tension,
+            failed,
+            path_done,
+        });
+        if !k.is_multiple_of(self.decimate) {
+            return Ok(());
+        }
+        let mp = (e.most_probable as usize).clamp(1, 7) - 1;
+        let (kappa, lambda) = plan.map_or((f64::NAN, f64::NAN), |p| (p.kappa[mp], p.lambda[mp]));
+        let q = cmd.map_or([f64::NAN; 8], |c| c.q);
+        let carrot = cmd.map_or([f64::NAN; 2], |c| c.carrot);
+        let vdes = cmd.map_or([f64::NAN; 2], |c| c.v_des);
+        use std::fmt::Write as _;
+        let l = &mut self.line;
+        l.clear();
+        let mut put = |v: f64| {
+            let _ = write!(l, "{v},");
+        };
+        put(t);
+        for v in &tr.state[..5] {
+            put(*v);
+        }
+        for v in &e.x[..3] {
+            put(*v);
+        }
+        for v in m.pose {
+            put(v);
+        }
+        for v in e.weights {
+            put(v);
+        }
+        put(e.most_probable as f64);
+        put(true_mode as f64);
+        for v in q {
+            put(v);
+        }
+        for v in tr.joints {
+            put(v);
+        }
+        for v in m.joints {
+            put(v);
+        }
+        for v in tr.tension {
+            put(v);
+        }
+        for v in tr.health {
+            put(v);
+        }
+        put(kappa);
+        put(lambda);
+        put(ct);
+        put(s);
+        put(carrot[0]);
+        put(carrot[1]);
+        put(vdes[0]);
+        put(vdes[1]);
+        let _ = write!(l, "{}", path_done as u8);
+        writeln!(self.csv, "{}", self.line)?;
+        Ok(())
+    }
+
+    /// Judge the run and write `metrics.json`, finish `run.mcap` and write `report.html`.
+    pub fn finish(mut self, wall_time_s: f64, timing: Option<serde_json::Value>) -> Result<(Metrics, PathBuf)> {
+        self.flush(u64::MAX)?;
+        self.csv.flush()?;
+        let r = &self.scenario.file.rates;
+        let dt = 1.0 / r.plant_hz;
+        let judgement = judge(
+            &self.ticks,
+            dt,
+            &self.path,
+            &self.onsets,
+            self.scenario.file.path.speed_mps,
+            self.scenario.file.metrics.recovery_threshold_m,
+        );
+        let sim_time_s = self.ticks.last().map_or(0.0, |t| t.t);
+        let metrics = Metrics {
+            scenario: self.scenario.name.clone(),
+            seed: self.scenario.file.run.seed,
+            clock: self.scenario.file.run.clock.to_string(),
+            noise_scale: self.scenario.file.model.noise_scale,
+            sim_time_s,
+            wall_time_s,
+            realtime_factor: if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 },
+            judgement,
+            timing,
+        };
+        std::fs::write(self.dir.join("metrics.json"), serde_json::to_string_pretty(&metrics)? + "\n")
+            .context("write metrics.json")?;
+        self.mcap.finish().context("finish run.mcap")?;
+        let report = self.dir.join("report.html"); // REPORT-PENDING
+        Ok((metrics, report))
+    }
+}
