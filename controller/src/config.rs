@@ -1,0 +1,180 @@
+//! Controller configuration (`[controller]` in the scenario): LQR on/off (§6.3), LQR
+//! period and weights per motion model (§5.4), joint limits for the mixed command (§5.5),
+//! and the feedforward bank's own settings. Every default says where it comes from.
+
+use rcdpr_plant::{MotionModel, ParamError};
+use serde::{Deserialize, Serialize};
+
+use crate::feedforward::FeedforwardConfig;
+
+/// Diagonal LQR weights of eq. (26) for one motion model.
+///
+/// `Q` is over `δx = [x, y, φ, ẋ, ẏ, φ̇]` (m, rad, m/s, rad/s); `R` is the same for every
+/// input (§5.4: "the diagonal terms for the joint inputs (R) are weighted equally"), in
+/// units of m⁻² of joint correction.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LqrWeights {
+    /// Diagonal of `Q`; the ẋ, ẏ entries dominate (§5.4).
+    pub q_diag: [f64; 6],
+    /// The common diagonal entry of `R`.
+    pub r: f64,
+}
+
+impl Default for LqrWeights {
+    /// The four- and three-cable tuning (ours; the paper gives no numbers): see
+    /// [`LqrWeightSet::default`].
+    fn default() -> Self {
+        Self { q_diag: [10.0, 10.0, 1.0, 1000.0, 1000.0, 5.0], r: 1e4 }
+    }
+}
+
+impl LqrWeights {
+    /// Check ranges: `Q ⪰ 0` (entries ≥ 0), `R ≻ 0`.
+    pub fn validate(&self, prefix: &str, errs: &mut Vec<ParamError>) {
+        for (i, v) in self.q_diag.iter().enumerate() {
+            ParamError::non_negative(errs, prefix, &format!("q_diag[{i}]"), *v);
+        }
+        ParamError::positive(errs, prefix, "r", self.r);
+    }
+}
+
+/// LQR weights for each motion model.
+///
+/// Defaults (our tuning, checked by `controller/tests/lqr.rs` and the closed-loop
+/// eigenvalues at the test operating points): `Q = diag(10, 10, 1, 1000, 1000, 5)` — the
+/// ẋ, ẏ weights dominate (§5.4), `φ̇` gets a little so the rotation the controller does not
+/// steer is damped too. With four or three cables `R = 10⁴ I`: the translational poles keep
+/// their open-loop frequency (7–14 rad/s) and move to ζ ≈ 0.6–0.9, with gains of a few
+/// millimetres of winch per 20 mm/s of velocity, far below what the 10 ms winch lag the
+/// LQR ignores could destabilise. With two cables `R = 2000 I`: the slow sideways mode
+/// (2.8 rad/s, moved by the sliders) goes from ζ 0.35 to ≈ 0.8.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LqrWeightSet {
+    /// Mode 1 (four cables, winch inputs).
+    pub four_cables: LqrWeights,
+    /// Modes 2–5 (three cables, winch inputs).
+    pub three_cables: LqrWeights,
+    /// Modes 6–7 (two cables, slider and winch inputs).
+    pub two_cables: LqrWeights,
+}
+
+impl Default for LqrWeightSet {
+    fn default() -> Self {
+        Self {
+            four_cables: LqrWeights::default(),
+            three_cables: LqrWeights::default(),
+            two_cables: LqrWeights { r: 2000.0, ..LqrWeights::default() },
+        }
+    }
+}
+
+impl LqrWeightSet {
+    /// The weights of one motion model.
+    pub fn get(&self, model: MotionModel) -> &LqrWeights {
+        match model {
+            MotionModel::FourCables => &self.four_cables,
+            MotionModel::ThreeCables => &self.three_cables,
+            MotionModel::TwoCables => &self.two_cables,
+        }
+    }
+
+    /// Check ranges.
+    pub fn validate(&self, prefix: &str, errs: &mut Vec<ParamError>) {
+        self.four_cables.validate(&format!("{prefix}.four_cables"), errs);
+        self.three_cables.validate(&format!("{prefix}.three_cables"), errs);
+        self.two_cables.validate(&format!("{prefix}.two_cables"), errs);
+    }
+}
+
+/// Joint limits the mixed command is clamped to (§5.5).
+///
+/// Sliders run over `[slider_margin_m, l_b − slider_margin_m]` of the rail (`l_b` from the
+/// robot geometry); winches over `[winch_min_m, winch_max_m]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JointLimitsConfig {
+    /// Distance kept from each rail end, m. Default 0: the whole rail `[0, l_b]`.
+    pub slider_margin_m: f64,
+    /// Shortest winch payout, m. Default 0.05 m, the plant's winch limit.
+    pub winch_min_m: f64,
+    /// Longest winch payout, m. Default 1.5 m, the plant's winch limit.
+    pub winch_max_m: f64,
+}
+
+impl Default for JointLimitsConfig {
+    fn default() -> Self {
+        Self { slider_margin_m: 0.0, winch_min_m: 0.05, winch_max_m: 1.5 }
+    }
+}
+
+impl JointLimitsConfig {
+    /// Check ranges.
+    pub fn validate(&self, prefix: &str, errs: &mut Vec<ParamError>) {
+        ParamError::non_negative(errs, prefix, "slider_margin_m", self.slider_margin_m);
+        ParamError::positive(errs, prefix, "winch_min_m", self.winch_min_m);
+        if !(self.winch_max_m.is_finite() && self.winch_max_m > self.winch_min_m) {
+            errs.push(ParamError::new(
+                join(prefix, "winch_max_m"),
+                self.winch_max_m,
+                format!("greater than winch_min_m = {}", self.winch_min_m),
+            ));
+        }
+    }
+}
+
+/// The controller's settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// LQR stabilisation on (§5.4). `false` is the comparison study of §6.3: feedforward
+    /// alone, planned at the LQR rate, no feedback.
+    pub lqr: bool,
+    /// LQR period, s. Default 0.02 s (50 Hz, §6.1).
+    pub lqr_period_s: f64,
+    /// Feedforward period, s, when the LQR is on. Default 0.5 s (2 Hz, §6.1). With
+    /// `lqr = false` the feedforward runs at `lqr_period_s` instead (§6.3).
+    pub ff_period_s: f64,
+    /// LQR weights per motion model.
+    pub weights: LqrWeightSet,
+    /// Joint limits of the mixed command.
+    pub limits: JointLimitsConfig,
+    /// The feedforward bank (§5.1–5.3), `[controller.feedforward]`.
+    pub feedforward: FeedforwardConfig,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            lqr: true,
+            lqr_period_s: 0.02,
+            ff_period_s: 0.5,
+            weights: LqrWeightSet::default(),
+            limits: JointLimitsConfig::default(),
+            feedforward: FeedforwardConfig::default(),
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// Check ranges; keys are reported under `prefix`.
+    pub fn validate(&self, prefix: &str, errs: &mut Vec<ParamError>) {
+        ParamError::positive(errs, prefix, "lqr_period_s", self.lqr_period_s);
+        ParamError::positive(errs, prefix, "ff_period_s", self.ff_period_s);
+        if self.ff_period_s.is_finite() && self.lqr_period_s.is_finite() && self.ff_period_s < self.lqr_period_s {
+            errs.push(ParamError::new(
+                join(prefix, "ff_period_s"),
+                self.ff_period_s,
+                format!("at least lqr_period_s = {}", self.lqr_period_s),
+            ));
+        }
+        self.weights.validate(&join(prefix, "weights"), errs);
+        self.limits.validate(&join(prefix, "limits"), errs);
+        self.feedforward.validate(&join(prefix, "feedforward"), errs);
+    }
+}
+
+fn join(prefix: &str, name: &str) -> String {
+    if prefix.is_empty() { name.to_string() } else { format!("{prefix}.{name}") }
+}

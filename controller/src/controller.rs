@@ -1,0 +1,242 @@
+//! The whole fault-tolerant controller of §5 as one plain struct the closed loop drives:
+//! the feedforward bank (§5.1–5.3) planned at the feedforward rate, the LQR bank (§5.4)
+//! and the input mixing (§5.5) at the LQR rate. Time, state estimate and mode weights are
+//! passed in; nothing here reads a clock or does I/O.
+//!
+//! - [`Controller::plan`] (every [`Controller::ff_period`], 2 Hz): one feedforward tick for
+//!   all seven modes, then each mode's LQR takes the new operating point `(x0_n, q0_n)`
+//!   and recomputes its gain if the point moved. An invalid feedforward target or a failed
+//!   design keeps that mode's previous gain; the report says which.
+//! - [`Controller::command`] (every [`Controller::lqr_period`], 50 Hz): each mode's
+//!   `q_n = q0_n − K_n (x̂ − x0_n)` (eq. 27), mixed `q = Σ w_n q_n` with the IMM weights and
+//!   clamped to the joint limits.
+//!
+//! With `lqr = false` (§6.3) there is no feedback: `q_n = q0_n`, and the caller plans at
+//! the LQR rate (`ff_period()` then equals `lqr_period()`).
+//!
+//! Bad inputs never panic: non-finite weights fall back to the last valid ones, a
+//! non-finite estimate to feedforward-only commands for that tick (and a plan with one is
+//! skipped), and a mix that cannot be formed holds the previous command; each case is
+//! recorded for the diagnostics.
+
+use rcdpr_plant::{Joints, Mode, N_MODES, ParamError, Robot};
+
+use crate::config::ControllerConfig;
+use crate::feedforward::{FeedforwardBank, ModeTarget};
+use crate::lqr::{GainUpdate, LqrBank, LqrError};
+use crate::mixing::{JointLimits, MixError, mix, normalise_weights};
+use crate::path::{Guidance, Path};
+
+/// Why a controller could not be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ControllerError {
+    /// The configuration failed validation.
+    #[error("invalid controller configuration: {}", list(.0))]
+    Config(Vec<ParamError>),
+    /// The reference speed is not a finite number > 0.
+    #[error("reference speed v_ref = {0} m/s: expected a finite number > 0")]
+    ReferenceSpeed(f64),
+    /// The initial pose or joints hold NaN/∞.
+    #[error("initial pose or joints not finite")]
+    InitialState,
+}
+
+fn list(errs: &[ParamError]) -> String {
+    errs.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")
+}
+
+/// What one [`Controller::plan`] did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlanReport {
+    /// Sim time of the plan, s.
+    pub t: f64,
+    /// The estimate was not finite: nothing was planned.
+    pub estimate_rejected: bool,
+    /// Per mode: the gain was recomputed at a moved operating point.
+    pub recomputed: [bool; N_MODES],
+    /// Per mode: why its LQR kept the previous gain (invalid target, failed design).
+    pub errors: [Option<LqrError>; N_MODES],
+}
+
+/// What the last [`Controller::command`] used and produced, for the recorder.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CommandReport {
+    /// Sim time of the command, s.
+    pub t: f64,
+    /// Normalised weights the mix used.
+    pub weights: [f64; N_MODES],
+    /// Each mode's command `q_n` before mixing.
+    pub mode_commands: [Joints; N_MODES],
+    /// The mixed, clamped command sent to the plant.
+    pub command: Joints,
+    /// Feedback was applied (`lqr` on and a finite estimate).
+    pub feedback: bool,
+    /// Why the weights were replaced by the last valid ones, or the mix held the previous
+    /// command.
+    pub mix_error: Option<MixError>,
+}
+
+/// The fault-tolerant controller (§5).
+#[derive(Clone, Debug)]
+pub struct Controller {
+    cfg: ControllerConfig,
+    limits: JointLimits,
+    ff: FeedforwardBank,
+    lqr: LqrBank,
+    plan: PlanReport,
+    last: CommandReport,
+}
+
+impl Controller {
+    /// A controller following `path` at `v_ref` (m/s), starting at rest at `initial_pose`
+    /// with `initial` joints (normally both from [`crate::initial_configuration`]). Builds
+    /// the feedforward bank (which plans once at `t = 0`) and designs every mode's LQR at
+    /// its first operating point.
+    pub fn new(
+        robot: Robot,
+        cfg: ControllerConfig,
+        path: Path,
+        v_ref: f64,
+        initial_pose: &[f64; 3],
+        initial: &Joints,
+    ) -> Result<Self, ControllerError> {
+        let mut errs = Vec::new();
+        cfg.validate("controller", &mut errs);
+        if !errs.is_empty() {
+            return Err(ControllerError::Config(errs));
+        }
+        if !(v_ref.is_finite() && v_ref > 0.0) {
+            return Err(ControllerError::ReferenceSpeed(v_ref));
+        }
+        if !(initial_pose.iter().chain(initial.ls.iter()).chain(initial.lc.iter()).all(|v| v.is_finite())) {
+            return Err(ControllerError::InitialState);
+        }
+        let limits = JointLimits::new(&cfg.limits, &robot.geometry);
+        let lqr = LqrBank::new(robot.clone(), cfg.weights.clone(), cfg.lqr_period_s);
+        let ff = FeedforwardBank::new(robot, cfg.feedforward.clone(), path, v_ref, *initial_pose, *initial);
+        let mut mode1 = [0.0; N_MODES];
+        mode1[0] = 1.0;
+        let last = CommandReport {
+            t: 0.0,
+            weights: mode1,
+            mode_commands: [*initial; N_MODES],
+            command: limits.clamp(initial),
+            feedback: false,
+            mix_error: None,
+        };
+        let mut c = Self { cfg, limits, ff, lqr, plan: PlanReport::default(), last };
+        c.refresh_lqr(0.0);
+        Ok(c)
+    }
+
+    /// The period at which [`Controller::plan`] must be called, s: the feedforward period
+    /// with the LQR on, the LQR period without it (§6.3).
+    pub fn ff_period(&self) -> f64 {
+        if self.cfg.lqr { self.cfg.ff_period_s } else { self.cfg.lqr_period_s }
+    }
+
+    /// The period at which [`Controller::command`] must be called, s.
+    pub fn lqr_period(&self) -> f64 {
+        self.cfg.lqr_period_s
+    }
+
+    /// One feedforward tick at time `t` with the state estimate `x_hat`, then the LQR
+    /// operating points and (where they moved) gains. Call every [`Controller::ff_period`].
+    pub fn plan(&mut self, t: f64, x_hat: &[f64; 6]) -> &PlanReport {
+        if !x_hat.iter().all(|v| v.is_finite()) {
+            self.plan = PlanReport { t, estimate_rejected: true, ..PlanReport::default() };
+            return &self.plan;
+        }
+        let dt = self.ff_period();
+        self.ff.tick(t, dt, x_hat);
+        self.refresh_lqr(t);
+        &self.plan
+    }
+
+    fn refresh_lqr(&mut self, t: f64) {
+        let mut report = PlanReport { t, ..PlanReport::default() };
+        if self.cfg.lqr {
+            for mode in Mode::ALL {
+                let n = mode.index();
+                let target = *self.ff.target(mode);
+                let res = if target.valid {
+                    self.lqr.set_operating_point(mode, &target.x0, &target.q0)
+                } else {
+                    Err(self.lqr.reject_target(mode))
+                };
+                match res {
+                    Ok(u) => report.recomputed[n] = u == GainUpdate::Recomputed,
+                    Err(e) => report.errors[n] = Some(e),
+                }
+            }
+        }
+        self.plan = report;
+    }
+
+    /// The joint command at time `t` from the state estimate `x_hat` and the IMM mode
+    /// weights: `q = clamp(Σ_n w_n (q0_n − K_n (x̂ − x0_n)))` (eq. 27, §5.5). Call every
+    /// [`Controller::lqr_period`].
+    pub fn command(&mut self, t: f64, x_hat: &[f64; 6], weights: &[f64; N_MODES]) -> Joints {
+        let mut mix_error = None;
+        let w = match normalise_weights(weights) {
+            Ok(w) => w,
+            Err(e) => {
+                mix_error = Some(e);
+                self.last.weights
+            }
+        };
+        let feedback = self.cfg.lqr && x_hat.iter().all(|v| v.is_finite());
+        let lqr_cmds = if feedback { self.lqr.commands(x_hat) } else { [None; N_MODES] };
+        let targets = self.ff.targets();
+        // A mode whose LQR has no operating point yet (its targets were all invalid) runs
+        // on its feedforward alone.
+        let mode_commands: [Joints; N_MODES] = core::array::from_fn(|n| lqr_cmds[n].unwrap_or(targets[n].q0));
+        let command = match mix(&mode_commands.map(Some), &w, &self.limits) {
+            Ok(q) => q,
+            Err(e) => {
+                mix_error = Some(e);
+                self.last.command
+            }
+        };
+        self.last = CommandReport { t, weights: w, mode_commands, command, feedback, mix_error };
+        command
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+    /// The joint limits the command is clamped to.
+    pub fn limits(&self) -> &JointLimits {
+        &self.limits
+    }
+    /// Every mode's latest feedforward target: `x0_n`, `q0_n`, κ, λ, the carrot target
+    /// `p*`, validity.
+    pub fn targets(&self) -> &[ModeTarget; N_MODES] {
+        self.ff.targets()
+    }
+    /// The carrot guidance of the last plan (desired velocity, tracked segment).
+    pub fn guidance(&self) -> Option<&Guidance> {
+        self.ff.last_guidance()
+    }
+    /// Whether the path is completed.
+    pub fn is_completed(&self) -> bool {
+        self.ff.is_completed()
+    }
+    /// The feedforward bank (per-mode slider state and errors, the follower, the path).
+    pub fn feedforward(&self) -> &FeedforwardBank {
+        &self.ff
+    }
+    /// The LQR bank (per-mode operating point, gain, design, last error).
+    pub fn lqr_bank(&self) -> &LqrBank {
+        &self.lqr
+    }
+    /// What the last plan did.
+    pub fn last_plan(&self) -> &PlanReport {
+        &self.plan
+    }
+    /// What the last command used and produced.
+    pub fn last_command(&self) -> &CommandReport {
+        &self.last
+    }
+}

@@ -1,0 +1,380 @@
+//! The bank of LQRs (§5.4, eq. 25–27): one per working mode, each linearised about that
+//! mode's operating point `(x0_n, q0_n)` from the feedforward bank.
+//!
+//! Per mode: `A_c = ∂f/∂x`, `B_c = ∂f/∂q` of the plant crate's generic dynamics with the
+//! mode's static stiffness (failed cables `k = 0`, §3.3), exact by dual numbers (eq. 25);
+//! exact zero-order-hold discretisation at the LQR period; the DARE by doubling
+//! ([`crate::riccati`]); the *discrete* gain `K = (R + BᵀXB)⁻¹BᵀXA`; and the command
+//! `q_n = q0_n − K_n (x̂ − x0_n)` (eq. 27).
+//!
+//! Inputs (§5.4): with four or three cables only the winches of the healthy cables
+//! (`l_c`); with two cables the sliders of the healthy cables too, to damp motion across
+//! the cable line. The gain is stored as an 8×6 matrix over the whole joint vector
+//! `[l_s, l_c]` with zero rows for joints the mode does not use, so a 50 Hz tick is one
+//! small matrix–vector product per mode.
+//!
+//! Gains are recomputed only when the feedforward moves an operating point (2 Hz), never
+//! per 50 Hz tick; a failed design keeps the previous gain and reports why.
+
+use nalgebra::{SMatrix, SVector};
+use rcdpr_plant::{Joints, Mode, MotionModel, N_CABLES, N_MODES, Robot, jacobian_q, jacobian_x};
+
+use crate::config::{LqrWeightSet, LqrWeights};
+use crate::riccati::{RiccatiError, SdaOptions, discrete_gain, solve_dare, spectral_radius};
+
+/// `6 × 6` state matrix.
+pub type StateMatrix = SMatrix<f64, 6, 6>;
+/// `6 × 8` input matrix over the whole joint vector `[l_s, l_c]`.
+pub type InputMatrix = SMatrix<f64, 6, 8>;
+/// `8 × 6` gain over the whole joint vector (zero rows for unused joints).
+pub type GainMatrix = SMatrix<f64, 8, 6>;
+
+/// Why an LQR could not be (re)designed. The previous gain stays in force.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LqrError {
+    /// The operating point holds NaN/∞ or a non-positive winch payout.
+    #[error("mode {mode}: invalid operating point ({why})")]
+    InvalidOperatingPoint {
+        /// Mode number 1..=7.
+        mode: u8,
+        /// What is wrong.
+        why: &'static str,
+    },
+    /// The feedforward flagged its target invalid (e.g. an infeasible pose).
+    #[error("mode {mode}: the feedforward target is invalid")]
+    InvalidTarget {
+        /// Mode number 1..=7.
+        mode: u8,
+    },
+    /// The linearisation or its discretisation is not finite.
+    #[error("mode {mode}: non-finite linearisation")]
+    NonFiniteModel {
+        /// Mode number 1..=7.
+        mode: u8,
+    },
+    /// The Riccati solve or the gain failed.
+    #[error("mode {mode}: {source}")]
+    Riccati {
+        /// Mode number 1..=7.
+        mode: u8,
+        /// The solver's reason.
+        source: RiccatiError,
+    },
+    /// The designed closed loop `A − BK` is not stable (should not happen for a
+    /// stabilising DARE solution; kept as a guard against ill-conditioned cases).
+    #[error("mode {mode}: closed-loop spectral radius {rho} ≥ 1")]
+    Unstable {
+        /// Mode number 1..=7.
+        mode: u8,
+        /// `ρ(A − BK)`.
+        rho: f64,
+    },
+}
+
+/// Which joints an LQR may correct (§5.4), as indices into `[l_s, l_c]` (0..4 sliders,
+/// 4..8 winches), in increasing order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LqrInputs {
+    cols: [usize; 8],
+    len: usize,
+}
+
+impl LqrInputs {
+    /// The inputs of `mode`: winches of the healthy cables; with two cables their sliders
+    /// too.
+    pub fn of(mode: Mode) -> Self {
+        let healthy = mode.healthy();
+        let mut cols = [0; 8];
+        let mut len = 0;
+        if mode.motion_model() == MotionModel::TwoCables {
+            for i in (0..N_CABLES).filter(|&i| healthy.contains_index(i)) {
+                cols[len] = i;
+                len += 1;
+            }
+        }
+        for i in (0..N_CABLES).filter(|&i| healthy.contains_index(i)) {
+            cols[len] = N_CABLES + i;
+            len += 1;
+        }
+        Self { cols, len }
+    }
+
+    /// The joint indices.
+    pub fn columns(&self) -> &[usize] {
+        &self.cols[..self.len]
+    }
+}
+
+/// The continuous linearisation of eq. (25) at `(x0, q0)` with the mode's static
+/// stiffness: `(A_c, B_c) = (∂f/∂x, ∂f/∂q)`, exact (dual numbers).
+pub fn linearise(robot: &Robot, mode: Mode, x0: &[f64; 6], q0: &Joints) -> (StateMatrix, InputMatrix) {
+    let scale = mode.healthy().mask();
+    let jx = jacobian_x(robot, x0, q0, &scale);
+    let jq = jacobian_q(robot, x0, q0, &scale);
+    (StateMatrix::from_fn(|r, c| jx[r][c]), InputMatrix::from_fn(|r, c| jq[r][c]))
+}
+
+/// Exact zero-order-hold discretisation over `period`:
+/// `exp([[A_c, B_c], [0, 0]] T) = [[A_d, B_d], [0, I]]`, i.e. `A_d = e^{A_c T}`,
+/// `B_d = ∫₀ᵀ e^{A_c s} ds B_c` (scaling-and-squaring Padé exponential of nalgebra).
+pub fn zoh(a_c: &StateMatrix, b_c: &InputMatrix, period: f64) -> (StateMatrix, InputMatrix) {
+    let mut aug = SMatrix::<f64, 14, 14>::zeros();
+    aug.fixed_view_mut::<6, 6>(0, 0).copy_from(&(a_c * period));
+    aug.fixed_view_mut::<6, 8>(0, 6).copy_from(&(b_c * period));
+    let e = aug.exp();
+    (e.fixed_view::<6, 6>(0, 0).into_owned(), e.fixed_view::<6, 8>(0, 6).into_owned())
+}
+
+/// A designed LQR for one mode at one operating point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LqrDesign {
+    /// Discrete `A_d`.
+    pub a: StateMatrix,
+    /// Discrete `B_d` over all eight joints (the design uses only [`LqrInputs`]).
+    pub b: InputMatrix,
+    /// The DARE solution `X`.
+    pub x: StateMatrix,
+    /// The gain over all eight joints, zero rows for unused ones: `δq = −K δx`.
+    pub k: GainMatrix,
+    /// Doublings the Riccati solve took.
+    pub iterations: usize,
+    /// `ρ(A_d − B_d K)` (< 1).
+    pub spectral_radius: f64,
+}
+
+fn design_m<const M: usize>(
+    a: &StateMatrix,
+    b_full: &InputMatrix,
+    cols: &[usize],
+    w: &LqrWeights,
+) -> Result<(StateMatrix, GainMatrix, usize), RiccatiError> {
+    let b = SMatrix::<f64, 6, M>::from_fn(|r, c| b_full[(r, cols[c])]);
+    let q = StateMatrix::from_diagonal(&SVector::<f64, 6>::from(w.q_diag));
+    let r = SMatrix::<f64, M, M>::identity() * w.r;
+    let sol = solve_dare(a, &b, &q, &r, &SdaOptions::default())?;
+    let k = discrete_gain(a, &b, &r, &sol.x)?;
+    let mut k_full = GainMatrix::zeros();
+    for (c, &j) in cols.iter().enumerate() {
+        k_full.row_mut(j).copy_from(&k.row(c));
+    }
+    Ok((sol.x, k_full, sol.iterations))
+}
+
+/// Check an operating point before linearising about it.
+pub fn check_operating_point(mode: Mode, x0: &[f64; 6], q0: &Joints) -> Result<(), LqrError> {
+    let bad = |why| Err(LqrError::InvalidOperatingPoint { mode: mode.number(), why });
+    if !x0.iter().all(|v| v.is_finite()) {
+        return bad("x0 not finite");
+    }
+    if !q0.to_array().iter().all(|v| v.is_finite()) {
+        return bad("q0 not finite");
+    }
+    if mode.healthy().iter().any(|c| q0.lc[c.index()] <= 0.0) {
+        return bad("non-positive winch payout");
+    }
+    Ok(())
+}
+
+/// Design the LQR of `mode` at `(x0, q0)`: linearise (eq. 25), discretise at `period`,
+/// solve the DARE for the mode's inputs and weights, and form the discrete gain (eq. 27).
+pub fn design(
+    robot: &Robot,
+    mode: Mode,
+    x0: &[f64; 6],
+    q0: &Joints,
+    weights: &LqrWeights,
+    period: f64,
+) -> Result<LqrDesign, LqrError> {
+    check_operating_point(mode, x0, q0)?;
+    let n = mode.number();
+    let (a_c, b_c) = linearise(robot, mode, x0, q0);
+    let (a, b) = zoh(&a_c, &b_c, period);
+    if !(a.iter().chain(b.iter()).all(|v| v.is_finite())) {
+        return Err(LqrError::NonFiniteModel { mode: n });
+    }
+    let inputs = LqrInputs::of(mode);
+    let cols = inputs.columns();
+    let res = match cols.len() {
+        2 => design_m::<2>(&a, &b, cols, weights),
+        3 => design_m::<3>(&a, &b, cols, weights),
+        4 => design_m::<4>(&a, &b, cols, weights),
+        // Modes have 2..=4 healthy cables; two-cable modes use 2 sliders + 2 winches.
+        _ => unreachable!("a working mode has 3 or 4 LQR inputs"),
+    };
+    let (x, k, iterations) = res.map_err(|source| LqrError::Riccati { mode: n, source })?;
+    let rho = spectral_radius(&(a - b * k));
+    // NaN-safe: a non-finite radius is rejected too.
+    if rho.is_nan() || rho >= 1.0 {
+        return Err(LqrError::Unstable { mode: n, rho });
+    }
+    Ok(LqrDesign { a, b, x, k, iterations, spectral_radius: rho })
+}
+
+/// What one operating-point update did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GainUpdate {
+    /// The operating point did not move: the cached gain stands.
+    Unchanged,
+    /// The gain was recomputed at the new operating point.
+    Recomputed,
+}
+
+/// The LQR of one mode: its operating point and cached gain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lqr {
+    mode: Mode,
+    x0: [f64; 6],
+    q0: Joints,
+    k: GainMatrix,
+    design: Option<LqrDesign>,
+    has_target: bool,
+    designs: u64,
+    last_error: Option<LqrError>,
+}
+
+impl Lqr {
+    /// An LQR for `mode` with no operating point yet (commands nothing until it has one).
+    pub fn new(mode: Mode) -> Self {
+        Self {
+            mode,
+            x0: [0.0; 6],
+            q0: Joints { ls: [0.0; 4], lc: [0.0; 4] },
+            k: GainMatrix::zeros(),
+            design: None,
+            has_target: false,
+            designs: 0,
+            last_error: None,
+        }
+    }
+
+    /// Move the operating point to `(x0, q0)`. The gain is recomputed only if the point
+    /// moved: `x0` or a joint of a healthy cable changed (a failed cable's joints do not
+    /// enter the mode's model, so they are taken over without a new design). On a failed
+    /// design the new operating point is still taken (it is the feedforward's best
+    /// knowledge) and the previous gain kept; the error is returned and remembered.
+    pub fn set_operating_point(
+        &mut self,
+        robot: &Robot,
+        weights: &LqrWeights,
+        period: f64,
+        x0: &[f64; 6],
+        q0: &Joints,
+    ) -> Result<GainUpdate, LqrError> {
+        if let Err(e) = check_operating_point(self.mode, x0, q0) {
+            self.last_error = Some(e.clone());
+            return Err(e);
+        }
+        let healthy = self.mode.healthy();
+        let same_joints = healthy.iter().all(|c| {
+            let i = c.index();
+            q0.ls[i] == self.q0.ls[i] && q0.lc[i] == self.q0.lc[i]
+        });
+        let moved = !(self.has_target && *x0 == self.x0 && same_joints);
+        self.x0 = *x0;
+        self.q0 = *q0;
+        self.has_target = true;
+        if !moved && self.design.is_some() {
+            return Ok(GainUpdate::Unchanged);
+        }
+        match design(robot, self.mode, x0, q0, weights, period) {
+            Ok(d) => {
+                self.k = d.k;
+                self.design = Some(d);
+                self.designs += 1;
+                self.last_error = None;
+                Ok(GainUpdate::Recomputed)
+            }
+            Err(e) => {
+                self.last_error = Some(e.clone());
+                Err(e)
+            }
+        }
+    }
+
+    /// Record that the feedforward target of this mode was invalid (keeps everything).
+    pub fn reject_target(&mut self) -> LqrError {
+        let e = LqrError::InvalidTarget { mode: self.mode.number() };
+        self.last_error = Some(e.clone());
+        e
+    }
+
+    /// `q_n = q0_n − K_n (x̂ − x0_n)` (eq. 27). Before any operating point is set this is
+    /// `None`.
+    pub fn command(&self, x_hat: &[f64; 6]) -> Option<Joints> {
+        if !self.has_target {
+            return None;
+        }
+        let dx = SVector::<f64, 6>::from_fn(|i, _| x_hat[i] - self.x0[i]);
+        let dq = self.k * dx;
+        let q0 = self.q0.to_array();
+        Some(Joints::from_array(&core::array::from_fn(|i| q0[i] - dq[i])))
+    }
+
+    /// The mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+    /// The current operating point `(x0_n, q0_n)`, if any.
+    pub fn operating_point(&self) -> Option<(&[f64; 6], &Joints)> {
+        self.has_target.then_some((&self.x0, &self.q0))
+    }
+    /// The gain in force (zero until the first successful design).
+    pub fn gain(&self) -> &GainMatrix {
+        &self.k
+    }
+    /// The last successful design (matrices, `X`, spectral radius).
+    pub fn design(&self) -> Option<&LqrDesign> {
+        self.design.as_ref()
+    }
+    /// How many times the gain has been computed.
+    pub fn designs(&self) -> u64 {
+        self.designs
+    }
+    /// The error of the last update, if it failed.
+    pub fn last_error(&self) -> Option<&LqrError> {
+        self.last_error.as_ref()
+    }
+}
+
+/// One LQR per working mode (§5.4).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LqrBank {
+    robot: Robot,
+    weights: LqrWeightSet,
+    period: f64,
+    lqrs: [Lqr; N_MODES],
+}
+
+impl LqrBank {
+    /// A bank for `robot` with weights per motion model and the LQR `period` (s).
+    pub fn new(robot: Robot, weights: LqrWeightSet, period: f64) -> Self {
+        Self { robot, weights, period, lqrs: Mode::ALL.map(Lqr::new) }
+    }
+
+    /// Move mode `mode`'s operating point (see [`Lqr::set_operating_point`]).
+    pub fn set_operating_point(&mut self, mode: Mode, x0: &[f64; 6], q0: &Joints) -> Result<GainUpdate, LqrError> {
+        let w = self.weights.get(mode.motion_model());
+        self.lqrs[mode.index()].set_operating_point(&self.robot, w, self.period, x0, q0)
+    }
+
+    /// Record an invalid feedforward target for `mode`; its LQR keeps operating point and
+    /// gain.
+    pub fn reject_target(&mut self, mode: Mode) -> LqrError {
+        self.lqrs[mode.index()].reject_target()
+    }
+
+    /// Every mode's command `q_n` (eq. 27); `None` for a mode without an operating point.
+    pub fn commands(&self, x_hat: &[f64; 6]) -> [Option<Joints>; N_MODES] {
+        core::array::from_fn(|n| self.lqrs[n].command(x_hat))
+    }
+
+    /// One mode's LQR.
+    pub fn lqr(&self, mode: Mode) -> &Lqr {
+        &self.lqrs[mode.index()]
+    }
+
+    /// The LQR period, s.
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+}
