@@ -370,6 +370,13 @@ fn validate(file: &ScenarioFile) -> (Vec<Failure>, Vec<ParamError>) {
 
     let r = &file.rates;
     ParamError::positive(&mut errs, "rates", "plant_hz", r.plant_hz);
+    if r.plant_hz > 0.0 && ((1e9 / r.plant_hz) - (1e9 / r.plant_hz).round()).abs() > 1e-6 {
+        errs.push(ParamError::new(
+            "rates.plant_hz".into(),
+            r.plant_hz,
+            "a rate whose period is a whole number of nanoseconds (sim time is counted in ns)".into(),
+        ));
+    }
     for (name, hz) in [("estimator_hz", r.estimator_hz), ("lqr_hz", r.lqr_hz), ("ff_hz", r.ff_hz)] {
         if !(hz.is_finite() && hz > 0.0) {
             errs.push(ParamError::new(format!("rates.{name}"), hz, "a rate > 0 Hz".into()));

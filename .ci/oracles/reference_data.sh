@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Regenerate each committed oracle reference with its tool (filterpy, scipy — each script
+# installs them in its own venv) and compare it with the committed copy the Rust tests use.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+
+check() { # <generator script> <reference file written next to it>
+  local gen=$1 ref=$2
+  cp "$ref" "$tmp/committed.json"
+  python3 "$gen"
+  cp "$ref" "$tmp/regenerated.json"
+  cp "$tmp/committed.json" "$ref"   # leave the tree as committed
+  python3 .ci/oracles/compare_json.py "$tmp/committed.json" "$tmp/regenerated.json" 1e-9
+}
+
+check estimator/tests/reference/gen_imm_reference.py estimator/tests/reference/imm_reference.json
+check controller/tests/reference/gen_dare_reference.py controller/tests/reference/dare_reference.json
