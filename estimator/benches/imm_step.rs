@@ -12,8 +12,8 @@ fn main() {
 #[divan::bench]
 fn imm_step_7_modes(bencher: divan::Bencher) {
     let robot = Robot::default();
-    let joints = Joints { ls: [0.28; 4], lc: [0.32; 4] };
-    let x0 = [0.43, 0.43, 0.6, 0.0, 0.0, 0.0];
+    let joints = Joints { ls: [0.28; 4], lc: [0.30; 4] };
+    let x0 = [0.43, 0.43, std::f64::consts::FRAC_PI_4, 0.0, 0.0, 0.0]; // the rest configuration
     let params = PlantParams { noise_scale: 1.0, ..Default::default() };
     let mut plant = Plant::new(robot.clone(), params, PlantState::at_rest([x0[0], x0[1], x0[2]], joints), 7);
     // A pool of measurements, replayed in a loop so the bench times the estimator alone.

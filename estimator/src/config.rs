@@ -89,6 +89,11 @@ impl Default for EstimatorConfig {
     }
 }
 
+/// Whether `s` is 1 within 1e-9 (false for NaN).
+fn sums_to_one(s: f64) -> bool {
+    (s - 1.0).abs() <= 1e-9
+}
+
 impl EstimatorConfig {
     /// A symmetric Markov matrix with `stay` on the diagonal and `(1 − stay)/6` elsewhere.
     pub fn uniform_markov(stay: f64) -> [[f64; N_MODES]; N_MODES] {
@@ -104,7 +109,7 @@ impl EstimatorConfig {
                 ParamError::in_range(errs, prefix, &format!("markov[{i}][{j}]"), *a, 0.0, 1.0);
             }
             let s: f64 = row.iter().sum();
-            if !((s - 1.0).abs() <= 1e-9) {
+            if !sums_to_one(s) {
                 errs.push(ParamError::new(key(format!("markov[{i}]")), s, "a row summing to 1 (±1e-9)".into()));
             }
         }
@@ -112,7 +117,7 @@ impl EstimatorConfig {
             ParamError::in_range(errs, prefix, &format!("initial_weights[{i}]"), *w, 0.0, 1.0);
         }
         let s: f64 = self.initial_weights.iter().sum();
-        if !((s - 1.0).abs() <= 1e-9) {
+        if !sums_to_one(s) {
             errs.push(ParamError::new(key("initial_weights".into()), s, "weights summing to 1 (±1e-9)".into()));
         }
         for (i, v) in self.initial_cov.iter().enumerate() {

@@ -93,7 +93,7 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
             return Err(EstimatorError::NotPositiveDefinite { mode: K, what: "initial covariance P0" });
         }
         let s: f64 = mu0.iter().sum();
-        if mu0.iter().any(|m| !(m.is_finite() && *m >= 0.0)) || !(s > 0.0) {
+        if mu0.iter().any(|m| !(m.is_finite() && *m >= 0.0)) || !(s.is_finite() && s > 0.0) {
             return Err(EstimatorError::NotPositiveDefinite { mode: K, what: "initial weight vector" });
         }
         self.mu = mu0.map(|m| m / s);
@@ -136,14 +136,14 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
             let w: [f64; K] =
                 if cbar[j] > 0.0 { core::array::from_fn(|i| self.mu[i] * a[i][j] / cbar[j]) } else { self.mu };
             let mut x0 = Vector6::zeros();
-            for i in 0..K {
-                x0 += self.x[i] * w[i];
+            for (xi, wi) in self.x.iter().zip(w) {
+                x0 += xi * wi;
             }
             let mut p0 = Matrix6::zeros();
-            for i in 0..K {
-                if w[i] != 0.0 {
-                    let d = self.x[i] - x0;
-                    p0 += (self.p[i] + d * d.transpose()) * w[i];
+            for ((xi, pi), wi) in self.x.iter().zip(&self.p).zip(w) {
+                if wi != 0.0 {
+                    let d = xi - x0;
+                    p0 += (pi + d * d.transpose()) * wi;
                 }
             }
 

@@ -9,6 +9,18 @@
 //!
 //! Pure and allocation-free in the step: time comes in as `dt`, nothing is read from a
 //! clock or a file.
+//!
+//! ```
+//! use rcdpr_estimator::{EstimatorConfig, RobotImm};
+//! use rcdpr_plant::{Joints, Mode, Robot};
+//!
+//! let x0 = [0.43, 0.43, 0.785, 0.0, 0.0, 0.0];
+//! let mut imm = RobotImm::new(Robot::default(), &EstimatorConfig::default(), x0)?;
+//! let joints = Joints { ls: [0.28; 4], lc: [0.30; 4] }; // measured q̃'
+//! let e = imm.step(1e-3, &[0.431, 0.429, 0.786], &joints)?; // dt, measured pose ỹ
+//! assert_eq!(e.most_probable, Mode::ALL[0]);
+//! # Ok::<(), rcdpr_estimator::EstimatorError>(())
+//! ```
 
 mod config;
 pub mod ekf;

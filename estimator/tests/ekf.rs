@@ -22,8 +22,8 @@ impl LinearContinuous {
     fn f<T: Scalar>(&self, x: &[T; 6], u: &[f64; 2]) -> [T; 6] {
         core::array::from_fn(|i| {
             let mut s = T::cst(self.b[i][0] * u[0] + self.b[i][1] * u[1]);
-            for j in 0..6 {
-                s += x[j] * self.a[i][j];
+            for (xj, aij) in x.iter().zip(self.a[i]) {
+                s += *xj * aij;
             }
             s
         })
