@@ -145,7 +145,7 @@ pub struct Onset {
 
 /// Centred moving average over `window` seconds of a uniformly sampled series.
 pub fn moving_average(x: &[f64], dt: f64, window: f64) -> Vec<f64> {
-    let half = ((0.5 * window / dt).round() as usize).max(0);
+    let half = (0.5 * window / dt).round() as usize;
     let mut prefix = Vec::with_capacity(x.len() + 1);
     prefix.push(0.0);
     for v in x {

@@ -335,7 +335,7 @@ impl Recorder {
         std::fs::write(self.dir.join("metrics.json"), serde_json::to_string_pretty(&metrics)? + "\n")
             .context("write metrics.json")?;
         self.mcap.finish().context("finish run.mcap")?;
-        let report = self.dir.join("report.html"); // REPORT-PENDING
+        let report = crate::report::write_report(&self.dir).context("write report.html")?;
         Ok((metrics, report))
     }
 }
