@@ -1,0 +1,321 @@
+//! Path following (§5.1): the scenario polyline resampled into waypoints at constant arc
+//! length (eq. 16), arc-length utilities for metrics, and the constant-velocity carrot
+//! follower of Fig. 7.
+//!
+//! **Carrot follower, as written in §5.1.** The follower holds the remaining waypoints
+//! `W_1, W_2, …`; the segment tracked is `W_1 → W_2` and the robot always moves toward
+//! `W_2`. With `o_W = W_1 − O` (from the robot origin `O` to `W_1`), `p̂` the unit segment
+//! direction and `‖p‖ ∈ [0, l_W]` the projection of `O − W_1` on `p̂` capped to the
+//! segment, the cross-track error vector is `e = o_W + ‖p‖ p̂` (from the robot to the
+//! nearest segment point), the desired direction `v_d = e + v_ref p̂` and the velocity
+//! `v = v_ref v̂_d`. `W_1` is dropped only when the robot is within the reach threshold
+//! of `W_2`, so after a disturbance the robot returns to the path where it left it.
+//!
+//! `e` is a length and `v_ref p̂` a velocity: the paper adds them as they are, i.e. with an
+//! implicit gain of 1 s⁻¹. We expose that gain ([`CarrotFollower::guidance`]'s
+//! `cross_track_gain_per_s`); 1 s⁻¹ is the paper's formula.
+//!
+//! Eq. (19), the κ-limited speed `v_max √κ v̂_d`, applies only far from the path
+//! (`|e| >` the far threshold): [`Guidance::velocity`].
+
+use thiserror::Error;
+
+/// Why a polyline cannot be made into a [`Path`].
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum PathError {
+    /// Fewer than two distinct points.
+    #[error("a path needs at least two distinct points, got {distinct}")]
+    TooFewPoints {
+        /// Number of distinct consecutive points.
+        distinct: usize,
+    },
+    /// A coordinate is NaN or infinite.
+    #[error("path point {index} is not finite")]
+    NonFinite {
+        /// Index of the offending point in the input.
+        index: usize,
+    },
+    /// The waypoint spacing is not a finite positive length.
+    #[error("waypoint spacing {spacing_m} m: expected a finite number > 0")]
+    BadSpacing {
+        /// The spacing given.
+        spacing_m: f64,
+    },
+}
+
+/// A polyline path with its constant-arc-length waypoints (eq. 16).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Path {
+    /// Polyline vertices (consecutive duplicates removed).
+    vertices: Vec<[f64; 2]>,
+    /// Arc length at each vertex.
+    vertex_s: Vec<f64>,
+    /// Waypoints `W_s` at arc lengths `0, Δs, 2Δs, …` and the end.
+    waypoints: Vec<[f64; 2]>,
+    /// Arc length of each waypoint.
+    waypoint_s: Vec<f64>,
+    spacing_m: f64,
+}
+
+/// Remainders shorter than this (m) are merged into the last waypoint.
+const MERGE_M: f64 = 1e-9;
+
+impl Path {
+    /// Resample `points` into waypoints spaced `spacing_m` apart in arc length (eq. 16); the
+    /// last waypoint is the polyline's end (its interval is the remainder, in
+    /// `(1e-9 m, spacing_m]`). Waypoints on one straight piece are exactly `spacing_m` apart;
+    /// across a vertex the chord is shorter than the arc.
+    pub fn from_polyline(points: &[[f64; 2]], spacing_m: f64) -> Result<Path, PathError> {
+        if !(spacing_m.is_finite() && spacing_m > 0.0) {
+            return Err(PathError::BadSpacing { spacing_m });
+        }
+        let mut vertices: Vec<[f64; 2]> = Vec::with_capacity(points.len());
+        for (index, p) in points.iter().enumerate() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return Err(PathError::NonFinite { index });
+            }
+            if vertices.last().is_none_or(|q| dist(*q, *p) > 0.0) {
+                vertices.push(*p);
+            }
+        }
+        if vertices.len() < 2 {
+            return Err(PathError::TooFewPoints { distinct: vertices.len() });
+        }
+        let mut vertex_s = vec![0.0; vertices.len()];
+        for i in 1..vertices.len() {
+            vertex_s[i] = vertex_s[i - 1] + dist(vertices[i - 1], vertices[i]);
+        }
+        let total = vertex_s[vertices.len() - 1];
+        let mut path = Path { vertices, vertex_s, waypoints: Vec::new(), waypoint_s: Vec::new(), spacing_m };
+        let mut k = 0usize;
+        loop {
+            let s = k as f64 * spacing_m;
+            if s >= total - MERGE_M {
+                break;
+            }
+            path.waypoints.push(path.point_at(s));
+            path.waypoint_s.push(s);
+            k += 1;
+        }
+        path.waypoints.push(*path.vertices.last().expect("two vertices"));
+        path.waypoint_s.push(total);
+        Ok(path)
+    }
+
+    /// The waypoints `W_s` (eq. 16), first at the start, last at the end.
+    pub fn waypoints(&self) -> &[[f64; 2]] {
+        &self.waypoints
+    }
+
+    /// Arc length of each waypoint, m.
+    pub fn waypoint_arc_lengths(&self) -> &[f64] {
+        &self.waypoint_s
+    }
+
+    /// The polyline vertices (consecutive duplicates removed).
+    pub fn vertices(&self) -> &[[f64; 2]] {
+        &self.vertices
+    }
+
+    /// Waypoint spacing `Δs`, m.
+    pub fn spacing_m(&self) -> f64 {
+        self.spacing_m
+    }
+
+    /// Total arc length, m.
+    pub fn length(&self) -> f64 {
+        *self.vertex_s.last().expect("two vertices")
+    }
+
+    /// First point of the path.
+    pub fn start(&self) -> [f64; 2] {
+        self.vertices[0]
+    }
+
+    /// Last point of the path.
+    pub fn end(&self) -> [f64; 2] {
+        *self.vertices.last().expect("two vertices")
+    }
+
+    /// The point at arc length `s` (clamped to `[0, length]`).
+    pub fn point_at(&self, s: f64) -> [f64; 2] {
+        let s = s.clamp(0.0, self.length());
+        // Last vertex index whose arc length is ≤ s, capped so that i + 1 exists.
+        let i = self.vertex_s.partition_point(|&v| v <= s).saturating_sub(1).min(self.vertices.len() - 2);
+        let (a, b) = (self.vertices[i], self.vertices[i + 1]);
+        let l = self.vertex_s[i + 1] - self.vertex_s[i];
+        let t = ((s - self.vertex_s[i]) / l).clamp(0.0, 1.0);
+        [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+    }
+
+    /// Nearest point of the whole polyline to `p`: `(arc_length_s, distance, nearest_point)`.
+    /// On ties the smallest arc length wins.
+    pub fn project(&self, p: [f64; 2]) -> (f64, f64, [f64; 2]) {
+        let mut best = (0.0, f64::INFINITY, self.vertices[0]);
+        for i in 0..self.vertices.len() - 1 {
+            let (a, b) = (self.vertices[i], self.vertices[i + 1]);
+            let proj = project_on_segment(a, b, p);
+            let d = dist(proj.nearest, p);
+            if d < best.1 {
+                best = (self.vertex_s[i] + proj.along, d, proj.nearest);
+            }
+        }
+        best
+    }
+
+    /// Distance from `p` to the polyline, m.
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        self.project(p).1
+    }
+}
+
+/// Projection of a point on a segment, capped to the segment.
+#[derive(Clone, Copy, Debug)]
+struct SegmentProjection {
+    /// Unit direction `p̂`.
+    dir: [f64; 2],
+    /// Segment length `l_W`.
+    len: f64,
+    /// Capped projection `‖p‖ ∈ [0, l_W]`.
+    along: f64,
+    /// `W_1 + ‖p‖ p̂`.
+    nearest: [f64; 2],
+}
+
+fn project_on_segment(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> SegmentProjection {
+    let len = dist(a, b);
+    let dir = if len > 0.0 { [(b[0] - a[0]) / len, (b[1] - a[1]) / len] } else { [0.0, 0.0] };
+    let along = ((p[0] - a[0]) * dir[0] + (p[1] - a[1]) * dir[1]).clamp(0.0, len);
+    SegmentProjection { dir, len, along, nearest: [a[0] + along * dir[0], a[1] + along * dir[1]] }
+}
+
+#[inline]
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+#[inline]
+fn norm(a: [f64; 2]) -> f64 {
+    a[0].hypot(a[1])
+}
+
+/// What the carrot follower asks for at one position (§5.1, Fig. 7).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Guidance {
+    /// Index (into [`Path::waypoints`]) of `W_1`, the start of the tracked segment.
+    pub segment: usize,
+    /// `W_1`.
+    pub from: [f64; 2],
+    /// `W_2`, the waypoint the robot moves toward.
+    pub to: [f64; 2],
+    /// Unit segment direction `p̂`.
+    pub direction: [f64; 2],
+    /// Segment length `l_W`, m.
+    pub segment_length_m: f64,
+    /// Capped projection `‖p‖ ∈ [0, l_W]`, m.
+    pub along_m: f64,
+    /// Cross-track error vector `e = o_W + ‖p‖ p̂`, from the robot to the segment, m.
+    pub e: [f64; 2],
+    /// Desired direction `v_d = k_e e + v_ref p̂` (k_e = 1 s⁻¹ in the paper), m/s.
+    pub v_d: [f64; 2],
+    /// Carrot velocity `v = v_ref v̂_d` (|v| = v_ref, or 0 if `v_d = 0` or completed), m/s.
+    pub v: [f64; 2],
+    /// Whether `|e|` exceeds the far threshold (eq. 19 applies).
+    pub far: bool,
+    /// Whether the path is completed (every waypoint but the last was dropped): `v = 0`.
+    pub completed: bool,
+}
+
+impl Guidance {
+    /// The velocity command: `v` on the path, eq. (19) `v_max √κ v̂_d` when far from it.
+    pub fn velocity(&self, v_max: f64, kappa: f64) -> [f64; 2] {
+        if self.completed || !self.far {
+            return self.v;
+        }
+        let n = norm(self.v_d);
+        if n == 0.0 {
+            return [0.0, 0.0];
+        }
+        let speed = v_max * kappa.max(0.0).sqrt();
+        [speed * self.v_d[0] / n, speed * self.v_d[1] / n]
+    }
+}
+
+/// The constant-velocity carrot follower (§5.1): the remaining waypoints of one path.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CarrotFollower {
+    waypoints: Vec<[f64; 2]>,
+    /// Index of `W_1` (the first remaining waypoint).
+    first: usize,
+    reach_threshold_m: f64,
+    far_threshold_m: f64,
+}
+
+impl CarrotFollower {
+    /// A follower at the start of `path`: `W_1` = the path start.
+    pub fn new(path: &Path, reach_threshold_m: f64, far_threshold_m: f64) -> Self {
+        Self { waypoints: path.waypoints().to_vec(), first: 0, reach_threshold_m, far_threshold_m }
+    }
+
+    /// Index of `W_1` in the path's waypoints; the waypoints before it were dropped.
+    pub fn first_remaining(&self) -> usize {
+        self.first
+    }
+
+    /// The remaining waypoints `W_1, W_2, …`.
+    pub fn remaining(&self) -> &[[f64; 2]] {
+        &self.waypoints[self.first..]
+    }
+
+    /// Whether every waypoint but the last has been dropped (the last one was reached).
+    pub fn is_completed(&self) -> bool {
+        self.first + 1 >= self.waypoints.len()
+    }
+
+    /// The reach threshold, m.
+    pub fn reach_threshold_m(&self) -> f64 {
+        self.reach_threshold_m
+    }
+
+    /// Drop `W_1` while the robot at `p` is within the reach threshold of `W_2`, in order
+    /// (never skipping a waypoint); returns how many were dropped.
+    pub fn update(&mut self, p: [f64; 2]) -> usize {
+        let mut dropped = 0;
+        while !self.is_completed() && dist(p, self.waypoints[self.first + 1]) <= self.reach_threshold_m {
+            self.first += 1;
+            dropped += 1;
+        }
+        dropped
+    }
+
+    /// The carrot guidance at position `p` (does not drop waypoints: call
+    /// [`update`](Self::update) first). `cross_track_gain_per_s` multiplies `e` in `v_d`
+    /// (1 s⁻¹ is §5.1's formula).
+    pub fn guidance(&self, p: [f64; 2], v_ref: f64, cross_track_gain_per_s: f64) -> Guidance {
+        let last = self.waypoints.len() - 1;
+        let (i, j) = if self.is_completed() { (last.saturating_sub(1), last) } else { (self.first, self.first + 1) };
+        let (from, to) = (self.waypoints[i], self.waypoints[j]);
+        let proj = project_on_segment(from, to, p);
+        // e = o_W + ‖p‖ p̂ with o_W = W_1 − O.
+        let o_w = [from[0] - p[0], from[1] - p[1]];
+        let e = [o_w[0] + proj.along * proj.dir[0], o_w[1] + proj.along * proj.dir[1]];
+        let v_d =
+            [cross_track_gain_per_s * e[0] + v_ref * proj.dir[0], cross_track_gain_per_s * e[1] + v_ref * proj.dir[1]];
+        let completed = self.is_completed();
+        let n = norm(v_d);
+        let v = if completed || n == 0.0 { [0.0, 0.0] } else { [v_ref * v_d[0] / n, v_ref * v_d[1] / n] };
+        Guidance {
+            segment: i,
+            from,
+            to,
+            direction: proj.dir,
+            segment_length_m: proj.len,
+            along_m: proj.along,
+            e,
+            v_d,
+            v,
+            far: norm(e) > self.far_threshold_m,
+            completed,
+        }
+    }
+}
