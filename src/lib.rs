@@ -6,6 +6,7 @@
 pub mod cli;
 pub mod metrics;
 pub mod record;
+pub mod report;
 pub mod scenario;
 pub mod simulate;
 pub mod stages;

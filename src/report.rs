@@ -27,7 +27,7 @@ use crate::scenario::Scenario;
 /// Most points drawn per series.
 pub const MAX_POINTS: usize = 2000;
 
-/// The figure titles, in page order (each caption starts with "Figure n. <title>.").
+/// The figure titles, in page order (each caption starts with `Figure n. <title>.`).
 pub const FIGURE_TITLES: [&str; 9] = [
     "Path and trajectories",
     "Mode weights",
@@ -42,11 +42,52 @@ pub const FIGURE_TITLES: [&str; 9] = [
 
 /// The columns of `timeseries.csv` the report reads.
 const REQUIRED: &[&str] = &[
-    "t_s", "x_m", "y_m", "phi_rad", "vx_mps", "vy_mps", "est_x_m", "est_y_m", "est_phi_rad", "w1", "w2", "w3", "w4",
-    "w5", "w6", "w7", "cmd_ls_A_m", "cmd_ls_B_m", "cmd_ls_C_m", "cmd_ls_D_m", "cmd_lc_A_m", "cmd_lc_B_m", "cmd_lc_C_m",
-    "cmd_lc_D_m", "ls_A_m", "ls_B_m", "ls_C_m", "ls_D_m", "lc_A_m", "lc_B_m", "lc_C_m", "lc_D_m", "meas_ls_A_m",
-    "meas_ls_B_m", "meas_ls_C_m", "meas_ls_D_m", "tension_A_N", "tension_B_N", "tension_C_N", "tension_D_N", "kappa",
-    "lambda", "cross_track_m", "path_s_m", "vdes_x_mps", "vdes_y_mps",
+    "t_s",
+    "x_m",
+    "y_m",
+    "phi_rad",
+    "vx_mps",
+    "vy_mps",
+    "est_x_m",
+    "est_y_m",
+    "est_phi_rad",
+    "w1",
+    "w2",
+    "w3",
+    "w4",
+    "w5",
+    "w6",
+    "w7",
+    "cmd_ls_A_m",
+    "cmd_ls_B_m",
+    "cmd_ls_C_m",
+    "cmd_ls_D_m",
+    "cmd_lc_A_m",
+    "cmd_lc_B_m",
+    "cmd_lc_C_m",
+    "cmd_lc_D_m",
+    "ls_A_m",
+    "ls_B_m",
+    "ls_C_m",
+    "ls_D_m",
+    "lc_A_m",
+    "lc_B_m",
+    "lc_C_m",
+    "lc_D_m",
+    "meas_ls_A_m",
+    "meas_ls_B_m",
+    "meas_ls_C_m",
+    "meas_ls_D_m",
+    "tension_A_N",
+    "tension_B_N",
+    "tension_C_N",
+    "tension_D_N",
+    "kappa",
+    "lambda",
+    "cross_track_m",
+    "path_s_m",
+    "vdes_x_mps",
+    "vdes_y_mps",
 ];
 
 /// Cable colours A..D (also used for their failed intervals).
@@ -57,7 +98,9 @@ const MODE_COLOR: [&str; 7] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#946
 /// Read `<dir>/timeseries.csv`, `<dir>/metrics.json` and `<dir>/scenario.toml`, write
 /// `<dir>/report.html` and return its path.
 pub fn write_report(dir: &Path) -> anyhow::Result<PathBuf> {
-    let read = |name: &str| std::fs::read_to_string(dir.join(name)).with_context(|| format!("read {}", dir.join(name).display()));
+    let read = |name: &str| {
+        std::fs::read_to_string(dir.join(name)).with_context(|| format!("read {}", dir.join(name).display()))
+    };
     let csv = read("timeseries.csv")?;
     let metrics = read("metrics.json")?;
     let scenario = crate::scenario::load(&dir.join("scenario.toml"), &[])?;
@@ -99,9 +142,9 @@ pub fn render_report(csv: &str, metrics_json: &str, scenario: &Scenario) -> anyh
         fig_indices(&run),
     ];
     for (i, (svg, caption)) in figures.iter().enumerate() {
-        let _ = write!(
+        let _ = writeln!(
             html,
-            "<figure id=\"fig{n}\">{svg}<figcaption><b>Figure {n}. {}.</b> {caption}</figcaption></figure>\n",
+            "<figure id=\"fig{n}\">{svg}<figcaption><b>Figure {n}. {}.</b> {caption}</figcaption></figure>",
             FIGURE_TITLES[i],
             n = i + 1
         );
@@ -134,7 +177,12 @@ impl Columns {
                     bail!("timeseries.csv line {}: more fields than the {} columns of the header", ln + 1, names.len())
                 };
                 col.push(parse_value(field).with_context(|| {
-                    format!("timeseries.csv line {}, column `{}`: cannot read `{}` as a number", ln + 1, names[i], field.trim())
+                    format!(
+                        "timeseries.csv line {}, column `{}`: cannot read `{}` as a number",
+                        ln + 1,
+                        names[i],
+                        field.trim()
+                    )
                 })?);
                 n += 1;
             }
@@ -176,6 +224,8 @@ struct RunData<'a> {
     failures: Vec<(Cable, f64)>,
     /// Recovery windows from metrics.json: (cable letter, start, end).
     recovery: Vec<(String, f64, f64)>,
+    /// Ends of the recovery windows that end: (cable letter, time).
+    rejoin: Vec<(String, f64)>,
     /// metrics.json failures by onset: post-failure max cross-track, m.
     post_max: Vec<Option<f64>>,
     completion: Option<f64>,
@@ -198,6 +248,13 @@ impl<'a> RunData<'a> {
                 Some((cable, at, end))
             })
             .collect();
+        let rejoin = mf
+            .iter()
+            .filter_map(|f| {
+                let at = f.get("at_s")?.as_f64()? + f.get("recovery_time_s")?.as_f64()?;
+                Some((f.get("cable").and_then(Value::as_str).unwrap_or("?").to_string(), at))
+            })
+            .collect();
         let post_max = failures
             .iter()
             .map(|(c, at)| {
@@ -217,6 +274,7 @@ impl<'a> RunData<'a> {
             t_range,
             failures,
             recovery,
+            rejoin,
             post_max,
             completion: num("completion_time_s"),
             estimation_rms: num("estimation_rms_m"),
@@ -340,7 +398,8 @@ fn fig_path(r: &RunData) -> (String, String) {
     let poly_y: Vec<f64> = pathsec.points.iter().map(|p| p[1]).collect();
     let wp_x: Vec<f64> = wps.iter().map(|p| p[0]).collect();
     let wp_y: Vec<f64> = wps.iter().map(|p| p[1]).collect();
-    let fail_pts: Vec<(Cable, [f64; 2])> = r.failures.iter().map(|(c, at)| (*c, [r.at("x_m", *at), r.at("y_m", *at)])).collect();
+    let fail_pts: Vec<(Cable, [f64; 2])> =
+        r.failures.iter().map(|(c, at)| (*c, [r.at("x_m", *at), r.at("y_m", *at)])).collect();
 
     let build = |title: &str, window: Option<([f64; 2], f64)>| {
         let mut p = Panel::new(title, "x (m)", "y (m)");
@@ -354,26 +413,37 @@ fn fig_path(r: &RunData) -> (String, String) {
         let (px, py) = keep(&poly_x, &poly_y);
         p.series.push(Series::line("path", "#2ca02c", px, py).width(2.0));
         let (wx, wy) = keep(&wp_x, &wp_y);
-        p.series.push(Series::line(&format!("waypoints ({} mm)", fmt_num(pathsec.spacing_m * 1e3)), "#1f77b4", wx, wy).dots(2.5));
+        p.series.push(
+            Series::line(&format!("waypoints ({} mm)", fmt_num(pathsec.spacing_m * 1e3)), "#1f77b4", wx, wy).dots(2.5),
+        );
         let (tx, ty) = keep(x, y);
         p.series.push(Series::line("true", "#d62728", tx, ty).stride());
         let (sx, sy) = keep(ex, ey);
         p.series.push(Series::line("estimated", "#9467bd", sx, sy).stride().width(1.0).dash());
         for (c, q) in &fail_pts {
-            p.markers.push(Marker { x: q[0], y: q[1], label: c.letter().to_string() });
+            p.markers.push(Marker { x: q[0], y: q[1], label: c.letter().to_string(), hollow: false });
         }
         if let Some((c, h)) = window {
+            for (cable, t) in &r.rejoin {
+                let label = format!("{cable} rejoined");
+                p.markers.push(Marker { x: r.at("x_m", *t), y: r.at("y_m", *t), label, hollow: true });
+            }
             p.xlim = Some((c[0] - h, c[0] + h));
             p.ylim = Some((c[1] - h, c[1] + h));
         } else {
-            p.markers.push(Marker { x: x[0], y: y[0], label: "start".into() });
+            p.markers.push(Marker { x: x[0], y: y[0], label: "start".into(), hollow: true });
         }
         p
     };
     let mut placed = vec![(build("whole path", None), [0.0, 0.0, 1100.0, 460.0])];
     let n = fail_pts.len().min(4);
     for (k, (c, q)) in fail_pts.iter().take(n).enumerate() {
-        let h = r.post_max[k].map_or(0.006, |m| (2.5 * m).clamp(0.004, 0.05));
+        let mut h = r.post_max[k].map_or(0.006, |m| (2.5 * m).clamp(0.004, 0.05));
+        // Wide enough to show where this failure's recovery ended.
+        for (_, t) in r.rejoin.iter().filter(|(l, _)| l.starts_with(c.letter())) {
+            let d = (r.at("x_m", *t) - q[0]).abs().max((r.at("y_m", *t) - q[1]).abs());
+            h = h.max((1.2 * d).min(0.05));
+        }
         let at = r.failures[k].1;
         let title = format!("near the failure of cable {} (t = {} s)", c.letter(), fmt_num(at));
         let w = 1100.0 / n as f64;
@@ -384,7 +454,7 @@ fn fig_path(r: &RunData) -> (String, String) {
         "The scenario polyline (green), its waypoints every {} mm of arc length (blue dots), the true \
          trajectory of the end-effector centre (red) and the estimated one (purple, dashed). Black dots mark \
          the true position at each failure onset, labelled with the failed cable; the lower panels zoom on \
-         them. Equal scales on both axes. Cf. paper Fig. 10.",
+         them, with a hollow dot where the recovery window ended. Equal scales on both axes. Cf. paper Fig. 10.",
         fmt_num(pathsec.spacing_m * 1e3)
     );
     (figure("f1", 1100.0, height, &placed), caption)
@@ -424,11 +494,17 @@ fn fig_estimation(r: &RunData) -> (String, String) {
     let (x, y, ex, ey) = (r.col("x_m"), r.col("y_m"), r.col("est_x_m"), r.col("est_y_m"));
     let pos: Vec<f64> = (0..r.t.len()).map(|i| 1e3 * (ex[i] - x[i]).hypot(ey[i] - y[i])).collect();
     let (phi, ephi) = (r.col("phi_rad"), r.col("est_phi_rad"));
-    let ang: Vec<f64> = (0..r.t.len()).map(|i| 1e3 * (ephi[i] - phi[i]).sin().atan2((ephi[i] - phi[i]).cos()).abs()).collect();
+    let ang: Vec<f64> =
+        (0..r.t.len()).map(|i| 1e3 * (ephi[i] - phi[i]).sin().atan2((ephi[i] - phi[i]).cos()).abs()).collect();
     let mut a = r.time_panel("position", "|est − true| (mm)");
     a.series.push(Series::line("position error", "#d62728", r.t.to_vec(), pos));
     if let Some(rms) = r.estimation_rms {
-        a.rules.push(Rule { vertical: false, at: rms * 1e3, color: "#000", label: format!("RMS {} mm", fmt_num(rms * 1e3)) });
+        a.rules.push(Rule {
+            vertical: false,
+            at: rms * 1e3,
+            color: "#000",
+            label: format!("RMS {} mm", fmt_num(rms * 1e3)),
+        });
     }
     let mut b = r.time_panel("orientation", "|φ_est − φ| (mrad)");
     b.series.push(Series::line("orientation error", "#1f77b4", r.t.to_vec(), ang));
@@ -442,21 +518,25 @@ fn fig_speed(r: &RunData) -> (String, String) {
     let progress = scaled(&centred_rate(r.t, r.col("path_s_m"), 0.5), 1e3);
     let (vx, vy) = (r.col("vx_mps"), r.col("vy_mps"));
     let vabs: Vec<f64> = vx.iter().zip(vy).map(|(a, b)| 1e3 * a.hypot(*b)).collect();
+    let dt = (r.t_range.1 - r.t_range.0) / (r.t.len() - 1) as f64;
+    let (mx, my) = (moving_average(vx, dt, 1.0), moving_average(vy, dt, 1.0));
+    let vmean: Vec<f64> = mx.iter().zip(&my).map(|(a, b)| 1e3 * a.hypot(*b)).collect();
     let (dx, dy) = (r.col("vdes_x_mps"), r.col("vdes_y_mps"));
     let vdes: Vec<f64> = dx.iter().zip(dy).map(|(a, b)| 1e3 * a.hypot(*b)).collect();
     let mut p = r.time_panel("speed", "speed (mm/s)");
     r.recovery_bands(&mut p);
     r.completion_rule(&mut p);
-    p.series.push(Series::line("|true velocity|", "#bbbbbb", r.t.to_vec(), vabs).width(1.0).robust());
+    p.series.push(Series::line("|true velocity|", "#d9d9d9", r.t.to_vec(), vabs).width(1.0).no_range());
+    p.series.push(Series::line("|1 s mean of true velocity|", "#777777", r.t.to_vec(), vmean).width(1.2).robust());
     p.series.push(Series::line("progress speed ds/dt (1 s centred)", "#1f77b4", r.t.to_vec(), progress).robust());
     p.series.push(Series::line("|v_des|", "#ff7f0e", r.t.to_vec(), vdes).dash());
     let vref = r.scenario.file.path.speed_mps * 1e3;
     p.rules.push(Rule { vertical: false, at: vref, color: "#000", label: format!("v_ref {} mm/s", fmt_num(vref)) });
     let caption = "The commanded speed |v_des| (orange, dashed), the progress speed along the path — \
                    (s(t+0.5 s) − s(t−0.5 s)) / 1 s of the arc length s of the nearest path point (blue) — and \
-                   the magnitude of the true end-effector velocity (grey; with Table 1 noise it is dominated \
-                   by vibration and the axis is cut at its 99.5th percentile). Shaded: recovery windows. \
-                   Cf. paper Fig. 13.";
+                   the magnitude of the true end-effector velocity, raw (light grey, clipped to the axes: with \
+                   Table 1 noise it is dominated by vibration) and of its centred 1 s mean (grey). Shaded: \
+                   recovery windows. Cf. paper Fig. 13.";
     (figure("f4", 1100.0, 340.0, &[(p, [0.0, 0.0, 1100.0, 340.0])]), caption.into())
 }
 
@@ -471,7 +551,12 @@ fn fig_cross_track(r: &RunData) -> (String, String) {
     p.series.push(Series::line("raw", "#f4a6a6", r.t.to_vec(), scaled(ct, 1e3)).width(1.0));
     p.series.push(Series::line("1 s centred mean", "#b22222", r.t.to_vec(), scaled(&smooth, 1e3)));
     let th = r.scenario.file.metrics.recovery_threshold_m * 1e3;
-    p.rules.push(Rule { vertical: false, at: th, color: "#000", label: format!("recovery threshold {} mm", fmt_num(th)) });
+    p.rules.push(Rule {
+        vertical: false,
+        at: th,
+        color: "#000",
+        label: format!("recovery threshold {} mm", fmt_num(th)),
+    });
     let caption = "Distance of the true end-effector position from the path polyline, raw (light) and \
                    smoothed by a centred 1 s mean (dark). Shaded: the recovery windows of metrics.json, from \
                    each onset until the smoothed error has stayed below the threshold for 1 s (to the end of \
@@ -489,10 +574,22 @@ fn fig_joints(r: &RunData, q: &str, measured: bool) -> (String, String) {
         p.rules.retain(|x| x.label.starts_with(l));
         r.failed_bands(&mut p, Some(c));
         if measured {
-            p.series.push(Series::line("measured", "#f5b971", r.t.to_vec(), r.col(&format!("meas_{q}_{l}_m")).to_vec()).width(1.0));
+            p.series.push(
+                Series::line("measured", "#f5b971", r.t.to_vec(), r.col(&format!("meas_{q}_{l}_m")).to_vec())
+                    .width(1.0),
+            );
         }
-        p.series.push(Series::line("true", CABLE_COLOR[c.index()], r.t.to_vec(), r.col(&format!("{q}_{l}_m")).to_vec()));
-        p.series.push(Series::line("commanded", "#000", r.t.to_vec(), r.col(&format!("cmd_{q}_{l}_m")).to_vec()).width(1.0).dash());
+        p.series.push(Series::line(
+            "true",
+            CABLE_COLOR[c.index()],
+            r.t.to_vec(),
+            r.col(&format!("{q}_{l}_m")).to_vec(),
+        ));
+        p.series.push(
+            Series::line("commanded", "#000", r.t.to_vec(), r.col(&format!("cmd_{q}_{l}_m")).to_vec())
+                .width(1.0)
+                .dash(),
+        );
         let i = c.index();
         placed.push((p, [(i % 2) as f64 * 550.0, (i / 2) as f64 * 270.0, 550.0, 270.0]));
     }
@@ -527,9 +624,19 @@ fn fig_tension(r: &RunData) -> (String, String) {
         }
         r.failed_bands(&mut p, Some(c));
         if let Some(m) = r.min_tension {
-            p.rules.push(Rule { vertical: false, at: m, color: "#555", label: format!("least healthy {} N", fmt_num(m)) });
+            p.rules.push(Rule {
+                vertical: false,
+                at: m,
+                color: "#555",
+                label: format!("least healthy {} N", fmt_num(m)),
+            });
         }
-        p.series.push(Series::line("true tension", CABLE_COLOR[c.index()], r.t.to_vec(), r.col(&format!("tension_{l}_N")).to_vec()));
+        p.series.push(Series::line(
+            "true tension",
+            CABLE_COLOR[c.index()],
+            r.t.to_vec(),
+            r.col(&format!("tension_{l}_N")).to_vec(),
+        ));
         let i = c.index();
         placed.push((p, [(i % 2) as f64 * 550.0, (i / 2) as f64 * 270.0, 550.0, 270.0]));
     }
@@ -552,7 +659,8 @@ fn fig_indices(r: &RunData) -> (String, String) {
 // ----------------------------------------------------------------------------------------
 // Tables
 
-const RUN_KEYS: [&str; 7] = ["scenario", "seed", "clock", "noise_scale", "sim_time_s", "wall_time_s", "realtime_factor"];
+const RUN_KEYS: [&str; 7] =
+    ["scenario", "seed", "clock", "noise_scale", "sim_time_s", "wall_time_s", "realtime_factor"];
 const JUDGED_KEYS: [&str; 10] = [
     "wrong_mode_fraction",
     "cross_track_rms_m",
@@ -649,7 +757,11 @@ fn fmt_value(key: &str, v: &Value) -> (String, String) {
         Value::String(s) => esc(s),
         Value::Number(n) if n.is_i64() || n.is_u64() => {
             let (k, unit) = unit_of(key);
-            if k == 1.0 { format!("{n}{}", unit_suffix(unit)) } else { fmt_unit(n.as_f64().unwrap_or(f64::NAN) * k, unit) }
+            if k == 1.0 {
+                format!("{n}{}", unit_suffix(unit))
+            } else {
+                fmt_unit(n.as_f64().unwrap_or(f64::NAN) * k, unit)
+            }
         }
         Value::Number(n) => {
             let (k, unit) = unit_of(key);
@@ -736,7 +848,16 @@ fn metrics_tables(html: &mut String, m: &Value) {
         html.push_str("<tr><td>no failures in this run</td></tr>\n");
     } else {
         let cols = column_keys(
-            &["cable", "at_s", "mode", "detected_at_s", "detection_delay_s", "recovery_time_s", "rejoin_offset_m", "post_failure_max_cross_track_m"],
+            &[
+                "cable",
+                "at_s",
+                "mode",
+                "detected_at_s",
+                "detection_delay_s",
+                "recovery_time_s",
+                "rejoin_offset_m",
+                "post_failure_max_cross_track_m",
+            ],
             failures.iter(),
         );
         matrix(html, &cols, failures.iter().map(|f| (None, f)));
@@ -811,11 +932,11 @@ fn scenario_table(html: &mut String, sc: &Scenario, r: &RunData) {
         .iter()
         .map(|x| format!("cable {} at {} s (ramp {} s)", x.cable.letter(), fmt_num(x.at_s), fmt_num(x.ramp_s)))
         .collect();
-    let _ = write!(
+    let _ = writeln!(
         html,
         "<p class=\"scn\"><b>Scenario.</b> Path of {} vertices, {} mm long, waypoints every {} mm, v_ref = {} mm/s; \
          failures: {}; rates: plant {} Hz, estimator {} Hz, LQR {} Hz, feedforward {} Hz; recovery threshold {} mm; \
-         {} recorded rows from t = {} s to {} s.</p>\n",
+         {} recorded rows from t = {} s to {} s.</p>",
         f.path.points.len(),
         fmt_num(len * 1e3),
         fmt_num(f.path.spacing_m * 1e3),
@@ -865,12 +986,14 @@ struct Series {
     stride: bool,
     /// Take the y range from the 0.5–99.5 % quantiles only (noisy series).
     robust: bool,
+    /// Leave out of the y range altogether (drawn clipped).
+    no_range: bool,
 }
 
 impl Series {
     fn line(name: &str, color: &'static str, x: Vec<f64>, y: Vec<f64>) -> Self {
         let style = Style::Line { width: 1.6, dash: false };
-        Self { name: name.into(), color, x, y, style, stride: false, robust: false }
+        Self { name: name.into(), color, x, y, style, stride: false, robust: false, no_range: false }
     }
     fn width(mut self, w: f64) -> Self {
         if let Style::Line { dash, .. } = self.style {
@@ -896,6 +1019,10 @@ impl Series {
         self.robust = true;
         self
     }
+    fn no_range(mut self) -> Self {
+        self.no_range = true;
+        self
+    }
 }
 
 /// A shaded x-interval.
@@ -914,11 +1041,12 @@ struct Rule {
     label: String,
 }
 
-/// A labelled point.
+/// A labelled point (filled or hollow).
 struct Marker {
     x: f64,
     y: f64,
     label: String,
+    hollow: bool,
 }
 
 struct Panel {
@@ -953,9 +1081,7 @@ impl Panel {
 
 /// One SVG holding the panels at their `[x, y, w, h]` places.
 fn figure(id: &str, width: f64, height: f64, panels: &[(Panel, [f64; 4])]) -> String {
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {width} {height}\" font-family=\"system-ui,sans-serif\" font-size=\"11\">"
-    );
+    let mut s = format!("<svg viewBox=\"0 0 {width} {height}\" font-family=\"system-ui,sans-serif\" font-size=\"11\">");
     let _ = write!(s, "<rect width=\"{width}\" height=\"{height}\" fill=\"#fff\"/>");
     for (k, (p, at)) in panels.iter().enumerate() {
         draw_panel(&mut s, p, *at, &format!("{id}p{k}"));
@@ -1004,7 +1130,16 @@ fn ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, usize) {
     let raw = (hi - lo) / target.max(1) as f64;
     let mag = 10f64.powf(raw.log10().floor());
     let norm = raw / mag;
-    let step = mag * if norm < 1.5 { 1.0 } else if norm < 3.0 { 2.0 } else if norm < 7.0 { 5.0 } else { 10.0 };
+    let step = mag
+        * if norm < 1.5 {
+            1.0
+        } else if norm < 3.0 {
+            2.0
+        } else if norm < 7.0 {
+            5.0
+        } else {
+            10.0
+        };
     let decimals = (-(step.log10() + 1e-9).floor()).max(0.0) as usize;
     let first = (lo / step).ceil() as i64;
     let last = (hi / step).floor() as i64;
@@ -1021,7 +1156,7 @@ fn thin(x: &[f64], y: &[f64], max: usize, stride: bool) -> Vec<(f64, f64)> {
     if stride {
         let k = n.div_ceil(max);
         let mut out: Vec<(f64, f64)> = (0..n).step_by(k).map(|i| (x[i], y[i])).collect();
-        if (n - 1) % k != 0 {
+        if !(n - 1).is_multiple_of(k) {
             out.push((x[n - 1], y[n - 1]));
         }
         return out;
@@ -1070,7 +1205,7 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
     let mut rows = vec![Vec::new()];
     let mut used = 0.0;
     for (i, (label, _, _)) in legend.iter().enumerate() {
-        let iw = 30.0 + 6.0 * label.chars().count() as f64;
+        let iw = 34.0 + 6.6 * label.chars().count() as f64;
         if used + iw > avail && used > 0.0 {
             rows.push(Vec::new());
             used = 0.0;
@@ -1085,7 +1220,7 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
 
     // Ranges.
     let data_x = p.series.iter().fold(None, |a, x| union(a, finite_range(x.x.iter())));
-    let data_y = p.series.iter().fold(None, |a, x| {
+    let data_y = p.series.iter().filter(|x| !x.no_range).fold(None, |a, x| {
         let r = if x.robust { quantile_range(&x.y, 0.005) } else { finite_range(x.y.iter()) };
         union(a, r)
     });
@@ -1114,7 +1249,10 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
         s,
         "<defs><clipPath id=\"{clip}\"><rect x=\"{px:.1}\" y=\"{py:.1}\" width=\"{pw:.1}\" height=\"{ph:.1}\"/></clipPath></defs>"
     );
-    let _ = write!(s, "<rect x=\"{px:.1}\" y=\"{py:.1}\" width=\"{pw:.1}\" height=\"{ph:.1}\" fill=\"#fcfcfc\" stroke=\"#bbb\"/>");
+    let _ = write!(
+        s,
+        "<rect x=\"{px:.1}\" y=\"{py:.1}\" width=\"{pw:.1}\" height=\"{ph:.1}\" fill=\"#fcfcfc\" stroke=\"#bbb\"/>"
+    );
 
     // Ticks and grid.
     let (xt, xd) = ticks(xr.0, xr.1, ((pw / 85.0) as usize).max(3));
@@ -1154,7 +1292,12 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
         py + 0.5 * ph,
         esc(&p.ylabel)
     );
-    let _ = write!(s, "<text x=\"{px:.1}\" y=\"{:.1}\" font-size=\"13\" font-weight=\"600\" fill=\"#111\">{}</text>", oy + 16.0, esc(&p.title));
+    let _ = write!(
+        s,
+        "<text x=\"{px:.1}\" y=\"{:.1}\" font-size=\"13\" font-weight=\"600\" fill=\"#111\">{}</text>",
+        oy + 16.0,
+        esc(&p.title)
+    );
 
     // Data, clipped to the plot area.
     let _ = write!(s, "<g clip-path=\"url(#{clip})\">");
@@ -1211,7 +1354,9 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
             (xx, py, xx, py + ph, xx + 3.0, py + 11.0, "start")
         } else {
             let yy = my(r.at);
-            (px, yy, px + pw, yy, px + pw - 4.0, yy - 3.0, "end")
+            // Label above the line, or below it near the top edge.
+            let ty = if yy - py < 14.0 { yy + 11.0 } else { yy - 3.0 };
+            (px, yy, px + pw, yy, px + pw - 4.0, ty, "end")
         };
         let _ = write!(
             s,
@@ -1225,8 +1370,10 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
         let (xx, yy) = (mx(m.x), my(m.y));
         let _ = write!(
             s,
-            "<circle cx=\"{xx:.1}\" cy=\"{yy:.1}\" r=\"4.5\" fill=\"#000\" stroke=\"#fff\" stroke-width=\"1.5\"/>\
+            "<circle cx=\"{xx:.1}\" cy=\"{yy:.1}\" r=\"4.5\" fill=\"{}\" stroke=\"{}\" stroke-width=\"1.5\"/>\
              <text x=\"{:.1}\" y=\"{:.1}\" font-size=\"13\" font-weight=\"700\" fill=\"#000\" stroke=\"#fff\" stroke-width=\"3\" paint-order=\"stroke\">{}</text>",
+            if m.hollow { "#fff" } else { "#000" },
+            if m.hollow { "#000" } else { "#fff" },
             xx + 7.0,
             yy - 6.0,
             esc(&m.label)
@@ -1253,7 +1400,8 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
                     );
                 }
                 Some(Style::Dots { .. }) => {
-                    let _ = write!(s, "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{color}\"/>", lx + 11.0, ly - 4.0);
+                    let _ =
+                        write!(s, "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{color}\"/>", lx + 11.0, ly - 4.0);
                 }
                 None => {
                     let _ = write!(
@@ -1313,8 +1461,7 @@ mod tests {
     #[test]
     fn nice_ticks() {
         let (t, d) = ticks(0.0, 150.0, 10);
-        assert_eq!(t.first(), Some(&0.0));
-        assert_eq!(t.last(), Some(&150.0));
+        assert_eq!(t, (0..8).map(|k| 20.0 * k as f64).collect::<Vec<_>>());
         assert_eq!(d, 0);
         let (t, d) = ticks(0.301, 0.329, 5);
         assert_eq!(d, 3);
