@@ -6,7 +6,7 @@
 mod operating_points;
 
 use rcdpr_controller::mixing::{JointLimits, mix};
-use rcdpr_controller::{ControllerConfig, LqrBank, lqr};
+use rcdpr_controller::{Controller, ControllerConfig, LqrBank, Path, initial_configuration, lqr};
 use rcdpr_plant::{Mode, Robot};
 
 fn main() {
@@ -69,4 +69,18 @@ fn zoh_mode1(bencher: divan::Bencher) {
     let (x0, q0) = operating_points::operating_point(&robot, mode);
     let (a, b) = lqr::linearise(&robot, mode, &x0, &q0);
     bencher.bench_local(|| lqr::zoh(divan::black_box(&a), &b, 0.02));
+}
+
+/// The whole [`Controller::command`] (seven LQR commands from the cached gains, weights
+/// normalised, mix, clamp, report) as the 50 Hz loop calls it.
+#[divan::bench]
+fn controller_command(bencher: divan::Bencher) {
+    let robot = Robot::default();
+    let cfg = ControllerConfig::default();
+    let path = Path::from_polyline(&[[0.43, 0.43], [0.47, 0.43]], 0.01).expect("path");
+    let (pose, q) = initial_configuration(&robot, &cfg.feedforward, path.start()).expect("initial configuration");
+    let mut ctl = Controller::new(robot, cfg, path, 0.005, &pose, &q).expect("controller");
+    let x = [pose[0] + 1e-3, pose[1], pose[2], 5e-3, 0.0, 0.0];
+    let w = [0.9, 0.04, 0.02, 0.01, 0.01, 0.01, 0.01];
+    bencher.bench_local(|| ctl.command(0.02, divan::black_box(&x), divan::black_box(&w)));
 }

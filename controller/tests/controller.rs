@@ -1,0 +1,265 @@
+//! Input mixing (§5.5) and the whole controller (§5) in closed loop with the simulated
+//! plant: the weighted sum and its clamps, rejected weights, the comparison mode without
+//! LQR (§6.3), path following, gain caching across plans, and damping after a failure.
+
+use rcdpr_controller::mixing::{JointLimits, MixError, mix, normalise_weights};
+use rcdpr_controller::{Controller, ControllerConfig, ControllerError, Path, initial_configuration};
+use rcdpr_plant::{Cable, Failure, Joints, Mode, N_MODES, Plant, PlantParams, PlantState, Robot};
+
+fn joints(v: f64) -> Joints {
+    Joints { ls: [v, v + 0.01, v + 0.02, v + 0.03], lc: [v + 0.1, v + 0.11, v + 0.12, v + 0.13] }
+}
+
+fn wide_limits() -> JointLimits {
+    JointLimits { slider_min_m: -10.0, slider_max_m: 10.0, winch_min_m: -10.0, winch_max_m: 10.0 }
+}
+
+fn one_hot(n: usize) -> [f64; N_MODES] {
+    core::array::from_fn(|i| if i == n { 1.0 } else { 0.0 })
+}
+
+#[test]
+fn mix_is_the_normalised_weighted_sum() {
+    let cmds: [Option<Joints>; N_MODES] = core::array::from_fn(|n| Some(joints(0.1 * n as f64)));
+    let w = [0.5, 0.2, 0.1, 0.05, 0.05, 0.06, 0.04];
+    let q = mix(&cmds, &w, &wide_limits()).expect("mix");
+    // Σ w_n q_n with joints(v) affine in v: q = joints(Σ w_n 0.1 n).
+    let v: f64 = w.iter().enumerate().map(|(n, wn)| wn * 0.1 * n as f64).sum();
+    let want = joints(v);
+    for (a, b) in q.to_array().iter().zip(want.to_array()) {
+        assert!((a - b).abs() < 1e-15, "{a} vs {b}");
+    }
+    // Unnormalised weights (×3) give the same command.
+    let q3 = mix(&cmds, &w.map(|x| 3.0 * x), &wide_limits()).expect("mix");
+    for (a, b) in q3.to_array().iter().zip(q.to_array()) {
+        assert!((a - b).abs() < 1e-15);
+    }
+    // One-hot weights select that mode exactly.
+    assert_eq!(mix(&cmds, &one_hot(4), &wide_limits()), Ok(cmds[4].expect("cmd")));
+}
+
+#[test]
+fn weights_are_normalised_and_bad_ones_rejected() {
+    let w = normalise_weights(&[2.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]).expect("weights");
+    assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+    assert_eq!(w[0], 0.5);
+    let mut bad = one_hot(0);
+    bad[3] = f64::NAN;
+    assert!(matches!(normalise_weights(&bad), Err(MixError::NonFiniteWeight { index: 3, .. })));
+    bad[3] = f64::INFINITY;
+    assert!(matches!(normalise_weights(&bad), Err(MixError::NonFiniteWeight { index: 3, .. })));
+    bad[3] = -0.1;
+    assert_eq!(normalise_weights(&bad), Err(MixError::NegativeWeight { index: 3, value: -0.1 }));
+    assert_eq!(normalise_weights(&[0.0; N_MODES]), Err(MixError::ZeroSum));
+    // A mode without a command may be skipped only if it carries no weight.
+    let mut cmds: [Option<Joints>; N_MODES] = [Some(joints(0.2)); N_MODES];
+    cmds[5] = None;
+    assert!(mix(&cmds, &one_hot(0), &wide_limits()).is_ok());
+    let mut w = one_hot(0);
+    w[5] = 0.1;
+    assert!(matches!(mix(&cmds, &w, &wide_limits()), Err(MixError::MissingCommand { index: 5, .. })));
+    cmds[5] = Some(Joints { ls: [f64::NAN; 4], lc: [0.3; 4] });
+    assert!(matches!(mix(&cmds, &w, &wide_limits()), Err(MixError::MissingCommand { index: 5, .. })));
+}
+
+#[test]
+fn mix_clamps_to_the_joint_limits() {
+    let cfg = ControllerConfig::default();
+    let robot = Robot::default();
+    let limits = JointLimits::new(&cfg.limits, &robot.geometry);
+    assert_eq!((limits.slider_min_m, limits.slider_max_m), (0.0, robot.geometry.rail_span_m));
+    assert_eq!((limits.winch_min_m, limits.winch_max_m), (cfg.limits.winch_min_m, cfg.limits.winch_max_m));
+    let q = Joints { ls: [-0.1, 0.3, 0.7, 0.56], lc: [0.01, 0.4, 2.0, 1.5] };
+    let c = mix(&[Some(q); N_MODES], &one_hot(0), &limits).expect("mix");
+    assert_eq!(c, Joints { ls: [0.0, 0.3, 0.56, 0.56], lc: [0.05, 0.4, 1.5, 1.5] });
+}
+
+#[test]
+fn config_defaults_validate_and_bad_values_are_named() {
+    let mut errs = Vec::new();
+    ControllerConfig::default().validate("controller", &mut errs);
+    assert!(errs.is_empty(), "{errs:?}");
+    let mut cfg = ControllerConfig::default();
+    cfg.weights.two_cables.r = 0.0;
+    cfg.weights.four_cables.q_diag[3] = -1.0;
+    cfg.limits.winch_max_m = 0.01;
+    cfg.ff_period_s = 0.01;
+    cfg.validate("controller", &mut errs);
+    let keys: Vec<_> = errs.iter().map(|e| e.key.as_str()).collect();
+    for k in [
+        "controller.weights.two_cables.r",
+        "controller.weights.four_cables.q_diag[3]",
+        "controller.limits.winch_max_m",
+        "controller.ff_period_s",
+    ] {
+        assert!(keys.contains(&k), "{k} not reported in {keys:?}");
+    }
+    let parsed: ControllerConfig =
+        serde_json::from_str(r#"{"lqr": false, "weights": {"two_cables": {"r": 5.0}}}"#).expect("partial config");
+    assert!(!parsed.lqr);
+    assert_eq!(parsed.weights.two_cables.r, 5.0);
+    assert_eq!(parsed.weights.two_cables.q_diag, ControllerConfig::default().weights.two_cables.q_diag);
+    assert!(serde_json::from_str::<ControllerConfig>(r#"{"lqr_gain": 1}"#).is_err(), "unknown key accepted");
+}
+
+/// A straight 4 cm path through the centre and the controller at rest at its start.
+fn setup(lqr: bool) -> (Controller, Plant, [f64; 3]) {
+    let robot = Robot::default();
+    let cfg = ControllerConfig { lqr, ..ControllerConfig::default() };
+    let path = Path::from_polyline(&[[0.43, 0.43], [0.47, 0.43]], 0.01).expect("path");
+    let (pose, q) = initial_configuration(&robot, &cfg.feedforward, path.start()).expect("initial configuration");
+    let ctl = Controller::new(robot.clone(), cfg, path, 0.005, &pose, &q).expect("controller");
+    let params = PlantParams { noise_scale: 0.0, ..Default::default() };
+    let plant = Plant::new(robot, params, PlantState::at_rest(pose, q), 0);
+    (ctl, plant, pose)
+}
+
+#[test]
+fn new_rejects_bad_inputs() {
+    let robot = Robot::default();
+    let path = Path::from_polyline(&[[0.43, 0.43], [0.47, 0.43]], 0.01).expect("path");
+    let q = Joints { ls: [0.28; 4], lc: [0.34; 4] };
+    let pose = [0.43, 0.43, 0.7];
+    let bad = ControllerConfig { lqr_period_s: -1.0, ..ControllerConfig::default() };
+    let e = Controller::new(robot.clone(), bad, path.clone(), 0.005, &pose, &q).expect_err("bad config");
+    assert!(matches!(&e, ControllerError::Config(errs) if errs[0].key == "controller.lqr_period_s"), "{e}");
+    let e = Controller::new(robot.clone(), ControllerConfig::default(), path.clone(), 0.0, &pose, &q).expect_err("v");
+    assert_eq!(e, ControllerError::ReferenceSpeed(0.0));
+    let nan_pose = [f64::NAN, 0.43, 0.0];
+    let e = Controller::new(robot, ControllerConfig::default(), path, 0.005, &nan_pose, &q).expect_err("nan");
+    assert_eq!(e, ControllerError::InitialState);
+}
+
+#[test]
+fn at_the_operating_point_the_command_is_the_feedforward() {
+    let (mut ctl, _, _) = setup(true);
+    assert_eq!(ctl.ff_period(), 0.5);
+    assert_eq!(ctl.lqr_period(), 0.02);
+    for mode in Mode::ALL {
+        let t = ctl.targets()[mode.index()];
+        assert!(t.valid, "mode {} target invalid", mode.number());
+        assert!(ctl.lqr_bank().lqr(mode).design().is_some(), "mode {} has no gain", mode.number());
+        // x̂ = x0_n, all weight on mode n: q = clamp(q0_n).
+        let q = ctl.command(0.0, &t.x0, &one_hot(mode.index()));
+        assert_eq!(q, ctl.limits().clamp(&t.q0), "mode {}", mode.number());
+    }
+    // Off the operating point the LQR corrects: q = q0 − K (x̂ − x0).
+    let t1 = ctl.targets()[0];
+    let mut x = t1.x0;
+    x[3] += 0.01;
+    let q = ctl.command(0.02, &x, &one_hot(0));
+    let k = ctl.lqr_bank().lqr(Mode::new(1).expect("mode")).gain();
+    for j in 0..8 {
+        let want = t1.q0.to_array()[j] - k[(j, 3)] * 0.01;
+        assert!((q.to_array()[j] - want).abs() < 1e-15);
+    }
+    assert!(ctl.last_command().feedback);
+    // Bad weights: the last valid ones are used and the error recorded.
+    let before = ctl.last_command().weights;
+    let _ = ctl.command(0.04, &x, &[f64::NAN; N_MODES]);
+    assert!(matches!(ctl.last_command().mix_error, Some(MixError::NonFiniteWeight { index: 0, .. })));
+    assert_eq!(ctl.last_command().weights, before);
+    // A non-finite estimate: feedforward only for that tick, and no plan.
+    let q = ctl.command(0.06, &[f64::NAN; 6], &one_hot(0));
+    assert!(!ctl.last_command().feedback);
+    assert_eq!(q, ctl.limits().clamp(&t1.q0));
+    assert!(ctl.plan(0.5, &[f64::NAN; 6]).estimate_rejected);
+}
+
+#[test]
+fn without_lqr_the_command_is_feedforward_alone_at_the_lqr_rate() {
+    let (mut ctl, _, _) = setup(false);
+    assert_eq!(ctl.ff_period(), ctl.lqr_period());
+    assert!(Mode::ALL.iter().all(|m| ctl.lqr_bank().lqr(*m).designs() == 0), "no LQR designed");
+    let t = *ctl.targets();
+    let mut x = t[0].x0;
+    x[3] += 0.05;
+    x[0] += 0.01;
+    let w = [0.7, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let q = ctl.command(0.0, &x, &w);
+    let want = mix(&t.map(|t| Some(t.q0)), &w, ctl.limits()).expect("mix");
+    assert_eq!(q, want);
+    assert!(!ctl.last_command().feedback);
+}
+
+/// Closed loop with the true state as estimate and mode 1 certain: the robot follows the
+/// path to its end, and each plan recomputes a gain at most once per mode.
+#[test]
+fn closed_loop_follows_the_path_and_recomputes_gains_only_when_planning() {
+    let (mut ctl, mut plant, _) = setup(true);
+    let (dt, mut t) = (1e-3, 0.0);
+    let mut cmd = ctl.command(0.0, &plant.state().x, &one_hot(0));
+    let mut plans = 0;
+    let mut worst_cross_track: f64 = 0.0;
+    let mode1 = Mode::new(1).expect("mode");
+    for i in 1..=12_000 {
+        plant.step(t, dt, &cmd);
+        t = i as f64 * dt;
+        let x = plant.state().x;
+        if i % 500 == 0 {
+            let before = ctl.lqr_bank().lqr(mode1).designs();
+            let report = ctl.plan(t, &x).clone();
+            plans += 1;
+            let after = ctl.lqr_bank().lqr(mode1).designs();
+            assert_eq!(after - before, report.recomputed[0] as u64);
+            assert!(report.errors.iter().all(|e| e.is_none()), "{:?}", report.errors);
+        } else if i % 20 != 0 {
+            // Between LQR ticks nothing is designed.
+            continue;
+        }
+        if i % 20 == 0 {
+            let designs = ctl.lqr_bank().lqr(mode1).designs();
+            cmd = ctl.command(t, &x, &one_hot(0));
+            assert_eq!(ctl.lqr_bank().lqr(mode1).designs(), designs, "command must not redesign");
+        }
+        worst_cross_track = worst_cross_track.max((x[1] - 0.43).abs());
+    }
+    let x = plant.state().x;
+    println!(
+        "after {t} s: p = ({:.4}, {:.4}), completed {}, worst |y − 0.43| {worst_cross_track:.2e} m, {} designs in {plans} plans",
+        x[0],
+        x[1],
+        ctl.is_completed(),
+        ctl.lqr_bank().lqr(mode1).designs()
+    );
+    assert!(ctl.is_completed(), "path not completed");
+    assert!((x[0] - 0.47).abs() < 2e-3 && (x[1] - 0.43).abs() < 2e-3, "end at {x:?}");
+    assert!(worst_cross_track < 2e-3, "cross-track error {worst_cross_track}");
+    assert!(ctl.lqr_bank().lqr(mode1).designs() <= plans + 1);
+}
+
+/// §6.3: cable A fails at 1 s; an ideal detector moves the weights to mode 2 at 1.2 s. The
+/// LQR-stabilised loop rings down faster than the feedforward alone at 50 Hz.
+#[test]
+fn after_a_failure_the_lqr_damps_what_feedforward_alone_does_not() {
+    let run = |lqr: bool| -> f64 {
+        let (mut ctl, plant, pose) = setup(lqr);
+        let mut params = plant.params().clone();
+        params.failures = vec![Failure { cable: Cable::A, at_s: 1.0, ramp_s: 0.1 }];
+        let q = plant.state().joints;
+        let mut plant = Plant::new(Robot::default(), params, PlantState::at_rest(pose, q), 0);
+        let (dt, mut t) = (1e-3, 0.0);
+        let mut cmd = q;
+        let plan_every = (ctl.ff_period() / dt).round() as usize;
+        let mut sq = 0.0;
+        for i in 1..=6_000 {
+            plant.step(t, dt, &cmd);
+            t = i as f64 * dt;
+            let x = plant.state().x;
+            if i % plan_every == 0 {
+                ctl.plan(t, &x);
+            }
+            if i % 20 == 0 {
+                let w = if t < 1.2 { one_hot(0) } else { one_hot(1) };
+                cmd = ctl.command(t, &x, &w);
+            }
+            if t > 2.0 {
+                sq += (x[3] * x[3] + x[4] * x[4]) * dt;
+            }
+        }
+        (sq / 4.0_f64).sqrt()
+    };
+    let (with, without) = (run(true), run(false));
+    println!("RMS speed over [2, 6] s after the failure: LQR {with:.2e} m/s, feedforward alone {without:.2e} m/s");
+    assert!(with < 0.5 * without, "LQR {with} vs feedforward alone {without}");
+}
