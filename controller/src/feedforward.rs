@@ -5,7 +5,9 @@
 //!
 //! 1. **Carrot** (§5.1): the shared follower drops reached waypoints (driven by `x̂`) and
 //!    gives the velocity `v` (`v_ref` on the path; eq. 19's `v_max √κ` when far, κ of this
-//!    mode at `x̂`); the target is `p* = p̂ + v Δt_ff`. The step never passes the waypoint
+//!    mode at `x̂`); the target is `p* = p̂ + v Δt_ff` ([`CarrotAnchor::Estimate`], the
+//!    default; [`CarrotAnchor::PreviousTarget`] starts the step from the mode's previous
+//!    target instead while `x̂` is near it, so a tracking lag does not slow the target). The step never passes the waypoint
 //!    the follower moves toward (our guard; with the default reach threshold ≥ one
 //!    step it never binds on the path). After completion `p*` is the path end.
 //! 2. **Sliders** (eq. 20): `l*_s = argmax κ·λ` at `(p*, φ)` by compass search warm-started
@@ -67,6 +69,26 @@ pub enum WinchModel {
     Exact,
 }
 
+/// Where the carrot step `p* = anchor + v Δt_ff` starts.
+///
+/// `Estimate` is §5.1: the target leads the state estimate by one step, so the robot's
+/// along-path speed is `v_ref` times the fraction of the step it covers in one
+/// feedforward period (e.g. a robot that settles 90 % of the way to `x0` per period moves at
+/// 0.9 `v_ref`; with the feedforward at 50 Hz and no LQR, §6.3, a step is only 0.1 mm and the
+/// fraction much smaller). `PreviousTarget` (our option) advances from the mode's own
+/// previous target while the estimate stays within `max_lead_m` of it, so the targets move
+/// at exactly `v_ref` whatever the tracking lag; it falls back to the estimate when the
+/// robot is further away (after a failure, or at the start), so recovery still starts from
+/// where the robot is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CarrotAnchor {
+    /// From the state estimate x̂ (§5.1).
+    Estimate,
+    /// From the mode's previous target, while within `max_lead_m` of x̂.
+    PreviousTarget,
+}
+
 /// A value per motion model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -120,6 +142,12 @@ pub struct FeedforwardConfig {
     pub fk_grad_tol: f64,
     /// FK Newton iterations at most.
     pub fk_max_iterations: usize,
+    /// Where each tick's carrot step starts: the estimate (§5.1, default) or the mode's
+    /// previous target (see [`CarrotAnchor`]).
+    pub carrot_anchor: CarrotAnchor,
+    /// With [`CarrotAnchor::PreviousTarget`]: the previous target is used only while it is
+    /// within this distance of x̂, m (ours: 1 cm, four carrot steps).
+    pub max_lead_m: f64,
 }
 
 impl Default for FeedforwardConfig {
@@ -137,6 +165,8 @@ impl Default for FeedforwardConfig {
             consistency_max_iterations: 6,
             fk_grad_tol: 1e-10,
             fk_max_iterations: 60,
+            carrot_anchor: CarrotAnchor::Estimate,
+            max_lead_m: 0.01,
         }
     }
 }
@@ -165,6 +195,7 @@ impl FeedforwardConfig {
         );
         ParamError::positive(errs, prefix, "fk_grad_tol", self.fk_grad_tol);
         ParamError::in_range(errs, prefix, "fk_max_iterations", self.fk_max_iterations as f64, 1.0, 1000.0);
+        ParamError::positive(errs, prefix, "max_lead_m", self.max_lead_m);
     }
 
     fn fk_options(&self) -> FkOptions {
@@ -615,19 +646,36 @@ impl FeedforwardBank {
         self.guidance = Some(gd);
         let pose_hat = [x_hat[0], x_hat[1], x_hat[2]];
         for (i, m) in self.modes.iter_mut().enumerate() {
-            let p_star = if gd.completed {
+            // Where the carrot step starts: x̂ (§5.1), or this mode's previous target when
+            // it is valid and within `max_lead_m` of x̂ (CarrotAnchor::PreviousTarget).
+            let prev = m.target();
+            let anchor = match self.cfg.carrot_anchor {
+                CarrotAnchor::PreviousTarget
+                    if prev.valid
+                        && (prev.target[0] - p_hat[0]).hypot(prev.target[1] - p_hat[1]) <= self.cfg.max_lead_m =>
+                {
+                    prev.target
+                }
+                _ => p_hat,
+            };
+            let gda = if anchor == p_hat {
+                gd
+            } else {
+                self.follower.guidance(anchor, self.v_ref, self.cfg.cross_track_gain_per_s)
+            };
+            let p_star = if gda.completed {
                 self.path.end()
             } else {
                 let kappa =
-                    if gd.far { wrench_quality(&self.robot.geometry, &pose_hat, m.sliders(), m.cables) } else { 1.0 };
-                let mut v = gd.velocity(self.cfg.far_speed_mps, kappa);
+                    if gda.far { wrench_quality(&self.robot.geometry, &pose_hat, m.sliders(), m.cables) } else { 1.0 };
+                let mut v = gda.velocity(self.cfg.far_speed_mps, kappa);
                 let step = v[0].hypot(v[1]) * dt_ff;
-                let to_go = (gd.to[0] - p_hat[0]).hypot(gd.to[1] - p_hat[1]);
+                let to_go = (gda.to[0] - anchor[0]).hypot(gda.to[1] - anchor[1]);
                 if step > to_go && step > 0.0 {
                     let s = to_go / step;
                     v = [v[0] * s, v[1] * s];
                 }
-                [p_hat[0] + v[0] * dt_ff, p_hat[1] + v[1] * dt_ff]
+                [anchor[0] + v[0] * dt_ff, anchor[1] + v[1] * dt_ff]
             };
             let max_step = self.cfg.slider_speed_mps.get(m.mode.motion_model()) * dt_ff;
             let _ = m.step(&self.robot, &self.cfg, t, p_star, max_step);

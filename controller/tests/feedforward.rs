@@ -10,7 +10,8 @@
 //! - the configuration validates and rejects unknown keys.
 
 use rcdpr_controller::{
-    FeedforwardBank, FeedforwardConfig, ModeFeedforward, Path, initial_configuration, mode_initial_configuration,
+    CarrotAnchor, FeedforwardBank, FeedforwardConfig, ModeFeedforward, Path, initial_configuration,
+    mode_initial_configuration,
 };
 use rcdpr_plant::{Mode, N_MODES, Robot, f};
 
@@ -200,4 +201,40 @@ fn config_defaults_validate_and_unknown_keys_are_rejected() {
     assert_eq!(parsed.slider_search.min_step_m, 0.0002);
     assert_eq!(parsed.slider_search.initial_step_m, FeedforwardConfig::default().slider_search.initial_step_m);
     assert!(serde_json::from_str::<FeedforwardConfig>(r#"{"tension_min": 0.6}"#).is_err());
+}
+
+/// A lagging kinematic loop: the estimate covers only half of the way to mode 1's `x0`
+/// per period. Anchored at the estimate (§5.1) the robot then moves at half `v_ref`;
+/// anchored at the previous target the targets advance at `v_ref` and the lag stays
+/// bounded.
+#[test]
+fn carrot_anchor_and_tracking_lag() {
+    let robot = Robot::default();
+    let path = Path::from_polyline(&[[0.33, 0.43], [0.53, 0.43]], 0.01).unwrap();
+    let mut speeds = Vec::new();
+    for anchor in [CarrotAnchor::Estimate, CarrotAnchor::PreviousTarget] {
+        let cfg = FeedforwardConfig { carrot_anchor: anchor, ..FeedforwardConfig::default() };
+        let (pose, q) = initial_configuration(&robot, &cfg, path.start()).unwrap();
+        let mut bank = FeedforwardBank::new(robot.clone(), cfg.clone(), path.clone(), V_REF, pose, q);
+        let mut x = bank.targets()[0].x0;
+        let n = 40;
+        for k in 1..=n {
+            let x0 = bank.tick(DT_FF * k as f64, DT_FF, &x)[0].x0;
+            assert!(bank.targets().iter().all(|t| t.valid));
+            for i in 0..3 {
+                x[i] += 0.5 * (x0[i] - x[i]);
+            }
+            let lag = (x0[0] - x[0]).hypot(x0[1] - x[1]);
+            assert!(lag <= cfg.max_lead_m, "lag {lag}");
+        }
+        let speed = (x[0] - path.start()[0]) / (DT_FF * n as f64);
+        speeds.push(speed);
+    }
+    println!(
+        "along-path speed with a 50 % lag: estimate anchor {:.2} mm/s, previous-target anchor {:.2} mm/s",
+        speeds[0] * 1e3,
+        speeds[1] * 1e3
+    );
+    assert!((speeds[0] / V_REF - 0.5).abs() < 0.05, "estimate anchor: {}", speeds[0]);
+    assert!((speeds[1] / V_REF - 1.0).abs() < 0.05, "previous-target anchor: {}", speeds[1]);
 }
