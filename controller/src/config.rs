@@ -131,10 +131,14 @@ pub struct ControllerConfig {
     /// LQR stabilisation on (§5.4). `false` is the comparison study of §6.3: feedforward
     /// alone, planned at the LQR rate, no feedback.
     pub lqr: bool,
-    /// LQR period, s. Default 0.02 s (50 Hz, §6.1).
+    /// LQR period, s. Default 0.02 s (50 Hz, §6.1). Not a scenario key: the scenario's
+    /// `[rates] lqr_hz` sets it, so the rate is stated once.
+    #[serde(skip)]
     pub lqr_period_s: f64,
     /// Feedforward period, s, when the LQR is on. Default 0.5 s (2 Hz, §6.1). With
-    /// `lqr = false` the feedforward runs at `lqr_period_s` instead (§6.3).
+    /// `lqr = false` the feedforward runs at `lqr_period_s` instead (§6.3). Not a scenario
+    /// key: `[rates] ff_hz` sets it.
+    #[serde(skip)]
     pub ff_period_s: f64,
     /// LQR weights per motion model.
     pub weights: LqrWeightSet,
