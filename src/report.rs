@@ -401,13 +401,14 @@ fn fig_path(r: &RunData) -> (String, String) {
     let fail_pts: Vec<(Cable, [f64; 2])> =
         r.failures.iter().map(|(c, at)| (*c, [r.at("x_m", *at), r.at("y_m", *at)])).collect();
 
-    let build = |title: &str, window: Option<([f64; 2], f64)>| {
+    // `window`: the failed cable, the centre and half-width of a zoom.
+    let build = |title: &str, window: Option<(Cable, [f64; 2], f64)>| {
         let mut p = Panel::new(title, "x (m)", "y (m)");
         p.equal_aspect = true;
         let keep = |xs: &[f64], ys: &[f64]| -> (Vec<f64>, Vec<f64>) {
             match window {
                 None => (xs.to_vec(), ys.to_vec()),
-                Some((c, h)) => clip_xy(xs, ys, c, 3.0 * h),
+                Some((_, c, h)) => clip_xy(xs, ys, c, 3.0 * h),
             }
         };
         let (px, py) = keep(&poly_x, &poly_y);
@@ -423,8 +424,9 @@ fn fig_path(r: &RunData) -> (String, String) {
         for (c, q) in &fail_pts {
             p.markers.push(Marker { x: q[0], y: q[1], label: c.letter().to_string(), hollow: false });
         }
-        if let Some((c, h)) = window {
-            for (cable, t) in &r.rejoin {
+        if let Some((cable, c, h)) = window {
+            for (_, t) in r.rejoin.iter().filter(|(l, _)| l.starts_with(cable.letter())) {
+                let cable = cable.letter();
                 let label = format!("{cable} rejoined");
                 p.markers.push(Marker { x: r.at("x_m", *t), y: r.at("y_m", *t), label, hollow: true });
             }
@@ -435,21 +437,29 @@ fn fig_path(r: &RunData) -> (String, String) {
         }
         p
     };
-    let mut placed = vec![(build("whole path", None), [0.0, 0.0, 1100.0, 460.0])];
+    // Main panel as tall as equal scales want, within limits.
+    let xr = union(finite_range(poly_x.iter()), finite_range(x.iter()));
+    let yr = union(finite_range(poly_y.iter()), finite_range(y.iter()));
+    let aspect = match (xr, yr) {
+        (Some(a), Some(b)) if a.1 > a.0 => (b.1 - b.0) / (a.1 - a.0),
+        _ => 0.5,
+    };
+    let main_h = (1022.0 * aspect * 1.1 + 80.0).clamp(360.0, 720.0);
+    let mut placed = vec![(build("whole path", None), [0.0, 0.0, 1100.0, main_h])];
     let n = fail_pts.len().min(4);
     for (k, (c, q)) in fail_pts.iter().take(n).enumerate() {
         let mut h = r.post_max[k].map_or(0.006, |m| (2.5 * m).clamp(0.004, 0.05));
         // Wide enough to show where this failure's recovery ended.
         for (_, t) in r.rejoin.iter().filter(|(l, _)| l.starts_with(c.letter())) {
             let d = (r.at("x_m", *t) - q[0]).abs().max((r.at("y_m", *t) - q[1]).abs());
-            h = h.max((1.2 * d).min(0.05));
+            h = h.max((1.4 * d).min(0.05));
         }
         let at = r.failures[k].1;
         let title = format!("near the failure of cable {} (t = {} s)", c.letter(), fmt_num(at));
         let w = 1100.0 / n as f64;
-        placed.push((build(&title, Some((*q, h))), [k as f64 * w, 460.0, w, 360.0]));
+        placed.push((build(&title, Some((*c, *q, h))), [k as f64 * w, main_h, w, 360.0]));
     }
-    let height = if n > 0 { 820.0 } else { 460.0 };
+    let height = if n > 0 { main_h + 360.0 } else { main_h };
     let caption = format!(
         "The scenario polyline (green), its waypoints every {} mm of arc length (blue dots), the true \
          trajectory of the end-effector centre (red) and the estimated one (purple, dashed). Black dots mark \
@@ -1205,7 +1215,7 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
     let mut rows = vec![Vec::new()];
     let mut used = 0.0;
     for (i, (label, _, _)) in legend.iter().enumerate() {
-        let iw = 34.0 + 6.6 * label.chars().count() as f64;
+        let iw = 36.0 + 7.0 * label.chars().count() as f64;
         if used + iw > avail && used > 0.0 {
             rows.push(Vec::new());
             used = 0.0;
