@@ -3,8 +3,10 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 use clap::{Parser, Subcommand};
+use rcdpr_bridge::{Role, RunId};
 
 use crate::scenario::{self, ScenarioError};
 
@@ -42,6 +44,101 @@ pub enum Command {
         #[arg(long, default_value = "out/simulate")]
         out: PathBuf,
     },
+    /// Run a scenario as separate processes over iceoryx2 (plant, estimator, controller,
+    /// recorder); write the same outputs as `simulate` into --out.
+    Launch(LaunchArgs),
+    /// The plant role of a launched run (started by `launch`, or by hand for `--external`).
+    Plant(RoleArgs),
+    /// The estimator role of a launched run.
+    Estimator(RoleArgs),
+    /// The controller role of a launched run.
+    Controller(RoleArgs),
+    /// A recorder process for a launched run (the launcher records in a thread of its own;
+    /// this is for a second recording or a launcher of another implementation).
+    Recorder {
+        /// The role's arguments.
+        #[command(flatten)]
+        role: RoleArgs,
+        /// Output directory.
+        #[arg(long, default_value = "out/recorder")]
+        out: PathBuf,
+    },
+}
+
+/// `--clock` and `--speed`: shorthands for `--set run.clock=…` and `--set run.speed=…`.
+#[derive(Debug, clap::Args)]
+pub struct ClockArgs {
+    /// Clock: deterministic `lockstep` or wall-clock paced `realtime` (default: the scenario's).
+    #[arg(long, value_parser = ["lockstep", "realtime"])]
+    pub clock: Option<String>,
+    /// Real-time factor for `--clock realtime` (default: the scenario's).
+    #[arg(long)]
+    pub speed: Option<f64>,
+}
+
+impl ClockArgs {
+    /// The overrides they stand for, after the explicit `--set`s.
+    pub fn overrides(&self, explicit: &[String]) -> Vec<String> {
+        let mut v = explicit.to_vec();
+        if let Some(c) = &self.clock {
+            v.push(format!("run.clock={c}"));
+        }
+        if let Some(x) = self.speed {
+            v.push(format!("run.speed={x}"));
+        }
+        v
+    }
+}
+
+/// Arguments of a process role (`plant`, `estimator`, `controller`, `recorder`).
+#[derive(Debug, clap::Args)]
+pub struct RoleArgs {
+    /// The scenario (the same file and overrides as the launcher's).
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// The run to join (the launcher prints it).
+    #[arg(long)]
+    pub run_id: String,
+    /// Clock and speed.
+    #[command(flatten)]
+    pub clock: ClockArgs,
+    /// Realtime start, wall ns since the UNIX epoch (default: derived from the launcher's
+    /// `Running` status).
+    #[arg(long)]
+    pub t0_wall_ns: Option<u64>,
+    /// Write the loop statistics (JSON) here before reporting `Done`.
+    #[arg(long, hide = true)]
+    pub timing_file: Option<PathBuf>,
+    /// Longest wait for a peer in lockstep, and for the launcher's start, s.
+    #[arg(long, hide = true, default_value_t = 20.0)]
+    pub peer_timeout_s: f64,
+}
+
+/// Arguments of `rcdpr launch`.
+#[derive(Debug, clap::Args)]
+pub struct LaunchArgs {
+    /// The scenario.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Output directory.
+    #[arg(long, default_value = "out/launch")]
+    pub out: PathBuf,
+    /// Clock and speed.
+    #[command(flatten)]
+    pub clock: ClockArgs,
+    /// Do not start this role: wait for a process that follows the contract to provide it
+    /// (repeatable).
+    #[arg(long, value_parser = ["plant", "estimator", "controller"])]
+    pub external: Vec<String>,
+    /// Short for `--external plant`.
+    #[arg(long)]
+    pub external_plant: bool,
+    /// How long to wait for an external role, s.
+    #[arg(long, default_value_t = 120.0)]
+    pub external_timeout_s: f64,
+    /// The run id (default: a fresh one; 1-64 characters from A-Z a-z 0-9 - _).
+    #[arg(long)]
+    pub run_id: Option<String>,
 }
 
 /// An error with the exit code it maps to.
@@ -92,6 +189,51 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             println!("report: {}", report.display());
             Ok(())
         }
+        Command::Launch(a) => {
+            let overrides = a.clock.overrides(&a.scenario.overrides);
+            let s = scenario::load(&a.scenario.scenario, &overrides)?;
+            let run = match &a.run_id {
+                Some(id) => RunId::new(id).map_err(|e| Failure { code: 2, error: e.into() })?,
+                None => RunId::fresh(),
+            };
+            let mut external: Vec<Role> = a.external.iter().filter_map(|r| Role::from_name(r)).collect();
+            if a.external_plant {
+                external.push(Role::Plant);
+            }
+            external.dedup();
+            let opts = crate::launch::LaunchOptions {
+                scenario_path: a.scenario.scenario.clone(),
+                overrides,
+                out: a.out.clone(),
+                run,
+                external,
+                external_timeout: Duration::from_secs_f64(a.external_timeout_s.max(0.0)),
+                startup_timeout: Duration::from_secs(60),
+                max_silence: Duration::from_secs(30),
+            };
+            let (m, report) = crate::launch::launch(&s, &opts)?;
+            print_summary(&m);
+            println!("report: {}", report.display());
+            Ok(())
+        }
+        Command::Plant(a) => run_role(Role::Plant, &a, None),
+        Command::Estimator(a) => run_role(Role::Estimator, &a, None),
+        Command::Controller(a) => run_role(Role::Controller, &a, None),
+        Command::Recorder { role, out } => run_role(Role::Recorder, &role, Some(&out)),
+    }
+}
+
+fn run_role(role: Role, a: &RoleArgs, out: Option<&std::path::Path>) -> Result<(), Failure> {
+    let overrides = a.clock.overrides(&a.scenario.overrides);
+    let s = scenario::load(&a.scenario.scenario, &overrides)?;
+    let run = RunId::new(&a.run_id).map_err(|e| Failure { code: 2, error: e.into() })?;
+    let mut opts = crate::roles::RoleOptions::new(run);
+    opts.t0_wall_ns = a.t0_wall_ns;
+    opts.timing_file = a.timing_file.clone();
+    opts.peer_timeout = Duration::from_secs_f64(a.peer_timeout_s.max(0.0));
+    match out {
+        Some(dir) => crate::roles::run_recorder_role(&s, &opts, dir),
+        None => crate::roles::run_stage_role(role, &s, &opts),
     }
 }
 

@@ -4,8 +4,10 @@
 //! closed-loop stages, the recorder, metrics and reports.
 
 pub mod cli;
+pub mod launch;
 pub mod metrics;
 pub mod record;
+pub mod roles;
 pub mod report;
 pub mod scenario;
 pub mod simulate;

@@ -1,0 +1,471 @@
+//! `rcdpr launch`: the multi-process run. Starts the plant, estimator and controller as
+//! child processes of this executable (`rcdpr <role> … --run-id <id>`), records the run in
+//! a thread of its own (the recorder role, with its own iceoryx2 node), and watches
+//! everything until the end.
+//!
+//! 1. A fresh run id (or `--run-id`), printed first.
+//! 2. The launcher's node, hello and status (`Starting`); the recorder thread; the children.
+//! 3. Start-up: wait for every role's hello (a protocol mismatch is refused, naming both
+//!    versions) and `Ready`. A role given with `--external` is not started: the launcher
+//!    prints how to start it and waits up to `--external-timeout-s` for any process that
+//!    follows the contract (`bridge/README.md`) to announce it.
+//! 4. `Running` (sent once: in realtime runs its wall send stamp is the shared `t0` base).
+//! 5. Watch: child exits (reaped with `try_wait`, so a dead child is seen dead by iceoryx2
+//!    too), `Failed` statuses, silence, SIGINT/SIGTERM. On any failure: `Failed`, SIGTERM
+//!    to the children, SIGKILL after a grace period, reap, exit non-zero naming the role
+//!    and how it failed (exit code or signal).
+//! 6. When the three stage roles report `Done` and the recorder has drained every stream:
+//!    `Done`, reap the children (they exit on seeing it), merge their timing files, write
+//!    the outputs (`Recorder::finish`), print the summary and the report path.
+
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::anyhow;
+use rcdpr_bridge::transport::WakeSource;
+use rcdpr_bridge::{BridgeError, Handshake, Node, PeerMonitor, PeerState, Role, RunId, RunState, StatusReporter};
+
+use crate::cli::Failure;
+use crate::record::Metrics;
+use crate::roles::{self, EXIT_TERMINATED, HEARTBEAT, Recording, delivery_of};
+use crate::scenario::Scenario;
+
+/// The stage roles, in start order.
+pub const STAGES: [Role; 3] = [Role::Plant, Role::Estimator, Role::Controller];
+
+/// What `rcdpr launch` was asked to do.
+#[derive(Debug, Clone)]
+pub struct LaunchOptions {
+    /// The scenario file, as given (the children load it themselves).
+    pub scenario_path: PathBuf,
+    /// The `--set` overrides, including those from `--clock` / `--speed`.
+    pub overrides: Vec<String>,
+    /// Output directory.
+    pub out: PathBuf,
+    /// The run id.
+    pub run: RunId,
+    /// Roles provided by someone else.
+    pub external: Vec<Role>,
+    /// How long to wait for an external role.
+    pub external_timeout: Duration,
+    /// How long our own children may take to get ready.
+    pub startup_timeout: Duration,
+    /// A role silent (no status) this long while running counts as hung.
+    pub max_silence: Duration,
+}
+
+/// One child process.
+struct ChildProc {
+    role: Role,
+    child: Child,
+    exit: Option<ExitStatus>,
+}
+
+impl ChildProc {
+    fn poll(&mut self) -> Option<ExitStatus> {
+        if self.exit.is_none() {
+            self.exit = self.child.try_wait().ok().flatten();
+        }
+        self.exit
+    }
+    fn pid(&self) -> u32 {
+        self.child.id()
+    }
+}
+
+/// "exited with exit code 1" / "was killed by signal 6 (SIGABRT)".
+pub fn describe_exit(st: ExitStatus) -> String {
+    if let Some(code) = st.code() {
+        format!("exited with exit code {code}")
+    } else if let Some(sig) = st.signal() {
+        format!("was killed by signal {sig} ({})", signal_name(sig))
+    } else {
+        format!("ended with {st}")
+    }
+}
+
+fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        1 => "SIGHUP",
+        2 => "SIGINT",
+        3 => "SIGQUIT",
+        4 => "SIGILL",
+        6 => "SIGABRT",
+        7 => "SIGBUS",
+        8 => "SIGFPE",
+        9 => "SIGKILL",
+        11 => "SIGSEGV",
+        13 => "SIGPIPE",
+        15 => "SIGTERM",
+        _ => "signal",
+    }
+}
+
+fn status_error_name(code: u32) -> &'static str {
+    use rcdpr_bridge::samples::error_code as e;
+    match code {
+        e::PROTOCOL_MISMATCH => "protocol mismatch",
+        e::PEER_TIMEOUT => "peer timeout",
+        e::TRANSPORT => "transport error",
+        e::STAGE => "stage failure",
+        e::TERMINATED => "terminated by signal",
+        _ => "role-specific error",
+    }
+}
+
+fn send_sigterm(pid: u32) {
+    if let Some(pid) = rustix::process::Pid::from_raw(pid as i32) {
+        let _ = rustix::process::kill_process(pid, rustix::process::Signal::TERM);
+    }
+}
+
+/// The command that starts `role` for this run (printed for `--external`).
+pub fn role_command(opts: &LaunchOptions, role: Role) -> Vec<String> {
+    let mut v = vec![role.name().to_string(), opts.scenario_path.display().to_string()];
+    v.extend(["--run-id".to_string(), opts.run.to_string()]);
+    for o in &opts.overrides {
+        v.extend(["--set".to_string(), o.clone()]);
+    }
+    v
+}
+
+fn shell_quote(a: &str) -> String {
+    if a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:,".contains(c)) {
+        a.to_string()
+    } else {
+        format!("'{}'", a.replace('\'', r"'\''"))
+    }
+}
+
+/// The launcher's state while it runs.
+struct Launch<'a> {
+    opts: &'a LaunchOptions,
+    node: Node,
+    waiter: rcdpr_bridge::Waiter,
+    hello: Handshake,
+    status: StatusReporter,
+    monitor: PeerMonitor,
+    children: Vec<ChildProc>,
+    recorder: Option<JoinHandle<anyhow::Result<Recording>>>,
+    stop: Arc<AtomicBool>,
+}
+
+/// Why the launch failed: the message and the exit code.
+fn failure(code: u8, msg: String) -> Failure {
+    Failure { code, error: anyhow!(msg) }
+}
+
+impl Launch<'_> {
+    fn child_of(&mut self, role: Role) -> Option<&mut ChildProc> {
+        self.children.iter_mut().find(|c| c.role == role)
+    }
+
+    /// Checks everything that can go wrong at any time: a protocol mismatch, a child that
+    /// exited (during the run only a non-zero exit, or a zero exit before its `Done`), a
+    /// `Failed` status, the recorder thread ending, a termination signal.
+    fn check(&mut self, running: bool) -> Result<(), Failure> {
+        if let Err(e) = self.hello.poll() {
+            return Err(failure(roles::EXIT_PROTOCOL, format!("{e}")));
+        }
+        self.monitor.poll().map_err(|e| Failure { code: 1, error: e.into() })?;
+        for i in 0..self.children.len() {
+            let role = self.children[i].role;
+            if let Some(st) = self.children[i].poll() {
+                let done = self.monitor.status(role).is_some_and(|s| s.run_state() == Some(RunState::Done));
+                if !st.success() || !running || !done {
+                    return Err(self.child_failed(role, st));
+                }
+            }
+        }
+        for role in STAGES.into_iter().chain([Role::Recorder]) {
+            if let Some(s) = self.monitor.status(role).copied()
+                && s.run_state() == Some(RunState::Failed)
+            {
+                // Give the process a moment to exit, to report how.
+                let deadline = Instant::now() + Duration::from_secs(2);
+                while Instant::now() < deadline {
+                    if let Some(c) = self.child_of(role)
+                        && let Some(st) = c.poll()
+                    {
+                        return Err(self.child_failed(role, st));
+                    }
+                    if self.child_of(role).is_none() {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                let how = format!("reported failure ({}, error code {})", status_error_name(s.error), s.error);
+                let who = if self.opts.external.contains(&role) { "external " } else { "" };
+                return Err(failure(1, format!("the {who}{role} (pid {}) {how}", s.pid)));
+            }
+        }
+        if self.recorder.as_ref().is_some_and(|h| h.is_finished()) && !running {
+            return Err(self.recorder_failed());
+        }
+        if self.node.termination_requested() {
+            return Err(failure(EXIT_TERMINATED, "terminated by SIGINT/SIGTERM; stopped every role".into()));
+        }
+        Ok(())
+    }
+
+    fn child_failed(&mut self, role: Role, st: ExitStatus) -> Failure {
+        let pid = self.child_of(role).map_or(0, |c| c.pid());
+        // A refused hello is the root cause even if another role noticed it first.
+        if let Err(e @ BridgeError::ProtocolMismatch { .. }) = self.hello.poll() {
+            return failure(roles::EXIT_PROTOCOL, format!("{e}"));
+        }
+        let reported = self
+            .monitor
+            .status(role)
+            .filter(|s| s.run_state() == Some(RunState::Failed))
+            .map(|s| format!(" after reporting failure ({}, error code {})", status_error_name(s.error), s.error))
+            .unwrap_or_default();
+        failure(1, format!("the {role} (pid {pid}) {}{reported}", describe_exit(st)))
+    }
+
+    fn recorder_failed(&mut self) -> Failure {
+        match self.recorder.take().map(|h| h.join()) {
+            Some(Ok(Err(e))) => Failure { code: 1, error: e.context("the recorder failed") },
+            Some(Err(_)) => failure(1, "the recorder thread panicked".into()),
+            _ => failure(1, "the recorder stopped early".into()),
+        }
+    }
+
+    fn wait_a_bit(&self, timeout: Duration) -> Result<(), Failure> {
+        let mut sources: Vec<&dyn WakeSource> = vec![&self.hello];
+        sources.extend(self.monitor.sources());
+        match self.waiter.wait(&sources, timeout) {
+            Ok(_) => Ok(()),
+            Err(e) => Err(Failure { code: 1, error: e.into() }),
+        }
+    }
+
+    /// Start-up: every role's hello and `Ready`.
+    fn startup(&mut self) -> Result<(), Failure> {
+        let all: Vec<Role> = STAGES.into_iter().chain([Role::Recorder]).collect();
+        let start = Instant::now();
+        let mut last_beat = Instant::now();
+        loop {
+            self.check(false)?;
+            let ready = |r: Role| self.monitor.status(r).is_some_and(|s| s.run_state() == Some(RunState::Ready));
+            let recorder_ready = self.hello.seen(Role::Recorder).is_some();
+            let missing: Vec<Role> = all
+                .iter()
+                .copied()
+                .filter(|&r| {
+                    self.hello.seen(r).is_none()
+                        || (r != Role::Recorder && !ready(r))
+                        || (r == Role::Recorder && !recorder_ready)
+                })
+                .collect();
+            if missing.is_empty() && self.recorder_ready() {
+                return Ok(());
+            }
+            let waited = start.elapsed();
+            let ext_missing: Vec<Role> = missing.iter().copied().filter(|r| self.opts.external.contains(r)).collect();
+            let own_missing: Vec<Role> = missing.iter().copied().filter(|r| !self.opts.external.contains(r)).collect();
+            if !ext_missing.is_empty() && waited >= self.opts.external_timeout {
+                let names: Vec<&str> = ext_missing.iter().map(|r| r.name()).collect();
+                return Err(failure(
+                    4,
+                    format!(
+                        "timed out after {:.0} s waiting for the external {}: no process announced itself as {} of run {} (start one with `{}`)",
+                        waited.as_secs_f64(),
+                        names.join(", "),
+                        if names.len() == 1 { "that role" } else { "those roles" },
+                        self.opts.run,
+                        self.command_line(ext_missing[0])
+                    ),
+                ));
+            }
+            if !own_missing.is_empty() && waited >= self.opts.startup_timeout {
+                let names: Vec<&str> = own_missing.iter().map(|r| r.name()).collect();
+                return Err(failure(
+                    4,
+                    format!(
+                        "timed out after {:.0} s waiting for {} to get ready",
+                        waited.as_secs_f64(),
+                        names.join(", ")
+                    ),
+                ));
+            }
+            if last_beat.elapsed() >= HEARTBEAT {
+                // Re-sent so that a role that subscribed after our first status gets it.
+                let _ = self.status.set(RunState::Starting, 0);
+                last_beat = Instant::now();
+            }
+            self.wait_a_bit(Duration::from_millis(50))?;
+        }
+    }
+
+    fn recorder_ready(&self) -> bool {
+        self.monitor.status(Role::Recorder).is_some_and(|s| s.run_state() == Some(RunState::Ready))
+    }
+
+    fn command_line(&self, role: Role) -> String {
+        let exe = std::env::current_exe().map_or("rcdpr".into(), |p| p.display().to_string());
+        std::iter::once(exe).chain(role_command(self.opts, role)).map(|a| shell_quote(&a)).collect::<Vec<_>>().join(" ")
+    }
+
+    /// The run: until every stage role is `Done` and the recorder has everything.
+    fn watch(&mut self, s: &Scenario) -> Result<Recording, Failure> {
+        let pb = crate::simulate::progress(s.file.run.duration_s.round() as u64, &format!("launch {}", s.name));
+        let result = loop {
+            self.check(true)?;
+            if let Some(st) = self.monitor.status(Role::Plant) {
+                pb.set_position(st.header.t_sim_ns / 1_000_000_000);
+            }
+            if let Err(e) = self.monitor.check(self.opts.max_silence) {
+                let role = STAGES.into_iter().find(|r| e.to_string().contains(r.name()));
+                if let Some(role) = role
+                    && self.opts.external.contains(&role)
+                    && self.node.peer(role).ok() == Some(PeerState::Dead)
+                {
+                    break Err(failure(1, format!("the external {role} died (its iceoryx2 node is dead)")));
+                }
+                break Err(Failure { code: 1, error: e.into() });
+            }
+            if self.recorder.as_ref().is_some_and(|h| h.is_finished()) {
+                match self.recorder.take().map(|h| h.join()) {
+                    Some(Ok(Ok(rec))) => break Ok(rec),
+                    Some(Ok(Err(e))) => break Err(Failure { code: 1, error: e.context("the recorder failed") }),
+                    _ => break Err(failure(1, "the recorder thread panicked".into())),
+                }
+            }
+            self.wait_a_bit(HEARTBEAT)?;
+        };
+        pb.finish_and_clear();
+        result
+    }
+
+    /// Tells everyone to stop, then makes sure every child is gone and reaped.
+    fn teardown(&mut self) {
+        let _ = self.status.set(RunState::Failed, rcdpr_bridge::samples::error_code::PEER_TIMEOUT);
+        self.stop.store(true, Ordering::Relaxed);
+        for c in &mut self.children {
+            if c.poll().is_none() {
+                send_sigterm(c.pid());
+            }
+        }
+        self.reap(Duration::from_secs(3));
+        if let Some(h) = self.recorder.take() {
+            let _ = h.join();
+        }
+    }
+
+    /// Waits up to `grace` for every child to exit, then kills and reaps the rest.
+    fn reap(&mut self, grace: Duration) {
+        let deadline = Instant::now() + grace;
+        while Instant::now() < deadline && self.children.iter_mut().any(|c| c.poll().is_none()) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        for c in &mut self.children {
+            if c.poll().is_none() {
+                let _ = c.child.kill();
+                c.exit = c.child.wait().ok();
+            }
+        }
+    }
+}
+
+/// Runs the launch; on success returns the metrics and the report path.
+pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), Failure> {
+    let wall = Instant::now();
+    std::fs::create_dir_all(&opts.out)
+        .map_err(|e| failure(1, format!("cannot create the output directory {}: {e}", opts.out.display())))?;
+    println!("run id: {}", opts.run);
+    let delivery = delivery_of(s);
+    let node = Node::new(&opts.run, Role::Launcher, delivery).map_err(|e| Failure { code: 1, error: e.into() })?;
+    let setup = || -> anyhow::Result<_> {
+        let waiter = node.waiter()?;
+        let monitor = PeerMonitor::new(&node, &[Role::Plant, Role::Estimator, Role::Controller, Role::Recorder])?;
+        let hello = Handshake::new(&node)?;
+        let status = StatusReporter::new(&node, HEARTBEAT)?;
+        Ok((waiter, monitor, hello, status))
+    };
+    let (waiter, monitor, hello, status) = setup().map_err(|e| Failure { code: 1, error: e })?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let recorder = {
+        let (s, run, out, stop) = (s.clone(), opts.run.clone(), opts.out.clone(), stop.clone());
+        std::thread::Builder::new()
+            .name("recorder".into())
+            .spawn(move || roles::record_run(&s, &run, &out, &stop))
+            .map_err(|e| failure(1, format!("cannot start the recorder thread: {e}")))?
+    };
+    let mut l =
+        Launch { opts, node, waiter, hello, status, monitor, children: Vec::new(), recorder: Some(recorder), stop };
+    let result = run_launch(&mut l, s, wall);
+    if result.is_err() {
+        l.teardown();
+    }
+    result
+}
+
+fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metrics, PathBuf), Failure> {
+    let exe = std::env::current_exe().map_err(|e| failure(1, format!("cannot find this executable: {e}")))?;
+    for role in STAGES {
+        if l.opts.external.contains(&role) {
+            eprintln!("waiting for an external {role}; start it with:\n  {}", l.command_line(role));
+            continue;
+        }
+        let child = std::process::Command::new(&exe)
+            .args(role_command(l.opts, role))
+            .arg("--timing-file")
+            .arg(roles::timing_file(&l.opts.out, role))
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .spawn()
+            .map_err(|e| failure(1, format!("cannot start the {role} ({}): {e}", exe.display())))?;
+        l.children.push(ChildProc { role, child, exit: None });
+    }
+    l.startup()?;
+    let startup_s = wall.elapsed().as_secs_f64();
+    l.status.set(RunState::Running, 0).map_err(|e| Failure { code: 1, error: e.into() })?;
+    let run_start = Instant::now();
+    let recording = l.watch(s)?;
+    let run_wall = run_start.elapsed();
+    l.status.set(RunState::Done, 0).map_err(|e| Failure { code: 1, error: e.into() })?;
+    // The children exit when they see `Done`; any that does not is killed.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline && l.children.iter_mut().any(|c| c.poll().is_none()) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    l.reap(Duration::ZERO);
+    for c in &l.children {
+        if let Some(st) = c.exit
+            && !st.success()
+        {
+            return Err(failure(
+                1,
+                format!("the {} (pid {}) {} at the end of the run", c.role, c.pid(), describe_exit(st)),
+            ));
+        }
+    }
+    let mut timing = roles::merge_timing(&l.opts.out, &STAGES, recording.timing, &l.opts.run);
+    if let Some(t) = timing.as_object_mut() {
+        t.insert(
+            "launcher".into(),
+            serde_json::json!({ "startup_s": startup_s, "run_wall_s": run_wall.as_secs_f64() }),
+        );
+        for &r in &l.opts.external {
+            if t.get(r.name()).is_some_and(|v| v.is_null()) {
+                t.insert(r.name().into(), serde_json::json!({ "external": true }));
+            }
+        }
+    }
+    let (metrics, report) = recording
+        .recorder
+        .finish(run_wall.as_secs_f64(), Some(timing))
+        .map_err(|e| Failure { code: 1, error: e.context("write the outputs") })?;
+    Ok((metrics, report))
+}
+
+/// The output directory `launch` writes to (for messages).
+pub fn out_dir(opts: &LaunchOptions) -> &Path {
+    &opts.out
+}
