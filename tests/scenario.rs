@@ -103,7 +103,11 @@ fn overrides_are_applied_before_validation() {
 #[test]
 fn validate_command_exit_codes() {
     let exe = env!("CARGO_BIN_EXE_rcdpr");
-    let ok = Command::new(exe).args(["validate", "scenarios/paper.toml"]).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    let ok = Command::new(exe)
+        .args(["validate", "scenarios/paper.toml"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
     assert_eq!(ok.status.code(), Some(0), "{}", String::from_utf8_lossy(&ok.stderr));
     let out = String::from_utf8_lossy(&ok.stdout);
     assert!(out.contains("[model.slider]") && out.contains("noise_scale"), "{out}");
