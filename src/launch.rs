@@ -169,6 +169,9 @@ impl Launch<'_> {
     /// exited (during the run only a non-zero exit, or a zero exit before its `Done`), a
     /// `Failed` status, the recorder thread ending, a termination signal.
     fn check(&mut self, running: bool) -> Result<(), Failure> {
+        if roles::terminated(&self.node) {
+            return Err(failure(EXIT_TERMINATED, "terminated by SIGINT/SIGTERM; stopped every role".into()));
+        }
         if let Err(e) = self.hello.poll() {
             return Err(failure(roles::EXIT_PROTOCOL, format!("{e}")));
         }
@@ -207,9 +210,6 @@ impl Launch<'_> {
         if self.recorder.as_ref().is_some_and(|h| h.is_finished()) && !running {
             return Err(self.recorder_failed());
         }
-        if self.node.termination_requested() {
-            return Err(failure(EXIT_TERMINATED, "terminated by SIGINT/SIGTERM; stopped every role".into()));
-        }
         Ok(())
     }
 
@@ -239,7 +239,7 @@ impl Launch<'_> {
     fn wait_a_bit(&self, timeout: Duration) -> Result<(), Failure> {
         let mut sources: Vec<&dyn WakeSource> = vec![&self.hello];
         sources.extend(self.monitor.sources());
-        match self.waiter.wait(&sources, timeout) {
+        match roles::wait(&self.waiter, &sources, timeout) {
             Ok(_) => Ok(()),
             Err(e) => Err(Failure { code: 1, error: e.into() }),
         }

@@ -134,6 +134,36 @@ pub fn delivery_of(s: &Scenario) -> Delivery {
     }
 }
 
+/// Set once SIGINT/SIGTERM was seen anywhere in this process. iceoryx2 reports a
+/// termination request only to the first caller that asks (its signal flag is swapped), so
+/// every wait and check here goes through [`terminated`] / [`wait`], which latch it.
+static TERMINATED: AtomicBool = AtomicBool::new(false);
+
+/// True once SIGINT/SIGTERM was received (latched, see [`TERMINATED`]).
+pub fn terminated(node: &Node) -> bool {
+    if TERMINATED.load(Ordering::Relaxed) {
+        return true;
+    }
+    if node.termination_requested() {
+        TERMINATED.store(true, Ordering::Relaxed);
+        return true;
+    }
+    false
+}
+
+/// [`Waiter::wait`] that latches a termination request and returns
+/// [`WakeReason::Terminated`] at once once one was seen.
+pub fn wait(waiter: &Waiter, sources: &[&dyn WakeSource], timeout: Duration) -> Result<WakeReason, BridgeError> {
+    if TERMINATED.load(Ordering::Relaxed) {
+        return Ok(WakeReason::Terminated);
+    }
+    let r = waiter.wait(sources, timeout)?;
+    if r == WakeReason::Terminated {
+        TERMINATED.store(true, Ordering::Relaxed);
+    }
+    Ok(r)
+}
+
 /// Maps an error to its status error code and the process exit code.
 pub fn classify(e: &anyhow::Error) -> (u32, u8) {
     match e.downcast_ref::<BridgeError>() {
@@ -378,7 +408,7 @@ impl Session {
                 last_beat = Instant::now();
             }
             let sources: [&dyn WakeSource; 2] = [self.hello.source(), &self.launcher];
-            if self.waiter.wait(&sources, HEARTBEAT)? == WakeReason::Terminated {
+            if wait(&self.waiter, &sources, HEARTBEAT)? == WakeReason::Terminated {
                 return Err(BridgeError::Terminated.into());
             }
         }
@@ -386,6 +416,8 @@ impl Session {
         match s.file.run.clock {
             ClockKind::Lockstep => Ok(Start::Lockstep),
             ClockKind::Realtime => {
+                // The default 50 µs timer slack is a quarter of a 1 kHz period at speed 5.
+                let _ = rustix::thread::set_current_timer_slack(core::num::NonZeroU64::new(1));
                 let t0 = opts.t0_wall_ns.unwrap_or(self.running_stamp.unwrap_or_else(wall_now_ns) + START_LEAD_NS);
                 Ok(Start::Realtime(RealtimeClock::new(t0, s.file.run.speed)?))
             }
@@ -402,7 +434,7 @@ impl Session {
                 break;
             }
             let sources: [&dyn WakeSource; 1] = [&self.launcher];
-            if self.waiter.wait(&sources, HEARTBEAT)? == WakeReason::Terminated {
+            if wait(&self.waiter, &sources, HEARTBEAT)? == WakeReason::Terminated {
                 break;
             }
         }
@@ -417,7 +449,7 @@ impl Session {
 
     /// Lockstep check for SIGINT/SIGTERM (cheap; call it every few ticks).
     fn check_terminated(&self) -> anyhow::Result<()> {
-        if self.node.termination_requested() { Err(BridgeError::Terminated.into()) } else { Ok(()) }
+        if terminated(&self.node) { Err(BridgeError::Terminated.into()) } else { Ok(()) }
     }
 }
 
@@ -457,7 +489,7 @@ impl<T: Message> Inbox<T> {
             if waited >= timeout {
                 return Err(BridgeError::Timeout { what: what(), waited }.into());
             }
-            if waiter.wait(&[&self.sub], timeout - waited)? == WakeReason::Terminated {
+            if wait(waiter, &[&self.sub], timeout - waited)? == WakeReason::Terminated {
                 return Err(BridgeError::Terminated.into());
             }
         }
@@ -643,6 +675,7 @@ fn plant_role(
         }
         Start::Realtime(clock) => {
             let mut st = RealtimeStats::new(tick_ns(s, 1), clock.speed());
+            let mut held: Option<u64> = None;
             for k in 0..=n {
                 fault.check(k)?;
                 let k_ns = tick_ns(s, k);
@@ -658,8 +691,12 @@ fn plant_role(
                 cmds.poll()?;
                 if let Some(cmd) = cmds.take_newest_upto(k_ns) {
                     st.used(k_ns, &cmd);
+                    held = Some(cmd.header.t_sim_ns);
                     plant.apply(&cmd)?;
-                } else if k.is_multiple_of(lqr_every) {
+                }
+                // A command stamped at an LQR tick arrives just after it: stale means the
+                // command of the previous LQR tick has not arrived either.
+                if k >= lqr_every && k.is_multiple_of(lqr_every) && held.is_none_or(|t| t < tick_ns(s, k - lqr_every)) {
                     st.stale += 1;
                 }
                 plant.advance();
@@ -1083,7 +1120,7 @@ pub fn record_run(s: &Scenario, run: &RunId, out: &Path, stop: &AtomicBool) -> a
                 v.extend(monitor.sources());
                 v
             };
-            match waiter.wait(&sources, HEARTBEAT)? {
+            match wait(&waiter, &sources, HEARTBEAT)? {
                 WakeReason::Terminated => return Err(BridgeError::Terminated.into()),
                 WakeReason::Notified(_) => std::thread::sleep(Duration::from_micros(300)),
                 WakeReason::Timeout => {}

@@ -1,0 +1,374 @@
+//! The multi-process co-simulation, with real processes: `rcdpr launch` starts the plant,
+//! estimator and controller as child processes that talk over iceoryx2, and records the run
+//! in a thread of its own.
+//!
+//! Every test runs the binary under a watchdog (a hung run fails the test instead of hanging
+//! it), uses a run id of its own (so the tests run in parallel without seeing each other),
+//! and asserts nothing about wall-clock time. The realtime test takes an exclusive lock so
+//! the lockstep tests do not compete with it for the two cores.
+
+use std::collections::HashMap;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Mutex, OnceLock, RwLock};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
+const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");
+/// Far above any normal run (a 20 s lockstep launch takes a few seconds even in the test
+/// profile on a loaded machine); only a hang reaches it.
+const WATCHDOG: Duration = Duration::from_secs(120);
+
+/// Lockstep tests share the machine; the realtime test wants it alone.
+static MACHINE: RwLock<()> = RwLock::new(());
+
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("multiprocess-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run_id(name: &str) -> String {
+    format!("t{}-{name}", std::process::id())
+}
+
+/// A finished process: how it ended and what it printed.
+struct Output {
+    status: ExitStatus,
+    stdout: String,
+    stderr: String,
+}
+
+impl Output {
+    fn describe(&self) -> String {
+        format!("status {:?}\n--- stdout\n{}\n--- stderr\n{}", self.status, self.stdout, self.stderr)
+    }
+}
+
+/// A started process with its output collected in the background.
+struct Running {
+    child: Child,
+    out: std::thread::JoinHandle<String>,
+    err: std::thread::JoinHandle<String>,
+    what: String,
+}
+
+fn start(args: &[&str], env: &[(&str, &str)]) -> Running {
+    let mut cmd = Command::new(BIN);
+    cmd.args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    cmd.env_remove("RCDPR_FAULT").env_remove("RCDPR_PROTOCOL");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let mut child = cmd.spawn().expect("start rcdpr");
+    let mut so = child.stdout.take().expect("stdout");
+    let mut se = child.stderr.take().expect("stderr");
+    let out = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = so.read_to_string(&mut s);
+        s
+    });
+    let err = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = se.read_to_string(&mut s);
+        s
+    });
+    Running { child, out, err, what: format!("rcdpr {}", args.join(" ")) }
+}
+
+impl Running {
+    /// Waits for the end under the watchdog; a hang kills the process and fails the test.
+    fn finish(mut self) -> Output {
+        let t = Instant::now();
+        let status = loop {
+            if let Some(st) = self.child.try_wait().expect("try_wait") {
+                break st;
+            }
+            if t.elapsed() > WATCHDOG {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                let stderr = self.err.join().unwrap_or_default();
+                panic!("watchdog: `{}` did not finish within {WATCHDOG:?}\n{stderr}", self.what);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        Output { status, stdout: self.out.join().unwrap_or_default(), stderr: self.err.join().unwrap_or_default() }
+    }
+}
+
+fn run(args: &[&str], env: &[(&str, &str)]) -> Output {
+    start(args, env).finish()
+}
+
+fn ok(o: Output) -> Output {
+    assert!(o.status.success(), "expected success, got {}", o.describe());
+    o
+}
+
+fn read(dir: &Path, file: &str) -> Vec<u8> {
+    std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("read {}/{file}: {e}", dir.display()))
+}
+
+fn metrics(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&read(dir, "metrics.json")).expect("metrics.json is JSON")
+}
+
+/// `rcdpr simulate` on the short scenario with `seed`, once per test binary.
+fn simulated(seed: u64) -> (Vec<u8>, serde_json::Value) {
+    static CACHE: OnceLock<Mutex<HashMap<u64, (Vec<u8>, serde_json::Value)>>> = OnceLock::new();
+    let cache = CACHE.get_or_init(Default::default);
+    let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
+    map.entry(seed)
+        .or_insert_with(|| {
+            let dir = scratch(&format!("simulate-seed{seed}"));
+            let set = format!("run.seed={seed}");
+            ok(run(&["simulate", SHORT, "--set", &set, "--out", dir.to_str().expect("utf-8")], &[]));
+            (read(&dir, "timeseries.csv"), metrics(&dir))
+        })
+        .clone()
+}
+
+fn launch_args<'a>(dir: &'a Path, run: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec!["launch", SHORT, "--out", dir.to_str().expect("utf-8"), "--run-id", run];
+    v.extend_from_slice(extra);
+    v
+}
+
+fn assert_same_csv(a: &[u8], b: &[u8], what: &str) {
+    if a != b {
+        let (sa, sb) = (String::from_utf8_lossy(a), String::from_utf8_lossy(b));
+        let first = sa.lines().zip(sb.lines()).enumerate().find(|(_, (x, y))| x != y);
+        panic!(
+            "{what}: timeseries.csv differs ({} vs {} lines); first difference: {first:?}",
+            sa.lines().count(),
+            sb.lines().count()
+        );
+    }
+}
+
+#[test]
+fn lockstep_launch_is_byte_identical_to_simulate_and_to_its_rerun() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    let (reference, sim_metrics) = simulated(1);
+    let mut csvs = Vec::new();
+    for i in 0..2 {
+        let dir = scratch(&format!("lockstep-{i}"));
+        let id = run_id(&format!("lockstep-{i}"));
+        let o = ok(run(&launch_args(&dir, &id, &[]), &[]));
+        assert!(o.stdout.contains(&format!("run id: {id}")), "the run id is printed: {}", o.describe());
+        assert!(o.stdout.contains("report: "), "the report path is printed: {}", o.describe());
+        for f in ["metrics.json", "timeseries.csv", "run.mcap", "scenario.toml"] {
+            assert!(dir.join(f).exists(), "{f} written");
+        }
+        assert!(!dir.join("timing-plant.json").exists(), "timing files are merged and removed");
+        let m = metrics(&dir);
+        assert_eq!(m["clock"], "lockstep");
+        // Same samples, same judgement.
+        for key in ["cross_track_rms_m", "estimation_rms_m", "wrong_mode_fraction", "failures"] {
+            assert_eq!(m[key], sim_metrics[key], "{key}");
+        }
+        let t = &m["timing"];
+        for role in ["plant", "estimator", "controller"] {
+            assert_eq!(t[role]["clock"], "lockstep", "{role}: {t}");
+            assert!(t[role]["ticks"].as_u64().is_some_and(|n| n > 0), "{role}: {t}");
+        }
+        assert_eq!(t["recorder"]["filled_truth_ticks"], 0, "lossless: nothing to fill in");
+        assert_eq!(t["recorder"]["filled_estimate_ticks"], 0);
+        assert_eq!(t["recorder"]["seq_gaps"], 0);
+        csvs.push(read(&dir, "timeseries.csv"));
+    }
+    assert_same_csv(&reference, &csvs[0], "launch vs simulate");
+    assert_same_csv(&csvs[0], &csvs[1], "launch vs its rerun");
+}
+
+#[test]
+fn two_launches_at_the_same_time_do_not_interfere() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    // Different seeds: if samples crossed between the runs, neither would match its solo run.
+    let runs: Vec<(u64, PathBuf, String)> = [1u64, 2]
+        .iter()
+        .map(|&seed| (seed, scratch(&format!("parallel-{seed}")), run_id(&format!("par{seed}"))))
+        .collect();
+    let sets: Vec<String> = runs.iter().map(|(seed, ..)| format!("run.seed={seed}")).collect();
+    let started: Vec<Running> =
+        runs.iter().zip(&sets).map(|((_, dir, id), set)| start(&launch_args(dir, id, &["--set", set]), &[])).collect();
+    let outputs: Vec<Output> = started.into_iter().map(Running::finish).collect();
+    for ((seed, dir, _), o) in runs.iter().zip(outputs) {
+        ok(o);
+        let (reference, _) = simulated(*seed);
+        assert_same_csv(&reference, &read(dir, "timeseries.csv"), &format!("parallel launch, seed {seed}"));
+    }
+}
+
+#[test]
+fn realtime_at_speed_5_completes_tracks_and_reports_loop_statistics() {
+    let _machine = MACHINE.write().unwrap_or_else(|e| e.into_inner());
+    let (_, lockstep) = simulated(1);
+    let dir = scratch("realtime");
+    let id = run_id("realtime");
+    let o = ok(run(&launch_args(&dir, &id, &["--clock", "realtime", "--speed", "5"]), &[]));
+    let m = metrics(&dir);
+    assert_eq!(m["clock"], "realtime", "{}", o.describe());
+    let t = &m["timing"];
+    let finite = |v: &serde_json::Value| v.as_f64().is_some_and(f64::is_finite);
+    for role in ["plant", "estimator", "controller"] {
+        let r = &t[role];
+        assert_eq!(r["clock"], "realtime", "{role}: {r}");
+        assert_eq!(r["speed"], 5.0, "{role}");
+        assert!(r["ticks"].as_u64().is_some_and(|n| n > 0), "{role}: {r}");
+        assert!(r["samples_used"].as_u64().is_some_and(|n| n > 0), "{role} used samples: {r}");
+        for key in [
+            "period_s",
+            "jitter_p50_s",
+            "jitter_p99_s",
+            "jitter_max_s",
+            "lateness_p50_s",
+            "lateness_p99_s",
+            "sample_age_sim_p50_s",
+            "sample_age_sim_p99_s",
+            "sample_age_sim_max_s",
+            "send_to_use_p50_s",
+        ] {
+            assert!(finite(&r[key]), "{role}.{key} = {}", r[key]);
+            assert!(r[key].as_f64().unwrap_or(-1.0) >= 0.0, "{role}.{key} = {}", r[key]);
+        }
+        assert!(r["jitter_p50_s"].as_f64() <= r["jitter_p99_s"].as_f64(), "{role}: quantiles ordered");
+        assert!(r["jitter_p99_s"].as_f64() <= r["jitter_max_s"].as_f64(), "{role}: quantiles ordered");
+        assert!(r["deadline_misses"].as_u64().is_some(), "{role}");
+    }
+    // Every plant tick is recorded once (the recorder keeps up at 5 kHz of wall time).
+    let rows = read(&dir, "timeseries.csv").iter().filter(|&&b| b == b'\n').count();
+    let lockstep_rows = simulated(1).0.iter().filter(|&&b| b == b'\n').count();
+    assert_eq!(rows, lockstep_rows, "same number of rows as lockstep");
+
+    // Tracking within tolerances of the lockstep run. Realtime differs by design (samples
+    // one tick older, commands applied a tick or two late, skipped estimator ticks), so it
+    // is judged against lockstep with margins, not for equality:
+    // - each failure detected within 0.3 s (issue 5's requirement), if lockstep detects it;
+    // - cross-track RMS and estimation RMS at most 1.5x lockstep's + 0.5 mm;
+    // - wrong-mode fraction at most lockstep's + 2 %.
+    let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    for key in ["cross_track_rms_m", "estimation_rms_m"] {
+        let (rt, ls) = (f(&m, key), f(&lockstep, key));
+        assert!(rt <= 1.5 * ls + 0.0005, "{key}: realtime {rt} vs lockstep {ls}");
+    }
+    let (rt, ls) = (f(&m, "wrong_mode_fraction"), f(&lockstep, "wrong_mode_fraction"));
+    assert!(rt <= ls + 0.02, "wrong_mode_fraction: realtime {rt} vs lockstep {ls}");
+    let failures = m["failures"].as_array().expect("failures");
+    let ls_failures = lockstep["failures"].as_array().expect("failures");
+    assert_eq!(failures.len(), ls_failures.len());
+    for (a, b) in failures.iter().zip(ls_failures) {
+        if b["detection_delay_s"].is_number() {
+            let d = f(a, "detection_delay_s");
+            assert!(d <= 0.3, "cable {} detected after {d} s in realtime", a["cable"]);
+        }
+    }
+}
+
+#[test]
+fn a_failing_role_stops_the_launch_and_is_named_with_how_it_failed() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    // An error exit in the middle of the run.
+    let dir = scratch("fault-exit");
+    let o = run(&launch_args(&dir, &run_id("fault-exit"), &[]), &[("RCDPR_FAULT", "estimator:500")]);
+    assert!(!o.status.success(), "{}", o.describe());
+    assert!(o.stderr.contains("the estimator (pid"), "names the role: {}", o.describe());
+    assert!(o.stderr.contains("exited with exit code 1"), "says how: {}", o.describe());
+    assert!(o.stderr.contains("injected fault"), "the role's own message is shown: {}", o.describe());
+    // A crash (SIGABRT) of the controller.
+    let dir = scratch("fault-abort");
+    let o = run(&launch_args(&dir, &run_id("fault-abort"), &[]), &[("RCDPR_FAULT", "controller:200:abort")]);
+    assert!(!o.status.success(), "{}", o.describe());
+    assert!(o.stderr.contains("the controller (pid"), "names the role: {}", o.describe());
+    assert!(o.stderr.contains("killed by signal 6 (SIGABRT)"), "says how: {}", o.describe());
+    // A failure at start-up, before the run begins.
+    let dir = scratch("fault-start");
+    let o = run(&launch_args(&dir, &run_id("fault-start"), &[]), &[("RCDPR_FAULT", "plant:start")]);
+    assert!(!o.status.success(), "{}", o.describe());
+    assert!(o.stderr.contains("the plant (pid"), "names the role: {}", o.describe());
+    assert!(o.stderr.contains("exited with exit code 1"), "says how: {}", o.describe());
+}
+
+#[test]
+fn a_protocol_version_mismatch_is_refused_naming_both_versions() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("protocol");
+    let o = run(&launch_args(&dir, &run_id("protocol"), &[]), &[("RCDPR_PROTOCOL", "estimator:99")]);
+    assert!(!o.status.success(), "{}", o.describe());
+    assert_eq!(o.status.code(), Some(3), "exit code 3 = protocol mismatch: {}", o.describe());
+    assert!(o.stderr.contains("protocol version mismatch"), "{}", o.describe());
+    assert!(
+        o.stderr.contains("the estimator (pid") && o.stderr.contains("speaks protocol version 99"),
+        "names the peer and its version: {}",
+        o.describe()
+    );
+    assert!(o.stderr.contains("this process speaks version 1"), "names our version: {}", o.describe());
+    assert!(!dir.join("metrics.json").exists(), "nothing ran");
+}
+
+#[test]
+fn an_external_role_started_by_hand_completes_the_run() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    let (reference, _) = simulated(1);
+    let dir = scratch("external");
+    let id = run_id("external");
+    let launcher = start(&launch_args(&dir, &id, &["--external", "estimator"]), &[]);
+    // Any process following the contract can take the role; here, our own estimator.
+    let estimator = start(&["estimator", SHORT, "--run-id", &id], &[]);
+    let lo = ok(launcher.finish());
+    ok(estimator.finish());
+    assert!(lo.stderr.contains("waiting for an external estimator"), "{}", lo.describe());
+    assert_same_csv(&reference, &read(&dir, "timeseries.csv"), "launch with an external estimator");
+    assert_eq!(metrics(&dir)["timing"]["estimator"]["external"], true);
+}
+
+#[test]
+fn a_missing_external_role_times_out_with_a_clear_message() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("external-missing");
+    let id = run_id("external-missing");
+    let o = run(&launch_args(&dir, &id, &["--external-plant", "--external-timeout-s", "1"]), &[]);
+    assert!(!o.status.success(), "{}", o.describe());
+    assert!(o.stderr.contains("timed out after"), "{}", o.describe());
+    assert!(o.stderr.contains("waiting for the external plant"), "{}", o.describe());
+    assert!(o.stderr.contains(&format!("plant {SHORT} --run-id {id}")), "says how to start it: {}", o.describe());
+}
+
+/// The processes whose command line mentions `needle`.
+fn processes_with(needle: &str) -> Vec<u32> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline"))
+            && String::from_utf8_lossy(&cmd).contains(needle)
+            && pid != std::process::id()
+        {
+            v.push(pid);
+        }
+    }
+    v
+}
+
+#[test]
+fn sigterm_to_the_launcher_stops_and_reaps_every_role() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("sigterm");
+    let id = run_id("sigterm");
+    // A long run (the paper path, no failures needed), stopped early.
+    let long = ["--set", "run.duration_s=600"];
+    let running = start(&launch_args(&dir, &id, &long), &[]);
+    // Wait until all three roles run (their processes exist and the plant has started).
+    let t = Instant::now();
+    while processes_with(&id).len() < 4 && t.elapsed() < WATCHDOG {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    let pid = rustix::process::Pid::from_raw(running.child.id() as i32).expect("pid");
+    rustix::process::kill_process(pid, rustix::process::Signal::TERM).expect("send SIGTERM");
+    let o = running.finish();
+    assert_eq!(o.status.code(), Some(130), "{}", o.describe());
+    assert!(o.stderr.contains("terminated by SIGINT/SIGTERM"), "{}", o.describe());
+    let left = processes_with(&id);
+    assert!(left.is_empty(), "every role is gone and reaped, left: {left:?}");
+}
