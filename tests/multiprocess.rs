@@ -114,9 +114,12 @@ fn metrics(dir: &Path) -> serde_json::Value {
     serde_json::from_slice(&read(dir, "metrics.json")).expect("metrics.json is JSON")
 }
 
+/// A run's `timeseries.csv` bytes and `metrics.json`.
+type RunFiles = (Vec<u8>, serde_json::Value);
+
 /// `rcdpr simulate` on the short scenario with `seed`, once per test binary.
-fn simulated(seed: u64) -> (Vec<u8>, serde_json::Value) {
-    static CACHE: OnceLock<Mutex<HashMap<u64, (Vec<u8>, serde_json::Value)>>> = OnceLock::new();
+fn simulated(seed: u64) -> RunFiles {
+    static CACHE: OnceLock<Mutex<HashMap<u64, RunFiles>>> = OnceLock::new();
     let cache = CACHE.get_or_init(Default::default);
     let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
     map.entry(seed)
