@@ -28,15 +28,19 @@
 //! Sim time `t` is due at wall time `t0 + t / speed`. `t0` is the wall send stamp of the
 //! launcher's (single) `Running` status plus [`START_LEAD_NS`], so every process derives
 //! the same `t0` from the same sample; `--t0-wall-ns` overrides it. Each process sleeps
-//! until its own next tick ([`RealtimeClock`]), takes the newest sample stamped ≤ its tick
-//! (older ones are dropped, newer ones kept for later) and never waits for a peer:
+//! until its own next tick ([`RealtimeClock`]; the estimator's and controller's ticks are
+//! offset by a fraction of a plant period, [`phase_ns`]), takes the newest sample stamped
+//! ≤ its tick (older ones are dropped, newer ones kept for later) and never waits for a
+//! peer:
 //! - the plant applies the newest command it has; until the first one it holds the initial
 //!   joints;
 //! - the estimator steps on the newest measurement when it is newer than the last one used
 //!   (the step spans the ticks since that one), otherwise it skips the tick (`stale_ticks`);
 //! - the controller uses the newest estimate it has, re-stamped to its own tick (so commands
 //!   and plans carry the controller's tick; the estimate's real stamp gives the sample age);
-//!   before the first estimate it skips the tick.
+//!   before the first estimate it skips the tick (`stale_ticks`);
+//! - the plant's `stale_ticks` counts LQR ticks at which even the previous LQR tick's
+//!   command had not arrived.
 //!
 //! Loop statistics ([`LoopStats`]): period jitter and lateness (wall), deadline misses
 //! (ticks starting more than one period late), the age of each input sample at its first
@@ -162,6 +166,20 @@ pub fn wait(waiter: &Waiter, sources: &[&dyn WakeSource], timeout: Duration) -> 
         TERMINATED.store(true, Ordering::Relaxed);
     }
     Ok(r)
+}
+
+/// Realtime schedule offset of a role's ticks, sim ns: the plant's tick `k` is due at
+/// `t_k`, the estimator's at `t_k + dt/2`, the controller's at `t_k + 3dt/4` (`dt` = plant
+/// period), so each consumer wakes after its producer has had time to send the sample of
+/// the same tick. With a common phase every process would wake at the same instant and
+/// find the sample of its tick not yet sent most of the time.
+pub fn phase_ns(s: &Scenario, role: Role) -> u64 {
+    let dt = tick_ns(s, 1);
+    match role {
+        Role::Estimator => dt / 2,
+        Role::Controller => 3 * dt / 4,
+        _ => 0,
+    }
 }
 
 /// Maps an error to its status error code and the process exit code.
@@ -759,7 +777,7 @@ fn estimator_role(
             for k in (0..=n).step_by(every as usize) {
                 fault.check(k)?;
                 let k_ns = tick_ns(s, k);
-                st.tick(clock.sleep_until(k_ns));
+                st.tick(clock.sleep_until(k_ns + phase_ns(s, Role::Estimator)));
                 session.check_terminated()?;
                 meas.poll()?;
                 match meas.take_newest_upto(k_ns) {
@@ -837,7 +855,7 @@ fn controller_role(
             for k in (0..n).step_by(every as usize) {
                 fault.check(k)?;
                 let k_ns = tick_ns(s, k);
-                st.tick(clock.sleep_until(k_ns));
+                st.tick(clock.sleep_until(k_ns + phase_ns(s, Role::Controller)));
                 session.check_terminated()?;
                 ests.poll()?;
                 if let Some(e) = ests.take_newest_upto(k_ns) {
