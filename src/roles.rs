@@ -143,7 +143,7 @@ pub fn delivery_of(s: &Scenario) -> Delivery {
 /// every wait and check here goes through [`terminated`] / [`wait`], which latch it.
 static TERMINATED: AtomicBool = AtomicBool::new(false);
 
-/// True once SIGINT/SIGTERM was received (latched, see [`TERMINATED`]).
+/// True once SIGINT/SIGTERM was received (latched in a private flag: iceoryx2 reports a request only once).
 pub fn terminated(node: &Node) -> bool {
     if TERMINATED.load(Ordering::Relaxed) {
         return true;
