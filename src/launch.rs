@@ -19,7 +19,7 @@
 //!    the outputs (`Recorder::finish`), print the summary and the report path.
 
 use std::os::unix::process::ExitStatusExt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, ExitStatus, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -253,17 +253,9 @@ impl Launch<'_> {
         loop {
             self.check(false)?;
             let ready = |r: Role| self.monitor.status(r).is_some_and(|s| s.run_state() == Some(RunState::Ready));
-            let recorder_ready = self.hello.seen(Role::Recorder).is_some();
-            let missing: Vec<Role> = all
-                .iter()
-                .copied()
-                .filter(|&r| {
-                    self.hello.seen(r).is_none()
-                        || (r != Role::Recorder && !ready(r))
-                        || (r == Role::Recorder && !recorder_ready)
-                })
-                .collect();
-            if missing.is_empty() && self.recorder_ready() {
+            let missing: Vec<Role> =
+                all.iter().copied().filter(|&r| self.hello.seen(r).is_none() || !ready(r)).collect();
+            if missing.is_empty() {
                 return Ok(());
             }
             let waited = start.elapsed();
@@ -301,10 +293,6 @@ impl Launch<'_> {
             }
             self.wait_a_bit(Duration::from_millis(50))?;
         }
-    }
-
-    fn recorder_ready(&self) -> bool {
-        self.monitor.status(Role::Recorder).is_some_and(|s| s.run_state() == Some(RunState::Ready))
     }
 
     fn command_line(&self, role: Role) -> String {
@@ -463,9 +451,4 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
         .finish(run_wall.as_secs_f64(), Some(timing))
         .map_err(|e| Failure { code: 1, error: e.context("write the outputs") })?;
     Ok((metrics, report))
-}
-
-/// The output directory `launch` writes to (for messages).
-pub fn out_dir(opts: &LaunchOptions) -> &Path {
-    &opts.out
 }

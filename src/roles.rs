@@ -55,6 +55,23 @@
 //! `Failed`, or [`LINGER`] passes), so no subscriber can lose a sample because its
 //! publisher went away.
 //!
+//! # `timing` in `metrics.json`
+//!
+//! `run_id`; per stage role (`plant`, `estimator`, `controller`; `{"external": true}` for a
+//! role provided by a process that left no timing file):
+//! - lockstep: `ticks`, `wall_s`, `blocked_s` (waiting for a peer's sample), `busy_s`;
+//! - realtime: `speed`, `period_s` (wall), `ticks`, `jitter_{p50,p99,max}_s` (|actual −
+//!   scheduled period|, wall), `lateness_{p50,p99,max}_s` (tick start − due time, wall),
+//!   `deadline_misses` (ticks starting more than one period late), `samples_used`,
+//!   `sample_age_sim_{p50,p99,max}_s` (tick − stamp of each input sample at its first
+//!   use, **sim** s), `send_to_use_{p50,p99,max}_s` (wall time from the sample's send to
+//!   that use), `stale_ticks` (see above), `wall_s`;
+//!
+//! `recorder`: `samples` received, `filled_{truth,measurement,estimate}_ticks` (ticks that
+//! had no sample of their own, see [`record_run`]; 0 in lockstep), `seq_gaps`; `launcher`:
+//! `startup_s` (start to all roles ready), `run_wall_s` (`Running` to the last sample
+//! recorded; also `wall_time_s` of the metrics).
+//!
 //! # Exit codes
 //!
 //! 0 done; 1 stage error; 2 bad input; 3 protocol mismatch; 4 peer timeout; 5 transport;
@@ -74,9 +91,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
 use rcdpr_bridge::clock::wall_now_ns;
-use rcdpr_bridge::control::recorded_topics;
 use rcdpr_bridge::samples::{HELLO_MAGIC, error_code};
-use rcdpr_bridge::services::{self, TopicKind};
+use rcdpr_bridge::services;
 use rcdpr_bridge::transport::WakeSource;
 use rcdpr_bridge::wire::Message;
 use rcdpr_bridge::{
@@ -887,14 +903,7 @@ pub struct Recording {
     pub timing: Value,
 }
 
-/// Fills and joins the streams of a run by tick before they reach [`Recorder`]:
-/// - a tick with no estimate of its own (between estimator ticks, or skipped in realtime)
-///   gets the latest estimate before it, re-stamped — what `simulate` does between
-///   estimator ticks; ticks before the first estimate get the estimator's prior;
-/// - a truth or measurement tick that never arrived (realtime overflow) gets the previous
-///   one re-stamped, counted in `filled_*`;
-/// - rows are flushed only up to the newest command and plan stamp received, so every
-///   command and plan stamped ≤ a row is known when it is written.
+/// Joins and fills the streams by tick (rules: [`record_run`]).
 struct Joiner {
     scenario: Scenario,
     rec: Recorder,
@@ -1034,13 +1043,25 @@ impl Joiner {
 /// every sample to a [`Recorder`] until the plant, estimator and controller report `Done`,
 /// and returns it unfinished. Stops with an error when `stop` is set, on SIGINT/SIGTERM, or
 /// when a stage role reports `Failed`.
+///
+/// The streams are joined by tick before they reach the [`Recorder`]:
+/// - a tick with no estimate of its own (between estimator ticks, or skipped in realtime)
+///   gets the latest estimate before it, re-stamped — what `simulate` does between
+///   estimator ticks; ticks before the first estimate get the estimator's prior;
+/// - a truth or measurement tick that never arrived (realtime overflow) gets the previous
+///   one re-stamped; both kinds of fill are counted in the `timing.recorder` figures;
+/// - rows are flushed only up to the newest command and plan stamp received, so every
+///   command and plan stamped ≤ a row is known when it is written.
+///
+/// It wakes on the data services' events and, after a wake-up, lets 0.3 ms of samples
+/// accumulate before draining (one wake-up per batch, not per sample; the buffers hold
+/// 256 samples, more than 2 ms of a 1 kHz stream at 100x real time).
 pub fn record_run(s: &Scenario, run: &RunId, out: &Path, stop: &AtomicBool) -> anyhow::Result<Recording> {
     let node = Node::new(run, Role::Recorder, delivery_of(s))?;
     let waiter = node.waiter()?;
     let mut hello = Handshake::new(&node)?;
     let mut status = StatusReporter::new(&node, HEARTBEAT)?;
     let result = (|| -> anyhow::Result<Recording> {
-        debug_assert_eq!(recorded_topics().len(), 11);
         let mut truth = node.subscriber(services::TRUTH, 1024)?;
         let mut meas = node.subscriber(services::MEASUREMENT, 1024)?;
         let mut est = node.subscriber(services::ESTIMATE, 1024)?;
@@ -1131,8 +1152,7 @@ pub fn record_run(s: &Scenario, run: &RunId, out: &Path, stop: &AtomicBool) -> a
                 status.tick(0)?;
                 last_beat = Instant::now();
             }
-            // Let a batch accumulate: one wake-up per ~0.3 ms of samples instead of one per
-            // sample (buffers hold 256 samples, > 2 ms at 100x real time).
+            // Let a batch accumulate (see the docs above).
             let sources: Vec<&dyn WakeSource> = {
                 let mut v: Vec<&dyn WakeSource> = vec![&truth, &meas, &est, &cmd, &plan];
                 v.extend(monitor.sources());
@@ -1152,8 +1172,10 @@ pub fn record_run(s: &Scenario, run: &RunId, out: &Path, stop: &AtomicBool) -> a
     result
 }
 
-/// `rcdpr recorder`: the recorder as a process of its own (a second recording of a run, or
-/// a launcher-less set-up). Merges `<out>/timing-<role>.json` files present at the end.
+/// `rcdpr recorder`: the recorder as a process of its own, e.g. a second recording of a
+/// launched run. Start it before the launcher reaches `Running` (lossless delivery covers
+/// connected subscribers only; the launcher waits for one recorder, its own thread). Merges
+/// `<out>/timing-<role>.json` files present at the end (none unless the roles wrote there).
 pub fn run_recorder_role(s: &Scenario, opts: &RoleOptions, out: &Path) -> Result<(), Failure> {
     let stop = Arc::new(AtomicBool::new(false));
     let wall = Instant::now();
@@ -1187,9 +1209,4 @@ pub fn merge_timing(out: &Path, roles: &[Role], recorder: Value, run: &RunId) ->
     }
     t.insert("recorder".into(), recorder);
     Value::Object(t)
-}
-
-/// All topics the recorder subscribes to (for documentation and tests).
-pub fn recorder_topics() -> Vec<TopicKind> {
-    vec![TopicKind::Measurement, TopicKind::Truth, TopicKind::Estimate, TopicKind::Command, TopicKind::Plan]
 }
