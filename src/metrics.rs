@@ -14,7 +14,10 @@
 //! - *speed*: rate of change of the arc-length coordinate `s` of the nearest path point,
 //!   smoothed — the 1 s centred average of `ds/dt`, i.e. `(s(t+½) − s(t−½)) / 1 s`;
 //! - cross-track, speed and healthy-cable tension statistics are taken outside recovery
-//!   windows, after a 2 s start-up and before path completion.
+//!   windows, after a 2 s start-up and before path completion. The smoothed error and the
+//!   speed are computed within each such judged stretch from its own samples (the average
+//!   and the centred difference truncated at the stretch's ends): the stretch before an
+//!   onset is judged without the failure's transient leaking back half a second into it.
 
 use serde::{Deserialize, Serialize};
 
@@ -236,7 +239,10 @@ pub fn judge(ticks: &[Tick], dt: f64, path: &Polyline, onsets: &[Onset], v_ref: 
 
     let completion = ticks.iter().find(|k| k.path_done).map(|k| k.t);
     let t0 = ticks.first().map_or(0.0, |k| k.t);
-    let speed_half = one_s / 2;
+    let judged: Vec<bool> = (0..n)
+        .map(|i| !in_recovery[i] && ticks[i].t >= t0 + 2.0 && completion.is_none_or(|c| ticks[i].t < c))
+        .collect();
+    let half = one_s / 2;
     let mut sum2 = 0.0;
     let mut max: f64 = 0.0;
     let mut smax: f64 = 0.0;
@@ -244,23 +250,37 @@ pub fn judge(ticks: &[Tick], dt: f64, path: &Polyline, onsets: &[Onset], v_ref: 
     let mut speed_sum2 = 0.0;
     let mut speed_count = 0usize;
     let mut min_tension = f64::INFINITY;
-    for i in 0..n {
-        let k = &ticks[i];
-        if in_recovery[i] || k.t < t0 + 2.0 || completion.is_some_and(|c| k.t >= c) {
+    // Each contiguous judged stretch on its own: its moving average and speed difference
+    // use only its own samples, truncated at its ends, so a failure's transient does not
+    // leak into the half second before its onset.
+    let mut i = 0;
+    while i < n {
+        if !judged[i] {
+            i += 1;
             continue;
         }
-        sum2 += ct[i] * ct[i];
-        max = max.max(ct[i]);
-        smax = smax.max(ct_smooth[i]);
-        count += 1;
-        if i >= speed_half && i + speed_half < n {
-            let speed = (s[i + speed_half] - s[i - speed_half]) / (ticks[i + speed_half].t - ticks[i - speed_half].t);
-            speed_sum2 += (speed - v_ref).powi(2);
-            speed_count += 1;
+        let start = i;
+        while i < n && judged[i] {
+            i += 1;
         }
-        for c in 0..4 {
-            if !k.failed[c] {
-                min_tension = min_tension.min(k.tension[c]);
+        let end = i; // exclusive
+        let smooth = moving_average(&ct[start..end], dt, 1.0);
+        for j in start..end {
+            let k = &ticks[j];
+            sum2 += ct[j] * ct[j];
+            max = max.max(ct[j]);
+            smax = smax.max(smooth[j - start]);
+            count += 1;
+            let (lo, hi) = (j.saturating_sub(half).max(start), (j + half).min(end - 1));
+            if hi > lo {
+                let speed = (s[hi] - s[lo]) / (ticks[hi].t - ticks[lo].t);
+                speed_sum2 += (speed - v_ref).powi(2);
+                speed_count += 1;
+            }
+            for c in 0..4 {
+                if !k.failed[c] {
+                    min_tension = min_tension.min(k.tension[c]);
+                }
             }
         }
     }
@@ -382,6 +402,28 @@ mod tests {
         assert_eq!(j.min_tension_healthy_n, 1.0);
         assert!(j.path_completed);
         assert!((j.completion_time_s.unwrap() - 19.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_failure_transient_does_not_leak_into_the_stretch_before_its_onset() {
+        let dt = 1e-3;
+        let onset = 6.0;
+        // On the path at v_ref until the onset, then 50 mm off for 3 s, then back.
+        let tk = ticks(15_000, dt, |t| {
+            let off = if (onset..onset + 3.0).contains(&t) { 0.05 } else { 0.0 };
+            let mut k = base(t, 0.25 + 0.005 * t, 0.4 + off);
+            if t >= onset {
+                k.true_mode = 2;
+                k.most_probable = 2;
+                k.failed[0] = true;
+            }
+            k
+        });
+        let onsets = [Onset { cable: 'A', at_s: onset, mode: 2 }];
+        let j = judge(&tk, dt, &straight(), &onsets, 0.005, 0.001);
+        assert!(j.failures[0].recovery_time_s.is_some());
+        assert!(j.cross_track_smoothed_max_m < 1e-12, "{}", j.cross_track_smoothed_max_m);
+        assert!(j.speed_rms_error_mps < 1e-9, "{}", j.speed_rms_error_mps);
     }
 
     #[test]

@@ -148,6 +148,7 @@ impl Controller {
             return &self.plan;
         }
         let dt = self.ff_period();
+        self.ff.set_applied_sliders(&self.last.command.ls);
         self.ff.tick(t, dt, x_hat);
         self.refresh_lqr(t);
         &self.plan

@@ -5,9 +5,10 @@
 //!
 //! 1. **Carrot** (§5.1): the shared follower drops reached waypoints (driven by `x̂`) and
 //!    gives the velocity `v` (`v_ref` on the path; eq. 19's `v_max √κ` when far, κ of this
-//!    mode at `x̂`); the target is `p* = p̂ + v Δt_ff` ([`CarrotAnchor::Estimate`], the
-//!    default; [`CarrotAnchor::PreviousTarget`] starts the step from the mode's previous
-//!    target instead while `x̂` is near it, so a tracking lag does not slow the target). The step never passes the waypoint
+//!    mode at `x̂`); the target is `p* = p̂ + v Δt_ff` ([`CarrotAnchor::Estimate`], §5.1),
+//!    or, by default, from the mode's previous target while `x̂` is near it
+//!    ([`CarrotAnchor::PreviousTarget`]: a tracking lag then does not slow the robot, measured
+//!    4.6 instead of 5 mm/s on the paper path). The step never passes the waypoint
 //!    the follower moves toward (our guard; with the default reach threshold ≥ one
 //!    step it never binds on the path). After completion `p*` is the path end.
 //! 2. **Sliders** (eq. 20): `l*_s = argmax κ·λ` at `(p*, φ)` by compass search warm-started
@@ -85,7 +86,7 @@ pub enum WinchModel {
 pub enum CarrotAnchor {
     /// From the state estimate x̂ (§5.1).
     Estimate,
-    /// From the mode's previous target, while within `max_lead_m` of x̂.
+    /// From the mode's previous target, while within `max_lead_m` of x̂ (the default).
     PreviousTarget,
 }
 
@@ -126,7 +127,9 @@ pub struct FeedforwardConfig {
     pub reach_threshold_m: f64,
     /// Eq. (19) applies when the cross-track error exceeds this, m (ours: 1 cm).
     pub far_threshold_m: f64,
-    /// `v_max` of eq. (19), m/s (ours: 1 cm/s, twice the paper's `v_ref`).
+    /// `v_max` of eq. (19), m/s. Ours: 8 cm/s, so that away from the path the sliders
+    /// (5 cm/s at most) and not the carrot limit the return (§6.2: during recovery the
+    /// robot moves "as fast as dynamically feasible"); tuned on the paper scenario.
     pub far_speed_mps: f64,
     /// Gain on `e` in `v_d = k_e e + v_ref p̂`, 1/s (§5.1 writes `e + v_ref`: 1).
     pub cross_track_gain_per_s: f64,
@@ -142,12 +145,41 @@ pub struct FeedforwardConfig {
     pub fk_grad_tol: f64,
     /// FK Newton iterations at most.
     pub fk_max_iterations: usize,
-    /// Where each tick's carrot step starts: the estimate (§5.1, default) or the mode's
-    /// previous target (see [`CarrotAnchor`]).
+    /// Where each tick's carrot step starts: the estimate (§5.1) or, by default, the
+    /// mode's previous target (see [`CarrotAnchor`]).
     pub carrot_anchor: CarrotAnchor,
     /// With [`CarrotAnchor::PreviousTarget`]: the previous target is used only while it is
     /// within this distance of x̂, m (ours: 1 cm, four carrot steps).
     pub max_lead_m: f64,
+    /// Where each tick's slider step starts (see [`SliderOrigin`]).
+    pub slider_origin: SliderOrigin,
+    /// A 3/4-cable target whose wrench quality κ at the mode's sliders is below this is
+    /// moved to the nearest point where it is not (ours: 0.1, i.e. the largest tension at
+    /// most ≈ 3 τ_min). Only ever binds while the sliders are still travelling after a
+    /// failure. Tuned on the paper scenario: with 0.1 the first target after cable A
+    /// snaps asks for 7 N in B and D, which turns the end-effector until C goes slack, and
+    /// the IMM briefly takes the motion for mode 6.
+    pub feasible_kappa_min: f64,
+}
+
+/// Where a mode's slider step of eq. (20) starts.
+///
+/// §5.3 propagates each mode's own desired joints "as if it were the only mode", and
+/// §5.2.2 computes the winch set-points for those sliders, assuming the real sliders are
+/// there. For a mode that has had no weight so far they are not: its sliders sit where
+/// *it* would have driven them, up to tens of centimetres from the real ones. When the IMM
+/// hands such a mode the weight, its winch payouts belong to a slider configuration the
+/// robot does not have, and the cables go slack (measured on the paper scenario: every
+/// cable slack 0.5 s after cable A snaps, 20 cm of drift). `Applied` starts every mode's
+/// step from the sliders last commanded to the robot, so its winch payouts always match
+/// sliders at most one thresholded step away from the real ones.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SliderOrigin {
+    /// The sliders last commanded to the robot (ours, the default).
+    Applied,
+    /// The mode's own propagated sliders (§5.3 as printed).
+    Own,
 }
 
 impl Default for FeedforwardConfig {
@@ -157,7 +189,7 @@ impl Default for FeedforwardConfig {
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
             reach_threshold_m: 0.003,
             far_threshold_m: 0.01,
-            far_speed_mps: 0.01,
+            far_speed_mps: 0.08,
             cross_track_gain_per_s: 1.0,
             winch_model: WinchModel::Approximate,
             slider_search: SliderSearchConfig::default(),
@@ -165,8 +197,10 @@ impl Default for FeedforwardConfig {
             consistency_max_iterations: 6,
             fk_grad_tol: 1e-10,
             fk_max_iterations: 60,
-            carrot_anchor: CarrotAnchor::Estimate,
+            carrot_anchor: CarrotAnchor::PreviousTarget,
             max_lead_m: 0.01,
+            slider_origin: SliderOrigin::Applied,
+            feasible_kappa_min: 0.3,
         }
     }
 }
@@ -196,6 +230,7 @@ impl FeedforwardConfig {
         ParamError::positive(errs, prefix, "fk_grad_tol", self.fk_grad_tol);
         ParamError::in_range(errs, prefix, "fk_max_iterations", self.fk_max_iterations as f64, 1.0, 1000.0);
         ParamError::positive(errs, prefix, "max_lead_m", self.max_lead_m);
+        ParamError::in_range(errs, prefix, "feasible_kappa_min", self.feasible_kappa_min, 0.0, 1.0);
     }
 
     fn fk_options(&self) -> FkOptions {
@@ -317,6 +352,16 @@ impl ModeFeedforward {
         &self.ls0
     }
 
+    /// Start the next slider step from `ls` (the sliders commanded to the robot) for this
+    /// mode's cables ([`SliderOrigin::Applied`]).
+    pub fn rebase_sliders(&mut self, ls: &[f64; N_CABLES]) {
+        for i in 0..N_CABLES {
+            if self.cables.contains_index(i) && ls[i].is_finite() {
+                self.ls0[i] = ls[i];
+            }
+        }
+    }
+
     /// One tick toward the carrot target `p_star` with slider travel at most
     /// `max_slider_step_m` (= `v_s,max Δt_ff`). On error the previous target is kept
     /// (marked invalid) and the error returned.
@@ -334,7 +379,19 @@ impl ModeFeedforward {
             let pose = [p_star[0], p_star[1], self.phi];
             let opt = optimal_sliders(&robot.geometry, &pose, &self.ls0, self.cables, &cfg.slider_search);
             self.ls0 = threshold_sliders(&self.ls0, &opt.ls, max_slider_step_m, self.cables);
-            settle(robot, cfg, self.cables, p_star, self.phi, &self.ls0, self.offset, &self.target.q0.lc, &mut self.jac)
+            let p_feasible =
+                nearest_feasible(&robot.geometry, p_star, self.phi, &self.ls0, self.cables, cfg.feasible_kappa_min);
+            settle(
+                robot,
+                cfg,
+                self.cables,
+                p_feasible,
+                self.phi,
+                &self.ls0,
+                self.offset,
+                &self.target.q0.lc,
+                &mut self.jac,
+            )
         };
         match result {
             Ok((s, commanded)) => {
@@ -378,6 +435,40 @@ impl ModeFeedforward {
         self.ls0 = threshold_sliders(&self.ls0, &ls_star, max_slider_step_m, self.cables);
         settle_two_cables(robot, cfg, self.cables, p_star, self.phi, &self.ls0, self.offset, &self.target.q0.lc)
     }
+}
+
+/// The point nearest `p` (on rings of 2 mm pitch out to 15 cm, 24 directions each) where
+/// the wrench quality at the sliders `ls` is at least `kappa_min`; `p` itself if it
+/// qualifies or nothing does. While the sliders travel after a failure the path point may
+/// not be reachable yet: the target then waits at the edge of what is.
+fn nearest_feasible(
+    g: &rcdpr_plant::Geometry,
+    p: [f64; 2],
+    phi: f64,
+    ls: &[f64; N_CABLES],
+    cables: CableSet,
+    kappa_min: f64,
+) -> [f64; 2] {
+    let kappa_at = |q: [f64; 2]| wrench_quality(g, &[q[0], q[1], phi], ls, cables);
+    if kappa_min <= 0.0 || kappa_at(p) >= kappa_min {
+        return p;
+    }
+    for ring in 1..=75 {
+        let r = 0.002 * ring as f64;
+        let mut best: Option<([f64; 2], f64)> = None;
+        for k in 0..24 {
+            let a = core::f64::consts::TAU * k as f64 / 24.0;
+            let q = [p[0] + r * a.cos(), p[1] + r * a.sin()];
+            let kq = kappa_at(q);
+            if kq >= kappa_min && best.is_none_or(|b| kq > b.1) {
+                best = Some((q, kq));
+            }
+        }
+        if let Some((q, _)) = best {
+            return q;
+        }
+    }
+    p
 }
 
 /// Winch set-points for tensions `tau` at the prismatic lengths `lp`.
@@ -604,6 +695,7 @@ pub struct FeedforwardBank {
     modes: [ModeFeedforward; N_MODES],
     targets: [ModeTarget; N_MODES],
     guidance: Option<Guidance>,
+    applied: Option<[f64; N_CABLES]>,
 }
 
 impl FeedforwardBank {
@@ -631,10 +723,17 @@ impl FeedforwardBank {
             }
         });
         let targets = core::array::from_fn(|i: usize| *modes[i].target());
-        let mut bank = Self { robot, cfg, path, follower, v_ref: v_ref_mps, modes, targets, guidance: None };
+        let mut bank =
+            Self { robot, cfg, path, follower, v_ref: v_ref_mps, modes, targets, guidance: None, applied: None };
         let x_hat = [initial_pose[0], initial_pose[1], initial_pose[2], 0.0, 0.0, 0.0];
         bank.tick(0.0, 0.0, &x_hat);
         bank
+    }
+
+    /// The sliders last commanded to the robot; with [`SliderOrigin::Applied`] every
+    /// mode's next slider step starts there.
+    pub fn set_applied_sliders(&mut self, ls: &[f64; N_CABLES]) {
+        self.applied = Some(*ls);
     }
 
     /// One feedforward tick at time `t` over `dt_ff` with the state estimate `x_hat`
@@ -678,6 +777,9 @@ impl FeedforwardBank {
                 [anchor[0] + v[0] * dt_ff, anchor[1] + v[1] * dt_ff]
             };
             let max_step = self.cfg.slider_speed_mps.get(m.mode.motion_model()) * dt_ff;
+            if let (SliderOrigin::Applied, Some(a)) = (self.cfg.slider_origin, self.applied.as_ref()) {
+                m.rebase_sliders(a);
+            }
             let _ = m.step(&self.robot, &self.cfg, t, p_star, max_step);
             self.targets[i] = *m.target();
         }

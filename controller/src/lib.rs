@@ -16,7 +16,7 @@ pub use config::{ControllerConfig, JointLimitsConfig, LqrWeightSet, LqrWeights};
 pub use controller::{CommandReport, Controller, ControllerError, PlanReport};
 pub use feedforward::{
     CarrotAnchor, FeedforwardBank, FeedforwardConfig, FeedforwardError, ModeFeedforward, ModeTarget, PerMotionModel,
-    WinchModel, initial_configuration, mode_initial_configuration,
+    SliderOrigin, WinchModel, initial_configuration, mode_initial_configuration,
 };
 pub use fk::{FkError, FkOptions, FkSolution, forward_kinematics};
 pub use indices::{Indices, manipulability, wrench_quality};

@@ -281,7 +281,25 @@ impl CarrotFollower {
     /// (never skipping a waypoint); returns how many were dropped.
     pub fn update(&mut self, p: [f64; 2]) -> usize {
         let mut dropped = 0;
-        while !self.is_completed() && dist(p, self.waypoints[self.first + 1]) <= self.reach_threshold_m {
+        loop {
+            if self.is_completed() {
+                break;
+            }
+            let (a, b) = (self.waypoints[self.first], self.waypoints[self.first + 1]);
+            let reached = dist(p, b) <= self.reach_threshold_m;
+            // Our addition: a waypoint the robot has gone past along its segment while
+            // staying within the far threshold of it also counts as reached. Without it, a
+            // robot that passes W₂ a few millimetres to the side (a fast recovery move between
+            // two 2 Hz updates) stops: beyond the segment end `e` points back at W₂ and
+            // cancels `v_ref p̂` in `v_d = e + v_ref p̂`. A robot thrown off the path by more
+            // than the far threshold still returns to the waypoint it left.
+            let len = dist(a, b);
+            let along =
+                if len > 0.0 { ((p[0] - a[0]) * (b[0] - a[0]) + (p[1] - a[1]) * (b[1] - a[1])) / len } else { 0.0 };
+            let passed = along >= len && dist(p, b) <= self.far_threshold_m;
+            if !(reached || passed) {
+                break;
+            }
             self.first += 1;
             dropped += 1;
         }

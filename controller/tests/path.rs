@@ -1,6 +1,7 @@
 //! Path resampling (eq. 16) and the carrot follower (§5.1, Fig. 7): waypoint spacing, the
 //! cross-track vector on and off the segment, speed never above `v_ref`, waypoints dropped
-//! in order and only when reached, projection onto the whole polyline.
+//! in order and only when reached (or passed near the path), projection onto the whole
+//! polyline.
 
 use rcdpr_controller::{CarrotFollower, Path, PathError};
 
@@ -206,4 +207,23 @@ fn after_a_detour_the_robot_returns_to_the_break_point() {
     let g = f.guidance(p, V_REF, 1.0);
     assert_eq!(g.segment, first_at_break, "still tracking the segment of the break point");
     assert!(g.v[0] < 0.0, "it heads back toward the break point");
+}
+
+/// Regression (paper scenario, mode 6): a robot that passed W₂ 5 mm to the side between two
+/// 2 Hz updates stopped there for good, `e` pointing back at W₂ cancelling `v_ref p̂`. A
+/// waypoint passed along its segment within the far threshold now counts as reached; one
+/// passed further away does not.
+#[test]
+fn a_waypoint_passed_near_the_path_counts_as_reached() {
+    let path = Path::from_polyline(&[[0.3, 0.3], [0.5, 0.3]], 0.01).unwrap();
+    let mut f = CarrotFollower::new(&path, 0.003, 0.01);
+    // Beyond W₂ = (0.31, 0.3) along the segment, 5 mm to the side: passed.
+    assert_eq!(f.update([0.313, 0.304]), 1);
+    assert_eq!(f.first_remaining(), 1);
+    // The guidance then moves on along the path instead of stalling.
+    let g = f.guidance([0.313, 0.304], V_REF, 1.0);
+    assert!(g.v[0] > 0.0);
+    // Beyond the next waypoint but 2 cm off the path: a detour, not dropped.
+    let mut f = CarrotFollower::new(&path, 0.003, 0.01);
+    assert_eq!(f.update([0.315, 0.32]), 0);
 }
