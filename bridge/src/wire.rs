@@ -99,7 +99,9 @@ pub trait Message: Copy + core::fmt::Debug + Default + ZeroCopySend + Send + 'st
                 out.push(',');
             }
             first = false;
-            let _ = write!(out, "\"{}\":", field.name);
+            out.push('"');
+            out.push_str(field.name);
+            out.push_str("\":");
             write_json_values(out, field.shape, field.values);
         });
         out.push('}');
@@ -192,13 +194,16 @@ pub struct FieldLayout {
 }
 
 fn write_json_values(out: &mut String, shape: &[usize], values: Values<'_>) {
+    // The hot path of a recording (about a hundred numbers per sample, thousands of
+    // samples per simulated second): shortest round-trip floats with `zmij` and integers
+    // with `itoa` — several times faster than `core::fmt`, and the same numbers back.
     fn elem(out: &mut String, values: Values<'_>, i: usize) {
-        let _ = match values {
-            Values::F64(v) if v[i].is_finite() => write!(out, "{:?}", v[i]),
-            Values::F64(_) => write!(out, "null"),
-            Values::U64(v) => write!(out, "{}", v[i]),
-            Values::U32(v) => write!(out, "{}", v[i]),
-        };
+        match values {
+            Values::F64(v) if v[i].is_finite() => out.push_str(zmij::Buffer::new().format_finite(v[i])),
+            Values::F64(_) => out.push_str("null"),
+            Values::U64(v) => out.push_str(itoa::Buffer::new().format(v[i])),
+            Values::U32(v) => out.push_str(itoa::Buffer::new().format(v[i])),
+        }
     }
     fn array(out: &mut String, shape: &[usize], values: Values<'_>, start: usize) {
         match shape {
@@ -232,4 +237,47 @@ fn json_escape(s: &str) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_numbers_are_shortest_round_trip_and_non_finite_is_null() {
+        let xs = [
+            0.0,
+            -0.0,
+            1.0,
+            0.1,
+            0.30000000000000004,
+            -2.5e-7,
+            1e-300,
+            5e-324,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            1.5e16,
+            123456.789,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut s = String::new();
+        write_json_values(&mut s, &[xs.len()], Values::F64(&xs));
+        let parsed: Vec<Option<f64>> = serde_json::from_str(&s).unwrap();
+        for (x, p) in xs.iter().zip(&parsed) {
+            match p {
+                Some(v) => assert_eq!(v.to_bits(), x.to_bits(), "{x:?} wrote {s}"),
+                None => assert!(!x.is_finite(), "{x:?} wrote null"),
+            }
+        }
+        let us = [0u64, 7, u64::MAX];
+        s.clear();
+        write_json_values(&mut s, &[3], Values::U64(&us));
+        assert_eq!(s, format!("[0,7,{}]", u64::MAX));
+        let m = [1u32, 2, 3, 4, 5, 6];
+        s.clear();
+        write_json_values(&mut s, &[2, 3], Values::U32(&m));
+        assert_eq!(s, "[[1,2,3],[4,5,6]]");
+    }
 }
