@@ -1,0 +1,80 @@
+//! The paper scenario end to end in one process (`rcdpr simulate`'s code path).
+//!
+//! - `golden_paper_run` pins what the shipped `scenarios/paper.toml` (Table-1 noise, seed 1)
+//!   produces: the judged metrics and a SHA-256 of `timeseries.csv`. It guards the whole
+//!   chain — plant, estimator, controller, recorder — against unintended change: any change
+//!   of behaviour, however small, moves the digest. When a change is intended, rerun
+//!   `rcdpr simulate scenarios/paper.toml --out out/paper`, check the new numbers against the
+//!   requirements of issue 5, and update the pins here in the same commit.
+//! - `noise_off_paper_run_meets_the_requirements` checks issue 5's requirements for the
+//!   paper path and failures without noise (`model.noise_scale = 0`).
+
+use std::path::PathBuf;
+
+use rcdpr::scenario;
+use sha2::{Digest, Sha256};
+
+fn run(overrides: &[&str], tag: &str) -> (rcdpr::record::Metrics, PathBuf) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper.toml");
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let s = scenario::load(std::path::Path::new(path), &overrides).expect("paper scenario");
+    let out = std::env::temp_dir().join(format!("rcdpr-paper-{tag}-{}", std::process::id()));
+    let (m, report) = rcdpr::simulate::simulate(&s, &out).expect("simulate");
+    assert!(report.exists());
+    (m, out)
+}
+
+fn close(name: &str, got: f64, pinned: f64) {
+    assert!((got - pinned).abs() <= 1e-12 * pinned.abs().max(1e-3), "{name}: {got:?}, pinned {pinned:?}");
+}
+
+#[test]
+fn golden_paper_run() {
+    let (m, out) = run(&[], "golden");
+    let j = &m.judgement;
+    close("wrong_mode_fraction", j.wrong_mode_fraction, 0.0);
+    close("cross_track_rms_m", j.cross_track_rms_m, 0.002187055715325115);
+    close("cross_track_max_m", j.cross_track_max_m, 0.008047940579632436);
+    close("cross_track_smoothed_max_m", j.cross_track_smoothed_max_m, 0.00626423616041232);
+    close("speed_rms_error_mps", j.speed_rms_error_mps, 0.0033771725953403195);
+    close("min_tension_healthy_n", j.min_tension_healthy_n, 0.39476835602635074);
+    close("estimation_rms_m", j.estimation_rms_m, 0.0006399436220509342);
+    assert_eq!(j.completion_time_s, Some(140.0));
+    let a = &j.failures[0];
+    close("A detected_at_s", a.detected_at_s.unwrap(), 40.08);
+    close("A recovery_time_s", a.recovery_time_s.unwrap(), 6.847999999999999);
+    close("A rejoin_offset_m", a.rejoin_offset_m.unwrap(), 0.007163221947177334);
+    close("A post_failure_max", a.post_failure_max_cross_track_m, 0.027083999467300963);
+    let c = &j.failures[1];
+    close("C detected_at_s", c.detected_at_s.unwrap(), 80.079);
+    close("C recovery_time_s", c.recovery_time_s.unwrap(), 22.343999999999994);
+    close("C rejoin_offset_m", c.rejoin_offset_m.unwrap(), 0.05709843232902223);
+    close("C post_failure_max", c.post_failure_max_cross_track_m, 0.21425899015427405);
+    let csv = std::fs::read(out.join("timeseries.csv")).unwrap();
+    let digest: String = Sha256::digest(&csv).iter().map(|b| format!("{b:02x}")).collect();
+    assert_eq!(digest, "62043159e64b3a14394f09d6790a79c0de2ec59acf5995cd1e59bcbdcb21bbba", "timeseries.csv digest");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn noise_off_paper_run_meets_the_requirements() {
+    let (m, out) = run(&["model.noise_scale=0"], "quiet");
+    let j = &m.judgement;
+    let spacing = 0.01;
+    assert_eq!(j.failures.len(), 2);
+    for f in &j.failures {
+        let d = f.detection_delay_s.unwrap_or(f64::INFINITY);
+        assert!(d <= 0.3, "cable {}: detection delay {d}", f.cable);
+        let r = f.recovery_time_s.unwrap_or(f64::INFINITY);
+        assert!(r <= 10.0, "cable {}: recovery {r} s", f.cable);
+        let o = f.rejoin_offset_m.unwrap_or(f64::INFINITY);
+        assert!(o <= 2.0 * spacing, "cable {}: rejoin offset {o} m", f.cable);
+    }
+    assert!(j.wrong_mode_fraction <= 0.01, "wrong mode {}", j.wrong_mode_fraction);
+    assert!(j.cross_track_rms_m <= 0.0005, "cross-track rms {}", j.cross_track_rms_m);
+    assert!(j.cross_track_max_m <= 0.002, "cross-track max {}", j.cross_track_max_m);
+    assert!(j.speed_rms_error_mps <= 0.0005, "speed error {}", j.speed_rms_error_mps);
+    assert!(j.min_tension_healthy_n >= 0.4, "min tension {}", j.min_tension_healthy_n);
+    assert!(j.path_completed, "path not completed");
+    let _ = std::fs::remove_dir_all(out);
+}
