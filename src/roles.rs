@@ -753,6 +753,11 @@ fn estimator_role(
     let mut est = EstimatorStage::new(s, init)?;
     let every = est.every();
     let n = total_ticks(s);
+    // The estimates a lockstep controller blocks on (contract, "Notifications"): that of the
+    // latest estimator tick ≤ each controller tick, and the last one. The others are sent
+    // without waking anyone.
+    let lqr_every = s.file.rates.ticks_per(s.file.rates.lqr_hz);
+    let waited_for = |k: u64| k + every > n || k.div_ceil(lqr_every) * lqr_every < k + every;
     let start = session.ready_and_wait_start(s, opts)?;
     let wall = Instant::now();
     match start {
@@ -778,7 +783,11 @@ fn estimator_role(
                 };
                 st.wait += t.elapsed();
                 let e = est.step(&m)?;
-                est_pub.send(e.header.t_sim_ns, e)?;
+                if waited_for(k) {
+                    est_pub.send(e.header.t_sim_ns, e)?;
+                } else {
+                    est_pub.send_quiet(e.header.t_sim_ns, e)?;
+                }
                 session.tick(e.header.t_sim_ns)?;
                 st.ticks += 1;
                 if k.is_multiple_of(64) {
@@ -1053,9 +1062,13 @@ impl Joiner {
 /// - rows are flushed only up to the newest command and plan stamp received, so every
 ///   command and plan stamped ≤ a row is known when it is written.
 ///
-/// It wakes on the data services' events and, after a wake-up, lets 0.3 ms of samples
-/// accumulate before draining (one wake-up per batch, not per sample; the buffers hold
-/// 256 samples, more than 2 ms of a 1 kHz stream at 100x real time).
+/// In lockstep it wakes on commands and plans (and the stage roles' status) and drains
+/// every stream at each wake-up: about 20 plant ticks per command at the default rates,
+/// well inside the 256-sample buffers (and a full buffer only holds the plant back: the
+/// delivery is lossless). In realtime it wakes on every data service and, after a wake-up,
+/// lets 0.3 ms of samples accumulate before draining (one wake-up per batch, not per
+/// sample; the buffers hold 256 samples, more than 2 ms of a 1 kHz stream at 100x real
+/// time).
 pub fn record_run(s: &Scenario, run: &RunId, out: &Path, stop: &AtomicBool) -> anyhow::Result<Recording> {
     let node = Node::new(run, Role::Recorder, delivery_of(s))?;
     let waiter = node.waiter()?;
@@ -1074,6 +1087,7 @@ pub fn record_run(s: &Scenario, run: &RunId, out: &Path, stop: &AtomicBool) -> a
         hello.poll().ok();
         status.set(RunState::Ready, 0)?;
         let n = total_ticks(s);
+        let lockstep = s.file.run.clock == ClockKind::Lockstep;
         let mut last_beat = Instant::now();
         loop {
             // Drain every stream; the order within a pass does not matter (the recorder
@@ -1152,16 +1166,21 @@ pub fn record_run(s: &Scenario, run: &RunId, out: &Path, stop: &AtomicBool) -> a
                 status.tick(0)?;
                 last_beat = Instant::now();
             }
-            // Let a batch accumulate (see the docs above).
+            // Lockstep: wake on commands (one per LQR tick; rows flush only up to the newest
+            // command anyway) and plans; the 1 kHz streams are drained on the way without
+            // waking us for each sample (their publishers then make no system call for us:
+            // a pending notification absorbs the next). Realtime: on every stream, then let
+            // a batch accumulate (see the docs above).
             let sources: Vec<&dyn WakeSource> = {
-                let mut v: Vec<&dyn WakeSource> = vec![&truth, &meas, &est, &cmd, &plan];
+                let mut v: Vec<&dyn WakeSource> =
+                    if lockstep { vec![&cmd, &plan] } else { vec![&truth, &meas, &est, &cmd, &plan] };
                 v.extend(monitor.sources());
                 v
             };
             match wait(&waiter, &sources, HEARTBEAT)? {
                 WakeReason::Terminated => return Err(BridgeError::Terminated.into()),
-                WakeReason::Notified(_) => std::thread::sleep(Duration::from_micros(300)),
-                WakeReason::Timeout => {}
+                WakeReason::Notified(_) if !lockstep => std::thread::sleep(Duration::from_micros(300)),
+                _ => {}
             }
         }
     })();

@@ -255,7 +255,19 @@ impl<T: Message> Publisher<T> {
     /// Stamps `sample`'s header (`seq` = next sequence number, `t_sim_ns`, `t_wall_send_ns` =
     /// now, `protocol`, `source` = our role), sends it and notifies. Returns the header sent.
     /// Under [`Delivery::Lossless`] this waits while a subscriber's buffer is full.
-    pub fn send(&mut self, t_sim_ns: u64, mut sample: T) -> Result<crate::Header, BridgeError> {
+    pub fn send(&mut self, t_sim_ns: u64, sample: T) -> Result<crate::Header, BridgeError> {
+        self.send_with(t_sim_ns, sample, true)
+    }
+
+    /// As [`Publisher::send`] but without the notification: for a sample no subscriber
+    /// blocks on (the contract says which, `bridge/README.md` "Notifications"). Waking a
+    /// sleeping consumer for a sample it does not wait for costs it a context switch and
+    /// the publisher a system call per listener.
+    pub fn send_quiet(&mut self, t_sim_ns: u64, sample: T) -> Result<crate::Header, BridgeError> {
+        self.send_with(t_sim_ns, sample, false)
+    }
+
+    fn send_with(&mut self, t_sim_ns: u64, mut sample: T, notify: bool) -> Result<crate::Header, BridgeError> {
         let h = sample.header_mut();
         h.seq = self.seq;
         h.t_sim_ns = t_sim_ns;
@@ -263,7 +275,10 @@ impl<T: Message> Publisher<T> {
         h.protocol = PROTOCOL_VERSION;
         h.source = self.source;
         let header = *h;
-        self.send_raw(sample)?;
+        self.put(sample)?;
+        if notify {
+            self.notify()?;
+        }
         self.seq += 1;
         Ok(header)
     }
@@ -271,8 +286,20 @@ impl<T: Message> Publisher<T> {
     /// Sends `sample` exactly as given (header untouched) and notifies: for replaying a
     /// recording, relaying, or a test that impersonates another peer.
     pub fn send_raw(&mut self, sample: T) -> Result<(), BridgeError> {
+        self.put(sample)?;
+        self.notify()
+    }
+
+    fn put(&mut self, sample: T) -> Result<(), BridgeError> {
         let uninit = self.publisher.loan_uninit().map_err(|e| BridgeError::ipc("loan sample", &self.name, e))?;
         uninit.write_payload(sample).send().map_err(|e| BridgeError::ipc("send sample", &self.name, e))?;
+        Ok(())
+    }
+
+    /// Notifies the paired event service (what [`Publisher::send`] does after the sample).
+    /// iceoryx2 makes a system call only for a listener that has taken its previous
+    /// notification; one still pending absorbs it.
+    pub fn notify(&self) -> Result<(), BridgeError> {
         self.notifier.notify().map_err(|e| BridgeError::ipc("notify", &self.name, e))?;
         Ok(())
     }

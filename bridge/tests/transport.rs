@@ -259,3 +259,23 @@ fn status_reporting_and_peer_monitoring() {
     assert_eq!(monitor.status(Role::Estimator).unwrap().ticks, 5);
     assert_eq!(monitor.status(Role::Estimator).unwrap().header.t_sim_ns, 5 * MS);
 }
+
+#[test]
+fn a_quiet_send_delivers_without_waking_and_the_next_notified_one_wakes() {
+    let run = run("quiet");
+    let plant = Node::new(&run, Role::Plant, Delivery::Lossless).unwrap();
+    let estimator = Node::new(&run, Role::Estimator, Delivery::Lossless).unwrap();
+    let mut sub = estimator.subscriber(services::MEASUREMENT, 256).unwrap();
+    let mut publ = plant.publisher(services::MEASUREMENT).unwrap();
+    let waiter = estimator.waiter().unwrap();
+    for k in 0..3u64 {
+        let h = publ.send_quiet(k * MS, measurement(k as f64)).unwrap();
+        assert_eq!((h.seq, h.t_sim_ns), (k, k * MS), "stamped like send");
+    }
+    assert_eq!(waiter.wait(&[&sub], Duration::from_millis(50)).unwrap(), WakeReason::Timeout, "no notification");
+    assert_eq!(sub.poll().unwrap(), 3, "but delivered");
+    publ.send(3 * MS, measurement(3.0)).unwrap();
+    assert_eq!(waiter.wait(&[&sub], Duration::from_secs(5)).unwrap(), WakeReason::Notified(1));
+    assert_eq!(sub.poll().unwrap(), 1);
+    assert_eq!(sub.stats().seq_gaps, 0, "one sequence across quiet and notified sends");
+}
