@@ -34,6 +34,11 @@ pub struct ScenarioArgs {
 pub enum Command {
     /// Load and validate a scenario; print the resolved configuration (defaults filled in).
     Validate(ScenarioArgs),
+    /// Rebuild report.html from a run's timeseries.csv, metrics.json and scenario.toml.
+    Report {
+        /// The run's output directory.
+        dir: PathBuf,
+    },
     /// Run a scenario in one process, deterministic lockstep; write metrics.json,
     /// timeseries.csv, run.mcap and report.html into --out.
     Simulate {
@@ -180,6 +185,11 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::Validate(a) => {
             let s = scenario::load(&a.scenario, &a.overrides)?;
             print!("# {} — valid; resolved configuration:\n{}", a.scenario.display(), s.to_toml());
+            Ok(())
+        }
+        Command::Report { dir } => {
+            let path = crate::report::write_report(&dir).map_err(|e| Failure { code: 2, error: e })?;
+            println!("report: {}", path.display());
             Ok(())
         }
         Command::Simulate { scenario: a, out } => {

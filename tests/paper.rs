@@ -53,6 +53,13 @@ fn golden_paper_run() {
     let csv = std::fs::read(out.join("timeseries.csv")).unwrap();
     let digest: String = Sha256::digest(&csv).iter().map(|b| format!("{b:02x}")).collect();
     assert_eq!(digest, "62043159e64b3a14394f09d6790a79c0de2ec59acf5995cd1e59bcbdcb21bbba", "timeseries.csv digest");
+    // `rcdpr report <dir>` rebuilds the report from the files alone.
+    let report = out.join("report.html");
+    let first = std::fs::read(&report).unwrap();
+    std::fs::remove_file(&report).unwrap();
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_rcdpr")).arg("report").arg(&out).status().unwrap();
+    assert!(status.success());
+    assert_eq!(std::fs::read(&report).unwrap(), first, "rebuilt report differs");
     let _ = std::fs::remove_dir_all(out);
 }
 
