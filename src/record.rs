@@ -257,11 +257,12 @@ impl Recorder {
         let q = cmd.map_or([f64::NAN; 8], |c| c.q);
         let carrot = cmd.map_or([f64::NAN; 2], |c| c.carrot);
         let vdes = cmd.map_or([f64::NAN; 2], |c| c.v_des);
-        use std::fmt::Write as _;
         let l = &mut self.line;
         l.clear();
+        // Byte for byte what `write!(l, "{v},")` writes, without `core::fmt`'s cost.
         let mut put = |v: f64| {
-            let _ = write!(l, "{v},");
+            rcdpr_bridge::wire::push_f64_display(l, v);
+            l.push(',');
         };
         put(t);
         for v in &tr.state[..5] {
@@ -301,8 +302,9 @@ impl Recorder {
         put(carrot[1]);
         put(vdes[0]);
         put(vdes[1]);
-        let _ = write!(l, "{}", path_done as u8);
-        writeln!(self.csv, "{}", self.line)?;
+        l.push(if path_done { '1' } else { '0' });
+        l.push('\n');
+        self.csv.write_all(self.line.as_bytes())?;
         Ok(())
     }
 

@@ -54,7 +54,8 @@ impl McapWriter<BufWriter<File>> {
     /// Creates (truncates) the file at `path`.
     pub fn create(path: &Path, options: RecordOptions) -> Result<Self, BridgeError> {
         let file = File::create(path).map_err(|e| BridgeError::Record(format!("create {}: {e}", path.display())))?;
-        McapWriter::new(BufWriter::new(file), options)
+        // 1 MiB: a few hundred large write(2) calls for a run instead of tens of thousands.
+        McapWriter::new(BufWriter::with_capacity(1 << 20, file), options)
     }
 }
 

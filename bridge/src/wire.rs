@@ -224,6 +224,89 @@ fn write_json_values(out: &mut String, shape: &[usize], values: Values<'_>) {
     array(out, shape, values, 0);
 }
 
+/// Appends `v` exactly as `format!("{v}")` (`Display`) writes it — shortest round-trip
+/// digits in plain decimal notation, `NaN`, `inf`, `-inf`, `-0` — but several times faster
+/// (digits from `zmij`, laid out here). For CSV writers whose bytes must not change.
+///
+/// The two algorithms pick the same digits except when the value lies exactly halfway
+/// between two shortest candidates (zmij rounds such a tie to even, `core::fmt` up). A tie
+/// needs an exact decimal expansion of at most 18 significant digits; a value `m · 2^e`
+/// (`m` odd) with `e ≤ -27` has at least 19 (those of `m · 5^-e`), and an integer below
+/// 2^53 is printed exactly by both. Everything else goes through `core::fmt`.
+pub fn push_f64_display(out: &mut String, v: f64) {
+    use core::fmt::Write as _;
+    if !v.is_finite() || !tie_free(v) {
+        let _ = write!(out, "{v}");
+        return;
+    }
+    let mut buf = zmij::Buffer::new();
+    let text = buf.format_finite(v);
+    let (neg, text) = match text.strip_prefix('-') {
+        Some(rest) => (true, rest),
+        None => (false, text),
+    };
+    let (mantissa, exp) = match text.split_once('e') {
+        Some((m, e)) => (m, e.parse::<i32>().unwrap_or(0)),
+        None => (text, 0),
+    };
+    // The significant digits and the position of the decimal point relative to them.
+    let (int_part, frac_part) = mantissa.split_once('.').unwrap_or((mantissa, ""));
+    let mut digits = [0u8; 40];
+    let mut n = 0;
+    let mut point = int_part.len() as i32 + exp;
+    for &c in int_part.as_bytes().iter().chain(frac_part.as_bytes()) {
+        if n == 0 && c == b'0' {
+            point -= 1; // leading zero
+            continue;
+        }
+        if n < digits.len() {
+            digits[n] = c;
+            n += 1;
+        }
+    }
+    while n > 0 && digits[n - 1] == b'0' {
+        n -= 1;
+    }
+    if neg {
+        out.push('-');
+    }
+    if n == 0 {
+        out.push('0');
+        return;
+    }
+    let digits = core::str::from_utf8(&digits[..n]).unwrap_or("0");
+    if point <= 0 {
+        out.push_str("0.");
+        for _ in 0..-point {
+            out.push('0');
+        }
+        out.push_str(digits);
+    } else if point as usize >= n {
+        out.push_str(digits);
+        for _ in n..point as usize {
+            out.push('0');
+        }
+    } else {
+        out.push_str(&digits[..point as usize]);
+        out.push('.');
+        out.push_str(&digits[point as usize..]);
+    }
+}
+
+/// True when `v` (finite) cannot lie halfway between two shortest decimal candidates (see
+/// [`push_f64_display`]).
+fn tie_free(v: f64) -> bool {
+    let bits = v.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    let frac = bits & ((1u64 << 52) - 1);
+    let (m, e) = if biased == 0 { (frac, -1074) } else { (frac | (1u64 << 52), biased - 1075) };
+    if m == 0 {
+        return true; // ±0
+    }
+    let e = e + m.trailing_zeros() as i32;
+    e <= -27 || (e >= 0 && v.abs() < 9_007_199_254_740_992.0)
+}
+
 fn json_escape(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
@@ -279,5 +362,64 @@ mod tests {
         s.clear();
         write_json_values(&mut s, &[2, 3], Values::U32(&m));
         assert_eq!(s, "[[1,2,3],[4,5,6]]");
+    }
+
+    #[test]
+    fn display_formatting_matches_core_fmt() {
+        let mut specials = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1,
+            0.5,
+            10.0,
+            100.0,
+            1e15,
+            1e16,
+            1e17,
+            1e21,
+            1e22,
+            1.5e300,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            5e-324,
+            1e-7,
+            1.234e-5,
+            0.30000000000000004,
+            123456.789,
+            -2.5e-7,
+            4.0e-4,
+            1e23,
+            f64::from_bits(0x4282_8f9f_f333_0240), // a tie: 2551009142368.28125
+            2.5,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for e in -30..30 {
+            specials.push(10f64.powi(e));
+            specials.push(-1.25 * 10f64.powi(e));
+        }
+        // A cheap deterministic generator over all bit patterns and over typical magnitudes.
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for _ in 0..200_000 {
+            specials.push(f64::from_bits(next()));
+            let m = (next() >> 11) as f64 / (1u64 << 53) as f64;
+            specials.push((m - 0.5) * 10f64.powi((next() % 40) as i32 - 20));
+        }
+        let mut s = String::new();
+        for v in specials {
+            s.clear();
+            push_f64_display(&mut s, v);
+            assert_eq!(s, format!("{v}"), "bits {:#x}", v.to_bits());
+        }
     }
 }
