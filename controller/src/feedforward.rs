@@ -119,6 +119,10 @@ impl PerMotionModel {
 pub struct FeedforwardConfig {
     /// Minimum tension `τ_min`, N (Table 1: 0.5 N).
     pub tension_min_n: f64,
+    /// Tension of each cable in a two-cable mode, N (at least `tension_min_n`). With two
+    /// cables the only stiffness across their line is the geometric one, `τ / l` per cable,
+    /// so this tension sets how far the process noise pushes the end-effector off the line.
+    pub two_cable_tension_n: f64,
     /// Slider speed threshold `v_s,max` of eq. (20), m/s, per motion model. Default: the
     /// 2022 setup drove 5 mm/s with four cables up to 50 mm/s with two; 25 mm/s for three.
     pub slider_speed_mps: PerMotionModel,
@@ -186,6 +190,7 @@ impl Default for FeedforwardConfig {
     fn default() -> Self {
         Self {
             tension_min_n: 0.5,
+            two_cable_tension_n: 0.5,
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
             reach_threshold_m: 0.003,
             far_threshold_m: 0.01,
@@ -230,6 +235,7 @@ impl FeedforwardConfig {
         ParamError::positive(errs, prefix, "fk_grad_tol", self.fk_grad_tol);
         ParamError::in_range(errs, prefix, "fk_max_iterations", self.fk_max_iterations as f64, 1.0, 1000.0);
         ParamError::positive(errs, prefix, "max_lead_m", self.max_lead_m);
+        ParamError::positive(errs, prefix, "two_cable_tension_n", self.two_cable_tension_n);
         ParamError::in_range(errs, prefix, "feasible_kappa_min", self.feasible_kappa_min, 0.0, 1.0);
     }
 
@@ -563,7 +569,8 @@ fn settle_two_cables(
     let mut a = offset[0] * d[0] + offset[1] * d[1];
     let mut start = [p_line[0], p_line[1], line.phi];
     let mut best: Option<Settled> = None;
-    let tau: [f64; N_CABLES] = core::array::from_fn(|i| if cables.contains_index(i) { cfg.tension_min_n } else { 0.0 });
+    let tau_pair = cfg.two_cable_tension_n.max(cfg.tension_min_n);
+    let tau: [f64; N_CABLES] = core::array::from_fn(|i| if cables.contains_index(i) { tau_pair } else { 0.0 });
     for _ in 0..cfg.consistency_max_iterations.max(1) {
         let pose_cmd = [p_line[0] + a * d[0], p_line[1] + a * d[1], line.phi];
         let lp = cable_geometry(g, &pose_cmd, ls0).lp;
