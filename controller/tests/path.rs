@@ -11,16 +11,10 @@ fn close(a: [f64; 2], b: [f64; 2], tol: f64) -> bool {
     (a[0] - b[0]).abs() <= tol && (a[1] - b[1]).abs() <= tol
 }
 
-/// A deterministic pseudo-random sequence in [0, 1) (SplitMix64), so the tests need no RNG
-/// dependency.
-fn uniform(state: &mut u64) -> f64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 53) as f64
+mod common {
+    pub mod splitmix;
 }
+use common::splitmix::uniform;
 
 #[test]
 fn resampled_spacing_is_constant_within_1e_9() {
