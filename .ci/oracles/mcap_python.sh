@@ -2,14 +2,15 @@
 # The MCAP recording read by an independent reader: the Python `mcap` package (the format's
 # reference implementation) opens run.mcap of `rcdpr simulate` and of a multi-process
 # `rcdpr launch` on the short scenario and checks channels, schemas, message counts and that
-# every message decodes (tests/reference/read_mcap.py). Installs its tools in a venv.
+# every message decodes with the ROS 2 CDR decoder of `mcap-ros2-support`
+# (tests/reference/read_mcap.py). Installs its tools in a venv.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 venv=target/venv-mcap
 if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check "mcap>=1.1" "jsonschema>=4"
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check "mcap>=1.1" "mcap-ros2-support>=0.5"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 

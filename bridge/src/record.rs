@@ -1,9 +1,11 @@
 //! MCAP recording of contract samples, readable by Foxglove and PlotJuggler.
 //!
 //! Encoding: one channel per service, topic `/<short name>` (e.g. `/plant/measurement`),
-//! `message_encoding = "json"`, one schema per sample type with `encoding = "jsonschema"`
-//! (name = the iceoryx2 type name, data = [`Message::schema_json`]). Each message is
-//! [`Message::to_json`]; `log_time` = the header's `t_sim_ns` (sim time, ns since the start
+//! `message_encoding = "cdr"`, one schema per sample type with `encoding = "ros2msg"`
+//! (name = [`Message::ros2_name`], data = [`Message::schema_ros2msg`]), so Foxglove and
+//! PlotJuggler decode it as a ROS 2 message. Each message is [`Message::encode_cdr`]: the
+//! CDR encapsulation header and then the sample's `#[repr(C)]` bytes — no formatting on
+//! the hot path, a fifth of the size of JSON text. `log_time` = the header's `t_sim_ns` (sim time, ns since the start
 //! of the run), `publish_time` = `t_wall_send_ns`, `sequence` = the header's `seq` (low 32
 //! bits). Channel metadata: `service` (full iceoryx2 service name), `type_name`,
 //! `protocol`. No compression (the workspace builds `mcap` without zstd/lz4).
@@ -36,7 +38,7 @@ pub struct McapWriter<W: Write + Seek> {
     channels: HashMap<TopicKind, u16>,
     schemas: HashMap<&'static str, u16>,
     options: RecordOptions,
-    json: String,
+    buf: Vec<u8>,
     messages: u64,
 }
 
@@ -74,7 +76,7 @@ impl<W: Write + Seek> McapWriter<W> {
             channels: HashMap::new(),
             schemas: HashMap::new(),
             options,
-            json: String::with_capacity(4096),
+            buf: Vec::with_capacity(4096),
             messages: 0,
         })
     }
@@ -86,8 +88,10 @@ impl<W: Write + Seek> McapWriter<W> {
         let schema_id = match self.schemas.get(T::TYPE_NAME) {
             Some(&id) => id,
             None => {
-                let id =
-                    self.writer.add_schema(T::TYPE_NAME, "jsonschema", T::schema_json().as_bytes()).map_err(rec_err)?;
+                let id = self
+                    .writer
+                    .add_schema(&T::ros2_name(), "ros2msg", T::schema_ros2msg().as_bytes())
+                    .map_err(rec_err)?;
                 self.schemas.insert(T::TYPE_NAME, id);
                 id
             }
@@ -99,7 +103,7 @@ impl<W: Write + Seek> McapWriter<W> {
         ]);
         let id = self
             .writer
-            .add_channel(schema_id, &format!("/{}", topic.short_name()), "json", &metadata)
+            .add_channel(schema_id, &format!("/{}", topic.short_name()), "cdr", &metadata)
             .map_err(rec_err)?;
         self.channels.insert(topic, id);
         Ok(id)
@@ -114,11 +118,10 @@ impl<W: Write + Seek> McapWriter<W> {
         }
         let h = *sample.header();
         let publish_time = if self.options.deterministic { h.t_sim_ns } else { h.t_wall_send_ns };
-        self.json.clear();
-        sample.write_json(&mut self.json);
+        sample.encode_cdr(&mut self.buf);
         let header =
             mcap::records::MessageHeader { channel_id, sequence: h.seq as u32, log_time: h.t_sim_ns, publish_time };
-        self.writer.write_to_known_channel(&header, self.json.as_bytes()).map_err(rec_err)?;
+        self.writer.write_to_known_channel(&header, &self.buf).map_err(rec_err)?;
         self.messages += 1;
         Ok(())
     }

@@ -1,5 +1,5 @@
 //! One field description per sample type, and everything derived from it: the little-endian
-//! byte encoding, the JSON text and JSON Schema used in the MCAP recording, and the byte
+//! byte encoding, the ROS 2 message definition and CDR messages of the MCAP recording, and the byte
 //! layout table of `bridge/README.md`.
 //!
 //! Each type lists its fields once, in declaration order ([`Message::visit`]); the tests
@@ -89,58 +89,52 @@ pub trait Message: Copy + core::fmt::Debug + Default + ZeroCopySend + Send + 'st
             Values::U32(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
         });
     }
-    /// The sample as one JSON object (the header's fields flattened to top-level keys,
-    /// matrices as arrays of rows). Non-finite floats become `null`. Appends to `out`.
-    fn write_json(&self, out: &mut String) {
-        out.push('{');
-        let mut first = true;
-        self.visit(&mut |field| {
-            if !first {
-                out.push(',');
-            }
-            first = false;
-            out.push('"');
-            out.push_str(field.name);
-            out.push_str("\":");
-            write_json_values(out, field.shape, field.values);
-        });
-        out.push('}');
+    /// The MCAP schema name: `rcdpr/msg/<Type>` (a ROS 2 message name; the contract's
+    /// versioned type name is in the channel metadata `type_name`).
+    fn ros2_name() -> String {
+        let short = Self::TYPE_NAME
+            .split("::")
+            .filter(|seg| seg.starts_with(|c: char| c.is_ascii_uppercase()))
+            .last()
+            .unwrap_or("Sample");
+        format!("rcdpr/msg/{short}")
     }
-    /// The sample as one JSON object (see [`Message::write_json`]).
-    fn to_json(&self) -> String {
-        let mut s = String::with_capacity(1024);
-        self.write_json(&mut s);
+    /// The ROS 2 `.msg` definition of the sample (MCAP schema encoding `ros2msg`): the
+    /// header's five fields flattened, then the payload, one line per field in
+    /// declaration order (`float64`/`uint64`/`uint32`, matrices flattened row-major to
+    /// fixed arrays; `_pad` is spelt `pad`, as ROS names must start with a letter), each
+    /// with its unit as a comment. Because every field of the contract is naturally
+    /// aligned and there is no implicit padding, the little-endian CDR body of this
+    /// definition is byte for byte the `#[repr(C)]` sample ([`Message::encode_cdr`]).
+    fn schema_ros2msg() -> String {
+        let mut s = format!("# {} ({})\n", Self::DOC.replace('\n', " "), Self::TYPE_NAME);
+        Self::default().visit(&mut |field| {
+            let ty = match field.values {
+                Values::F64(_) => "float64",
+                Values::U64(_) => "uint64",
+                Values::U32(_) => "uint32",
+            };
+            let n: usize = field.shape.iter().product();
+            let dims = match field.shape {
+                [] => String::new(),
+                _ => format!("[{n}]"),
+            };
+            let shape = match field.shape {
+                [r, c] => format!(" ({r}x{c}, row-major)"),
+                _ => String::new(),
+            };
+            let name = field.name.trim_start_matches('_');
+            let _ = writeln!(s, "{ty}{dims} {name}  # {}{shape}", field.unit.replace('\n', " "));
+        });
         s
     }
-    /// The JSON Schema (draft 2020-12) of [`Message::to_json`]'s output; `title` is the type name.
-    fn schema_json() -> String {
-        let mut props = String::new();
-        let mut required = String::new();
-        Self::default().visit(&mut |field| {
-            if !props.is_empty() {
-                props.push(',');
-                required.push(',');
-            }
-            let _ = write!(props, "\"{}\":", field.name);
-            let scalar = match field.values {
-                Values::F64(_) => r#"{"type":["number","null"]}"#.to_string(),
-                Values::U64(_) | Values::U32(_) => r#"{"type":"integer","minimum":0}"#.to_string(),
-            };
-            let mut schema = scalar;
-            for &n in field.shape.iter().rev() {
-                schema = format!(r#"{{"type":"array","items":{schema},"minItems":{n},"maxItems":{n}}}"#);
-            }
-            let desc = json_escape(field.unit);
-            // Insert the description into the outermost object.
-            let schema = format!(r#"{{"description":"{desc}",{}"#, &schema[1..]);
-            props.push_str(&schema);
-            let _ = write!(required, "\"{}\"", field.name);
-        });
-        format!(
-            r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"{}","description":"{}","type":"object","properties":{{{props}}},"required":[{required}]}}"#,
-            Self::TYPE_NAME,
-            json_escape(Self::DOC)
-        )
+    /// The sample as an MCAP `cdr` message: the 4-byte CDR encapsulation header of
+    /// little-endian plain CDR (`00 01 00 00`) followed by [`Message::encode`]. Replaces
+    /// the contents of `out`.
+    fn encode_cdr(&self, out: &mut Vec<u8>) {
+        out.clear();
+        out.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]);
+        self.encode(out);
     }
     /// The byte layout, computed from the field list (see [`FieldLayout`]).
     fn layout() -> Vec<FieldLayout> {
@@ -191,37 +185,6 @@ pub struct FieldLayout {
     pub size: usize,
     /// Unit or meaning.
     pub unit: &'static str,
-}
-
-fn write_json_values(out: &mut String, shape: &[usize], values: Values<'_>) {
-    // The hot path of a recording (about a hundred numbers per sample, thousands of
-    // samples per simulated second): shortest round-trip floats with `zmij` and integers
-    // with `itoa` — several times faster than `core::fmt`, and the same numbers back.
-    fn elem(out: &mut String, values: Values<'_>, i: usize) {
-        match values {
-            Values::F64(v) if v[i].is_finite() => out.push_str(zmij::Buffer::new().format_finite(v[i])),
-            Values::F64(_) => out.push_str("null"),
-            Values::U64(v) => out.push_str(itoa::Buffer::new().format(v[i])),
-            Values::U32(v) => out.push_str(itoa::Buffer::new().format(v[i])),
-        }
-    }
-    fn array(out: &mut String, shape: &[usize], values: Values<'_>, start: usize) {
-        match shape {
-            [] => elem(out, values, start),
-            [n, rest @ ..] => {
-                let stride: usize = rest.iter().product();
-                out.push('[');
-                for k in 0..*n {
-                    if k > 0 {
-                        out.push(',');
-                    }
-                    array(out, rest, values, start + k * stride);
-                }
-                out.push(']');
-            }
-        }
-    }
-    array(out, shape, values, 0);
 }
 
 /// Appends `v` exactly as `format!("{v}")` (`Display`) writes it — shortest round-trip
@@ -307,62 +270,9 @@ fn tie_free(v: f64) -> bool {
     e <= -27 || (e >= 0 && v.abs() < 9_007_199_254_740_992.0)
 }
 
-fn json_escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(out, "\\u{:04x}", c as u32);
-            }
-            c => out.push(c),
-        }
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn json_numbers_are_shortest_round_trip_and_non_finite_is_null() {
-        let xs = [
-            0.0,
-            -0.0,
-            1.0,
-            0.1,
-            0.30000000000000004,
-            -2.5e-7,
-            1e-300,
-            5e-324,
-            f64::MAX,
-            f64::MIN_POSITIVE,
-            1.5e16,
-            123456.789,
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        let mut s = String::new();
-        write_json_values(&mut s, &[xs.len()], Values::F64(&xs));
-        let parsed: Vec<Option<f64>> = serde_json::from_str(&s).unwrap();
-        for (x, p) in xs.iter().zip(&parsed) {
-            match p {
-                Some(v) => assert_eq!(v.to_bits(), x.to_bits(), "{x:?} wrote {s}"),
-                None => assert!(!x.is_finite(), "{x:?} wrote null"),
-            }
-        }
-        let us = [0u64, 7, u64::MAX];
-        s.clear();
-        write_json_values(&mut s, &[3], Values::U64(&us));
-        assert_eq!(s, format!("[0,7,{}]", u64::MAX));
-        let m = [1u32, 2, 3, 4, 5, 6];
-        s.clear();
-        write_json_values(&mut s, &[2, 3], Values::U32(&m));
-        assert_eq!(s, "[[1,2,3],[4,5,6]]");
-    }
 
     #[test]
     fn display_formatting_matches_core_fmt() {

@@ -183,44 +183,58 @@ fn encoding_is_the_in_memory_little_endian_layout() {
     assert_eq!(&bytes[mp..mp + 4], &3u32.to_le_bytes());
 }
 
+/// The ROS 2 definition read back the way a CDR decoder reads it: every field aligned to
+/// its element size from the start of the body (plain CDR), sizes from the type — the
+/// offsets must be those of the `#[repr(C)]` struct, and the body its whole size, so the
+/// recorded CDR message is the sample's memory after the 4-byte encapsulation header.
 #[test]
-fn json_parses_and_matches_the_schema() {
-    fn check<T: Message>(sample: T) -> serde_json::Value {
-        let v: serde_json::Value = serde_json::from_str(&sample.to_json()).expect("valid JSON");
-        let schema: serde_json::Value = serde_json::from_str(&T::schema_json()).expect("valid schema JSON");
-        assert_eq!(schema["title"], T::TYPE_NAME);
-        let props = schema["properties"].as_object().unwrap();
-        let obj = v.as_object().unwrap();
-        let a: std::collections::BTreeSet<&String> = props.keys().collect();
-        let b: std::collections::BTreeSet<&String> = obj.keys().collect();
-        assert_eq!(a, b, "{}: JSON keys = schema properties", T::TYPE_NAME);
-        for (k, s) in props {
-            // Array lengths as the schema says, nested for matrices.
-            let mut val = &obj[k];
-            let mut sch = s;
-            while sch["type"] == "array" {
-                let n = sch["minItems"].as_u64().unwrap() as usize;
-                assert_eq!(val.as_array().unwrap().len(), n, "{k}");
-                val = &val[0];
-                sch = &sch["items"];
-            }
+fn ros2msg_schema_is_the_repr_c_layout_in_cdr() {
+    fn check<T: Message>(sample: T) {
+        let schema = T::schema_ros2msg();
+        let layout = T::layout();
+        let fields: Vec<&str> = schema.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()).collect();
+        assert_eq!(fields.len(), layout.len(), "{}: one line per field\n{schema}", T::TYPE_NAME);
+        let mut offset = 0usize;
+        for (line, row) in fields.iter().zip(&layout) {
+            let decl = line.split('#').next().unwrap().trim();
+            let (ty, name) = decl.split_once(' ').unwrap();
+            let (base, n) = match ty.split_once('[') {
+                Some((b, rest)) => (b, rest.trim_end_matches(']').parse::<usize>().unwrap()),
+                None => (ty, 1),
+            };
+            let size = match base {
+                "float64" | "uint64" => 8,
+                "uint32" => 4,
+                other => panic!("{}: unexpected type {other}", T::TYPE_NAME),
+            };
+            assert!(name.starts_with(|c: char| c.is_ascii_lowercase()), "ROS field name {name}");
+            assert_eq!(name, row.name.trim_start_matches('_'));
+            offset = offset.div_ceil(size) * size; // CDR alignment
+            assert_eq!(offset, row.offset, "{}: CDR offset of {name}", T::TYPE_NAME);
+            assert_eq!(n * size, row.size, "{}: size of {name}", T::TYPE_NAME);
+            offset += n * size;
         }
-        v
+        assert_eq!(offset, core::mem::size_of::<T>(), "{}: CDR body = the struct", T::TYPE_NAME);
+        let mut cdr = Vec::new();
+        sample.encode_cdr(&mut cdr);
+        let mut raw = Vec::new();
+        sample.encode(&mut raw);
+        assert_eq!(&cdr[..4], &[0, 1, 0, 0]);
+        assert_eq!(&cdr[4..], &raw[..]);
+        assert!(T::ros2_name().starts_with("rcdpr/msg/"));
     }
     let mut e = Estimate::default();
-    e.p[6 * 2 + 5] = 0.25; // P[2][5]
-    e.mode_x[6][0] = 1e-7;
+    e.p[6 * 2 + 5] = 0.25;
     e.x[0] = f64::NAN;
-    let v = check(e);
-    assert_eq!(v["p"][2][5], 0.25);
-    assert_eq!(v["mode_x"][6][0], 1e-7);
-    assert!(v["x"][0].is_null());
+    check(e);
     check(Measurement::default());
     check(Truth::default());
     check(Command::default());
     check(Plan::default());
     check(Hello::default());
     check(Status::default());
+    assert_eq!(Estimate::ros2_name(), "rcdpr/msg/Estimate");
+    assert!(Estimate::schema_ros2msg().contains("float64[36] p  # "));
 }
 
 #[test]

@@ -1,12 +1,18 @@
 //! MCAP recording: written with `McapWriter`, read back with the `mcap` crate's reader —
-//! channels per service, JSON Schema per type, JSON messages that parse to the samples,
+//! channels per service, a ROS 2 message definition per type, CDR messages that are the
+//! samples' bytes,
 //! log/publish times from the header stamps; deterministic mode gives identical bytes.
 
+use core::mem::{offset_of, size_of};
 use std::io::Cursor;
 
 use rcdpr_bridge::{
-    Command, Estimate, McapWriter, Measurement, Message, RecordOptions, Role, RunId, Status, TopicKind,
+    Command, Estimate, Header, McapWriter, Measurement, Message, RecordOptions, Role, RunId, Status, TopicKind,
 };
+
+fn u64_at(bytes: &[u8], offset: usize) -> u64 {
+    u64::from_le_bytes(bytes[offset..offset + 8].try_into().unwrap())
+}
 
 fn record(deterministic: bool) -> Vec<u8> {
     let run = RunId::new("rec-test").unwrap();
@@ -41,22 +47,26 @@ fn mcap_reads_back_with_the_reference_reader() {
     for msg in mcap::MessageStream::new(&bytes).unwrap() {
         let msg = msg.unwrap();
         *topics.entry(msg.channel.topic.clone()).or_default() += 1;
-        assert_eq!(msg.channel.message_encoding, "json");
+        assert_eq!(msg.channel.message_encoding, "cdr");
         let schema = msg.channel.schema.as_ref().unwrap();
-        assert_eq!(schema.encoding, "jsonschema");
-        let schema_json: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
-        assert_eq!(schema_json["title"].as_str().unwrap(), schema.name);
-        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
-        assert_eq!(v["t_sim_ns"].as_u64().unwrap(), msg.log_time);
+        assert_eq!(schema.encoding, "ros2msg");
+        assert!(schema.name.starts_with("rcdpr/msg/"));
+        assert_eq!(&msg.data[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+        let body = &msg.data[4..];
+        let header: &[u8] = &body[..size_of::<Header>()];
+        assert_eq!(u64_at(header, offset_of!(Header, t_sim_ns)), msg.log_time);
+        assert_eq!(u64_at(header, offset_of!(Header, seq)) as u32, msg.sequence);
         if msg.channel.topic == "/plant/measurement" {
-            assert_eq!(schema.name, Measurement::TYPE_NAME);
+            assert_eq!(schema.name, "rcdpr/msg/Measurement");
+            assert_eq!(msg.channel.metadata["type_name"], Measurement::TYPE_NAME);
             assert_eq!(msg.channel.metadata["service"], "rcdpr/rec-test/plant/measurement");
-            assert_eq!(msg.publish_time, v["t_wall_send_ns"].as_u64().unwrap());
-            measurements.push(v["pose"][0].as_f64().unwrap());
-            assert_eq!(msg.sequence as u64, v["seq"].as_u64().unwrap());
+            assert_eq!(body.len(), size_of::<Measurement>());
+            assert_eq!(msg.publish_time, u64_at(header, offset_of!(Header, t_wall_send_ns)));
+            measurements.push(f64::from_bits(u64_at(body, offset_of!(Measurement, pose))));
         }
         if msg.channel.topic == "/controller/command" {
-            assert_eq!((msg.log_time, v["path_done"].as_u64().unwrap()), (20_000_000, 1));
+            let done = u32::from_le_bytes(body[offset_of!(Command, path_done)..][..4].try_into().unwrap());
+            assert_eq!((msg.log_time, done), (20_000_000, 1));
         }
     }
     let want: std::collections::BTreeMap<String, usize> =
@@ -79,7 +89,6 @@ fn deterministic_recordings_are_identical() {
     for msg in mcap::MessageStream::new(&a).unwrap() {
         let msg = msg.unwrap();
         assert_eq!(msg.publish_time, msg.log_time);
-        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
-        assert_eq!(v["t_wall_send_ns"], 0);
+        assert_eq!(u64_at(&msg.data[4..], offset_of!(Header, t_wall_send_ns)), 0);
     }
 }

@@ -1,33 +1,36 @@
 #!/usr/bin/env python3
 """Reads <dir>/run.mcap with the Python `mcap` package (the format's reference reader) and
-checks that it is a valid recording of the run in <dir>, independently of the Rust writer:
+decodes every message with `mcap-ros2-support` (the CDR decoder Foxglove's Python tooling
+uses), so the file is checked independently of the Rust writer:
 
 - the file opens, the summary section is present, and a full linear read of every record
   succeeds (magic, record framing and CRCs are checked by the reader);
 - the metadata record `rcdpr` holds the run id and the protocol version;
-- the five data channels exist with topic, message encoding `json`, a `jsonschema` schema
-  named by the contract's type name, and channel metadata `service`/`type_name`/`protocol`;
+- the five data channels exist with topic, message encoding `cdr`, a `ros2msg` schema
+  named `rcdpr/msg/<Type>` whose first five fields are the header, and channel metadata
+  `service`/`type_name`/`protocol`;
 - the message counts per channel match the scenario (scenario.toml in <dir>): one
   measurement, truth and estimate per plant tick, one command per LQR tick, one plan per
   feedforward tick (realtime runs: up to 5 % fewer commands and plans, for controller ticks
   skipped while no estimate had arrived); the summary statistics agree with a count of the
   messages read;
-- every message decodes as JSON with the header fields first, `log_time == t_sim_ns`,
-  `sequence == seq` (low 32 bits) and sequence numbers 0, 1, 2, ... per channel, except for
-  the estimate channel, whose ticks between estimator ticks repeat the last estimate (as
-  the recorder documents); and the first messages of each channel validate against the
-  channel's JSON Schema (`jsonschema` package).
+- every message decodes with its schema to exactly the bytes it has (the decoded fields'
+  sizes add up to the message), with `log_time == t_sim_ns`, `sequence == seq` (low 32
+  bits), the protocol version of the metadata, finite pose values, and sequence numbers
+  0, 1, 2, ... per channel, except for the estimate channel, whose ticks between estimator
+  ticks repeat the last estimate (as the recorder documents); lockstep runs have
+  `publish_time == log_time` and zero wall stamps, realtime runs real wall stamps.
 
 Usage: read_mcap.py <run dir>   (exits non-zero with a message on the first problem)
 """
 
-import json
+import math
 import sys
 import tomllib
 from pathlib import Path
 
-import jsonschema
 from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 
 DATA = {
     "/plant/measurement": "rcdpr::plant::Measurement::v1",
@@ -37,7 +40,23 @@ DATA = {
     "/controller/plan": "rcdpr::controller::Plan::v1",
 }
 HEADER = ["seq", "t_sim_ns", "t_wall_send_ns", "protocol", "source"]
-VALIDATE_FIRST = 50
+SIZES = {"float64": 8, "uint64": 8, "uint32": 4}
+
+
+def schema_fields(text):
+    """(name, type, count) per field line of a ros2msg definition."""
+    out = []
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        ty, name = line.split()[:2]
+        count = 1
+        if "[" in ty:
+            ty, n = ty[:-1].split("[")
+            count = int(n)
+        out.append((name, ty, count))
+    return out
 
 
 def fail(msg):
@@ -80,50 +99,61 @@ def main():
         protocol = metadata["rcdpr"].get("protocol")
         channels = {c.topic: c for c in summary.channels.values()}
         schemas = summary.schemas
+        fields = {}
         for topic, type_name in DATA.items():
             c = channels.get(topic)
             if c is None:
                 fail(f"channel {topic} missing (have {sorted(channels)})")
-            if c.message_encoding != "json":
-                fail(f"{topic}: message encoding {c.message_encoding!r}, expected 'json'")
+            if c.message_encoding != "cdr":
+                fail(f"{topic}: message encoding {c.message_encoding!r}, expected 'cdr'")
             s = schemas[c.schema_id]
-            if s.encoding != "jsonschema" or s.name != type_name:
-                fail(f"{topic}: schema {s.name!r} ({s.encoding}), expected {type_name!r} (jsonschema)")
+            short = type_name.split("::")[-2]
+            if s.encoding != "ros2msg" or s.name != f"rcdpr/msg/{short}":
+                fail(f"{topic}: schema {s.name!r} ({s.encoding}), expected 'rcdpr/msg/{short}' (ros2msg)")
+            flds = schema_fields(s.data.decode())
+            if [name for name, _, _ in flds[: len(HEADER)]] != HEADER:
+                fail(f"{topic}: header fields not first: {flds[:6]}")
+            fields[topic] = flds
             md = c.metadata
             if md.get("type_name") != type_name or md.get("protocol") != protocol:
                 fail(f"{topic}: channel metadata {md}")
             if not md.get("service", "").endswith(topic):
                 fail(f"{topic}: service {md.get('service')!r}")
+        realtime = scenario["run"].get("clock", "lockstep") == "realtime"
 
-        counts = {t: 0 for t in channels}
-        next_seq = {t: 0 for t in channels}
-        validators = {}
-        for t, c in channels.items():
-            validators[t] = jsonschema.Draft202012Validator(json.loads(schemas[c.schema_id].data))
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
+    counts = {t: 0 for t in channels}
+    next_seq = {t: 0 for t in channels}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, obj in reader.iter_decoded_messages(log_time_order=False):
             topic = channel.topic
-            try:
-                obj = json.loads(message.data)
-            except ValueError as e:
-                fail(f"{topic}: message {counts[topic]} is not JSON: {e}")
-            if list(obj)[: len(HEADER)] != HEADER:
-                fail(f"{topic}: header fields not first: {list(obj)[:6]}")
-            if message.log_time != obj["t_sim_ns"]:
-                fail(f"{topic}: log_time {message.log_time} != t_sim_ns {obj['t_sim_ns']}")
-            if message.sequence != obj["seq"] & 0xFFFFFFFF:
-                fail(f"{topic}: sequence {message.sequence} != seq {obj['seq']}")
+            size = 4 + sum(SIZES[ty] * n for _, ty, n in fields[topic])
+            if len(message.data) != size:
+                fail(f"{topic}: message {counts[topic]} has {len(message.data)} bytes, its schema {size}")
+            for name, _, n in fields[topic]:
+                v = getattr(obj, name)
+                if n > 1 and len(v) != n:
+                    fail(f"{topic}: {name} has {len(v)} values, schema {n}")
+            if message.log_time != obj.t_sim_ns:
+                fail(f"{topic}: log_time {message.log_time} != t_sim_ns {obj.t_sim_ns}")
+            if message.sequence != obj.seq & 0xFFFFFFFF:
+                fail(f"{topic}: sequence {message.sequence} != seq {obj.seq}")
+            if str(obj.protocol) != protocol:
+                fail(f"{topic}: protocol {obj.protocol} != {protocol}")
+            if realtime:
+                if obj.t_wall_send_ns < 1_600_000_000 * 10**9 or message.publish_time != obj.t_wall_send_ns:
+                    fail(f"{topic}: realtime wall stamp {obj.t_wall_send_ns}, publish_time {message.publish_time}")
+            elif obj.t_wall_send_ns != 0 or message.publish_time != message.log_time:
+                fail(f"{topic}: lockstep recording with wall stamp {obj.t_wall_send_ns}")
+            if topic == "/plant/measurement" and not all(math.isfinite(x) for x in obj.pose):
+                fail(f"{topic}: non-finite pose {list(obj.pose)}")
             if topic != "/estimator/estimate":
-                if obj["seq"] != next_seq[topic]:
-                    fail(f"{topic}: seq {obj['seq']}, expected {next_seq[topic]}")
+                if obj.seq != next_seq[topic]:
+                    fail(f"{topic}: seq {obj.seq}, expected {next_seq[topic]}")
                 next_seq[topic] += 1
-            if counts[topic] < VALIDATE_FIRST:
-                errors = list(validators[topic].iter_errors(obj))
-                if errors:
-                    fail(f"{topic}: message {counts[topic]} violates its schema: {errors[0].message}")
             counts[topic] += 1
 
     want = expected_counts(scenario)
-    realtime = scenario["run"].get("clock", "lockstep") == "realtime"
     for topic, n in want.items():
         got = counts.get(topic, 0)
         # Realtime: the controller skips a tick for which it has no estimate yet (the
