@@ -510,6 +510,27 @@ impl Waiter {
             std::thread::sleep(timeout);
             return Ok(WakeReason::Timeout);
         }
+        // Take pending notifications before blocking. iceoryx2's event skips the system
+        // call for a listener whose state says "notified"; a notification that lands while
+        // the listener drains its socket leaves that state set with the socket empty, and
+        // from then on every notification is absorbed and the WaitSet never fires — a lost
+        // wake-up (seen as a rare lockstep hang under load). Draining here resets the state,
+        // so the next notification makes a system call again; a notification absorbed just
+        // before the reset left its event bit set, which this drain counts, and the caller
+        // goes back to its queue instead of sleeping.
+        let mut mask = 0u64;
+        for (i, source) in sources.iter().enumerate() {
+            let drained = source
+                .listener()
+                .try_wait(|_| {})
+                .map_err(|e| BridgeError::ipc("take pending notifications", "", e))?;
+            if drained > 0 {
+                mask |= 1u64 << i.min(63);
+            }
+        }
+        if mask != 0 {
+            return Ok(WakeReason::Notified(mask));
+        }
         let mut guards: Vec<WaitSetGuard<'_, '_, ipc::Service>> = Vec::with_capacity(sources.len());
         for s in sources {
             let guard = self
@@ -519,7 +540,6 @@ impl Waiter {
             guards.push(guard);
         }
         let start = Instant::now();
-        let mut mask = 0u64;
         loop {
             let remaining = timeout.saturating_sub(start.elapsed());
             let result = self

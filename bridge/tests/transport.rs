@@ -279,3 +279,60 @@ fn a_quiet_send_delivers_without_waking_and_the_next_notified_one_wakes() {
     assert_eq!(sub.poll().unwrap(), 1);
     assert_eq!(sub.stats().seq_gaps, 0, "one sequence across quiet and notified sends");
 }
+
+/// The lockstep pattern of plant and estimator, many times over: one thread publishes bursts
+/// of 20 measurements (notifying each) and then waits for a command; the other waits for
+/// every measurement in turn, works a few microseconds on each, and answers the 20th. A
+/// lost wake-up shows here as a timeout naming the burst. The race `Waiter::wait` guards
+/// against (a notification landing while the listener drains its socket, leaving iceoryx2's
+/// event state "notified" with nothing to wake the WaitSet) has a window of about a
+/// microsecond: it hung the paper scenario in 2 of 9 launches under `perf record -a -g`, 0
+/// of 12 after the fix, and does not show in this test without such perturbation — the
+/// test keeps the pattern honest, it does not prove the race gone.
+#[test]
+fn no_wake_up_is_lost_in_bursts() {
+    const BURSTS: u64 = 1500;
+    const BURST: u64 = 20;
+    let run = run("burst");
+    let timeout = Duration::from_secs(5);
+    let run2 = run.clone();
+    let (ready_tx, ready) = std::sync::mpsc::channel();
+    let answer = std::thread::spawn(move || -> Result<(), BridgeError> {
+        let node = Node::new(&run2, Role::Estimator, Delivery::Lossless)?;
+        let mut meas = node.subscriber(services::MEASUREMENT, 256)?;
+        let mut cmd = node.publisher(services::COMMAND)?;
+        let waiter = node.waiter()?;
+        let _ = ready_tx.send(());
+        for k in 0..BURSTS * BURST {
+            meas.wait_for(&waiter, k * MS, timeout)?;
+            let m = meas.take_at_or_before(k * MS).map(|m| m.header.t_sim_ns);
+            assert_eq!(m, Some(k * MS));
+            let t = std::time::Instant::now();
+            while t.elapsed() < Duration::from_micros(3) {
+                std::hint::spin_loop();
+            }
+            if k % BURST == BURST - 1 {
+                cmd.send(k * MS, Command::default())?;
+            }
+        }
+        Ok(())
+    });
+    let node = Node::new(&run, Role::Plant, Delivery::Lossless).unwrap();
+    let mut meas = node.publisher(services::MEASUREMENT).unwrap();
+    let mut cmd = node.subscriber(services::COMMAND, 16).unwrap();
+    let waiter = node.waiter().unwrap();
+    // The subscriber exists before the first sample (a lossless stream loses nothing then).
+    ready.recv_timeout(timeout).expect("the answering thread started");
+    for b in 0..BURSTS {
+        for i in 0..BURST {
+            let k = b * BURST + i;
+            meas.send(k * MS, measurement(k as f64)).unwrap();
+        }
+        let last = (b * BURST + BURST - 1) * MS;
+        if let Err(e) = cmd.wait_for(&waiter, last, timeout) {
+            panic!("burst {b}: {e} (the other side: {:?})", answer.is_finished());
+        }
+        cmd.take_at_or_before(last);
+    }
+    answer.join().unwrap().unwrap();
+}
