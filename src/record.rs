@@ -143,7 +143,10 @@ impl Recorder {
         let mut csv =
             BufWriter::new(File::create(&csv_path).with_context(|| format!("create {}", csv_path.display()))?);
         writeln!(csv, "{}", COLUMNS.join(","))?;
-        let mcap = McapWriter::create(&dir.join("run.mcap"), RecordOptions { run: run.clone(), deterministic: true })
+        // Lockstep runs leave the wall stamps out so reruns give the same bytes; realtime
+        // runs keep them (publish_time = send time: the latency a user came to measure).
+        let deterministic = scenario.file.run.clock == crate::scenario::ClockKind::Lockstep;
+        let mcap = McapWriter::create(&dir.join("run.mcap"), RecordOptions { run: run.clone(), deterministic })
             .context("create run.mcap")?;
         let onsets = scenario
             .failures

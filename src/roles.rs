@@ -59,7 +59,9 @@
 //!
 //! `run_id`; per stage role (`plant`, `estimator`, `controller`; `{"external": true}` for a
 //! role provided by a process that left no timing file):
-//! - lockstep: `ticks`, `wall_s`, `blocked_s` (waiting for a peer's sample), `busy_s`;
+//! - lockstep: `ticks`, `wall_s`, `blocked_s` (waiting for a peer's sample), `busy_s`
+//!   (the rest), `step_s` (of `busy_s`, inside the stage's own step code; the remainder is
+//!   transport, bookkeeping and waiting for a CPU);
 //! - realtime: `speed`, `period_s` (wall), `ticks`, `jitter_{p50,p99,max}_s` (|actual −
 //!   scheduled period|, wall), `lateness_{p50,p99,max}_s` (tick start − due time, wall),
 //!   `deadline_misses` (ticks starting more than one period late), `samples_used`,
@@ -546,6 +548,9 @@ impl<T: Message> Inbox<T> {
 struct LockstepStats {
     ticks: u64,
     wait: Duration,
+    /// Time inside the stage's own step code (the rest of `busy` is transport and
+    /// bookkeeping, or the process waiting for a CPU).
+    step: Duration,
 }
 
 fn lockstep_json(stats: &LockstepStats, wall: Duration) -> Value {
@@ -555,6 +560,7 @@ fn lockstep_json(stats: &LockstepStats, wall: Duration) -> Value {
         "wall_s": wall.as_secs_f64(),
         "blocked_s": stats.wait.as_secs_f64(),
         "busy_s": wall.saturating_sub(stats.wait).as_secs_f64(),
+        "step_s": stats.step.as_secs_f64(),
     })
 }
 
@@ -613,6 +619,10 @@ impl RealtimeStats {
 /// Runs `role` (plant, estimator or controller) for the run: the whole process life from
 /// hello to exit. Errors carry the exit code.
 pub fn run_stage_role(role: Role, s: &Scenario, opts: &RoleOptions) -> Result<(), Failure> {
+    // `top`, `ps -L` and `perf` show the role instead of "rcdpr" (best effort).
+    if let Ok(name) = std::ffi::CString::new(format!("rcdpr-{role}")) {
+        let _ = rustix::thread::set_name(&name);
+    }
     let mut session = Session::open(&opts.run, role, delivery_of(s)).map_err(fail_code)?;
     let result = stage_role_body(role, s, opts, &mut session);
     match result {
@@ -675,7 +685,9 @@ fn plant_role(
             let mut st = LockstepStats::default();
             for k in 0..=n {
                 fault.check(k)?;
+                let t = Instant::now();
                 let (m, tr) = plant.observe();
+                st.step += t.elapsed();
                 meas_pub.send(m.header.t_sim_ns, m)?;
                 truth_pub.send(tr.header.t_sim_ns, tr)?;
                 session.tick(m.header.t_sim_ns)?;
@@ -703,7 +715,9 @@ fn plant_role(
                 } else if k.is_multiple_of(64) {
                     session.check_terminated()?;
                 }
+                let t = Instant::now();
                 plant.advance();
+                st.step += t.elapsed();
             }
             Ok(lockstep_json(&st, wall.elapsed()))
         }
@@ -782,7 +796,9 @@ fn estimator_role(
                     }
                 };
                 st.wait += t.elapsed();
+                let t = Instant::now();
                 let e = est.step(&m)?;
+                st.step += t.elapsed();
                 if waited_for(k) {
                     est_pub.send(e.header.t_sim_ns, e)?;
                 } else {
@@ -867,7 +883,9 @@ fn controller_role(
                         tick_of(s, e.header.t_sim_ns)
                     ));
                 }
+                let t = Instant::now();
                 let (cmd, plan) = ctrl.step(&e)?;
+                st.step += t.elapsed();
                 publish(session, cmd, plan)?;
                 st.ticks += 1;
                 session.check_terminated()?;

@@ -27,6 +27,11 @@ pub fn progress(total: u64, what: &str) -> ProgressBar {
 /// Run a scenario in one process; write every output into `out`.
 pub fn simulate(s: &Scenario, out: &Path) -> Result<(Metrics, PathBuf)> {
     let wall = Instant::now();
+    // One thread in sim time is lockstep whatever the scenario's clock says (metrics.json
+    // and the recording say so too).
+    let mut s = s.clone();
+    s.file.run.clock = crate::scenario::ClockKind::Lockstep;
+    let s = &s;
     let init = Initial::of(s)?;
     let mut plant = PlantStage::new(s, &init);
     let mut est = EstimatorStage::new(s, &init)?;

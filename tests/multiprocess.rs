@@ -119,14 +119,23 @@ type RunFiles = (Vec<u8>, serde_json::Value);
 
 /// `rcdpr simulate` on the short scenario with `seed`, once per test binary.
 fn simulated(seed: u64) -> RunFiles {
-    static CACHE: OnceLock<Mutex<HashMap<u64, RunFiles>>> = OnceLock::new();
+    simulated_with(&[&format!("run.seed={seed}")])
+}
+
+/// `rcdpr simulate` on the short scenario with these `--set` overrides, once per test binary.
+fn simulated_with(sets: &[&str]) -> RunFiles {
+    static CACHE: OnceLock<Mutex<HashMap<String, RunFiles>>> = OnceLock::new();
     let cache = CACHE.get_or_init(Default::default);
     let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
-    map.entry(seed)
+    let key = sets.join(" ");
+    map.entry(key.clone())
         .or_insert_with(|| {
-            let dir = scratch(&format!("simulate-seed{seed}"));
-            let set = format!("run.seed={seed}");
-            ok(run(&["simulate", SHORT, "--set", &set, "--out", dir.to_str().expect("utf-8")], &[]));
+            let dir = scratch(&format!("simulate-{}", key.replace(|c: char| !c.is_ascii_alphanumeric(), "-")));
+            let mut args = vec!["simulate", SHORT, "--out", dir.to_str().expect("utf-8")];
+            for set in sets {
+                args.extend_from_slice(&["--set", set]);
+            }
+            ok(run(&args, &[]));
             (read(&dir, "timeseries.csv"), metrics(&dir))
         })
         .clone()
@@ -207,10 +216,15 @@ fn two_launches_at_the_same_time_do_not_interfere() {
 #[test]
 fn realtime_at_speed_5_completes_tracks_and_reports_loop_statistics() {
     let _machine = MACHINE.write().unwrap_or_else(|e| e.into_inner());
-    let (_, lockstep) = simulated(1);
+    // Noise off on both sides: what is compared is the effect of the clock (sample age, rate
+    // mismatch, jitter), not two draws of the Table-1 noise — with noise, a realtime run is
+    // another realization and a single-tick flicker of the mode weights can move the
+    // detection time by up to 0.5 s (seen in about 1 of 6 runs).
+    let noise_off = "model.noise_scale=0";
+    let (lockstep_csv, lockstep) = simulated_with(&["run.seed=1", noise_off]);
     let dir = scratch("realtime");
     let id = run_id("realtime");
-    let o = ok(run(&launch_args(&dir, &id, &["--clock", "realtime", "--speed", "5"]), &[]));
+    let o = ok(run(&launch_args(&dir, &id, &["--clock", "realtime", "--speed", "5", "--set", noise_off]), &[]));
     let m = metrics(&dir);
     assert_eq!(m["clock"], "realtime", "{}", o.describe());
     let t = &m["timing"];
@@ -242,7 +256,7 @@ fn realtime_at_speed_5_completes_tracks_and_reports_loop_statistics() {
     }
     // Every plant tick is recorded once (the recorder keeps up at 5 kHz of wall time).
     let rows = read(&dir, "timeseries.csv").iter().filter(|&&b| b == b'\n').count();
-    let lockstep_rows = simulated(1).0.iter().filter(|&&b| b == b'\n').count();
+    let lockstep_rows = lockstep_csv.iter().filter(|&&b| b == b'\n').count();
     assert_eq!(rows, lockstep_rows, "same number of rows as lockstep");
 
     // Tracking within tolerances of the lockstep run. Realtime differs by design (samples
