@@ -52,7 +52,7 @@ fn golden_paper_run() {
     close("C post_failure_max", c.post_failure_max_cross_track_m, 0.21425899015427405);
     let csv = std::fs::read(out.join("timeseries.csv")).unwrap();
     let digest: String = Sha256::digest(&csv).iter().map(|b| format!("{b:02x}")).collect();
-    assert_eq!(digest, "62043159e64b3a14394f09d6790a79c0de2ec59acf5995cd1e59bcbdcb21bbba", "timeseries.csv digest");
+    assert_eq!(digest, "98e369d805ef2335f9004930aea97b72257ed795a8d3c3ae9f7fc247c8fe2786", "timeseries.csv digest");
     // `rcdpr report <dir>` rebuilds the report from the files alone.
     let report = out.join("report.html");
     let first = std::fs::read(&report).unwrap();

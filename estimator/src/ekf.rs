@@ -41,10 +41,24 @@ pub fn symmetrize(a: &Matrix6) -> Matrix6 {
 }
 
 /// Covariance propagation of eq. (11): `P⁻ = Φ P⁺⁰ Φᵀ + Q_d` (symmetrised), where `Q_d` is
-/// the per-step process covariance.
+/// the per-step process covariance. Only the upper triangle of `(Φ P) Φᵀ` is computed and
+/// mirrored, so the result is exactly symmetric.
 #[inline]
 pub fn predict_cov(phi: &Matrix6, p: &Matrix6, qd: &Matrix6) -> Matrix6 {
-    symmetrize(&(phi * p * phi.transpose() + qd))
+    let t = phi * p;
+    let mut out = Matrix6::zeros();
+    for i in 0..6 {
+        for j in i..6 {
+            let mut v = 0.0;
+            for k in 0..6 {
+                v += t[(i, k)] * phi[(j, k)];
+            }
+            let v = v + 0.5 * (qd[(i, j)] + qd[(j, i)]);
+            out[(i, j)] = v;
+            out[(j, i)] = v;
+        }
+    }
+    out
 }
 
 /// Measurement update of eq. (12)–(13) with `H = [I3 0]`:
@@ -61,12 +75,24 @@ pub fn update(x: &Vector6, p: &Matrix6, z: &Vector3, r: &Matrix3) -> Option<Upda
     // K = P Hᵀ E⁻¹  ⇔  Kᵀ = E⁻¹ (P Hᵀ)ᵀ, E symmetric.
     let k: Matrix6x3 = chol.solve(&pht.transpose()).transpose();
     let x_post = x + k * e;
-    let mut a = Matrix6::identity();
-    {
-        let mut a_k = a.fixed_columns_mut::<3>(0);
-        a_k -= &k;
+    // Joseph form with A = I − K H and H = [I3 0]: A P = P − K (H P), (A P) Aᵀ =
+    // (A P) − (A P) Hᵀ Kᵀ, and K R Kᵀ — the same products as the dense form, without
+    // multiplying by the identity and zero blocks of A; the upper triangle, mirrored (so
+    // exactly symmetric).
+    let hp = p.fixed_rows::<3>(0); // H P (3×6)
+    let ap: Matrix6 = p - k * hp;
+    let kr: Matrix6x3 = k * r;
+    let mut p_post = Matrix6::zeros();
+    for i in 0..6 {
+        for j in i..6 {
+            let mut v = ap[(i, j)];
+            for c in 0..3 {
+                v += kr[(i, c)] * k[(j, c)] - ap[(i, c)] * k[(j, c)];
+            }
+            p_post[(i, j)] = v;
+            p_post[(j, i)] = v;
+        }
     }
-    let p_post = symmetrize(&(a * p * a.transpose() + k * r * k.transpose()));
     let l = chol.l_dirty();
     let ln_det = 2.0 * (l[(0, 0)].ln() + l[(1, 1)].ln() + l[(2, 2)].ln());
     let maha = e.dot(&chol.solve(&e));

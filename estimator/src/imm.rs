@@ -139,13 +139,7 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
             for (xi, wi) in self.x.iter().zip(w) {
                 x0 += xi * wi;
             }
-            let mut p0 = Matrix6::zeros();
-            for ((xi, pi), wi) in self.x.iter().zip(&self.p).zip(w) {
-                if wi != 0.0 {
-                    let d = xi - x0;
-                    p0 += (pi + d * d.transpose()) * wi;
-                }
-            }
+            let p0 = spread(&self.x, &self.p, &w, &x0);
 
             // 2. Model-matched filtering, eqs. (11)–(13).
             let (x_pred, phi) = self.bank.propagate(j, &x0, dt, input);
@@ -173,12 +167,7 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
         for j in 0..K {
             xc += x_post[j] * mu[j];
         }
-        let mut pc = Matrix6::zeros();
-        for j in 0..K {
-            let d = x_post[j] - xc;
-            pc += (p_post[j] + d * d.transpose()) * mu[j];
-        }
-        let pc = ekf::symmetrize(&pc);
+        let pc = spread(&x_post, &p_post, &mu, &xc);
 
         self.mu = mu;
         self.x = x_post;
@@ -241,6 +230,31 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
     pub fn params(&self) -> &ImmParams<K> {
         &self.params
     }
+}
+
+/// `Σ_i w_i (P_i + (x_i − m)(x_i − m)ᵀ)` over the modes with `w_i ≠ 0` — the spread of a
+/// Gaussian mixture about `m` (eqs. 10 and 15). The `P_i` are symmetric, so only the upper
+/// triangle is summed and mirrored: the same operations entry by entry as the dense sum,
+/// in half the work, and the result exactly symmetric.
+#[inline]
+fn spread<const K: usize>(x: &[Vector6; K], p: &[Matrix6; K], w: &[f64; K], m: &Vector6) -> Matrix6 {
+    let mut out = Matrix6::zeros();
+    for ((xi, pi), &wi) in x.iter().zip(p).zip(w) {
+        if wi != 0.0 {
+            let d = xi - m;
+            for a in 0..6 {
+                for b in a..6 {
+                    out[(a, b)] += (pi[(a, b)] + d[a] * d[b]) * wi;
+                }
+            }
+        }
+    }
+    for a in 0..6 {
+        for b in a + 1..6 {
+            out[(b, a)] = out[(a, b)];
+        }
+    }
+    out
 }
 
 /// Weights from log-weights: `w_j = exp(ℓ_j − ln Σ exp ℓ_i)` (log-sum-exp), then each
