@@ -122,6 +122,13 @@ pub struct FeedforwardConfig {
     /// Tension of each cable in a two-cable mode, N (at least `tension_min_n`). With two
     /// cables the only stiffness across their line is the geometric one, `τ / l` per cable,
     /// so this tension sets how far the process noise pushes the end-effector off the line.
+    /// Default 0.75 N = 1.5 `τ_min` (ours; MODEL.md's "fixed `τ_min`" is 0.5): with
+    /// Table-1 noise the LQR's corrections swing the pair tension by about ±0.1 N, so at
+    /// exactly `τ_min` the healthy cables dipped to 0.395 N (seeds 1, 3, 7 of 1–10) and the
+    /// two-cable stretch carried 3 mm RMS cross-track error; at 0.75 N the minimum over the
+    /// ten seeds is 0.431 N, the whole-run cross-track RMS 1.45–1.85 mm (was 1.42–2.19), and
+    /// noise off every requirement still holds. Higher values stiffen further but slow the
+    /// detection of the second failure (0.145 s at 1 N, 1.0 s at 2 N, seed 1).
     pub two_cable_tension_n: f64,
     /// Slider speed threshold `v_s,max` of eq. (20), m/s, per motion model. Default: the
     /// 2022 setup drove 5 mm/s with four cables up to 50 mm/s with two; 25 mm/s for three.
@@ -190,7 +197,7 @@ impl Default for FeedforwardConfig {
     fn default() -> Self {
         Self {
             tension_min_n: 0.5,
-            two_cable_tension_n: 0.5,
+            two_cable_tension_n: 0.75,
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
             reach_threshold_m: 0.003,
             far_threshold_m: 0.01,
