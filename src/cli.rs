@@ -24,7 +24,8 @@ pub struct Cli {
 pub struct ScenarioArgs {
     /// Scenario file (TOML), e.g. scenarios/paper.toml.
     pub scenario: PathBuf,
-    /// Override a scenario key before validation, e.g. `--set run.seed=3` (repeatable).
+    /// Override a scenario key before validation, e.g. `--set run.seed=3` or
+    /// `--set failure[1].at_s=55` (an entry of `[[failure]]`, from 0; repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
 }

@@ -264,8 +264,18 @@ pub enum ScenarioError {
         source: std::io::Error,
     },
     /// A `--set` override is malformed.
-    #[error("bad override `{0}`: expected key=value with a dotted key, e.g. run.seed=3")]
+    #[error("bad override `{0}`: expected key=value with a dotted key, e.g. run.seed=3 or failure[1].at_s=55")]
     Override(String),
+    /// A `--set` override indexes a `[[table]]` entry the scenario does not have.
+    #[error("bad override `{key}`: the scenario has {len} [[{table}]] entries (indices from 0)")]
+    OverrideIndex {
+        /// The override as given.
+        key: String,
+        /// The array of tables.
+        table: String,
+        /// How many entries it has.
+        len: usize,
+    },
     /// TOML syntax, an unknown key or a wrong type.
     #[error("{path}: {message}")]
     Parse {
@@ -353,6 +363,18 @@ fn apply_overrides(text: &str, origin: &str, overrides: &[String]) -> Result<Str
             .map_err(|_| ScenarioError::Override(o.clone()))?;
         let mut table = doc.as_table_mut();
         for p in &parts[..parts.len() - 1] {
+            // `failure[1]`: the second `[[failure]]` table (0-based, as the error messages
+            // count), which must exist.
+            if let Some((name, index)) = p.strip_suffix(']').and_then(|p| p.split_once('[')) {
+                let index: usize = index.parse().map_err(|_| ScenarioError::Override(o.clone()))?;
+                let n = table.get(name).and_then(|i| i.as_array_of_tables()).map_or(0, |a| a.len());
+                table = table
+                    .get_mut(name)
+                    .and_then(|i| i.as_array_of_tables_mut())
+                    .and_then(|a| a.get_mut(index))
+                    .ok_or_else(|| ScenarioError::OverrideIndex { key: o.clone(), table: name.into(), len: n })?;
+                continue;
+            }
             let entry = table.entry(p).or_insert(toml_edit::Item::Table(toml_edit::Table::new()));
             table = entry.as_table_mut().ok_or_else(|| ScenarioError::Override(o.clone()))?;
         }

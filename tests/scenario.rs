@@ -98,6 +98,13 @@ fn overrides_are_applied_before_validation() {
     assert!(matches!(e, ScenarioError::Override(_)));
     let msg = scenario::parse(PAPER, "p", "p", &["rates.ff_hz=-1".into()]).unwrap_err().to_string();
     assert!(msg.contains("rates.ff_hz"), "{msg}");
+    // An entry of an array of tables, 0-based like the error messages.
+    let s = scenario::parse(PAPER, "p", "p", &["run.duration_s=60".into(), "failure[1].at_s=55".into()]).unwrap();
+    assert_eq!((s.failures[0].at_s, s.failures[1].at_s), (40.0, 55.0));
+    let e = scenario::parse(PAPER, "p", "p", &["failure[2].at_s=55".into()]).unwrap_err();
+    assert!(e.to_string().contains("has 2 [[failure]] entries"), "{e}");
+    let e = scenario::parse(PAPER, "p", "p", &["failure[x].at_s=55".into()]).unwrap_err();
+    assert!(matches!(e, ScenarioError::Override(_)), "{e}");
 }
 
 #[test]
