@@ -100,7 +100,16 @@ pub fn wrench_quality_of(cols: &[[f64; 2]]) -> f64 {
             if na == 0.0 || nb == 0.0 { 0.0 } else { (-(a[0] * b[0] + a[1] * b[1]) / (na * nb)).clamp(0.0, 1.0) }
         }
         _ => {
-            let mut z = vec![0.0; m];
+            // Up to four cables on the stack, no allocation (this runs hundreds of times per
+            // feedforward tick inside the slider search); more columns are still accepted.
+            let mut on_stack = [0.0; N_CABLES];
+            let mut on_heap = Vec::new();
+            let z: &mut [f64] = if m <= N_CABLES {
+                &mut on_stack[..m]
+            } else {
+                on_heap.resize(m, 0.0);
+                &mut on_heap
+            };
             for i in 0..m {
                 for j in i + 1..m {
                     for k in j + 1..m {
@@ -112,11 +121,11 @@ pub fn wrench_quality_of(cols: &[[f64; 2]]) -> f64 {
                     }
                 }
             }
-            let kept: Vec<f64> = z.into_iter().filter(|&v| v > ZERO_TOL).collect();
-            if kept.len() < 3 {
+            let kept = z.iter().filter(|&&v| v > ZERO_TOL);
+            if kept.clone().count() < 3 {
                 return 0.0;
             }
-            let (lo, hi) = kept.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            let (lo, hi) = kept.fold((f64::INFINITY, 0.0_f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
             lo / hi
         }
     }
