@@ -184,6 +184,8 @@ fn lockstep_launch_is_byte_identical_to_simulate_and_to_its_rerun() {
         for role in ["plant", "estimator", "controller"] {
             assert_eq!(t[role]["clock"], "lockstep", "{role}: {t}");
             assert!(t[role]["ticks"].as_u64().is_some_and(|n| n > 0), "{role}: {t}");
+            let (busy, step) = (t[role]["busy_s"].as_f64(), t[role]["step_s"].as_f64());
+            assert!(step.is_some_and(|s| s > 0.0) && step <= busy, "{role}: step_s within busy_s: {t}");
         }
         assert_eq!(t["recorder"]["filled_truth_ticks"], 0, "lossless: nothing to fill in");
         assert_eq!(t["recorder"]["filled_estimate_ticks"], 0);
