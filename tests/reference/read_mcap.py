@@ -19,7 +19,8 @@ uses), so the file is checked independently of the Rust writer:
   bits), the protocol version of the metadata, finite pose values, and sequence numbers
   0, 1, 2, ... per channel, except for the estimate channel, whose ticks between estimator
   ticks repeat the last estimate (as the recorder documents); lockstep runs have
-  `publish_time == log_time` and zero wall stamps, realtime runs real wall stamps.
+  `publish_time == log_time` and zero wall stamps, realtime runs real wall stamps (except
+  the estimator's prior the recorder puts on ticks before the first estimate, never sent).
 
 Usage: read_mcap.py <run dir>   (exits non-zero with a message on the first problem)
 """
@@ -123,6 +124,7 @@ def main():
 
     counts = {t: 0 for t in channels}
     next_seq = {t: 0 for t in channels}
+    sent = {t: False for t in channels}
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for schema, channel, message, obj in reader.iter_decoded_messages(log_time_order=False):
@@ -141,8 +143,14 @@ def main():
             if str(obj.protocol) != protocol:
                 fail(f"{topic}: protocol {obj.protocol} != {protocol}")
             if realtime:
-                if obj.t_wall_send_ns < 1_600_000_000 * 10**9 or message.publish_time != obj.t_wall_send_ns:
-                    fail(f"{topic}: realtime wall stamp {obj.t_wall_send_ns}, publish_time {message.publish_time}")
+                # The recorder gives ticks before the first estimate the estimator's prior,
+                # which was never sent (wall stamp 0); everything else carries its send time.
+                prior = topic == "/estimator/estimate" and not sent[topic] and obj.t_wall_send_ns == 0
+                if not prior and obj.t_wall_send_ns < 1_600_000_000 * 10**9:
+                    fail(f"{topic}: message {counts[topic]}: realtime wall stamp {obj.t_wall_send_ns}")
+                if message.publish_time != obj.t_wall_send_ns:
+                    fail(f"{topic}: publish_time {message.publish_time} != t_wall_send_ns {obj.t_wall_send_ns}")
+                sent[topic] = sent[topic] or not prior
             elif obj.t_wall_send_ns != 0 or message.publish_time != message.log_time:
                 fail(f"{topic}: lockstep recording with wall stamp {obj.t_wall_send_ns}")
             if topic == "/plant/measurement" and not all(math.isfinite(x) for x in obj.pose):
