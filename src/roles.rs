@@ -970,12 +970,9 @@ impl Joiner {
     }
     fn truth(&mut self, tr: Truth) -> anyhow::Result<()> {
         self.samples += 1;
-        let k = tick_of(&self.scenario, tr.header.t_sim_ns);
-        let from = Self::next_tick(self.last_truth.map(|t| tick_of(&self.scenario, t.header.t_sim_ns)));
-        if let Some(prev) = self.last_truth {
-            for j in from..k {
-                let mut f = prev;
-                f.header.t_sim_ns = tick_ns(&self.scenario, j);
+        let gap = self.gap(self.last_truth.as_ref(), &tr);
+        if let Some((prev, ticks)) = self.last_truth.zip(gap) {
+            for f in Self::repeats(&self.scenario, prev, ticks) {
                 self.rec.truth(&f)?;
                 self.filled_truth += 1;
             }
@@ -986,12 +983,9 @@ impl Joiner {
     }
     fn measurement(&mut self, m: Measurement) -> anyhow::Result<()> {
         self.samples += 1;
-        let k = tick_of(&self.scenario, m.header.t_sim_ns);
-        let from = Self::next_tick(self.last_meas.map(|t| tick_of(&self.scenario, t.header.t_sim_ns)));
-        if let Some(prev) = self.last_meas {
-            for j in from..k {
-                let mut f = prev;
-                f.header.t_sim_ns = tick_ns(&self.scenario, j);
+        let gap = self.gap(self.last_meas.as_ref(), &m);
+        if let Some((prev, ticks)) = self.last_meas.zip(gap) {
+            for f in Self::repeats(&self.scenario, prev, ticks) {
                 self.rec.measurement(&f)?;
                 self.filled_meas += 1;
             }
@@ -999,6 +993,21 @@ impl Joiner {
         self.rec.measurement(&m)?;
         self.last_meas = Some(m);
         Ok(())
+    }
+    /// The ticks strictly between the previous sample of a stream and `next` (none before
+    /// the first sample).
+    fn gap<T: Message>(&self, prev: Option<&T>, next: &T) -> Option<core::ops::Range<u64>> {
+        let prev = prev?;
+        let from = tick_of(&self.scenario, prev.header().t_sim_ns) + 1;
+        Some(from..tick_of(&self.scenario, next.header().t_sim_ns))
+    }
+    /// `prev` restamped at each of `ticks`: the fill of a lost realtime sample.
+    fn repeats<T: Message>(s: &Scenario, prev: T, ticks: core::ops::Range<u64>) -> impl Iterator<Item = T> + '_ {
+        ticks.map(move |j| {
+            let mut f = prev;
+            f.header_mut().t_sim_ns = tick_ns(s, j);
+            f
+        })
     }
     /// Fills ticks up to `upto` (exclusive) with the last estimate.
     fn fill_estimates(&mut self, upto: u64) -> anyhow::Result<()> {

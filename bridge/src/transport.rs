@@ -23,7 +23,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::clock::wall_now_ns;
 use crate::samples::Role;
-use crate::services::{Delivery, RunId, Topic, names};
+use crate::services::{Delivery, Qos, RunId, Topic, names};
 use crate::wire::Message;
 use crate::{BridgeError, PROTOCOL_VERSION};
 
@@ -150,19 +150,9 @@ impl Node {
         Ok(state)
     }
 
-    fn event_ports(&self, name: &str, qos_publishers: usize) -> Result<EventService, BridgeError> {
-        let service_name = ServiceName::new(name).map_err(|e| BridgeError::ipc("service name", name, e))?;
-        self.inner
-            .service_builder(&service_name)
-            .event()
-            .max_notifiers(qos_publishers.max(2) * 2)
-            .max_listeners(16)
-            .open_or_create()
-            .map_err(|e| BridgeError::ipc("open event service", name, e))
-    }
-
-    /// A publisher on `topic` (creating the service if this is the first port).
-    pub fn publisher<T: Message>(&self, topic: Topic<T>) -> Result<Publisher<T>, BridgeError> {
+    /// Opens (or creates) the publish-subscribe service of `topic` with the contract's QoS;
+    /// returns its full name, the QoS and the service.
+    fn pubsub_service<T: Message>(&self, topic: Topic<T>) -> Result<(String, Qos, PubSubService<T>), BridgeError> {
         let name = topic.service_name(&self.run);
         let qos = topic.qos(self.delivery);
         let service_name = ServiceName::new(&name).map_err(|e| BridgeError::ipc("service name", &name, e))?;
@@ -177,6 +167,23 @@ impl Node {
             .enable_safe_overflow(qos.safe_overflow)
             .open_or_create()
             .map_err(|e| BridgeError::ipc("open publish-subscribe service", &name, e))?;
+        Ok((name, qos, service))
+    }
+
+    fn event_ports(&self, name: &str, qos_publishers: usize) -> Result<EventService, BridgeError> {
+        let service_name = ServiceName::new(name).map_err(|e| BridgeError::ipc("service name", name, e))?;
+        self.inner
+            .service_builder(&service_name)
+            .event()
+            .max_notifiers(qos_publishers.max(2) * 2)
+            .max_listeners(16)
+            .open_or_create()
+            .map_err(|e| BridgeError::ipc("open event service", name, e))
+    }
+
+    /// A publisher on `topic` (creating the service if this is the first port).
+    pub fn publisher<T: Message>(&self, topic: Topic<T>) -> Result<Publisher<T>, BridgeError> {
+        let (name, qos, service) = self.pubsub_service(topic)?;
         let publisher = service
             .publisher_builder()
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
@@ -193,20 +200,7 @@ impl Node {
     /// A subscriber on `topic` whose local queue holds `capacity` samples (at least the
     /// service buffer is sensible, so a full iceoryx2 buffer always fits).
     pub fn subscriber<T: Message>(&self, topic: Topic<T>, capacity: usize) -> Result<Subscriber<T>, BridgeError> {
-        let name = topic.service_name(&self.run);
-        let qos = topic.qos(self.delivery);
-        let service_name = ServiceName::new(&name).map_err(|e| BridgeError::ipc("service name", &name, e))?;
-        let service = self
-            .inner
-            .service_builder(&service_name)
-            .publish_subscribe::<T>()
-            .subscriber_max_buffer_size(qos.buffer)
-            .history_size(qos.history)
-            .max_publishers(qos.max_publishers)
-            .max_subscribers(qos.max_subscribers)
-            .enable_safe_overflow(qos.safe_overflow)
-            .open_or_create()
-            .map_err(|e| BridgeError::ipc("open publish-subscribe service", &name, e))?;
+        let (name, qos, service) = self.pubsub_service(topic)?;
         let subscriber =
             service.subscriber_builder().create().map_err(|e| BridgeError::ipc("create subscriber", &name, e))?;
         let listener = self
@@ -239,6 +233,7 @@ impl Node {
 }
 
 type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+type PubSubService<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
 
 /// Publishes samples of one topic: stamps the header, writes into loaned shared memory,
 /// sends, then notifies the paired event service.
