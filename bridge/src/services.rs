@@ -3,7 +3,8 @@
 //!
 //! Each publish-subscribe service has a paired **event** service of the same name (iceoryx2
 //! tells services apart by name *and* messaging pattern); the publisher notifies it after
-//! every sample, so consumers sleep in a `WaitSet` instead of polling.
+//! every sample, so consumers sleep on its listener (an iceoryx2 `WaitSet`, or epoll on the
+//! listener's descriptor as [`crate::Waiter`] does) instead of polling.
 
 use core::marker::PhantomData;
 

@@ -1,25 +1,31 @@
 //! iceoryx2 transport: a [`Node`] per process, typed [`Publisher`]s that send zero-copy and
 //! notify, [`Subscriber`]s that drain into a fixed-capacity queue, and a [`Waiter`] on an
-//! iceoryx2 `WaitSet` for event-driven wake-ups with a timeout.
+//! epoll instance over the iceoryx2 event listeners for event-driven wake-ups with a timeout
+//! (what iceoryx2's `WaitSet` does, with the listeners kept registered between waits).
 //!
 //! Signals: a [`Node`] created with [`Signals::Handle`] (the default) installs iceoryx2's
 //! SIGINT/SIGTERM handler at once, so those signals no longer kill the process: they set a
 //! flag that [`Node::termination_requested`] and [`Waiter::wait`] report, and the role shuts
 //! down cleanly (status `Failed`/`TERMINATED`, recorder finishes its file).
 
+use core::mem::MaybeUninit;
 use core::time::Duration;
+use std::cell::RefCell;
 use std::collections::VecDeque;
+use std::os::fd::{AsRawFd, BorrowedFd, OwnedFd, RawFd};
 use std::time::Instant;
 
 use iceoryx2::config::Config;
+use iceoryx2::identifiers::UniqueListenerId;
 use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::FileDescriptorBased;
 use iceoryx2::prelude::{
-    BackpressureStrategy, CallbackProgression, LogLevel, NodeBuilder, NodeName, ServiceName, SignalHandlingMode,
-    WaitSet, WaitSetBuilder, WaitSetGuard, ipc,
+    BackpressureStrategy, CallbackProgression, LogLevel, NodeBuilder, NodeName, ServiceName, SignalHandlingMode, ipc,
 };
-use iceoryx2::waitset::WaitSetRunResult;
+use iceoryx2_bb_posix::signal::SignalHandler;
+use rustix::event::epoll;
 
 use crate::clock::wall_now_ns;
 use crate::samples::Role;
@@ -224,11 +230,11 @@ impl Node {
     /// A [`Waiter`] for this process.
     pub fn waiter(&self) -> Result<Waiter, BridgeError> {
         let mode = self.inner.signal_handling_mode();
-        let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(mode)
-            .create::<ipc::Service>()
-            .map_err(|e| BridgeError::ipc("create waitset", self.inner.name().as_str(), e))?;
-        Ok(Waiter { waitset })
+        Waiter::new(if mode == SignalHandlingMode::HandleTerminationRequests {
+            Signals::Handle
+        } else {
+            Signals::Default
+        })
     }
 }
 
@@ -485,22 +491,85 @@ pub enum WakeReason {
     Terminated,
 }
 
-/// Event-driven sleeping on several [`WakeSource`]s with a timeout, on an iceoryx2 `WaitSet`.
+/// Event-driven sleeping on several [`WakeSource`]s with a timeout, on an epoll instance of
+/// its own that keeps each listener registered from one call to the next.
 ///
-/// The sources are attached for the duration of one [`Waiter::wait`] call (the `WaitSet`'s
-/// guards borrow them), each woken listener is drained in the callback (otherwise the
-/// `WaitSet` would wake again at once and spin), and nothing else is consumed: the caller
-/// then [`Subscriber::poll`]s.
+/// iceoryx2's `WaitSet` does the same job, but its attachments borrow the listener, so they
+/// cannot outlive one call here, and attaching costs an `epoll_ctl` plus opening and reading
+/// `/proc/sys/fs/epoll/max_user_watches` (its capacity check), detaching another
+/// `epoll_ctl`. A lockstep role waits thousands of times a second on the same one or two
+/// listeners, so that was most of the cost of a wait. Here a listener is registered the
+/// first time it is waited on, edge-triggered, and stays registered until it is closed
+/// (closing removes it from epoll); in steady state a wait is one `epoll_wait`.
+///
+/// Edge-triggered, because a listener registered by an earlier call and not waited on now
+/// must not end every wait at once, and only its owner can drain it: its notifications
+/// wake a wait at most once each, which then goes back to sleep. Each woken source is
+/// drained (its notifications, never samples); nothing else is consumed: the caller then
+/// [`Subscriber::poll`]s. Callers poll before they wait, so a notification taken on the
+/// way never hides a sample.
 #[derive(Debug)]
 pub struct Waiter {
-    waitset: WaitSet<ipc::Service>,
+    epoll: OwnedFd,
+    signals: Signals,
+    registered: RefCell<Vec<Registration>>,
+}
+
+/// A listener known to the epoll instance: its descriptor and its identity (the number can
+/// be reused by a later listener once the first is closed, which also removed it from epoll).
+#[derive(Debug, Clone, Copy)]
+struct Registration {
+    fd: RawFd,
+    id: UniqueListenerId,
+}
+
+/// The listener's socket descriptor, borrowed for as long as the listener is.
+fn listener_fd(listener: &Listener<ipc::Service>) -> BorrowedFd<'_> {
+    // SAFETY: the descriptor is owned by the listener and open for its whole lifetime (iceoryx2
+    // documents on `file_descriptor` that it never changes); the borrow returned is tied to
+    // the listener's, so it cannot outlive it.
+    #[allow(unsafe_code)]
+    unsafe {
+        BorrowedFd::borrow_raw(listener.file_descriptor().native_handle())
+    }
 }
 
 impl Waiter {
+    fn new(signals: Signals) -> Result<Waiter, BridgeError> {
+        let epoll = epoll::create(epoll::CreateFlags::CLOEXEC)
+            .map_err(|e| BridgeError::ipc("create epoll instance", "waiter", e))?;
+        Ok(Waiter { epoll, signals, registered: RefCell::new(Vec::new()) })
+    }
+
+    /// Registers the listeners of `sources` not registered yet (no system call otherwise).
+    fn register(&self, sources: &[&dyn WakeSource]) -> Result<(), BridgeError> {
+        let mut regs = self.registered.borrow_mut();
+        for s in sources {
+            let listener = s.listener();
+            let fd = listener_fd(listener);
+            let reg = Registration { fd: fd.as_raw_fd(), id: listener.id() };
+            let known = regs.iter().position(|r| r.fd == reg.fd);
+            if known.is_some_and(|i| regs[i].id == reg.id) {
+                continue;
+            }
+            let flags = epoll::EventFlags::IN | epoll::EventFlags::ET;
+            epoll::add(&self.epoll, fd, epoll::EventData::new_u64(reg.fd as u64), flags)
+                .map_err(|e| BridgeError::ipc("register listener with epoll", "waiter", e))?;
+            match known {
+                Some(i) => regs[i] = reg, // the number of a closed listener, reused
+                None => regs.push(reg),
+            }
+        }
+        Ok(())
+    }
+
     /// Sleeps until one of `sources` is notified, `timeout` passes, or a termination signal
     /// arrives. Pending notifications count: a sample published before the call wakes it at
     /// once. With no sources it just sleeps for `timeout`.
     pub fn wait(&self, sources: &[&dyn WakeSource], timeout: Duration) -> Result<WakeReason, BridgeError> {
+        if self.termination_requested() {
+            return Ok(WakeReason::Terminated);
+        }
         if sources.is_empty() {
             std::thread::sleep(timeout);
             return Ok(WakeReason::Timeout);
@@ -508,59 +577,64 @@ impl Waiter {
         // Take pending notifications before blocking. iceoryx2's event skips the system
         // call for a listener whose state says "notified"; a notification that lands while
         // the listener drains its socket leaves that state set with the socket empty, and
-        // from then on every notification is absorbed and the WaitSet never fires — a lost
+        // from then on every notification is absorbed and epoll never reports it — a lost
         // wake-up (seen as a rare lockstep hang under load). Draining here resets the state,
         // so the next notification makes a system call again; a notification absorbed just
         // before the reset left its event bit set, which this drain counts, and the caller
         // goes back to its queue instead of sleeping.
         let mut mask = 0u64;
         for (i, source) in sources.iter().enumerate() {
-            let drained = source
-                .listener()
-                .try_wait(|_| {})
-                .map_err(|e| BridgeError::ipc("take pending notifications", "", e))?;
-            if drained > 0 {
+            if drain(source.listener())? > 0 {
                 mask |= 1u64 << i.min(63);
             }
         }
         if mask != 0 {
             return Ok(WakeReason::Notified(mask));
         }
-        let mut guards: Vec<WaitSetGuard<'_, '_, ipc::Service>> = Vec::with_capacity(sources.len());
-        for s in sources {
-            let guard = self
-                .waitset
-                .attach_notification(s.listener())
-                .map_err(|e| BridgeError::ipc("attach listener to waitset", "", e))?;
-            guards.push(guard);
-        }
+        self.register(sources)?;
         let start = Instant::now();
+        let mut events = [MaybeUninit::<epoll::Event>::uninit(); 16];
         loop {
             let remaining = timeout.saturating_sub(start.elapsed());
-            let result = self
-                .waitset
-                .wait_and_process_once_with_timeout(
-                    |id| {
-                        for (i, (guard, source)) in guards.iter().zip(sources).enumerate() {
-                            if id.has_event_from(guard) {
-                                // Drain, else the WaitSet reports the listener again at once.
-                                let _ = source.listener().try_wait(|_| {});
+            let spec = rustix::time::Timespec {
+                tv_sec: remaining.as_secs().min(i64::MAX as u64) as i64,
+                tv_nsec: remaining.subsec_nanos() as _,
+            };
+            match epoll::wait(&self.epoll, &mut events[..], Some(&spec)) {
+                Ok((ready, _)) => {
+                    for ev in ready.iter() {
+                        let fd = ev.data.u64() as RawFd;
+                        for (i, source) in sources.iter().enumerate() {
+                            if listener_fd(source.listener()).as_raw_fd() == fd {
+                                drain(source.listener())?;
                                 mask |= 1u64 << i.min(63);
                             }
                         }
-                        CallbackProgression::Continue
-                    },
-                    remaining,
-                )
-                .map_err(|e| BridgeError::ipc("wait on waitset", "", e))?;
-            match result {
-                WaitSetRunResult::TerminationRequest => return Ok(WakeReason::Terminated),
-                // A signal interrupted the wait: go round again; if it was SIGINT/SIGTERM
-                // the WaitSet reports a termination request at once.
-                WaitSetRunResult::Interrupt if mask == 0 && !remaining.is_zero() => continue,
-                _ if mask != 0 => return Ok(WakeReason::Notified(mask)),
-                _ => return Ok(WakeReason::Timeout),
+                    }
+                }
+                // A signal interrupted the wait: if it was SIGINT/SIGTERM, say so.
+                Err(rustix::io::Errno::INTR) => {
+                    if self.termination_requested() {
+                        return Ok(WakeReason::Terminated);
+                    }
+                }
+                Err(e) => return Err(BridgeError::ipc("wait on listeners", "waiter", e)),
+            }
+            if mask != 0 {
+                return Ok(WakeReason::Notified(mask));
+            }
+            if start.elapsed() >= timeout {
+                return Ok(WakeReason::Timeout);
             }
         }
     }
+
+    fn termination_requested(&self) -> bool {
+        self.signals == Signals::Handle && SignalHandler::termination_requested()
+    }
+}
+
+/// Takes a listener's pending notifications; returns how many.
+fn drain(listener: &Listener<ipc::Service>) -> Result<u64, BridgeError> {
+    listener.try_wait(|_| {}).map_err(|e| BridgeError::ipc("take pending notifications", "", e))
 }
