@@ -6,7 +6,7 @@
 //! `timeseries.csv` has one row per 10 ms (every `plant_hz / 100`-th plant tick; every
 //! tick if the plant runs at ≤ 100 Hz); the metrics use every tick.
 
-use std::collections::BTreeMap;
+use std::collections::VecDeque;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -110,7 +110,11 @@ pub struct Metrics {
     pub timing: Option<serde_json::Value>,
 }
 
-#[derive(Default)]
+/// How many ticks the recorder holds while waiting for a tick's last sample (65.5 s at
+/// 1 kHz, about 80 MB).
+pub const MAX_PENDING_TICKS: u64 = 1 << 16;
+
+#[derive(Default, Clone, Copy)]
 struct Slot {
     truth: Option<Truth>,
     meas: Option<Measurement>,
@@ -126,7 +130,8 @@ pub struct Recorder {
     csv: BufWriter<File>,
     mcap: McapWriter<BufWriter<File>>,
     decimate: u64,
-    pending: BTreeMap<u64, Slot>,
+    /// The ticks from `next` on that are not complete yet: `pending[i]` is tick `next + i`.
+    pending: VecDeque<Slot>,
     commands: Vec<Command>,
     plans: Vec<Plan>,
     ticks: Vec<Tick>,
@@ -163,7 +168,7 @@ impl Recorder {
             csv,
             mcap,
             decimate,
-            pending: BTreeMap::new(),
+            pending: VecDeque::new(),
             commands: Vec::new(),
             plans: Vec::new(),
             ticks: Vec::new(),
@@ -172,22 +177,49 @@ impl Recorder {
         })
     }
 
+    /// The slot of the tick a sample stamped `t_ns` belongs to; `None` for a tick already
+    /// written (a repeated sample: its tick's row is out). Errors for a tick so far ahead of
+    /// the oldest incomplete one that holding every tick between would take more than
+    /// [`MAX_PENDING_TICKS`] slots (a bad stamp, or a stream that stopped long ago).
+    fn slot(&mut self, t_ns: u64) -> Result<Option<&mut Slot>> {
+        let k = tick_of(&self.scenario, t_ns);
+        let Some(i) = k.checked_sub(self.next) else { return Ok(None) };
+        if i >= MAX_PENDING_TICKS {
+            anyhow::bail!(
+                "a sample stamped tick {k} is {i} ticks ahead of tick {}, the oldest one still missing a \
+                 sample (at most {MAX_PENDING_TICKS} ticks are held)",
+                self.next
+            );
+        }
+        let i = i as usize;
+        if i >= self.pending.len() {
+            self.pending.resize_with(i + 1, Slot::default);
+        }
+        Ok(Some(&mut self.pending[i]))
+    }
+
     /// A plant truth sample.
     pub fn truth(&mut self, s: &Truth) -> Result<()> {
         self.mcap.write(TopicKind::Truth, s)?;
-        self.pending.entry(tick_of(&self.scenario, s.header.t_sim_ns)).or_default().truth = Some(*s);
+        if let Some(slot) = self.slot(s.header.t_sim_ns)? {
+            slot.truth = Some(*s);
+        }
         Ok(())
     }
     /// A measurement.
     pub fn measurement(&mut self, s: &Measurement) -> Result<()> {
         self.mcap.write(TopicKind::Measurement, s)?;
-        self.pending.entry(tick_of(&self.scenario, s.header.t_sim_ns)).or_default().meas = Some(*s);
+        if let Some(slot) = self.slot(s.header.t_sim_ns)? {
+            slot.meas = Some(*s);
+        }
         Ok(())
     }
     /// An estimate.
     pub fn estimate(&mut self, s: &Estimate) -> Result<()> {
         self.mcap.write(TopicKind::Estimate, s)?;
-        self.pending.entry(tick_of(&self.scenario, s.header.t_sim_ns)).or_default().est = Some(*s);
+        if let Some(slot) = self.slot(s.header.t_sim_ns)? {
+            slot.est = Some(*s);
+        }
         Ok(())
     }
     /// A command.
@@ -208,13 +240,8 @@ impl Recorder {
     pub fn flush(&mut self, upto: u64) -> Result<()> {
         while self.next <= upto {
             let k = self.next;
-            let complete =
-                self.pending.get(&k).is_some_and(|s| s.truth.is_some() && s.meas.is_some() && s.est.is_some());
-            if !complete {
-                break;
-            }
-            let slot = self.pending.remove(&k).unwrap_or_default();
-            let (Some(tr), Some(m), Some(e)) = (slot.truth, slot.meas, slot.est) else { break };
+            let Some(&Slot { truth: Some(tr), meas: Some(m), est: Some(e) }) = self.pending.front() else { break };
+            self.pending.pop_front();
             self.row(k, &tr, &m, &e)?;
             self.next += 1;
         }
@@ -237,7 +264,6 @@ impl Recorder {
         let cmd = Self::latest(&self.commands, t_ns, |c| c.header.t_sim_ns);
         let plan = Self::latest(&self.plans, t_ns, |p| p.header.t_sim_ns);
         let pos = [tr.state[0], tr.state[1]];
-        let (s, ct) = self.path.project(pos);
         let true_mode = self.scenario.true_mode(t).number();
         let failed: [bool; 4] =
             core::array::from_fn(|c| self.scenario.failures.iter().any(|f| f.cable.index() == c && f.at_s <= t));
@@ -255,6 +281,7 @@ impl Recorder {
         if !k.is_multiple_of(self.decimate) {
             return Ok(());
         }
+        let (s, ct) = self.path.project(pos);
         let mp = (e.most_probable as usize).clamp(1, 7) - 1;
         let (kappa, lambda) = plan.map_or((f64::NAN, f64::NAN), |p| (p.kappa[mp], p.lambda[mp]));
         let q = cmd.map_or([f64::NAN; 8], |c| c.q);
@@ -342,5 +369,58 @@ impl Recorder {
         self.mcap.finish().context("finish run.mcap")?;
         let report = crate::report::write_report(&self.dir).context("write report.html")?;
         Ok((metrics, report))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stages::tick_ns;
+
+    fn recorder(name: &str) -> (Scenario, Recorder, PathBuf) {
+        let s = crate::scenario::load(Path::new("scenarios/paper.toml"), &[]).expect("paper scenario");
+        let dir = std::env::temp_dir().join(format!("rcdpr-record-{name}-{}", std::process::id()));
+        let rec = Recorder::create(&s, &dir, &RunId::new("test").expect("run id")).expect("recorder");
+        (s, rec, dir)
+    }
+
+    fn stamped<T: rcdpr_bridge::Message>(s: &Scenario, k: u64) -> T {
+        let mut v = T::default();
+        v.header_mut().t_sim_ns = tick_ns(s, k);
+        v
+    }
+
+    #[test]
+    fn a_tick_is_written_once_all_three_streams_have_it() {
+        let (s, mut rec, dir) = recorder("join");
+        // Out of order across streams and ticks, as the recorder thread may see them.
+        rec.estimate(&stamped::<Estimate>(&s, 1)).unwrap();
+        rec.truth(&stamped::<Truth>(&s, 1)).unwrap();
+        rec.truth(&stamped::<Truth>(&s, 0)).unwrap();
+        rec.measurement(&stamped::<Measurement>(&s, 0)).unwrap();
+        rec.flush(u64::MAX).unwrap();
+        assert_eq!(rec.ticks_done(), 0, "tick 0 has no estimate yet");
+        rec.estimate(&stamped::<Estimate>(&s, 0)).unwrap();
+        rec.flush(u64::MAX).unwrap();
+        assert_eq!(rec.ticks_done(), 1, "tick 1 has no measurement yet");
+        rec.measurement(&stamped::<Measurement>(&s, 1)).unwrap();
+        // A repeat of a written tick is ignored.
+        rec.truth(&stamped::<Truth>(&s, 0)).unwrap();
+        rec.flush(0).unwrap();
+        assert_eq!(rec.ticks_done(), 1, "flush stops at the tick asked for");
+        rec.flush(1).unwrap();
+        assert_eq!(rec.ticks_done(), 2);
+        drop(rec);
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn a_sample_stamped_far_ahead_is_an_error_naming_its_tick() {
+        let (s, mut rec, dir) = recorder("ahead");
+        rec.truth(&stamped::<Truth>(&s, MAX_PENDING_TICKS - 1)).expect("within the window");
+        let err = rec.estimate(&stamped::<Estimate>(&s, MAX_PENDING_TICKS)).unwrap_err().to_string();
+        assert!(err.contains(&format!("tick {MAX_PENDING_TICKS}")) && err.contains("ticks ahead of tick 0"), "{err}");
+        drop(rec);
+        let _ = std::fs::remove_dir_all(dir);
     }
 }
