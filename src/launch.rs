@@ -318,7 +318,13 @@ impl Launch<'_> {
                 }
                 break Err(Failure { code: 1, error: e.into() });
             }
-            if self.recorder.as_ref().is_some_and(|h| h.is_finished()) {
+            // The recorder reports `Done` (or `Failed`) as its last act: join it then
+            // rather than a heartbeat later.
+            let recorder_ended = self
+                .monitor
+                .status(Role::Recorder)
+                .is_some_and(|st| matches!(st.run_state(), Some(RunState::Done | RunState::Failed)));
+            if self.recorder.as_ref().is_some_and(|h| recorder_ended || h.is_finished()) {
                 match self.recorder.take().map(|h| h.join()) {
                     Some(Ok(Ok(rec))) => break Ok(rec),
                     Some(Ok(Err(e))) => break Err(Failure { code: 1, error: e.context("the recorder failed") }),

@@ -1075,6 +1075,9 @@ impl Joiner {
     }
 }
 
+/// How often the lockstep recorder drains the streams (wall time).
+pub const LOCKSTEP_DRAIN: Duration = Duration::from_micros(500);
+
 /// Records run `run` into `out`: subscribes to every data service, reports `Ready`, feeds
 /// every sample to a [`Recorder`] until the plant, estimator and controller report `Done`,
 /// and returns it unfinished. Stops with an error when `stop` is set, on SIGINT/SIGTERM, or
@@ -1089,10 +1092,10 @@ impl Joiner {
 /// - rows are flushed only up to the newest command and plan stamp received, so every
 ///   command and plan stamped ≤ a row is known when it is written.
 ///
-/// In lockstep it wakes on commands and plans (and the stage roles' status) and drains
-/// every stream at each wake-up: about 20 plant ticks per command at the default rates,
-/// well inside the 256-sample buffers (and a full buffer only holds the plant back: the
-/// delivery is lossless). In realtime it wakes on every data service and, after a wake-up,
+/// In lockstep it drains every stream every [`LOCKSTEP_DRAIN`] of wall time (and when a
+/// stage role's status changes): 50 plant ticks and 2.5 commands at 100x real time, well
+/// inside the 256- and 16-sample buffers (and a full buffer only holds its publisher back:
+/// the delivery is lossless). A stage never wakes it. In realtime it wakes on every data service and, after a wake-up,
 /// lets 0.3 ms of samples accumulate before draining (one wake-up per batch, not per
 /// sample; the buffers hold 256 samples, more than 2 ms of a 1 kHz stream at 100x real
 /// time).
@@ -1193,18 +1196,19 @@ pub fn record_run(s: &Scenario, run: &RunId, out: &Path, stop: &AtomicBool) -> a
                 status.tick(0)?;
                 last_beat = Instant::now();
             }
-            // Lockstep: wake on commands (one per LQR tick; rows flush only up to the newest
-            // command anyway) and plans; the 1 kHz streams are drained on the way without
-            // waking us for each sample (their publishers then make no system call for us:
-            // a pending notification absorbs the next). Realtime: on every stream, then let
-            // a batch accumulate (see the docs above).
-            let sources: Vec<&dyn WakeSource> = {
-                let mut v: Vec<&dyn WakeSource> =
-                    if lockstep { vec![&cmd, &plan] } else { vec![&truth, &meas, &est, &cmd, &plan] };
+            // Lockstep: drain every LOCKSTEP_DRAIN of wall time, woken early only by the
+            // stage roles' status. No data stream wakes us, so no stage pays a system call
+            // (and, on another CPU, an inter-processor interrupt) per sample for us: our
+            // listeners stay notified and absorb every further notification. Realtime: wake
+            // on every stream, then let a batch accumulate (see the docs above).
+            let (sources, timeout): (Vec<&dyn WakeSource>, Duration) = if lockstep {
+                (monitor.sources(), LOCKSTEP_DRAIN)
+            } else {
+                let mut v: Vec<&dyn WakeSource> = vec![&truth, &meas, &est, &cmd, &plan];
                 v.extend(monitor.sources());
-                v
+                (v, HEARTBEAT)
             };
-            match wait(&waiter, &sources, HEARTBEAT)? {
+            match wait(&waiter, &sources, timeout)? {
                 WakeReason::Terminated => return Err(BridgeError::Terminated.into()),
                 WakeReason::Notified(_) if !lockstep => std::thread::sleep(Duration::from_micros(300)),
                 _ => {}
