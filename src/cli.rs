@@ -145,6 +145,10 @@ pub struct LaunchArgs {
     /// The run id (default: a fresh one; 1-64 characters from A-Z a-z 0-9 - _).
     #[arg(long)]
     pub run_id: Option<String>,
+    /// CPU placement: `auto` (lockstep: the stage roles share one CPU, the recorder gets
+    /// the others; realtime: none), `off`, or the CPU number for the stage roles.
+    #[arg(long, default_value = "auto")]
+    pub affinity: crate::launch::Affinity,
 }
 
 /// An error with the exit code it maps to.
@@ -221,6 +225,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 external_timeout: Duration::from_secs_f64(a.external_timeout_s.max(0.0)),
                 startup_timeout: Duration::from_secs(60),
                 max_silence: Duration::from_secs(30),
+                affinity: a.affinity,
             };
             let (m, report) = crate::launch::launch(&s, &opts)?;
             print_summary(&m);

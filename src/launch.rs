@@ -14,6 +14,16 @@
 //!    too), `Failed` statuses, silence, SIGINT/SIGTERM. On any failure: `Failed`, SIGTERM
 //!    to the children, SIGKILL after a grace period, reap, exit non-zero naming the role
 //!    and how it failed (exit code or signal).
+//!
+//! CPU placement (`--affinity`, [`Affinity`]): by default a lockstep run on a machine with
+//! two or more CPUs puts the three stage roles on one CPU and the recorder thread on the
+//! others. Lockstep is a chain — the estimate of a tick needs its measurement, the command
+//! that estimate, the next measurement that command — so the stages hardly ever run at the
+//! same time, and on one CPU each hand-over is a context switch instead of a cross-CPU
+//! wake-up (an inter-processor interrupt, costly in a VM), while the recorder, the one
+//! job that can run beside them, never takes their CPU. On the 2-core CI machine this cut
+//! the paper run's wall time by about a third (`README.md`, "Performance").
+//!
 //! 6. When the three stage roles report `Done` and the recorder has drained every stream:
 //!    `Done`, reap the children (they exit on seeing it), merge their timing files, write
 //!    the outputs (`Recorder::finish`), print the summary and the report path.
@@ -33,7 +43,7 @@ use rcdpr_bridge::{BridgeError, Handshake, Node, PeerMonitor, PeerState, Role, R
 use crate::cli::Failure;
 use crate::record::Metrics;
 use crate::roles::{self, EXIT_TERMINATED, HEARTBEAT, Recording, delivery_of};
-use crate::scenario::Scenario;
+use crate::scenario::{ClockKind, Scenario};
 
 /// The stage roles, in start order.
 pub const STAGES: [Role; 3] = [Role::Plant, Role::Estimator, Role::Controller];
@@ -57,6 +67,83 @@ pub struct LaunchOptions {
     pub startup_timeout: Duration,
     /// A role silent (no status) this long while running counts as hung.
     pub max_silence: Duration,
+    /// CPU placement of the children and the recorder thread.
+    pub affinity: Affinity,
+}
+
+/// Where the launcher runs its processes (`--affinity`; module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Affinity {
+    /// Lockstep with two or more CPUs allowed: the stage roles on one CPU, the recorder on
+    /// the others. The stage CPU is the last allowed one, stepping down by one for each
+    /// other run's live launcher, so concurrent launches spread out. Realtime: no pinning.
+    #[default]
+    Auto,
+    /// No pinning: the scheduler places everything.
+    Off,
+    /// The stage roles on this CPU, the recorder on the other allowed ones (both clocks).
+    Cpu(usize),
+}
+
+impl core::str::FromStr for Affinity {
+    type Err = String;
+    fn from_str(v: &str) -> Result<Self, String> {
+        match v {
+            "auto" => Ok(Affinity::Auto),
+            "off" => Ok(Affinity::Off),
+            n => n.parse().map(Affinity::Cpu).map_err(|_| format!("expected auto, off or a CPU number, got {n:?}")),
+        }
+    }
+}
+
+/// The CPUs of the stage roles and of the recorder thread.
+#[derive(Debug, Clone)]
+struct Placement {
+    stages: usize,
+    recorder: Vec<usize>,
+}
+
+impl Placement {
+    /// Resolves `affinity` for this run; `None` when nothing is pinned.
+    fn resolve(affinity: Affinity, s: &Scenario, node: &Node) -> Result<Option<Placement>, Failure> {
+        let allowed = rustix::thread::sched_getaffinity(None)
+            .map_err(|e| failure(1, format!("cannot read this process's CPU affinity: {e}")))?;
+        let allowed: Vec<usize> = (0..rustix::thread::CpuSet::MAX_CPU).filter(|&c| allowed.is_set(c)).collect();
+        let stages = match affinity {
+            Affinity::Off => return Ok(None),
+            Affinity::Auto if s.file.run.clock != ClockKind::Lockstep || allowed.len() < 2 => return Ok(None),
+            Affinity::Auto => {
+                let others =
+                    node.live_in_other_runs(Role::Launcher).map_err(|e| Failure { code: 1, error: e.into() })?;
+                allowed[allowed.len() - 1 - others % allowed.len()]
+            }
+            Affinity::Cpu(c) if allowed.contains(&c) => c,
+            Affinity::Cpu(c) => {
+                return Err(failure(
+                    2,
+                    format!("--affinity {c}: CPU {c} is not one this process may run on (allowed: {allowed:?})"),
+                ));
+            }
+        };
+        let mut recorder: Vec<usize> = allowed.iter().copied().filter(|&c| c != stages).collect();
+        if recorder.is_empty() {
+            recorder = allowed;
+        }
+        Ok(Some(Placement { stages, recorder }))
+    }
+
+    fn set(cpus: &[usize]) -> rustix::thread::CpuSet {
+        let mut set = rustix::thread::CpuSet::new();
+        cpus.iter().for_each(|&c| set.set(c));
+        set
+    }
+
+    fn json(p: &Option<Placement>) -> serde_json::Value {
+        match p {
+            Some(p) => serde_json::json!({ "stages": [p.stages], "recorder": p.recorder }),
+            None => serde_json::Value::Null,
+        }
+    }
 }
 
 /// One child process.
@@ -153,6 +240,7 @@ struct Launch<'a> {
     children: Vec<ChildProc>,
     recorder: Option<JoinHandle<anyhow::Result<Recording>>>,
     stop: Arc<AtomicBool>,
+    placement: Option<Placement>,
 }
 
 /// Why the launch failed: the message and the exit code.
@@ -383,16 +471,34 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
         Ok((waiter, monitor, hello, status))
     };
     let (waiter, monitor, hello, status) = setup().map_err(|e| Failure { code: 1, error: e })?;
+    let placement = Placement::resolve(opts.affinity, s, &node)?;
     let stop = Arc::new(AtomicBool::new(false));
     let recorder = {
         let (s, run, out, stop) = (s.clone(), opts.run.clone(), opts.out.clone(), stop.clone());
+        let recorder_cpus = placement.as_ref().map(|p| Placement::set(&p.recorder));
         std::thread::Builder::new()
             .name("recorder".into())
-            .spawn(move || roles::record_run(&s, &run, &out, &stop))
+            .spawn(move || {
+                if let Some(set) = &recorder_cpus {
+                    rustix::thread::sched_setaffinity(None, set)
+                        .map_err(|e| anyhow::anyhow!("cannot pin the recorder thread to its CPUs: {e}"))?;
+                }
+                roles::record_run(&s, &run, &out, &stop)
+            })
             .map_err(|e| failure(1, format!("cannot start the recorder thread: {e}")))?
     };
-    let mut l =
-        Launch { opts, node, waiter, hello, status, monitor, children: Vec::new(), recorder: Some(recorder), stop };
+    let mut l = Launch {
+        opts,
+        node,
+        waiter,
+        hello,
+        status,
+        monitor,
+        children: Vec::new(),
+        recorder: Some(recorder),
+        stop,
+        placement,
+    };
     let result = run_launch(&mut l, s, wall);
     if result.is_err() {
         l.teardown();
@@ -415,6 +521,23 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
             .stdout(Stdio::null())
             .spawn()
             .map_err(|e| failure(1, format!("cannot start the {role} ({}): {e}", exe.display())))?;
+        if let Some(p) = &l.placement {
+            // Set from here, at once: the child has created no thread yet, and the CPU of
+            // its first instructions does not matter. ESRCH: it has already exited, which
+            // the watch reports with its exit status.
+            match rustix::thread::sched_setaffinity(
+                Some(rustix::process::Pid::from_child(&child)),
+                &Placement::set(&[p.stages]),
+            ) {
+                Ok(()) | Err(rustix::io::Errno::SRCH) => {}
+                Err(e) => {
+                    return Err(failure(
+                        1,
+                        format!("cannot pin the {role} (pid {}) to CPU {}: {e}", child.id(), p.stages),
+                    ));
+                }
+            }
+        }
         l.children.push(ChildProc { role, child, exit: None });
     }
     l.startup()?;
@@ -444,7 +567,11 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
     if let Some(t) = timing.as_object_mut() {
         t.insert(
             "launcher".into(),
-            serde_json::json!({ "startup_s": startup_s, "run_wall_s": run_wall.as_secs_f64() }),
+            serde_json::json!({
+                "startup_s": startup_s,
+                "run_wall_s": run_wall.as_secs_f64(),
+                "affinity": Placement::json(&l.placement),
+            }),
         );
         for &r in &l.opts.external {
             if t.get(r.name()).is_some_and(|v| v.is_null()) {
@@ -457,4 +584,66 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
         .finish(run_wall.as_secs_f64(), Some(timing))
         .map_err(|e| Failure { code: 1, error: e.context("write the outputs") })?;
     Ok((metrics, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn allowed() -> Vec<usize> {
+        let set = rustix::thread::sched_getaffinity(None).expect("affinity");
+        (0..rustix::thread::CpuSet::MAX_CPU).filter(|&c| set.is_set(c)).collect()
+    }
+
+    fn node(name: &str) -> (Scenario, Node) {
+        let s = crate::scenario::load(std::path::Path::new("scenarios/paper.toml"), &[]).expect("paper scenario");
+        let run = RunId::new(&format!("affinity-{name}-{}", std::process::id())).expect("run id");
+        let node =
+            Node::with_signals(&run, Role::Launcher, delivery_of(&s), rcdpr_bridge::Signals::Default).expect("node");
+        (s, node)
+    }
+
+    #[test]
+    fn affinity_parses_auto_off_and_a_cpu_number() {
+        assert_eq!("auto".parse::<Affinity>(), Ok(Affinity::Auto));
+        assert_eq!("off".parse::<Affinity>(), Ok(Affinity::Off));
+        assert_eq!("3".parse::<Affinity>(), Ok(Affinity::Cpu(3)));
+        let e = "fast".parse::<Affinity>().unwrap_err();
+        assert!(e.contains("auto, off or a CPU number") && e.contains("\"fast\""), "{e}");
+    }
+
+    #[test]
+    fn a_cpu_this_process_may_not_use_is_refused_by_number() {
+        let (s, node) = node("bad");
+        let cpu = rustix::thread::CpuSet::MAX_CPU - 1;
+        assert!(!allowed().contains(&cpu));
+        let e = Placement::resolve(Affinity::Cpu(cpu), &s, &node).unwrap_err();
+        assert_eq!(e.code, 2);
+        let msg = e.error.to_string();
+        assert!(msg.contains(&format!("CPU {cpu} is not one this process may run on")), "{msg}");
+    }
+
+    #[test]
+    fn the_stages_get_one_cpu_and_the_recorder_the_others() {
+        let (s, node) = node("split");
+        let allowed = allowed();
+        assert_eq!(Placement::resolve(Affinity::Off, &s, &node).unwrap().map(|p| p.stages), None);
+        let p = Placement::resolve(Affinity::Cpu(allowed[0]), &s, &node).unwrap().expect("pinned");
+        assert_eq!(p.stages, allowed[0]);
+        if allowed.len() > 1 {
+            assert_eq!(p.recorder, allowed[1..].to_vec());
+        } else {
+            assert_eq!(p.recorder, allowed, "one CPU: the recorder shares it");
+        }
+        // Auto pins lockstep runs only, and only with a CPU to spare for the recorder.
+        let auto = Placement::resolve(Affinity::Auto, &s, &node).unwrap();
+        assert_eq!(auto.is_some(), allowed.len() > 1);
+        if let Some(p) = auto {
+            assert!(allowed.contains(&p.stages) && !p.recorder.contains(&p.stages));
+        }
+        let realtime =
+            crate::scenario::load(std::path::Path::new("scenarios/paper.toml"), &["run.clock=realtime".to_string()])
+                .expect("realtime scenario");
+        assert!(Placement::resolve(Affinity::Auto, &realtime, &node).unwrap().is_none());
+    }
 }

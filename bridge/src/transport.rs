@@ -156,6 +156,27 @@ impl Node {
         Ok(state)
     }
 
+    /// How many live nodes of `role` belong to runs other than ours (concurrent launches,
+    /// say, for [`Role::Launcher`]).
+    pub fn live_in_other_runs(&self, role: Role) -> Result<usize, BridgeError> {
+        let ours = names::node(&self.run, role);
+        let suffix = format!("/{}", role.name());
+        let mut n = 0;
+        iceoryx2::node::Node::<ipc::Service>::list(self.inner.config(), |node| {
+            if let NodeState::Alive(v) = &node
+                && let Some(d) = v.details()
+            {
+                let name = d.name().as_str();
+                if name.starts_with("rcdpr/") && name.ends_with(&suffix) && name != ours {
+                    n += 1;
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| BridgeError::ipc("list nodes", &ours, e))?;
+        Ok(n)
+    }
+
     /// Opens (or creates) the publish-subscribe service of `topic` with the contract's QoS;
     /// returns its full name, the QoS and the service.
     fn pubsub_service<T: Message>(&self, topic: Topic<T>) -> Result<(String, Qos, PubSubService<T>), BridgeError> {
