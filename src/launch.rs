@@ -547,22 +547,8 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
     let recording = l.watch(s)?;
     let run_wall = run_start.elapsed();
     l.status.set(RunState::Done, 0).map_err(|e| Failure { code: 1, error: e.into() })?;
-    // The children exit when they see `Done`; any that does not is killed.
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while Instant::now() < deadline && l.children.iter_mut().any(|c| c.poll().is_none()) {
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    l.reap(Duration::ZERO);
-    for c in &l.children {
-        if let Some(st) = c.exit
-            && !st.success()
-        {
-            return Err(failure(
-                1,
-                format!("the {} (pid {}) {} at the end of the run", c.role, c.pid(), describe_exit(st)),
-            ));
-        }
-    }
+    // The stage roles wrote their timing files before reporting `Done`, so the outputs can
+    // be written while the children exit (they do on seeing our `Done`).
     let mut timing = roles::merge_timing(&l.opts.out, &STAGES, recording.timing, &l.opts.run);
     if let Some(t) = timing.as_object_mut() {
         t.insert(
@@ -583,6 +569,23 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
         .recorder
         .finish(run_wall.as_secs_f64(), Some(timing))
         .map_err(|e| Failure { code: 1, error: e.context("write the outputs") })?;
+    // Any child that has not exited by now is killed; one that exited with an error still
+    // fails the launch (its outputs are written).
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline && l.children.iter_mut().any(|c| c.poll().is_none()) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    l.reap(Duration::ZERO);
+    for c in &l.children {
+        if let Some(st) = c.exit
+            && !st.success()
+        {
+            return Err(failure(
+                1,
+                format!("the {} (pid {}) {} at the end of the run", c.role, c.pid(), describe_exit(st)),
+            ));
+        }
+    }
     Ok((metrics, report))
 }
 
