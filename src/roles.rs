@@ -1075,8 +1075,9 @@ impl Joiner {
     }
 }
 
-/// How often the lockstep recorder drains the streams (wall time).
-pub const LOCKSTEP_DRAIN: Duration = Duration::from_micros(500);
+/// How often the lockstep recorder drains the streams (wall time; the waiter's timeouts
+/// have millisecond resolution).
+pub const LOCKSTEP_DRAIN: Duration = Duration::from_millis(1);
 
 /// Records run `run` into `out`: subscribes to every data service, reports `Ready`, feeds
 /// every sample to a [`Recorder`] until the plant, estimator and controller report `Done`,
@@ -1093,12 +1094,12 @@ pub const LOCKSTEP_DRAIN: Duration = Duration::from_micros(500);
 ///   command and plan stamped ≤ a row is known when it is written.
 ///
 /// In lockstep it drains every stream every [`LOCKSTEP_DRAIN`] of wall time (and when a
-/// stage role's status changes): 50 plant ticks and 2.5 commands at 100x real time, well
+/// stage role's status changes): 100 plant ticks and 5 commands at 100x real time, well
 /// inside the 256- and 16-sample buffers (and a full buffer only holds its publisher back:
-/// the delivery is lossless). A stage never wakes it. In realtime it wakes on every data service and, after a wake-up,
-/// lets 0.3 ms of samples accumulate before draining (one wake-up per batch, not per
-/// sample; the buffers hold 256 samples, more than 2 ms of a 1 kHz stream at 100x real
-/// time).
+/// the delivery is lossless). A stage never wakes it. In realtime it wakes on every data
+/// service and, after a wake-up, lets 0.3 ms of samples accumulate before draining (one
+/// wake-up per batch, not per sample; the buffers hold 256 samples, more than 2 ms of a
+/// 1 kHz stream at 100x real time).
 pub fn record_run(s: &Scenario, run: &RunId, out: &Path, stop: &AtomicBool) -> anyhow::Result<Recording> {
     let node = Node::new(run, Role::Recorder, delivery_of(s))?;
     let waiter = node.waiter()?;

@@ -586,7 +586,8 @@ impl Waiter {
 
     /// Sleeps until one of `sources` is notified, `timeout` passes, or a termination signal
     /// arrives. Pending notifications count: a sample published before the call wakes it at
-    /// once. With no sources it just sleeps for `timeout`.
+    /// once. With no sources it just sleeps for `timeout`. The timeout is rounded up to
+    /// whole milliseconds (`epoll_pwait`; `epoll_pwait2` needs Linux 5.11).
     pub fn wait(&self, sources: &[&dyn WakeSource], timeout: Duration) -> Result<WakeReason, BridgeError> {
         if self.termination_requested() {
             return Ok(WakeReason::Terminated);
