@@ -27,6 +27,10 @@ pub struct Polyline {
     points: Vec<[f64; 2]>,
     /// Arc length at each vertex.
     cumulative: Vec<f64>,
+    /// Each segment's midpoint and half length: every point of segment `i` lies within
+    /// `half[i]` of `mid[i]`, which bounds its distance from below (see [`Polyline::project`]).
+    mid: Vec<[f64; 2]>,
+    half: Vec<f64>,
 }
 
 impl Polyline {
@@ -37,7 +41,9 @@ impl Polyline {
             let d = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
             cumulative.push(cumulative.last().copied().unwrap_or(0.0) + d);
         }
-        Self { points: points.to_vec(), cumulative }
+        let mid = points.windows(2).map(|w| [0.5 * (w[0][0] + w[1][0]), 0.5 * (w[0][1] + w[1][1])]).collect();
+        let half = cumulative.windows(2).map(|c| 0.5 * (c[1] - c[0])).collect();
+        Self { points: points.to_vec(), cumulative, mid, half }
     }
 
     /// Total length, m.
@@ -52,19 +58,44 @@ impl Polyline {
 
     /// Nearest point: `(arc length s, distance)`.
     pub fn project(&self, p: [f64; 2]) -> (f64, f64) {
-        let mut best = (0.0, f64::INFINITY);
-        for (i, w) in self.points.windows(2).enumerate() {
-            let (a, b) = (w[0], w[1]);
-            let d = [b[0] - a[0], b[1] - a[1]];
-            let len2 = d[0] * d[0] + d[1] * d[1];
-            let u = (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
-            let c = [a[0] + u * d[0], a[1] + u * d[1]];
-            let dist = (p[0] - c[0]).hypot(p[1] - c[1]);
+        let (s, d, _) = self.project_from(p, 0);
+        (s, d)
+    }
+
+    /// [`Polyline::project`], starting the search at segment `hint` (e.g. the previous
+    /// tick's, the third value returned), which makes it cheap without changing the
+    /// answer. The answer is that of scanning every segment in order and keeping the first
+    /// strictly nearer one; a segment is skipped only when its distance is certainly larger
+    /// than one already found (`|p − mid| − half` bounds it from below; the margin covers
+    /// rounding), and such a segment could not be that answer.
+    pub fn project_from(&self, p: [f64; 2], hint: usize) -> (f64, f64, usize) {
+        let n = self.mid.len();
+        let mut bound = if hint < n { self.segment(hint, p).1 } else { f64::INFINITY };
+        let mut best = (0.0, f64::INFINITY, 0);
+        for i in 0..n {
+            let (m, h) = (self.mid[i], self.half[i]);
+            let dm2 = (p[0] - m[0]) * (p[0] - m[0]) + (p[1] - m[1]) * (p[1] - m[1]);
+            let reach = bound + h;
+            if dm2 > reach * reach * (1.0 + 1e-9) {
+                continue;
+            }
+            let (s, dist) = self.segment(i, p);
             if dist < best.1 {
-                best = (self.cumulative[i] + u * len2.sqrt(), dist);
+                best = (s, dist, i);
+                bound = bound.min(dist);
             }
         }
         best
+    }
+
+    /// Nearest point of segment `i`: `(arc length s, distance)`.
+    fn segment(&self, i: usize, p: [f64; 2]) -> (f64, f64) {
+        let (a, b) = (self.points[i], self.points[i + 1]);
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let len2 = d[0] * d[0] + d[1] * d[1];
+        let u = (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
+        let c = [a[0] + u * d[0], a[1] + u * d[1]];
+        (self.cumulative[i] + u * len2.sqrt(), (p[0] - c[0]).hypot(p[1] - c[1]))
     }
 }
 
@@ -166,7 +197,15 @@ pub fn moving_average(x: &[f64], dt: f64, window: f64) -> Vec<f64> {
 /// Judge a run. `ticks` are uniformly spaced at `dt`.
 pub fn judge(ticks: &[Tick], dt: f64, path: &Polyline, onsets: &[Onset], v_ref: f64, threshold: f64) -> Judgement {
     let n = ticks.len();
-    let proj: Vec<(f64, f64)> = ticks.iter().map(|k| path.project(k.pos)).collect();
+    let mut hint = 0;
+    let proj: Vec<(f64, f64)> = ticks
+        .iter()
+        .map(|k| {
+            let (s, d, seg) = path.project_from(k.pos, hint);
+            hint = seg;
+            (s, d)
+        })
+        .collect();
     let ct: Vec<f64> = proj.iter().map(|p| p.1).collect();
     let s: Vec<f64> = proj.iter().map(|p| p.0).collect();
     let ct_smooth = moving_average(&ct, dt, 1.0);
@@ -314,6 +353,71 @@ mod tests {
 
     fn base(t: f64, x: f64, y: f64) -> Tick {
         Tick { t, pos: [x, y], est: [x, y], most_probable: 1, true_mode: 1, tension: [1.0; 4], ..Default::default() }
+    }
+
+    /// The projection as it was before the search was pruned: every segment, in order.
+    fn project_every_segment(path: &Polyline, p: [f64; 2]) -> (f64, f64) {
+        let mut best = (0.0, f64::INFINITY);
+        for (i, w) in path.points().windows(2).enumerate() {
+            let (a, b) = (w[0], w[1]);
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let len2 = d[0] * d[0] + d[1] * d[1];
+            let u = (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
+            let c = [a[0] + u * d[0], a[1] + u * d[1]];
+            let dist = (p[0] - c[0]).hypot(p[1] - c[1]);
+            if dist < best.1 {
+                best = (path.cumulative[i] + u * len2.sqrt(), dist);
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn pruned_projection_gives_the_full_scan_bit_for_bit() {
+        // SplitMix64: deterministic, good enough to scatter test points.
+        let mut state = 7u64;
+        let mut uniform = |lo: f64, hi: f64| {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            lo + (hi - lo) * ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // A sine like the paper's, a zig-zag folding back on itself, and random walks.
+        let sine: Vec<[f64; 2]> =
+            (0..=36).map(|i| [0.25 + 0.01 * i as f64, 0.43 + 0.1 * (i as f64 / 36.0 * 6.283).sin()]).collect();
+        let zigzag: Vec<[f64; 2]> = (0..40).map(|i| [0.3 + 0.2 * (i % 2) as f64, 0.4 + 0.001 * i as f64]).collect();
+        let mut paths = vec![sine, zigzag];
+        for _ in 0..20 {
+            let mut p = vec![[0.4, 0.4]];
+            for _ in 0..30 {
+                let l = *p.last().unwrap();
+                p.push([l[0] + uniform(-0.05, 0.05), l[1] + uniform(-0.05, 0.05)]);
+            }
+            paths.push(p);
+        }
+        for pts in &paths {
+            let path = Polyline::new(pts);
+            let n = pts.len() - 1;
+            let mut hint = 0;
+            for k in 0..2000 {
+                // Points near the path (as a robot's), far away, and on vertices (ties).
+                let q = match k % 4 {
+                    0 => pts[k % pts.len()],
+                    1 => [uniform(-1.0, 2.0), uniform(-1.0, 2.0)],
+                    _ => {
+                        let v = pts[(uniform(0.0, pts.len() as f64) as usize).min(pts.len() - 1)];
+                        [v[0] + uniform(-0.003, 0.003), v[1] + uniform(-0.003, 0.003)]
+                    }
+                };
+                let (s0, d0) = project_every_segment(&path, q);
+                for h in [hint, 0, n - 1, n + 5] {
+                    let (s, d, seg) = path.project_from(q, h);
+                    assert_eq!((s.to_bits(), d.to_bits()), (s0.to_bits(), d0.to_bits()), "point {q:?}, hint {h}");
+                    hint = seg;
+                }
+            }
+        }
     }
 
     #[test]
