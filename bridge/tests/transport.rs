@@ -1,6 +1,7 @@
 //! In-process transport tests: two nodes of one run exchange samples through iceoryx2;
 //! stamps, sequence numbers, `latest_at_or_before`, lockstep waiting, timeouts, run
-//! isolation, lossless delivery, the hello handshake and its version check, status watching.
+//! isolation, lossless delivery, the hello handshake and its version check, status watching, and
+//! the waiter's persistent epoll registrations (stale and reused listeners).
 
 use core::time::Duration;
 
@@ -123,6 +124,75 @@ fn waiter_reports_which_source_fired() {
     assert_eq!(waiter.wait(&[&t_sub, &m_sub], Duration::from_secs(5)).unwrap(), WakeReason::Notified(0b10));
     // The notification was drained: no spurious wake-up.
     assert_eq!(waiter.wait(&[&t_sub, &m_sub], Duration::from_millis(20)).unwrap(), WakeReason::Timeout);
+}
+
+/// CPU time of the calling thread.
+fn thread_cpu() -> Duration {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+}
+
+/// Sends one measurement on `run` from a thread of its own after `delay`, so that it lands
+/// while the caller is blocked in a wait (one sent before the wait is taken by the waiter's
+/// drain before it blocks, which would not exercise the blocking path).
+fn send_later(run: &RunId, delay: Duration, x: f64) -> std::thread::JoinHandle<()> {
+    let run = run.clone();
+    std::thread::spawn(move || {
+        let node = Node::new(&run, Role::Controller, Delivery::LatestWins).unwrap();
+        let mut p = node.publisher(services::MEASUREMENT).unwrap();
+        p.update_connections().unwrap();
+        std::thread::sleep(delay);
+        p.send(0, measurement(x)).unwrap();
+        // Keep the publisher until the sample has been taken (dropping it early is fine for
+        // iceoryx2, but the test should not depend on that).
+        std::thread::sleep(Duration::from_millis(50));
+    })
+}
+
+#[test]
+fn a_listener_registered_earlier_but_not_waited_on_does_not_end_a_wait() {
+    let run = run("stale");
+    let a = Node::new(&run, Role::Plant, Delivery::LatestWins).unwrap();
+    let b = Node::new(&run, Role::Recorder, Delivery::LatestWins).unwrap();
+    let mut m_pub = a.publisher(services::MEASUREMENT).unwrap();
+    let mut t_pub = a.publisher(services::TRUTH).unwrap();
+    let m_sub = b.subscriber(services::MEASUREMENT, 8).unwrap();
+    let t_sub = b.subscriber(services::TRUTH, 8).unwrap();
+    let waiter = b.waiter().unwrap();
+    // Both listeners registered with the waiter's epoll instance.
+    assert_eq!(waiter.wait(&[&t_sub, &m_sub], Duration::from_millis(5)).unwrap(), WakeReason::Timeout);
+    // Notifications on the measurement listener, which this wait does not ask for and does
+    // not drain: the wait on truth must neither return for them nor spin on them (a
+    // level-triggered registration would report them again and again: the thread would
+    // burn the whole 100 ms; asleep it uses next to nothing).
+    for i in 0..3 {
+        m_pub.send(i * MS, measurement(i as f64)).unwrap();
+    }
+    let cpu = thread_cpu();
+    assert_eq!(waiter.wait(&[&t_sub], Duration::from_millis(100)).unwrap(), WakeReason::Timeout);
+    let used = thread_cpu() - cpu;
+    assert!(used < Duration::from_millis(30), "the wait spun: {used:?} of CPU in a 100 ms wait");
+    t_pub.send(0, rcdpr_bridge::Truth::default()).unwrap();
+    assert_eq!(waiter.wait(&[&t_sub], Duration::from_secs(5)).unwrap(), WakeReason::Notified(0b1));
+    // The measurement notifications are still there for whoever waits on them.
+    assert_eq!(waiter.wait(&[&m_sub], Duration::from_secs(5)).unwrap(), WakeReason::Notified(0b1));
+}
+
+#[test]
+fn a_new_listener_on_a_reused_descriptor_is_waited_on() {
+    let run = run("reuse");
+    let b = Node::new(&run, Role::Recorder, Delivery::LatestWins).unwrap();
+    let waiter = b.waiter().unwrap();
+    // Subscribe, wait (registering the listener), close; again and again, so that later
+    // listeners get the descriptor numbers of closed ones (closing one also removed it from
+    // epoll). Each must still wake a blocked wait.
+    for i in 0..6u64 {
+        let m_sub = b.subscriber(services::MEASUREMENT, 8).unwrap();
+        assert_eq!(waiter.wait(&[&m_sub], Duration::from_millis(2)).unwrap(), WakeReason::Timeout, "round {i}");
+        let sender = send_later(&run, Duration::from_millis(20), i as f64);
+        assert_eq!(waiter.wait(&[&m_sub], Duration::from_secs(5)).unwrap(), WakeReason::Notified(0b1), "round {i}");
+        sender.join().unwrap();
+    }
 }
 
 #[test]
