@@ -384,8 +384,9 @@ mod tests {
             lo + (hi - lo) * ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
         };
         // A sine like the paper's, a zig-zag folding back on itself, and random walks.
-        let sine: Vec<[f64; 2]> =
-            (0..=36).map(|i| [0.25 + 0.01 * i as f64, 0.43 + 0.1 * (i as f64 / 36.0 * 6.283).sin()]).collect();
+        let sine: Vec<[f64; 2]> = (0..=36)
+            .map(|i| [0.25 + 0.01 * i as f64, 0.43 + 0.1 * (i as f64 / 36.0 * std::f64::consts::TAU).sin()])
+            .collect();
         let zigzag: Vec<[f64; 2]> = (0..40).map(|i| [0.3 + 0.2 * (i % 2) as f64, 0.4 + 0.001 * i as f64]).collect();
         let mut paths = vec![sine, zigzag];
         for _ in 0..20 {
