@@ -164,10 +164,12 @@ fn lockstep_launch_is_byte_identical_to_simulate_and_to_its_rerun() {
     let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
     let (reference, sim_metrics) = simulated(1);
     let mut csvs = Vec::new();
-    for i in 0..2 {
+    // The rerun leaves CPU placement to the scheduler: placement must not change a bit.
+    let cpus = rustix::thread::sched_getaffinity(None).map_or(1, |set| set.count());
+    for (i, extra) in [&[][..], &["--affinity", "off"][..]].into_iter().enumerate() {
         let dir = scratch(&format!("lockstep-{i}"));
         let id = run_id(&format!("lockstep-{i}"));
-        let o = ok(run(&launch_args(&dir, &id, &[]), &[]));
+        let o = ok(run(&launch_args(&dir, &id, extra), &[]));
         assert!(o.stdout.contains(&format!("run id: {id}")), "the run id is printed: {}", o.describe());
         assert!(o.stdout.contains("report: "), "the report path is printed: {}", o.describe());
         for f in ["metrics.json", "timeseries.csv", "run.mcap", "scenario.toml"] {
@@ -187,13 +189,21 @@ fn lockstep_launch_is_byte_identical_to_simulate_and_to_its_rerun() {
             let (busy, step) = (t[role]["busy_s"].as_f64(), t[role]["step_s"].as_f64());
             assert!(step.is_some_and(|s| s > 0.0) && step <= busy, "{role}: step_s within busy_s: {t}");
         }
+        let placement = &t["launcher"]["affinity"];
+        if i == 0 && cpus > 1 {
+            let stages = placement["stages"].as_array().expect("stages pinned by default");
+            let recorder = placement["recorder"].as_array().expect("recorder CPUs");
+            assert!(stages.len() == 1 && !recorder.is_empty() && !recorder.contains(&stages[0]), "{placement}");
+        } else {
+            assert!(placement.is_null(), "not pinned: {placement}");
+        }
         assert_eq!(t["recorder"]["filled_truth_ticks"], 0, "lossless: nothing to fill in");
         assert_eq!(t["recorder"]["filled_estimate_ticks"], 0);
         assert_eq!(t["recorder"]["seq_gaps"], 0);
         csvs.push(read(&dir, "timeseries.csv"));
     }
     assert_same_csv(&reference, &csvs[0], "launch vs simulate");
-    assert_same_csv(&csvs[0], &csvs[1], "launch vs its rerun");
+    assert_same_csv(&csvs[0], &csvs[1], "launch vs its rerun (unpinned)");
 }
 
 #[test]
