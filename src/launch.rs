@@ -14,6 +14,10 @@
 //!    too), `Failed` statuses, silence, SIGINT/SIGTERM. On any failure: `Failed`, SIGTERM
 //!    to the children, SIGKILL after a grace period, reap, exit non-zero naming the role
 //!    and how it failed (exit code or signal).
+//! 6. When the three stage roles report `Done` and the recorder has drained every stream:
+//!    `Done`, merge the roles' timing files, write the outputs (`Recorder::finish`) while
+//!    the children exit (they do on seeing `Done`), reap them, print the summary and the
+//!    report path.
 //!
 //! CPU placement (`--affinity`, [`Affinity`]): by default a lockstep run on a machine with
 //! two or more CPUs puts the three stage roles on one CPU and the recorder thread on the
@@ -22,11 +26,7 @@
 //! same time, and on one CPU each hand-over is a context switch instead of a cross-CPU
 //! wake-up (an inter-processor interrupt, costly in a VM), while the recorder, the one
 //! job that can run beside them, never takes their CPU. On the 2-core CI machine this cut
-//! the paper run's wall time by about a third (`README.md`, "Performance").
-//!
-//! 6. When the three stage roles report `Done` and the recorder has drained every stream:
-//!    `Done`, reap the children (they exit on seeing it), merge their timing files, write
-//!    the outputs (`Recorder::finish`), print the summary and the report path.
+//! the paper run's wall time by about 40 % (`README.md`, "Performance").
 
 use std::os::unix::process::ExitStatusExt;
 use std::path::PathBuf;
@@ -407,7 +407,10 @@ impl Launch<'_> {
                 break Err(Failure { code: 1, error: e.into() });
             }
             // The recorder reports `Done` (or `Failed`) as its last act: join it then
-            // rather than a heartbeat later.
+            // rather than a heartbeat later. (A second recorder of the run, `rcdpr
+            // recorder`, reports under the same role, but only `Done` gets here — `Failed`
+            // ends the watch above — and it is `Done` only once every stage is, when ours
+            // is finishing too.)
             let recorder_ended = self
                 .monitor
                 .status(Role::Recorder)
