@@ -277,7 +277,8 @@ impl Launch<'_> {
             if let Some(s) = self.monitor.status(role).copied()
                 && s.run_state() == Some(RunState::Failed)
             {
-                // Give the process a moment to exit, to report how.
+                // Give the process a moment to exit, to report how; our recorder thread,
+                // to return its error (what failed, not just that it did).
                 let deadline = Instant::now() + Duration::from_secs(2);
                 while Instant::now() < deadline {
                     if let Some(c) = self.child_of(role)
@@ -285,7 +286,11 @@ impl Launch<'_> {
                     {
                         return Err(self.child_failed(role, st));
                     }
-                    if self.child_of(role).is_none() {
+                    if role == Role::Recorder {
+                        if self.recorder.as_ref().is_some_and(|h| h.is_finished()) {
+                            return Err(self.recorder_failed());
+                        }
+                    } else if self.child_of(role).is_none() {
                         break;
                     }
                     std::thread::sleep(Duration::from_millis(20));

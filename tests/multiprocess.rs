@@ -317,6 +317,14 @@ fn a_failing_role_stops_the_launch_and_is_named_with_how_it_failed() {
     assert!(!o.status.success(), "{}", o.describe());
     assert!(o.stderr.contains("the plant (pid"), "names the role: {}", o.describe());
     assert!(o.stderr.contains("exited with exit code 1"), "says how: {}", o.describe());
+    // The recorder cannot write its outputs: the launcher says what went wrong, not only
+    // that the recorder reported failure.
+    let dir = scratch("fault-recorder");
+    std::fs::create_dir_all(dir.join("timeseries.csv")).unwrap();
+    let o = run(&launch_args(&dir, &run_id("fault-recorder"), &[]), &[]);
+    assert!(!o.status.success(), "{}", o.describe());
+    assert!(o.stderr.contains("the recorder failed"), "names the recorder: {}", o.describe());
+    assert!(o.stderr.contains("timeseries.csv: Is a directory"), "says why: {}", o.describe());
 }
 
 #[test]
