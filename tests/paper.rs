@@ -8,6 +8,11 @@
 //!   requirements of issue 5, and update the pins here in the same commit.
 //! - `noise_off_paper_run_meets_the_requirements` checks issue 5's requirements for the
 //!   paper path and failures without noise (`model.noise_scale = 0`).
+//! - `table1_noise_requirements_seeds_1_to_10` checks issue 5's Table-1-noise requirements
+//!   (and the §6.3 ratio against `paper-ff-only.toml`) for the shipped seed and seeds 1–10,
+//!   printing every value against its bound. They are not all met yet (issue 5's closing
+//!   notes give the figures and why), so it is ignored by default; the sweep is
+//!   `cargo test --release --test paper -- --ignored --nocapture`.
 
 use std::path::PathBuf;
 
@@ -15,9 +20,13 @@ use rcdpr::scenario;
 use sha2::{Digest, Sha256};
 
 fn run(overrides: &[&str], tag: &str) -> (rcdpr::record::Metrics, PathBuf) {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper.toml");
+    run_file("paper", overrides, tag)
+}
+
+fn run_file(scenario: &str, overrides: &[&str], tag: &str) -> (rcdpr::record::Metrics, PathBuf) {
+    let path = format!("{}/scenarios/{scenario}.toml", env!("CARGO_MANIFEST_DIR"));
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let s = scenario::load(std::path::Path::new(path), &overrides).expect("paper scenario");
+    let s = scenario::load(std::path::Path::new(&path), &overrides).expect("paper scenario");
     let out = std::env::temp_dir().join(format!("rcdpr-paper-{tag}-{}", std::process::id()));
     let (m, report) = rcdpr::simulate::simulate(&s, &out).expect("simulate");
     assert!(report.exists());
@@ -33,26 +42,26 @@ fn golden_paper_run() {
     let (m, out) = run(&[], "golden");
     let j = &m.judgement;
     close("wrong_mode_fraction", j.wrong_mode_fraction, 0.0);
-    close("cross_track_rms_m", j.cross_track_rms_m, 0.001794588717414056);
-    close("cross_track_max_m", j.cross_track_max_m, 0.00670575821161358);
-    close("cross_track_smoothed_max_m", j.cross_track_smoothed_max_m, 0.0048610575767686634);
-    close("speed_rms_error_mps", j.speed_rms_error_mps, 0.0031831407416137818);
-    close("min_tension_healthy_n", j.min_tension_healthy_n, 0.4441091326617474);
-    close("estimation_rms_m", j.estimation_rms_m, 0.0006382615184669753);
-    assert_eq!(j.completion_time_s, Some(133.5));
+    close("cross_track_rms_m", j.cross_track_rms_m, 0.001380228132415671);
+    close("cross_track_max_m", j.cross_track_max_m, 0.005744395845388396);
+    close("cross_track_smoothed_max_m", j.cross_track_smoothed_max_m, 0.003937713048815672);
+    close("speed_rms_error_mps", j.speed_rms_error_mps, 0.0024330942940247254);
+    close("min_tension_healthy_n", j.min_tension_healthy_n, 0.5086458227212041);
+    close("estimation_rms_m", j.estimation_rms_m, 0.0006368993072858383);
+    assert_eq!(j.completion_time_s, Some(120.5));
     let a = &j.failures[0];
-    close("A detected_at_s", a.detected_at_s.unwrap(), 40.08);
+    close("A detected_at_s", a.detected_at_s.unwrap(), 40.079);
     close("A recovery_time_s", a.recovery_time_s.unwrap(), 6.756999999999998);
-    close("A rejoin_offset_m", a.rejoin_offset_m.unwrap(), 0.011824011128735351);
-    close("A post_failure_max", a.post_failure_max_cross_track_m, 0.025836432658353628);
+    close("A rejoin_offset_m", a.rejoin_offset_m.unwrap(), 0.015230889979253343);
+    close("A post_failure_max", a.post_failure_max_cross_track_m, 0.04887065945763111);
     let c = &j.failures[1];
-    close("C detected_at_s", c.detected_at_s.unwrap(), 80.078);
-    close("C recovery_time_s", c.recovery_time_s.unwrap(), 20.393);
-    close("C rejoin_offset_m", c.rejoin_offset_m.unwrap(), 0.059276774164708335);
-    close("C post_failure_max", c.post_failure_max_cross_track_m, 0.23137062470174177);
+    close("C detected_at_s", c.detected_at_s.unwrap(), 80.148);
+    close("C recovery_time_s", c.recovery_time_s.unwrap(), 20.367999999999995);
+    close("C rejoin_offset_m", c.rejoin_offset_m.unwrap(), 0.0805004205093528);
+    close("C post_failure_max", c.post_failure_max_cross_track_m, 0.23509808354115355);
     let csv = std::fs::read(out.join("timeseries.csv")).unwrap();
     let digest: String = Sha256::digest(&csv).iter().map(|b| format!("{b:02x}")).collect();
-    assert_eq!(digest, "35836957f24aa01ea00692cccf11a4f8e04864ee1070c5281d7973be0336cc27", "timeseries.csv digest");
+    assert_eq!(digest, "8c9596631a91b0da7eaf9cd2488b91e5cd61796607906922d9ae002b4718e616", "timeseries.csv digest");
     // `rcdpr report <dir>` rebuilds the report from the files alone.
     let report = out.join("report.html");
     let first = std::fs::read(&report).unwrap();
@@ -84,4 +93,107 @@ fn noise_off_paper_run_meets_the_requirements() {
     assert!(j.min_tension_healthy_n >= 0.4, "min tension {}", j.min_tension_healthy_n);
     assert!(j.path_completed, "path not completed");
     let _ = std::fs::remove_dir_all(out);
+}
+
+/// One requirement of issue 5 checked on one run: what, the value, and whether it holds.
+struct Check {
+    what: String,
+    value: String,
+    ok: bool,
+}
+
+/// Issue 5's Table-1-noise requirements on one seed's runs with the LQR and with
+/// feedforward alone (§6.3).
+fn table1_checks(m: &rcdpr::record::Metrics, ff: &rcdpr::record::Metrics, spacing: f64) -> Vec<Check> {
+    let j = &m.judgement;
+    let mut c = Vec::new();
+    let mut push = |what: String, value: String, ok: bool| c.push(Check { what, value, ok });
+    let opt = |v: Option<f64>, scale: f64| v.map_or("never".to_string(), |v| format!("{:.3}", v * scale));
+    for (f, f_ff) in j.failures.iter().zip(&ff.judgement.failures) {
+        let cable = &f.cable;
+        push(
+            format!("{cable} detection ≤ 0.3 s"),
+            opt(f.detection_delay_s, 1.0),
+            f.detection_delay_s.is_some_and(|d| d <= 0.3),
+        );
+        push(
+            format!("{cable} recovery ≤ 10 s"),
+            opt(f.recovery_time_s, 1.0),
+            f.recovery_time_s.is_some_and(|r| r <= 10.0),
+        );
+        push(
+            format!("{cable} rejoin ≤ {:.0} mm", 2e3 * spacing),
+            opt(f.rejoin_offset_m, 1e3),
+            f.rejoin_offset_m.is_some_and(|o| o <= 2.0 * spacing),
+        );
+        let ratio = f_ff.post_failure_max_cross_track_m / f.post_failure_max_cross_track_m;
+        push(format!("{cable} FF-only / LQR post-failure max ≥ 2"), format!("{ratio:.2}"), ratio >= 2.0);
+    }
+    push("wrong mode ≤ 1 %".into(), format!("{:.3}", 100.0 * j.wrong_mode_fraction), j.wrong_mode_fraction <= 0.01);
+    push("cross-track rms ≤ 2 mm".into(), format!("{:.3}", 1e3 * j.cross_track_rms_m), j.cross_track_rms_m <= 0.002);
+    push(
+        "cross-track smoothed max ≤ 2 mm".into(),
+        format!("{:.3}", 1e3 * j.cross_track_smoothed_max_m),
+        j.cross_track_smoothed_max_m <= 0.002,
+    );
+    push(
+        "speed error rms ≤ 1 mm/s".into(),
+        format!("{:.3}", 1e3 * j.speed_rms_error_mps),
+        j.speed_rms_error_mps <= 0.001,
+    );
+    push(
+        "min healthy tension ≥ 0.4 N".into(),
+        format!("{:.3}", j.min_tension_healthy_n),
+        j.min_tension_healthy_n >= 0.4,
+    );
+    push("estimation rms ≤ 1.5 mm".into(), format!("{:.3}", 1e3 * j.estimation_rms_m), j.estimation_rms_m <= 0.0015);
+    push("path completed".into(), j.path_completed.to_string(), j.path_completed);
+    c
+}
+
+#[test]
+#[ignore = "issue 5: not every Table-1-noise requirement is met yet; run with --ignored --nocapture for the table"]
+fn table1_noise_requirements_seeds_1_to_10() {
+    let spacing = 0.01;
+    let seeds: Vec<u64> = (1..=10).collect();
+    let runs: Vec<(u64, Vec<Check>)> = std::thread::scope(|scope| {
+        let jobs: Vec<_> = seeds
+            .chunks(seeds.len().div_ceil(2))
+            .map(|chunk| {
+                scope.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|&seed| {
+                            let set = format!("run.seed={seed}");
+                            let (m, out) = run(&[&set], &format!("seed{seed}"));
+                            let (ff, out_ff) = run_file("paper-ff-only", &[&set], &format!("ff-seed{seed}"));
+                            let _ = std::fs::remove_dir_all(out);
+                            let _ = std::fs::remove_dir_all(out_ff);
+                            (seed, table1_checks(&m, &ff, spacing))
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        jobs.into_iter().flat_map(|j| j.join().expect("sweep thread")).collect()
+    });
+    let names: Vec<&str> = runs[0].1.iter().map(|c| c.what.as_str()).collect();
+    print!("{:<40}", "requirement (value per seed, * = not met)");
+    for (seed, _) in &runs {
+        print!("{:>9}", format!("seed {seed}"));
+    }
+    println!("{:>8}", "met");
+    let mut unmet = 0;
+    for (i, name) in names.iter().enumerate() {
+        print!("{name:<40}");
+        let mut met = 0;
+        for (_, checks) in &runs {
+            let c = &checks[i];
+            print!("{:>9}", format!("{}{}", c.value, if c.ok { " " } else { "*" }));
+            met += usize::from(c.ok);
+        }
+        println!("{:>8}", format!("{met}/{}", runs.len()));
+        unmet += runs.len() - met;
+    }
+    assert_eq!(unmet, 0, "{unmet} requirement checks not met (table above)");
 }

@@ -19,13 +19,20 @@ pub struct LqrWeights {
     pub q_diag: [f64; 6],
     /// The common diagonal entry of `R`.
     pub r: f64,
+    /// Weight on each component of `z = ∫ (p̂ − p_ref) dt`, the integral of the position
+    /// error (m²·s² → in units of (m·s)⁻²); 0 = no integral action (eq. 26 as printed).
+    /// With a weight the LQR is designed on the state augmented by `z` (LQI, ours), so a
+    /// slow disturbance (friction, a model error, the low-frequency part of the process
+    /// noise) is cancelled instead of leaving a position offset.
+    #[serde(default)]
+    pub q_integral: f64,
 }
 
 impl Default for LqrWeights {
     /// The four- and three-cable tuning (ours; the paper gives no numbers): see
     /// [`LqrWeightSet::default`].
     fn default() -> Self {
-        Self { q_diag: [10.0, 10.0, 1.0, 1000.0, 1000.0, 5.0], r: 1e4 }
+        Self { q_diag: [10.0, 10.0, 1.0, 1000.0, 1000.0, 5.0], r: 1e4, q_integral: 0.0 }
     }
 }
 
@@ -36,6 +43,7 @@ impl LqrWeights {
             ParamError::non_negative(errs, prefix, &format!("q_diag[{i}]"), *v);
         }
         ParamError::positive(errs, prefix, "r", self.r);
+        ParamError::non_negative(errs, prefix, "q_integral", self.q_integral);
     }
 }
 
@@ -49,6 +57,16 @@ impl LqrWeights {
 /// millimetres of winch per 20 mm/s of velocity, far below what the 10 ms winch lag the
 /// LQR ignores could destabilise. With two cables `R = 2000 I`: the slow sideways mode
 /// (2.8 rad/s, moved by the sliders) goes from ζ 0.35 to ≈ 0.8.
+///
+/// Integral action (ours) with four and three cables, `q_integral = 10⁶`: under Table-1
+/// noise the position error is mostly slow wander the cables' own stiffness cannot hold
+/// (the 1-s smoothed cross-track maximum of the four-cable stretch reached 3.6 mm, seeds
+/// 1–3); fed back, its integral cut that to 1.75–1.9 mm and the speed error there from
+/// 1.8–1.9 to 1.5 mm/s. Larger position weights in `Q` did as much with perfect state
+/// knowledge but passed the estimation noise on (and stronger loops — lower `R` — were
+/// worse, ζ of the slow modes aside). With two cables there is none: 10³–10⁵ did not lower
+/// the two-cable stretch's error (its stiffness across the cable line is the sliders',
+/// at 50 mm/s) and lengthened the recovery after the second failure.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LqrWeightSet {
@@ -63,8 +81,8 @@ pub struct LqrWeightSet {
 impl Default for LqrWeightSet {
     fn default() -> Self {
         Self {
-            four_cables: LqrWeights::default(),
-            three_cables: LqrWeights::default(),
+            four_cables: LqrWeights { q_integral: 1e6, ..LqrWeights::default() },
+            three_cables: LqrWeights { q_integral: 1e6, ..LqrWeights::default() },
             two_cables: LqrWeights { r: 2000.0, ..LqrWeights::default() },
         }
     }
@@ -124,6 +142,21 @@ impl JointLimitsConfig {
     }
 }
 
+/// About what each mode's LQR acts between two feedforward ticks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reference {
+    /// Eq. (27) as printed: `q0_n − K_n (x̂ − x0_n)` about the latest operating point, a
+    /// rest point (zero velocity), held until the next tick.
+    Hold,
+    /// Ramp from the previous operating point to the latest over one feedforward period,
+    /// with the ramp's velocity (ours, the default). About a rest point the LQR damps the
+    /// 5 mm/s the path asks for as if it were an error: with stronger gains the robot fell
+    /// more than the lead the carrot allows behind its target and slowed to 2.5–3 mm/s
+    /// (perfect state knowledge, `R = 100`); on the ramp it keeps 5 mm/s.
+    Ramp,
+}
+
 /// The controller's settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -140,8 +173,14 @@ pub struct ControllerConfig {
     /// key: `[rates] ff_hz` sets it.
     #[serde(skip)]
     pub ff_period_s: f64,
+    /// About what each mode's LQR acts between feedforward ticks (see [`Reference`]).
+    pub reference: Reference,
     /// LQR weights per motion model.
     pub weights: LqrWeightSet,
+    /// A mode's position-error integral (weights with `q_integral > 0`) is held at zero
+    /// while its position error exceeds this, m (ours: 5 mm; during a recovery the
+    /// feedforward, not the integral, brings the robot back).
+    pub integral_reset_m: f64,
     /// Joint limits of the mixed command.
     pub limits: JointLimitsConfig,
     /// The feedforward bank (§5.1–5.3), `[controller.feedforward]`.
@@ -154,7 +193,9 @@ impl Default for ControllerConfig {
             lqr: true,
             lqr_period_s: 0.02,
             ff_period_s: 0.5,
+            reference: Reference::Ramp,
             weights: LqrWeightSet::default(),
+            integral_reset_m: 0.005,
             limits: JointLimitsConfig::default(),
             feedforward: FeedforwardConfig::default(),
         }
@@ -174,6 +215,7 @@ impl ControllerConfig {
             ));
         }
         self.weights.validate(&join(prefix, "weights"), errs);
+        ParamError::positive(errs, prefix, "integral_reset_m", self.integral_reset_m);
         self.limits.validate(&join(prefix, "limits"), errs);
         self.feedforward.validate(&join(prefix, "feedforward"), errs);
     }

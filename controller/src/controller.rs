@@ -8,8 +8,13 @@
 //!   and recomputes its gain if the point moved. An invalid feedforward target or a failed
 //!   design keeps that mode's previous gain; the report says which.
 //! - [`Controller::command`] (every [`Controller::lqr_period`], 50 Hz): each mode's
-//!   `q_n = q0_n − K_n (x̂ − x0_n)` (eq. 27), mixed `q = Σ w_n q_n` with the IMM weights and
-//!   clamped to the joint limits.
+//!   `q_n = q_ref,n − K_n (x̂ − x_ref,n) − K_i,n z_n` (eq. 27 with two additions of ours),
+//!   mixed `q = Σ w_n q_n` with the IMM weights and clamped to the joint limits. The
+//!   reference `(x_ref,n, q_ref,n)` ramps from the mode's previous operating point to its
+//!   latest over one feedforward period, with the ramp's velocity
+//!   ([`crate::config::Reference::Ramp`]; `Hold` is eq. 27's `(x0_n, q0_n)`), and `z_n` is
+//!   the integral of the position error where the weights ask for one
+//!   ([`crate::LqrWeights::q_integral`]).
 //!
 //! With `lqr = false` (§6.3) there is no feedback: `q_n = q0_n`, and the caller plans at
 //! the LQR rate (`ff_period()` then equals `lqr_period()`).
@@ -21,7 +26,7 @@
 
 use rcdpr_plant::{Joints, Mode, N_MODES, ParamError, Robot};
 
-use crate::config::ControllerConfig;
+use crate::config::{ControllerConfig, Reference};
 use crate::feedforward::{FeedforwardBank, ModeTarget};
 use crate::lqr::{GainUpdate, LqrBank, LqrError};
 use crate::mixing::{JointLimits, MixError, mix, normalise_weights};
@@ -85,6 +90,10 @@ pub struct Controller {
     lqr: LqrBank,
     plan: PlanReport,
     last: CommandReport,
+    /// Each mode's operating point before the last plan, and the time of that plan: the
+    /// start of the reference ramp ([`crate::config::Reference::Ramp`]).
+    ramp_from: [([f64; 6], Joints); N_MODES],
+    planned_at: f64,
 }
 
 impl Controller {
@@ -124,7 +133,8 @@ impl Controller {
             feedback: false,
             mix_error: None,
         };
-        let mut c = Self { cfg, limits, ff, lqr, plan: PlanReport::default(), last };
+        let ramp_from = ff.targets().map(|t| (t.x0, t.q0));
+        let mut c = Self { cfg, limits, ff, lqr, plan: PlanReport::default(), last, ramp_from, planned_at: 0.0 };
         c.refresh_lqr(0.0);
         Ok(c)
     }
@@ -148,6 +158,8 @@ impl Controller {
             return &self.plan;
         }
         let dt = self.ff_period();
+        self.ramp_from = self.ff.targets().map(|t| (t.x0, t.q0));
+        self.planned_at = t;
         self.ff.set_applied_sliders(&self.last.command.ls);
         self.ff.tick(t, dt, x_hat);
         self.refresh_lqr(t);
@@ -187,8 +199,13 @@ impl Controller {
             }
         };
         let feedback = self.cfg.lqr && x_hat.iter().all(|v| v.is_finite());
-        let lqr_cmds = if feedback { self.lqr.commands(x_hat) } else { [None; N_MODES] };
         let targets = self.ff.targets();
+        let lqr_cmds = if feedback {
+            let refs = self.references(t);
+            self.lqr.tick(x_hat, &refs, self.cfg.integral_reset_m)
+        } else {
+            [None; N_MODES]
+        };
         // A mode whose LQR has no operating point yet (its targets were all invalid) runs
         // on its feedforward alone.
         let mode_commands: [Joints; N_MODES] = core::array::from_fn(|n| lqr_cmds[n].unwrap_or(targets[n].q0));
@@ -201,6 +218,29 @@ impl Controller {
         };
         self.last = CommandReport { t, weights: w, mode_commands, command, feedback, mix_error };
         command
+    }
+
+    /// Each mode's reference at time `t` on the ramp from its previous operating point to
+    /// its current one over one feedforward period: pose and joints interpolated, the
+    /// velocity that of the ramp (zero once it has ended).
+    pub fn references(&self, t: f64) -> [([f64; 6], Joints); N_MODES] {
+        let targets = self.ff.targets();
+        if self.cfg.reference == Reference::Hold {
+            return core::array::from_fn(|n| (targets[n].x0, targets[n].q0));
+        }
+        let period = self.ff_period();
+        let s = ((t - self.planned_at) / period).clamp(0.0, 1.0);
+        core::array::from_fn(|n| {
+            let (x_a, q_a) = &self.ramp_from[n];
+            let (x_b, q_b) = (&targets[n].x0, &targets[n].q0);
+            let mut x = [0.0; 6];
+            for i in 0..3 {
+                x[i] = x_a[i] + s * (x_b[i] - x_a[i]);
+                x[i + 3] = if s < 1.0 { (x_b[i] - x_a[i]) / period } else { 0.0 };
+            }
+            let (a, b) = (q_a.to_array(), q_b.to_array());
+            (x, Joints::from_array(&core::array::from_fn(|i| a[i] + s * (b[i] - a[i]))))
+        })
     }
 
     /// The configuration.

@@ -165,12 +165,19 @@ pub struct FeedforwardConfig {
     /// Where each tick's slider step starts (see [`SliderOrigin`]).
     pub slider_origin: SliderOrigin,
     /// A 3/4-cable target whose wrench quality κ at the mode's sliders is below this is
-    /// moved to the nearest point where it is not (ours: 0.1, i.e. the largest tension at
-    /// most ≈ 3 τ_min). Only ever binds while the sliders are still travelling after a
-    /// failure. Tuned on the paper scenario: with 0.1 the first target after cable A
-    /// snaps asks for 7 N in B and D, which turns the end-effector until C goes slack, and
-    /// the IMM briefly takes the motion for mode 6.
+    /// moved to the nearest point where it is not (ours: 0.4). Only ever binds while the
+    /// sliders are still travelling after a failure. Tuned on the paper scenario: with 0.1
+    /// the first target after cable A snaps asks for 7 N in B and D, which turns the
+    /// end-effector until C goes slack, and the IMM briefly takes the motion for mode 6;
+    /// 0.3 was enough with the weaker LQR of earlier versions; with the integral action
+    /// and the tension margin C still went slack after A in 1 of seeds 1–10 (detection
+    /// 0.38 s), at 0.4 in none (0.18 s at most).
     pub feasible_kappa_min: f64,
+    /// With three or four cables eq. (21) is solved with `τ ≥ τ_min + tension_margin_n`,
+    /// N (ours: 0.1). The LQR's corrections swing the tensions by about ±0.1–0.2 N under
+    /// Table-1 noise; planning exactly at `τ_min` let healthy cables dip to 0.34 N (seeds
+    /// 1–10 with the integral action), with the margin the lowest is 0.47 N.
+    pub tension_margin_n: f64,
 }
 
 /// Where a mode's slider step of eq. (20) starts.
@@ -212,7 +219,8 @@ impl Default for FeedforwardConfig {
             carrot_anchor: CarrotAnchor::PreviousTarget,
             max_lead_m: 0.01,
             slider_origin: SliderOrigin::Applied,
-            feasible_kappa_min: 0.3,
+            feasible_kappa_min: 0.4,
+            tension_margin_n: 0.1,
         }
     }
 }
@@ -244,6 +252,7 @@ impl FeedforwardConfig {
         ParamError::positive(errs, prefix, "max_lead_m", self.max_lead_m);
         ParamError::positive(errs, prefix, "two_cable_tension_n", self.two_cable_tension_n);
         ParamError::in_range(errs, prefix, "feasible_kappa_min", self.feasible_kappa_min, 0.0, 1.0);
+        ParamError::non_negative(errs, prefix, "tension_margin_n", self.tension_margin_n);
     }
 
     fn fk_options(&self) -> FkOptions {
@@ -515,7 +524,7 @@ fn settle(
     let mut prev: Option<(Vector3<f64>, Vector3<f64>)> = None;
     for _ in 0..cfg.consistency_max_iterations.max(1) {
         let pose_cmd = [p_star[0] + offset[0], p_star[1] + offset[1], phi_k];
-        let tau = tension_distribution(g, &pose_cmd, ls0, cables, cfg.tension_min_n)?.tau;
+        let tau = tension_distribution(g, &pose_cmd, ls0, cables, cfg.tension_min_n + cfg.tension_margin_n)?.tau;
         let lp = cable_geometry(g, &pose_cmd, ls0).lp;
         let lc_set = winches(cfg, k0, &lp, &tau);
         let lc = core::array::from_fn(|i| if cables.contains_index(i) { lc_set[i] } else { lc_keep[i] });

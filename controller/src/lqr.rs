@@ -7,6 +7,11 @@
 //! ([`crate::riccati`]); the *discrete* gain `K = (R + BᵀXB)⁻¹BᵀXA`; and the command
 //! `q_n = q0_n − K_n (x̂ − x0_n)` (eq. 27).
 //!
+//! With `q_integral > 0` in the mode's weights (ours) the design is an LQI: the state is
+//! augmented by `z = ∫ (p̂ − p_ref) dt` (`z_{k+1} = z_k + T e_k`), the DARE is solved on
+//! the eight states, and the command gains `− K_i z`. [`Lqr::tick`] keeps `z`, held at zero
+//! while the position error exceeds the reset distance.
+//!
 //! Inputs (§5.4): with four or three cables only the winches of the healthy cables
 //! (`l_c`); with two cables the sliders of the healthy cables too, to damp motion across
 //! the cable line. The gain is stored as an 8×6 matrix over the whole joint vector
@@ -132,14 +137,29 @@ pub struct LqrDesign {
     pub a: StateMatrix,
     /// Discrete `B_d` over all eight joints (the design uses only [`LqrInputs`]).
     pub b: InputMatrix,
-    /// The DARE solution `X`.
+    /// The DARE solution `X` (with integral action: its block over `δx`).
     pub x: StateMatrix,
-    /// The gain over all eight joints, zero rows for unused ones: `δq = −K δx`.
+    /// The gain over all eight joints, zero rows for unused ones: `δq = −K δx − K_i z`.
     pub k: GainMatrix,
+    /// The gain on the position-error integral `z` (zero without integral action).
+    pub k_i: IntegralGain,
     /// Doublings the Riccati solve took.
     pub iterations: usize,
-    /// `ρ(A_d − B_d K)` (< 1).
+    /// `ρ(A_d − B_d K)` (< 1), of the augmented loop with integral action.
     pub spectral_radius: f64,
+}
+
+/// `8 × 2` gain on the position-error integral `z` (zero without integral action).
+pub type IntegralGain = SMatrix<f64, 8, 2>;
+
+/// The solved design: `X` over `δx`, the gains on `δx` and on `z`, the doublings taken
+/// and the closed-loop spectral radius.
+struct Solved {
+    x: StateMatrix,
+    k: GainMatrix,
+    k_i: IntegralGain,
+    iterations: usize,
+    rho: f64,
 }
 
 fn design_m<const M: usize>(
@@ -147,17 +167,53 @@ fn design_m<const M: usize>(
     b_full: &InputMatrix,
     cols: &[usize],
     w: &LqrWeights,
-) -> Result<(StateMatrix, GainMatrix, usize), RiccatiError> {
+    period: f64,
+) -> Result<Solved, RiccatiError> {
     let b = SMatrix::<f64, 6, M>::from_fn(|r, c| b_full[(r, cols[c])]);
     let q = StateMatrix::from_diagonal(&SVector::<f64, 6>::from(w.q_diag));
     let r = SMatrix::<f64, M, M>::identity() * w.r;
-    let sol = solve_dare(a, &b, &q, &r, &SdaOptions::default())?;
-    let k = discrete_gain(a, &b, &r, &sol.x)?;
-    let mut k_full = GainMatrix::zeros();
-    for (c, &j) in cols.iter().enumerate() {
-        k_full.row_mut(j).copy_from(&k.row(c));
+    let scatter = |k: &SMatrix<f64, M, 6>, k_i: Option<&SMatrix<f64, M, 2>>| {
+        let mut k_full = GainMatrix::zeros();
+        let mut ki_full = IntegralGain::zeros();
+        for (c, &j) in cols.iter().enumerate() {
+            k_full.row_mut(j).copy_from(&k.row(c));
+            if let Some(k_i) = k_i {
+                ki_full.row_mut(j).copy_from(&k_i.row(c));
+            }
+        }
+        (k_full, ki_full)
+    };
+    if w.q_integral == 0.0 {
+        let sol = solve_dare(a, &b, &q, &r, &SdaOptions::default())?;
+        let k = discrete_gain(a, &b, &r, &sol.x)?;
+        let (k_full, ki_full) = scatter(&k, None);
+        let rho = spectral_radius(&(a - b * k));
+        return Ok(Solved { x: sol.x, k: k_full, k_i: ki_full, iterations: sol.iterations, rho });
     }
-    Ok((sol.x, k_full, sol.iterations))
+    // LQI: z_{k+1} = z_k + T (p_k − p_ref), p = the first two states.
+    let mut a8 = SMatrix::<f64, 8, 8>::identity();
+    a8.fixed_view_mut::<6, 6>(0, 0).copy_from(a);
+    a8[(6, 0)] = period;
+    a8[(7, 1)] = period;
+    let mut b8 = SMatrix::<f64, 8, M>::zeros();
+    b8.fixed_view_mut::<6, M>(0, 0).copy_from(&b);
+    let mut q8 = SMatrix::<f64, 8, 8>::zeros();
+    q8.fixed_view_mut::<6, 6>(0, 0).copy_from(&q);
+    q8[(6, 6)] = w.q_integral;
+    q8[(7, 7)] = w.q_integral;
+    let sol = solve_dare(&a8, &b8, &q8, &r, &SdaOptions::default())?;
+    let k8 = discrete_gain(&a8, &b8, &r, &sol.x)?;
+    let k: SMatrix<f64, M, 6> = k8.fixed_view::<M, 6>(0, 0).into_owned();
+    let k_i: SMatrix<f64, M, 2> = k8.fixed_view::<M, 2>(0, 6).into_owned();
+    let (k_full, ki_full) = scatter(&k, Some(&k_i));
+    let rho = spectral_radius(&(a8 - b8 * k8));
+    Ok(Solved {
+        x: sol.x.fixed_view::<6, 6>(0, 0).into_owned(),
+        k: k_full,
+        k_i: ki_full,
+        iterations: sol.iterations,
+        rho,
+    })
 }
 
 /// Check an operating point before linearising about it.
@@ -195,19 +251,18 @@ pub fn design(
     let inputs = LqrInputs::of(mode);
     let cols = inputs.columns();
     let res = match cols.len() {
-        2 => design_m::<2>(&a, &b, cols, weights),
-        3 => design_m::<3>(&a, &b, cols, weights),
-        4 => design_m::<4>(&a, &b, cols, weights),
+        2 => design_m::<2>(&a, &b, cols, weights, period),
+        3 => design_m::<3>(&a, &b, cols, weights, period),
+        4 => design_m::<4>(&a, &b, cols, weights, period),
         // Modes have 2..=4 healthy cables; two-cable modes use 2 sliders + 2 winches.
         _ => unreachable!("a working mode has 3 or 4 LQR inputs"),
     };
-    let (x, k, iterations) = res.map_err(|source| LqrError::Riccati { mode: n, source })?;
-    let rho = spectral_radius(&(a - b * k));
+    let Solved { x, k, k_i, iterations, rho } = res.map_err(|source| LqrError::Riccati { mode: n, source })?;
     // NaN-safe: a non-finite radius is rejected too.
     if rho.is_nan() || rho >= 1.0 {
         return Err(LqrError::Unstable { mode: n, rho });
     }
-    Ok(LqrDesign { a, b, x, k, iterations, spectral_radius: rho })
+    Ok(LqrDesign { a, b, x, k, k_i, iterations, spectral_radius: rho })
 }
 
 /// What one operating-point update did.
@@ -226,6 +281,9 @@ pub struct Lqr {
     x0: [f64; 6],
     q0: Joints,
     k: GainMatrix,
+    k_i: IntegralGain,
+    /// `z = ∫ (p̂ − p_ref) dt`, m·s (stays zero without integral action).
+    z: [f64; 2],
     design: Option<LqrDesign>,
     has_target: bool,
     designs: u64,
@@ -240,6 +298,8 @@ impl Lqr {
             x0: [0.0; 6],
             q0: Joints { ls: [0.0; 4], lc: [0.0; 4] },
             k: GainMatrix::zeros(),
+            k_i: IntegralGain::zeros(),
+            z: [0.0; 2],
             design: None,
             has_target: false,
             designs: 0,
@@ -279,6 +339,7 @@ impl Lqr {
         match design(robot, self.mode, x0, q0, weights, period) {
             Ok(d) => {
                 self.k = d.k;
+                self.k_i = d.k_i;
                 self.design = Some(d);
                 self.designs += 1;
                 self.last_error = None;
@@ -301,13 +362,48 @@ impl Lqr {
     /// `q_n = q0_n − K_n (x̂ − x0_n)` (eq. 27). Before any operating point is set this is
     /// `None`.
     pub fn command(&self, x_hat: &[f64; 6]) -> Option<Joints> {
+        self.command_about(x_hat, &self.x0, &self.q0)
+    }
+
+    /// `q_ref − K_n (x̂ − x_ref) − K_i,n z`: the gains of the current operating point
+    /// applied about a reference `(x_ref, q_ref)` near it (the controller's ramp between
+    /// feedforward targets), with the integral `z` as it stands. `None` before any
+    /// operating point is set.
+    pub fn command_about(&self, x_hat: &[f64; 6], x_ref: &[f64; 6], q_ref: &Joints) -> Option<Joints> {
         if !self.has_target {
             return None;
         }
-        let dx = SVector::<f64, 6>::from_fn(|i, _| x_hat[i] - self.x0[i]);
-        let dq = self.k * dx;
-        let q0 = self.q0.to_array();
+        let dx = SVector::<f64, 6>::from_fn(|i, _| x_hat[i] - x_ref[i]);
+        let dq = self.k * dx + self.k_i * SVector::<f64, 2>::from(self.z);
+        let q0 = q_ref.to_array();
         Some(Joints::from_array(&core::array::from_fn(|i| q0[i] - dq[i])))
+    }
+
+    /// One LQR tick about `(x_ref, q_ref)`: the command with the integral as it stands
+    /// (see [`Lqr::command_about`]), then `z ← z + period (p̂ − p_ref)`. While the position
+    /// error exceeds `reset_m` (a recovery, or a mode far from where the robot is) the
+    /// integral is held at zero, so it never winds up.
+    pub fn tick(
+        &mut self,
+        x_hat: &[f64; 6],
+        x_ref: &[f64; 6],
+        q_ref: &Joints,
+        period: f64,
+        reset_m: f64,
+    ) -> Option<Joints> {
+        let q = self.command_about(x_hat, x_ref, q_ref);
+        let e = [x_hat[0] - x_ref[0], x_hat[1] - x_ref[1]];
+        if self.design.is_some_and(|d| d.k_i != IntegralGain::zeros()) && e[0].hypot(e[1]) <= reset_m {
+            self.z = [self.z[0] + period * e[0], self.z[1] + period * e[1]];
+        } else {
+            self.z = [0.0; 2];
+        }
+        q
+    }
+
+    /// The position-error integral `z`, m·s.
+    pub fn integral(&self) -> [f64; 2] {
+        self.z
     }
 
     /// The mode.
@@ -366,6 +462,17 @@ impl LqrBank {
     /// Every mode's command `q_n` (eq. 27); `None` for a mode without an operating point.
     pub fn commands(&self, x_hat: &[f64; 6]) -> [Option<Joints>; N_MODES] {
         core::array::from_fn(|n| self.lqrs[n].command(x_hat))
+    }
+
+    /// One tick of every mode's LQR about its own reference (see [`Lqr::tick`]).
+    pub fn tick(
+        &mut self,
+        x_hat: &[f64; 6],
+        refs: &[([f64; 6], Joints); N_MODES],
+        reset_m: f64,
+    ) -> [Option<Joints>; N_MODES] {
+        let period = self.period;
+        core::array::from_fn(|n| self.lqrs[n].tick(x_hat, &refs[n].0, &refs[n].1, period, reset_m))
     }
 
     /// One mode's LQR.

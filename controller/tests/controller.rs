@@ -3,7 +3,7 @@
 //! LQR (§6.3), path following, gain caching across plans, and damping after a failure.
 
 use rcdpr_controller::mixing::{JointLimits, MixError, mix, normalise_weights};
-use rcdpr_controller::{Controller, ControllerConfig, ControllerError, Path, initial_configuration};
+use rcdpr_controller::{Controller, ControllerConfig, ControllerError, Path, Reference, initial_configuration};
 use rcdpr_plant::{Cable, Failure, Joints, Mode, N_MODES, Plant, PlantParams, PlantState, Robot};
 
 fn joints(v: f64) -> Joints {
@@ -104,8 +104,11 @@ fn config_defaults_validate_and_bad_values_are_named() {
 
 /// A straight 4 cm path through the centre and the controller at rest at its start.
 fn setup(lqr: bool) -> (Controller, Plant, [f64; 3]) {
+    setup_with(ControllerConfig { lqr, ..ControllerConfig::default() })
+}
+
+fn setup_with(cfg: ControllerConfig) -> (Controller, Plant, [f64; 3]) {
     let robot = Robot::default();
-    let cfg = ControllerConfig { lqr, ..ControllerConfig::default() };
     let path = Path::from_polyline(&[[0.43, 0.43], [0.47, 0.43]], 0.01).expect("path");
     let (pose, q) = initial_configuration(&robot, &cfg.feedforward, path.start()).expect("initial configuration");
     let ctl = Controller::new(robot.clone(), cfg, path, 0.005, &pose, &q).expect("controller");
@@ -132,10 +135,13 @@ fn new_rejects_bad_inputs() {
 
 #[test]
 fn at_the_operating_point_the_command_is_the_feedforward() {
-    let (mut ctl, _, _) = setup(true);
+    let (ctl, _, _) = setup(true);
     assert_eq!(ctl.ff_period(), 0.5);
     assert_eq!(ctl.lqr_period(), 0.02);
     for mode in Mode::ALL {
+        // A fresh controller per mode: each command also integrates every other mode's
+        // position error (x0_1 − x0_n), which would offset the next mode's command.
+        let (mut ctl, _, _) = setup(true);
         let t = ctl.targets()[mode.index()];
         assert!(t.valid, "mode {} target invalid", mode.number());
         assert!(ctl.lqr_bank().lqr(mode).design().is_some(), "mode {} has no gain", mode.number());
@@ -143,7 +149,9 @@ fn at_the_operating_point_the_command_is_the_feedforward() {
         let q = ctl.command(0.0, &t.x0, &one_hot(mode.index()));
         assert_eq!(q, ctl.limits().clamp(&t.q0), "mode {}", mode.number());
     }
-    // Off the operating point the LQR corrects: q = q0 − K (x̂ − x0).
+    // Off the operating point the LQR corrects: q = q0 − K (x̂ − x0) (the integral starts
+    // at zero and enters from the next tick).
+    let (mut ctl, _, _) = setup(true);
     let t1 = ctl.targets()[0];
     let mut x = t1.x0;
     x[3] += 0.01;
@@ -164,6 +172,52 @@ fn at_the_operating_point_the_command_is_the_feedforward() {
     assert!(!ctl.last_command().feedback);
     assert_eq!(q, ctl.limits().clamp(&t1.q0));
     assert!(ctl.plan(0.5, &[f64::NAN; 6]).estimate_rejected);
+}
+
+/// Between two plans each mode's LQR acts about a ramp from its previous operating point
+/// to the new one ([`Reference::Ramp`]): at the plan the previous point with the ramp's
+/// velocity, one feedforward period later the new point at rest. `Hold` is eq. 27's
+/// latest point throughout.
+#[test]
+fn the_reference_ramps_between_feedforward_targets() {
+    let (mut ctl, mut plant, _) = setup(true);
+    let before = ctl.targets().map(|t| (t.x0, t.q0));
+    // Advance the plant and plan again at 0.5 s, so the targets move along the path.
+    let mut t = 0.0;
+    while t < 0.5 - 1e-9 {
+        let x = plant.state().x;
+        let q = ctl.command(t, &x, &one_hot(0));
+        for _ in 0..20 {
+            plant.step(t, 1e-3, &q);
+            t += 1e-3;
+        }
+    }
+    ctl.plan(0.5, &plant.state().x);
+    let after = ctl.targets().map(|t| (t.x0, t.q0));
+    let n = 0;
+    let moved = after[n].0[0] - before[n].0[0];
+    assert!(moved.abs() > 1e-3, "the mode-1 target did not move: {moved}");
+    let at = |s: f64| ctl.references(0.5 + s * 0.5)[n];
+    let (x_start, q_start) = at(0.0);
+    let (x_mid, q_mid) = at(0.5);
+    let (x_end, q_end) = at(1.0);
+    for i in 0..3 {
+        assert!((x_start[i] - before[n].0[i]).abs() < 1e-15);
+        assert!((x_mid[i] - 0.5 * (before[n].0[i] + after[n].0[i])).abs() < 1e-15);
+        assert_eq!(x_end[i], after[n].0[i]);
+        let v = (after[n].0[i] - before[n].0[i]) / 0.5;
+        assert!((x_start[i + 3] - v).abs() < 1e-12 && (x_mid[i + 3] - v).abs() < 1e-12);
+        assert_eq!(x_end[i + 3], 0.0);
+    }
+    assert_eq!(q_start, before[n].1);
+    assert_eq!(q_end, after[n].1);
+    let (qb, qa, qm) = (before[n].1.to_array(), after[n].1.to_array(), q_mid.to_array());
+    assert!((0..8).all(|j| (qm[j] - 0.5 * (qb[j] + qa[j])).abs() < 1e-15));
+    // Hold: the latest operating point at rest, whenever.
+    let (hold, _, _) = setup_with(ControllerConfig { reference: Reference::Hold, ..ControllerConfig::default() });
+    let r = hold.references(0.25)[n];
+    assert_eq!(r.0, hold.targets()[n].x0);
+    assert_eq!(r.1, hold.targets()[n].q0);
 }
 
 #[test]

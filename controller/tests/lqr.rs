@@ -103,7 +103,9 @@ fn discrete_gain_stabilises_the_linearised_robot_in_every_mode() {
         let (x0, q0) = operating_point(&robot, mode);
         let xdot = f(&robot, &x0, &q0, &mode.healthy().mask());
         assert!(xdot.iter().all(|v| v.abs() < 1e-12), "mode {}: not at rest {xdot:?}", mode.number());
-        let w = weights(mode);
+        // The plain design (eq. 26), whose gain follows from the 6-state DARE checked here;
+        // the integral action is tested below.
+        let w = LqrWeights { q_integral: 0.0, ..weights(mode) };
         let d = lqr::design(&robot, mode, &x0, &q0, &w, T).expect("design");
         let cols = LqrInputs::of(mode);
         let cols = cols.columns();
@@ -271,4 +273,64 @@ fn a_failed_design_or_invalid_target_keeps_the_previous_gain() {
     assert_eq!(bank.set_operating_point(mode, &x0, &q0), Ok(GainUpdate::Recomputed));
     assert!(bank.lqr(mode).last_error().is_none());
     assert!((bank.lqr(mode).gain() - k).amax() < 1e-15);
+}
+
+/// Integral action (LQI, `q_integral > 0`): on the discretised linear model of every
+/// three- and four-cable mode, a constant disturbance force leaves a position offset under
+/// the plain LQR and none with the integral of the position error fed back; the
+/// augmented closed loop is stable.
+#[test]
+fn integral_action_cancels_a_constant_disturbance_on_the_linear_model() {
+    let robot = Robot::default();
+    for n in [1, 2, 3] {
+        let mode = Mode::new(n).expect("mode");
+        let (x0, q0) = operating_point(&robot, mode);
+        let plain = LqrWeights { q_integral: 0.0, ..weights(mode) };
+        let lqi = LqrWeights { q_integral: 1e6, ..weights(mode) };
+        let offset = |w: &LqrWeights| {
+            let d = lqr::design(&robot, mode, &x0, &q0, w, T).expect("design");
+            assert!(d.spectral_radius < 1.0, "mode {n}: augmented loop not stable");
+            if w.q_integral == 0.0 {
+                assert!(d.k_i.iter().all(|&v| v == 0.0));
+            } else {
+                assert!(d.k_i.amax() > 0.0, "mode {n}: no integral gain");
+            }
+            // 0.05 N along x and y on the end-effector, held by the ZOH per period.
+            let mut dist = SVector::<f64, 6>::zeros();
+            dist[3] = 0.05 / robot.body.mass_kg * T;
+            dist[4] = -0.05 / robot.body.mass_kg * T;
+            let (mut x, mut z) = (SVector::<f64, 6>::zeros(), SVector::<f64, 2>::zeros());
+            for _ in 0..5000 {
+                let u = -(d.k * x) - d.k_i * z;
+                z += SVector::<f64, 2>::new(x[0], x[1]) * T;
+                x = d.a * x + d.b * u + dist;
+            }
+            x[0].hypot(x[1])
+        };
+        let (p, i) = (offset(&plain), offset(&lqi));
+        println!("mode {n}: steady offset under 0.05 N: LQR {:.3} mm, LQI {:.2e} mm", p * 1e3, i * 1e3);
+        assert!(p > 1e-4, "mode {n}: the plain LQR should leave an offset, got {p}");
+        assert!(i < 1e-9, "mode {n}: the LQI left {i} m");
+    }
+}
+
+/// The integral is held at zero while the position error exceeds the reset distance, and
+/// accumulates `period · error` below it.
+#[test]
+fn the_integral_resets_beyond_the_reset_distance() {
+    let robot = Robot::default();
+    let mode = Mode::new(1).expect("mode");
+    let (x0, q0) = operating_point(&robot, mode);
+    let mut bank = LqrBank::new(robot.clone(), ControllerConfig::default().weights, T);
+    bank.set_operating_point(mode, &x0, &q0).expect("design");
+    let refs = [(x0, q0); 7];
+    let mut x = x0;
+    x[0] += 0.002;
+    bank.tick(&x, &refs, 0.005);
+    bank.tick(&x, &refs, 0.005);
+    let z = bank.lqr(mode).integral();
+    assert!((z[0] - 2.0 * T * 0.002).abs() < 1e-15 && z[1].abs() < 1e-15, "{z:?}");
+    x[0] = x0[0] + 0.006;
+    bank.tick(&x, &refs, 0.005);
+    assert_eq!(bank.lqr(mode).integral(), [0.0, 0.0]);
 }
