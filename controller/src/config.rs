@@ -67,8 +67,11 @@ impl LqrWeights {
 /// worse, ζ of the slow modes aside). With two cables there is none: 10³–10⁵ did not lower
 /// the two-cable stretch's error (its stiffness across the cable line is the sliders',
 /// at 50 mm/s) and lengthened the recovery after the second failure.
+///
+/// A partial table (say `[controller.weights.four_cables] r = 1000`) keeps that motion
+/// model's own defaults for the keys it does not give.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(from = "PartialWeightSet")]
 pub struct LqrWeightSet {
     /// Mode 1 (four cables, winch inputs).
     pub four_cables: LqrWeights,
@@ -84,6 +87,45 @@ impl Default for LqrWeightSet {
             four_cables: LqrWeights { q_integral: 1e6, ..LqrWeights::default() },
             three_cables: LqrWeights { q_integral: 1e6, ..LqrWeights::default() },
             two_cables: LqrWeights { r: 2000.0, ..LqrWeights::default() },
+        }
+    }
+}
+
+/// `[controller.weights]` as written: each motion model's keys optional.
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+struct PartialWeightSet {
+    four_cables: PartialWeights,
+    three_cables: PartialWeights,
+    two_cables: PartialWeights,
+}
+
+/// One motion model's weights as written.
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+struct PartialWeights {
+    q_diag: Option<[f64; 6]>,
+    r: Option<f64>,
+    q_integral: Option<f64>,
+}
+
+impl PartialWeights {
+    fn over(self, d: LqrWeights) -> LqrWeights {
+        LqrWeights {
+            q_diag: self.q_diag.unwrap_or(d.q_diag),
+            r: self.r.unwrap_or(d.r),
+            q_integral: self.q_integral.unwrap_or(d.q_integral),
+        }
+    }
+}
+
+impl From<PartialWeightSet> for LqrWeightSet {
+    fn from(p: PartialWeightSet) -> Self {
+        let d = Self::default();
+        Self {
+            four_cables: p.four_cables.over(d.four_cables),
+            three_cables: p.three_cables.over(d.three_cables),
+            two_cables: p.two_cables.over(d.two_cables),
         }
     }
 }

@@ -99,6 +99,15 @@ fn config_defaults_validate_and_bad_values_are_named() {
     assert!(!parsed.lqr);
     assert_eq!(parsed.weights.two_cables.r, 5.0);
     assert_eq!(parsed.weights.two_cables.q_diag, ControllerConfig::default().weights.two_cables.q_diag);
+    // A partial table keeps its own motion model's defaults (the integral action here).
+    let parsed: ControllerConfig =
+        serde_json::from_str(r#"{"weights": {"four_cables": {"r": 5.0}}}"#).expect("partial weights");
+    let d = ControllerConfig::default().weights;
+    assert_eq!(parsed.weights.four_cables.r, 5.0);
+    assert_eq!(parsed.weights.four_cables.q_integral, d.four_cables.q_integral);
+    assert!(d.four_cables.q_integral > 0.0);
+    assert_eq!(parsed.weights.two_cables, d.two_cables);
+    assert!(serde_json::from_str::<ControllerConfig>(r#"{"weights": {"four_cables": {"rr": 1}}}"#).is_err());
     assert!(serde_json::from_str::<ControllerConfig>(r#"{"lqr_gain": 1}"#).is_err(), "unknown key accepted");
 }
 
