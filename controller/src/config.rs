@@ -64,9 +64,13 @@ impl LqrWeights {
 /// 1–3); fed back, its integral cut that to 1.75–1.9 mm and the speed error there from
 /// 1.8–1.9 to 1.5 mm/s. Larger position weights in `Q` did as much with perfect state
 /// knowledge but passed the estimation noise on (and stronger loops — lower `R` — were
-/// worse, ζ of the slow modes aside). With two cables there is none: 10³–10⁵ did not lower
-/// the two-cable stretch's error (its stiffness across the cable line is the sliders',
-/// at 50 mm/s) and lengthened the recovery after the second failure.
+/// worse, ζ of the slow modes aside). With two cables `q_integral = 10⁴`, together with
+/// the pair tension raised once the mode is confirmed
+/// ([`crate::FeedforwardConfig::two_cable_confirmed_tension_n`]): seeds 1–10, the
+/// two-cable stretch's smoothed cross-track maximum fell from 3.3–6.9 to 1.9–2.9 mm and the
+/// recovery after the second failure from 13–37 to 7–26 s (at the old 0.75 N pair tension
+/// the integral alone did not help: 10³–10⁵ lengthened that recovery; 10⁵ with the taut pair
+/// did too).
 ///
 /// A partial table (say `[controller.weights.four_cables] r = 1000`) keeps that motion
 /// model's own defaults for the keys it does not give.
@@ -86,7 +90,7 @@ impl Default for LqrWeightSet {
         Self {
             four_cables: LqrWeights { q_integral: 1e6, ..LqrWeights::default() },
             three_cables: LqrWeights { q_integral: 1e6, ..LqrWeights::default() },
-            two_cables: LqrWeights { r: 2000.0, ..LqrWeights::default() },
+            two_cables: LqrWeights { r: 2000.0, q_integral: 1e4, ..LqrWeights::default() },
         }
     }
 }

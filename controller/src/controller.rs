@@ -94,7 +94,13 @@ pub struct Controller {
     /// start of the reference ramp ([`crate::config::Reference::Ramp`]).
     ramp_from: [([f64; 6], Joints); N_MODES],
     planned_at: f64,
+    /// Per mode: since when its weight has been ≥ [`CONFIRM_WEIGHT`] without a break, s.
+    held_since: [Option<f64>; N_MODES],
 }
+
+/// A mode counts as confirmed (for the two-cable pair tension) while its weight is at
+/// least this.
+pub const CONFIRM_WEIGHT: f64 = 0.99;
 
 impl Controller {
     /// A controller following `path` at `v_ref` (m/s), starting at rest at `initial_pose`
@@ -134,7 +140,17 @@ impl Controller {
             mix_error: None,
         };
         let ramp_from = ff.targets().map(|t| (t.x0, t.q0));
-        let mut c = Self { cfg, limits, ff, lqr, plan: PlanReport::default(), last, ramp_from, planned_at: 0.0 };
+        let mut c = Self {
+            cfg,
+            limits,
+            ff,
+            lqr,
+            plan: PlanReport::default(),
+            last,
+            ramp_from,
+            planned_at: 0.0,
+            held_since: [None; N_MODES],
+        };
         c.refresh_lqr(0.0);
         Ok(c)
     }
@@ -160,6 +176,13 @@ impl Controller {
         let dt = self.ff_period();
         self.ramp_from = self.ff.targets().map(|t| (t.x0, t.q0));
         self.planned_at = t;
+        let confirm = self.cfg.feedforward.two_cable_confirm_s;
+        // Confirmed: the mode has held the weight long enough, and the robot is back near
+        // the path (during a recovery the pair stays soft: noise off, a taut pair while the
+        // robot was still returning moved the rejoin point 3 mm further along the path).
+        let near = self.ff.last_guidance().is_some_and(|g| !g.far);
+        let confirmed = self.held_since.map(|s| near && s.is_some_and(|s| t - s >= confirm));
+        self.ff.set_confirmed(&confirmed, dt);
         self.ff.set_applied_sliders(&self.last.command.ls);
         self.ff.tick(t, dt, x_hat);
         self.refresh_lqr(t);
@@ -198,6 +221,9 @@ impl Controller {
                 self.last.weights
             }
         };
+        for (since, &wn) in self.held_since.iter_mut().zip(&w) {
+            *since = if wn >= CONFIRM_WEIGHT { since.or(Some(t)) } else { None };
+        }
         let feedback = self.cfg.lqr && x_hat.iter().all(|v| v.is_finite());
         let targets = self.ff.targets();
         let lqr_cmds = if feedback {

@@ -34,8 +34,9 @@
 //! line passes through the centre). The sliders place the anchor line through `p*`
 //! ([`two_cable_sliders`]: same slope as now when the sliders stay in range), thresholded
 //! at `v_s,max`; the target is `p*` projected on the thresholded line, `φ` aligns the
-//! diagonal with the line, `τ = τ_min` on both, winches from eq. (22) and the correction
-//! along the line. Equal tensions err equally under eq. (22), so the pose is an exact
+//! diagonal with the line, the pair tension on both (`two_cable_tension_n`, raised to
+//! `two_cable_confirmed_tension_n` once the controller has seen the mode hold the
+//! weight), winches from eq. (22) and the correction along the line. Equal tensions err equally under eq. (22), so the pose is an exact
 //! equilibrium and FK confirms it.
 //!
 //! **Failed cables** of a mode do not enter its computation; in the published `q0,n` their
@@ -128,8 +129,26 @@ pub struct FeedforwardConfig {
     /// two-cable stretch carried 3 mm RMS cross-track error; at 0.75 N the minimum over the
     /// ten seeds is 0.431 N, the whole-run cross-track RMS 1.45–1.85 mm (was 1.42–2.19), and
     /// noise off every requirement still holds. Higher values stiffen further but slow the
-    /// detection of the second failure (0.145 s at 1 N, 1.0 s at 2 N, seed 1).
+    /// detection of the second failure (0.145 s at 1 N, 1.0 s at 2 N, seed 1), so this is
+    /// the tension until the mode is confirmed; then `two_cable_confirmed_tension_n`.
     pub two_cable_tension_n: f64,
+    /// The pair tension once the two-cable mode is confirmed, N (ours: 2.5 N). The
+    /// stiffness across the cable line is `τ (1/l₁ + 1/l₂)`, so a taut pair holds the path
+    /// far better under noise, but planned before the second failure is identified it
+    /// slowed the detection (C: 0.145 s at 1 N, 1.0 s at 2 N, 1.7–2.0 s at 2.5 N, seeds
+    /// 1–2): a mode-6 command mixed in early reels B and D in, the end-effector follows,
+    /// and cable C of mode 2's model goes slack too. So the pair stays at
+    /// `two_cable_tension_n` until the controller has seen the mode hold weight ≥ 0.99 for
+    /// `two_cable_confirm_s` and the robot is back within `far_threshold_m` of the path,
+    /// then rises at `two_cable_tension_rate_n_per_s`; it drops back at once when either
+    /// ends.
+    pub two_cable_confirmed_tension_n: f64,
+    /// How long a two-cable mode must hold weight ≥ 0.99 before its pair tension rises, s
+    /// (ours: 1 s).
+    pub two_cable_confirm_s: f64,
+    /// How fast a confirmed pair's tension rises, N/s (ours: 1 N/s, so the winches take
+    /// up the extra tension over ~2 s instead of jerking the end-effector).
+    pub two_cable_tension_rate_n_per_s: f64,
     /// Slider speed threshold `v_s,max` of eq. (20), m/s, per motion model. Default: the
     /// 2022 setup drove 5 mm/s with four cables up to 50 mm/s with two; 25 mm/s for three.
     pub slider_speed_mps: PerMotionModel,
@@ -205,6 +224,9 @@ impl Default for FeedforwardConfig {
         Self {
             tension_min_n: 0.5,
             two_cable_tension_n: 0.75,
+            two_cable_confirmed_tension_n: 2.5,
+            two_cable_confirm_s: 1.0,
+            two_cable_tension_rate_n_per_s: 1.0,
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
             reach_threshold_m: 0.003,
             far_threshold_m: 0.01,
@@ -251,6 +273,9 @@ impl FeedforwardConfig {
         ParamError::in_range(errs, prefix, "fk_max_iterations", self.fk_max_iterations as f64, 1.0, 1000.0);
         ParamError::positive(errs, prefix, "max_lead_m", self.max_lead_m);
         ParamError::positive(errs, prefix, "two_cable_tension_n", self.two_cable_tension_n);
+        ParamError::positive(errs, prefix, "two_cable_confirmed_tension_n", self.two_cable_confirmed_tension_n);
+        ParamError::non_negative(errs, prefix, "two_cable_confirm_s", self.two_cable_confirm_s);
+        ParamError::positive(errs, prefix, "two_cable_tension_rate_n_per_s", self.two_cable_tension_rate_n_per_s);
         ParamError::in_range(errs, prefix, "feasible_kappa_min", self.feasible_kappa_min, 0.0, 1.0);
         ParamError::non_negative(errs, prefix, "tension_margin_n", self.tension_margin_n);
     }
@@ -316,6 +341,9 @@ pub struct ModeFeedforward {
     jac: Matrix3<f64>,
     target: ModeTarget,
     last_error: Option<FeedforwardError>,
+    /// Two cables: the pair tension of the next tick, N (0 until raised: the base
+    /// `two_cable_tension_n` applies).
+    pair_tension: f64,
 }
 
 /// What the consistency loop settled on.
@@ -351,6 +379,7 @@ impl ModeFeedforward {
             jac: -Matrix3::identity(),
             target,
             last_error: None,
+            pair_tension: 0.0,
         }
     }
 
@@ -455,7 +484,18 @@ impl ModeFeedforward {
         let g = &robot.geometry;
         let ls_star = two_cable_sliders(g, p_star, &self.ls0, self.cables).ok_or(FeedforwardError::NoTwoCableLine)?;
         self.ls0 = threshold_sliders(&self.ls0, &ls_star, max_slider_step_m, self.cables);
-        settle_two_cables(robot, cfg, self.cables, p_star, self.phi, &self.ls0, self.offset, &self.target.q0.lc)
+        let tau_pair = self.pair_tension.max(base_pair_tension(cfg));
+        settle_two_cables(
+            robot,
+            cfg,
+            self.cables,
+            p_star,
+            self.phi,
+            &self.ls0,
+            self.offset,
+            &self.target.q0.lc,
+            tau_pair,
+        )
     }
 }
 
@@ -561,8 +601,13 @@ fn settle(
     Ok((best.expect("at least one pass"), p_star))
 }
 
+/// The pair tension of a two-cable mode that is not confirmed, N.
+fn base_pair_tension(cfg: &FeedforwardConfig) -> f64 {
+    cfg.two_cable_tension_n.max(cfg.tension_min_n)
+}
+
 /// Steps 3–5 for an opposite pair: the target is `p_star` projected on the anchor line of
-/// `ls0`, the orientation aligns the attachment diagonal with it, `τ = τ_min` on both.
+/// `ls0`, the orientation aligns the attachment diagonal with it, `tau_pair` on both.
 #[allow(clippy::too_many_arguments)]
 fn settle_two_cables(
     robot: &Robot,
@@ -573,6 +618,7 @@ fn settle_two_cables(
     ls0: &[f64; N_CABLES],
     offset: [f64; 2],
     lc_keep: &[f64; N_CABLES],
+    tau_pair: f64,
 ) -> Result<(Settled, [f64; 2]), FeedforwardError> {
     let g = &robot.geometry;
     let k0 = robot.body.k0_n;
@@ -585,7 +631,6 @@ fn settle_two_cables(
     let mut a = offset[0] * d[0] + offset[1] * d[1];
     let mut start = [p_line[0], p_line[1], line.phi];
     let mut best: Option<Settled> = None;
-    let tau_pair = cfg.two_cable_tension_n.max(cfg.tension_min_n);
     let tau: [f64; N_CABLES] = core::array::from_fn(|i| if cables.contains_index(i) { tau_pair } else { 0.0 });
     for _ in 0..cfg.consistency_max_iterations.max(1) {
         let pose_cmd = [p_line[0] + a * d[0], p_line[1] + a * d[1], line.phi];
@@ -628,7 +673,8 @@ pub fn mode_initial_configuration(
     let lc_keep = ls_init.map(|_| 0.3);
     if mode.motion_model() == MotionModel::TwoCables {
         let ls = two_cable_sliders(g, start, ls_init, cables).ok_or(FeedforwardError::NoTwoCableLine)?;
-        let (s, _) = settle_two_cables(robot, cfg, cables, start, phi_guess, &ls, [0.0; 2], &lc_keep)?;
+        let (s, _) =
+            settle_two_cables(robot, cfg, cables, start, phi_guess, &ls, [0.0; 2], &lc_keep, base_pair_tension(cfg))?;
         return Ok((s.fk.pose, s.q));
     }
     let mut first_err = None;
@@ -751,6 +797,30 @@ impl FeedforwardBank {
         let x_hat = [initial_pose[0], initial_pose[1], initial_pose[2], 0.0, 0.0, 0.0];
         bank.tick(0.0, 0.0, &x_hat);
         bank
+    }
+
+    /// Before a tick over `dt_ff`: the pair tension of each two-cable mode rises toward
+    /// `two_cable_confirmed_tension_n` while `confirmed` says the controller has seen that
+    /// mode hold the weight, and is back at `two_cable_tension_n` otherwise.
+    pub fn set_confirmed(&mut self, confirmed: &[bool; N_MODES], dt_ff: f64) {
+        let base = base_pair_tension(&self.cfg);
+        for (m, &ok) in self.modes.iter_mut().zip(confirmed) {
+            if m.mode.motion_model() != MotionModel::TwoCables {
+                continue;
+            }
+            m.pair_tension = if ok {
+                let top = self.cfg.two_cable_confirmed_tension_n.max(base);
+                (m.pair_tension.max(base) + self.cfg.two_cable_tension_rate_n_per_s * dt_ff).min(top)
+            } else {
+                base
+            };
+        }
+    }
+
+    /// The pair tension a two-cable mode's next tick plans with, N (the base for the
+    /// other modes).
+    pub fn pair_tension(&self, mode: Mode) -> f64 {
+        self.modes[mode.index()].pair_tension.max(base_pair_tension(&self.cfg))
     }
 
     /// The sliders last commanded to the robot; with [`SliderOrigin::Applied`] every

@@ -326,3 +326,41 @@ fn after_a_failure_the_lqr_damps_what_feedforward_alone_does_not() {
     println!("RMS speed over [2, 6] s after the failure: LQR {with:.2e} m/s, feedforward alone {without:.2e} m/s");
     assert!(with < 0.5 * without, "LQR {with} vs feedforward alone {without}");
 }
+
+/// A two-cable mode's pair tension stays at `two_cable_tension_n` until the controller has
+/// seen that mode hold weight ≥ 0.99 for `two_cable_confirm_s`, then rises by
+/// `two_cable_tension_rate_n_per_s` per second of planning up to
+/// `two_cable_confirmed_tension_n`, and drops back at once when the weight goes.
+#[test]
+fn a_confirmed_two_cable_mode_plans_a_taut_pair() {
+    let (mut ctl, plant, _) = setup(true);
+    let ff = ControllerConfig::default().feedforward;
+    let (base, top, rate) =
+        (ff.two_cable_tension_n, ff.two_cable_confirmed_tension_n, ff.two_cable_tension_rate_n_per_s);
+    assert!(top > base + 1.0 && ff.two_cable_confirm_s == 1.0);
+    let (m6, m7) = (Mode::new(6).expect("mode"), Mode::new(7).expect("mode"));
+    let x = plant.state().x;
+    let mut seen = Vec::new();
+    for k in 0..250 {
+        let t = 0.02 * k as f64;
+        if k > 0 && k % 25 == 0 {
+            ctl.plan(t, &x);
+            seen.push((t, ctl.feedforward().pair_tension(m6)));
+            assert_eq!(ctl.feedforward().pair_tension(m7), base, "mode 7 never held the weight");
+        }
+        ctl.command(t, &x, &one_hot(m6.index()));
+    }
+    for &(t, tau) in &seen {
+        // Held since t = 0; confirmed from the plan at 1 s on, each plan adds rate × 0.5 s.
+        let want = if t < 1.0 - 1e-9 { base } else { (base + rate * (t - 0.5)).min(top) };
+        assert!((tau - want).abs() < 1e-12, "t = {t}: pair tension {tau}, want {want}");
+    }
+    assert_eq!(seen.last().expect("plans").1, top);
+    // The target's tensions follow (the plant model's, from eq. 22's set-points).
+    let tension = ctl.targets()[m6.index()].tension;
+    assert!(tension[1] > top * 0.9 && tension[3] > top * 0.9, "{tension:?}");
+    // The weight goes: back to the base tension at the next plan.
+    ctl.command(5.0, &x, &one_hot(0));
+    ctl.plan(5.5, &x);
+    assert_eq!(ctl.feedforward().pair_tension(m6), base);
+}
