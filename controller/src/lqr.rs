@@ -393,7 +393,7 @@ impl Lqr {
     ) -> Option<Joints> {
         let q = self.command_about(x_hat, x_ref, q_ref);
         let e = [x_hat[0] - x_ref[0], x_hat[1] - x_ref[1]];
-        if self.design.is_some_and(|d| d.k_i != IntegralGain::zeros()) && e[0].hypot(e[1]) <= reset_m {
+        if self.k_i != IntegralGain::zeros() && e[0].hypot(e[1]) <= reset_m {
             self.z = [self.z[0] + period * e[0], self.z[1] + period * e[1]];
         } else {
             self.z = [0.0; 2];
