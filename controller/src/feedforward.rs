@@ -132,7 +132,11 @@ pub struct FeedforwardConfig {
     /// detection of the second failure (0.145 s at 1 N, 1.0 s at 2 N, seed 1), so this is
     /// the tension until the mode is confirmed; then `two_cable_confirmed_tension_n`.
     pub two_cable_tension_n: f64,
-    /// The pair tension once the two-cable mode is confirmed, N (ours: 2.5 N). The
+    /// The pair tension once the two-cable mode is confirmed, N (ours: 2.5 N, planned with
+    /// eq. (22)'s stiffness approximation, so the plant realises ≈ 5 N: the set-point
+    /// `l_c = l_p (1 − τ/k0)` gives the plant's `τ' = τ / (1 − τ/k0)`, which is 0.88 N for
+    /// the base 0.75 N and 5 N for 2.5 N; 3.5 N, i.e. 11.7 N in the plant, made the
+    /// two-cable stretch worse, 5.0–6.1 mm smoothed maximum over seeds 1–10). The
     /// stiffness across the cable line is `τ (1/l₁ + 1/l₂)`, so a taut pair holds the path
     /// far better under noise, but planned before the second failure is identified it
     /// slowed the detection (C: 0.145 s at 1 N, 1.0 s at 2 N, 1.7–2.0 s at 2.5 N, seeds
