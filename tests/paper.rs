@@ -42,12 +42,12 @@ fn golden_paper_run() {
     let (m, out) = run(&[], "golden");
     let j = &m.judgement;
     close("wrong_mode_fraction", j.wrong_mode_fraction, 6.756711103303356e-06);
-    close("cross_track_rms_m", j.cross_track_rms_m, 0.0011416356399026454);
+    close("cross_track_rms_m", j.cross_track_rms_m, 0.0011417258287295872);
     close("cross_track_max_m", j.cross_track_max_m, 0.0033892265570654202);
     close("cross_track_smoothed_max_m", j.cross_track_smoothed_max_m, 0.0018933694202757224);
-    close("speed_rms_error_mps", j.speed_rms_error_mps, 0.0018834502066476487);
+    close("speed_rms_error_mps", j.speed_rms_error_mps, 0.0018831155101904616);
     close("min_tension_healthy_n", j.min_tension_healthy_n, 0.5086475415096139);
-    close("estimation_rms_m", j.estimation_rms_m, 0.000608468013916106);
+    close("estimation_rms_m", j.estimation_rms_m, 0.0006081832931025317);
     assert_eq!(j.completion_time_s, Some(116.5));
     let a = &j.failures[0];
     close("A detected_at_s", a.detected_at_s.unwrap(), 40.079);
@@ -56,12 +56,12 @@ fn golden_paper_run() {
     close("A post_failure_max", a.post_failure_max_cross_track_m, 0.048857979195838966);
     let c = &j.failures[1];
     close("C detected_at_s", c.detected_at_s.unwrap(), 80.148);
-    close("C recovery_time_s", c.recovery_time_s.unwrap(), 10.665000000000006);
-    close("C rejoin_offset_m", c.rejoin_offset_m.unwrap(), 0.04306120597911817);
+    close("C recovery_time_s", c.recovery_time_s.unwrap(), 10.665999999999997);
+    close("C rejoin_offset_m", c.rejoin_offset_m.unwrap(), 0.043052204462260935);
     close("C post_failure_max", c.post_failure_max_cross_track_m, 0.24201914104099775);
     let csv = std::fs::read(out.join("timeseries.csv")).unwrap();
     let digest: String = Sha256::digest(&csv).iter().map(|b| format!("{b:02x}")).collect();
-    assert_eq!(digest, "868940ca010c9ac9583c147201413c6b69e286368d0ee9eb9816677f974fff66", "timeseries.csv digest");
+    assert_eq!(digest, "c4b403bae6524ac65f249f755cf4ba6f2ff56eb6fbd1d6644b5a67baa1459564", "timeseries.csv digest");
     // `rcdpr report <dir>` rebuilds the report from the files alone.
     let report = out.join("report.html");
     let first = std::fs::read(&report).unwrap();

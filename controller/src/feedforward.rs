@@ -150,8 +150,10 @@ pub struct FeedforwardConfig {
     /// How long a two-cable mode must hold weight ≥ 0.99 before its pair tension rises, s
     /// (ours: 1 s).
     pub two_cable_confirm_s: f64,
-    /// How fast a confirmed pair's tension rises, N/s (ours: 1 N/s, so the winches take
-    /// up the extra tension over ~2 s instead of jerking the end-effector).
+    /// How fast a confirmed pair's tension rises, N/s (ours: 4 N/s, the whole rise within
+    /// one 2 Hz tick, which the LQR's reference ramp spreads over the 0.5 s; seeds 1–10:
+    /// the recovery after C ended within 10 s in 4 of them at 4 N/s, in 2 at 1 N/s, and
+    /// nothing else moved).
     pub two_cable_tension_rate_n_per_s: f64,
     /// Slider speed threshold `v_s,max` of eq. (20), m/s, per motion model. Default: the
     /// 2022 setup drove 5 mm/s with four cables up to 50 mm/s with two; 25 mm/s for three.
@@ -230,7 +232,7 @@ impl Default for FeedforwardConfig {
             two_cable_tension_n: 0.75,
             two_cable_confirmed_tension_n: 2.5,
             two_cable_confirm_s: 1.0,
-            two_cable_tension_rate_n_per_s: 1.0,
+            two_cable_tension_rate_n_per_s: 4.0,
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
             reach_threshold_m: 0.003,
             far_threshold_m: 0.01,

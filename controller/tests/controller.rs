@@ -333,8 +333,11 @@ fn after_a_failure_the_lqr_damps_what_feedforward_alone_does_not() {
 /// `two_cable_confirmed_tension_n`, and drops back at once when the weight goes.
 #[test]
 fn a_confirmed_two_cable_mode_plans_a_taut_pair() {
-    let (mut ctl, plant, _) = setup(true);
-    let ff = ControllerConfig::default().feedforward;
+    // A slow rise (1 N/s; the default rises within one tick), so the steps show.
+    let mut cfg = ControllerConfig::default();
+    cfg.feedforward.two_cable_tension_rate_n_per_s = 1.0;
+    let ff = cfg.feedforward.clone();
+    let (mut ctl, plant, _) = setup_with(cfg);
     let (base, top, rate) =
         (ff.two_cable_tension_n, ff.two_cable_confirmed_tension_n, ff.two_cable_tension_rate_n_per_s);
     assert!(top > base + 1.0 && ff.two_cable_confirm_s == 1.0);
