@@ -36,8 +36,8 @@
 //! at `v_s,max`; the target is `p*` projected on the thresholded line, `φ` aligns the
 //! diagonal with the line, the pair tension on both (`two_cable_tension_n`, raised to
 //! `two_cable_confirmed_tension_n` once the controller has seen the mode hold the
-//! weight), winches from eq. (22) and the correction along the line. Equal tensions err equally under eq. (22), so the pose is an exact
-//! equilibrium and FK confirms it.
+//! weight), winches from eq. (22) and the correction along the line. Equal tensions err
+//! equally under eq. (22), so the pose is an exact equilibrium and FK confirms it.
 //!
 //! **Failed cables** of a mode do not enter its computation; in the published `q0,n` their
 //! slider and winch carry mode 1's values (so a naive mix `Σ w_n q_n` does not drag a
@@ -139,9 +139,9 @@ pub struct FeedforwardConfig {
     /// two-cable stretch worse, 5.0–6.1 mm smoothed maximum over seeds 1–10). The
     /// stiffness across the cable line is `τ (1/l₁ + 1/l₂)`, so a taut pair holds the path
     /// far better under noise, but planned before the second failure is identified it
-    /// slowed the detection (C: 0.145 s at 1 N, 1.0 s at 2 N, 1.7–2.0 s at 2.5 N, seeds
-    /// 1–2): a mode-6 command mixed in early reels B and D in, the end-effector follows,
-    /// and cable C of mode 2's model goes slack too. So the pair stays at
+    /// slowed the detection (C: 1.7–2.0 s at 2.5 N, seeds 1–2): a mode-6 command mixed in
+    /// early reels B and D in, the end-effector follows, and cable C of mode 2's model goes
+    /// slack too. So the pair stays at
     /// `two_cable_tension_n` until the controller has seen the mode hold weight ≥ 0.99 for
     /// `two_cable_confirm_s` and the robot is back within `far_threshold_m` of the path,
     /// then rises at `two_cable_tension_rate_n_per_s`; it drops back at once when either
