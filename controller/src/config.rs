@@ -20,11 +20,10 @@ pub struct LqrWeights {
     /// The common diagonal entry of `R`.
     pub r: f64,
     /// Weight on each component of `z = ∫ (p̂ − p_ref) dt`, the integral of the position
-    /// error (m²·s² → in units of (m·s)⁻²); 0 = no integral action (eq. 26 as printed).
-    /// With a weight the LQR is designed on the state augmented by `z` (LQI, ours), so a
-    /// slow disturbance (friction, a model error, the low-frequency part of the process
-    /// noise) is cancelled instead of leaving a position offset.
-    #[serde(default)]
+    /// error, in (m·s)⁻²; 0 = no integral action (eq. 26 as printed). With a weight the
+    /// LQR is designed on the state augmented by `z` (LQI, ours), so a slow disturbance
+    /// (friction, a model error, the low-frequency part of the process noise) is cancelled
+    /// instead of leaving a position offset.
     pub q_integral: f64,
 }
 

@@ -172,21 +172,20 @@ fn design_m<const M: usize>(
     let b = SMatrix::<f64, 6, M>::from_fn(|r, c| b_full[(r, cols[c])]);
     let q = StateMatrix::from_diagonal(&SVector::<f64, 6>::from(w.q_diag));
     let r = SMatrix::<f64, M, M>::identity() * w.r;
-    let scatter = |k: &SMatrix<f64, M, 6>, k_i: Option<&SMatrix<f64, M, 2>>| {
+    // The gains over the mode's inputs, spread over all eight joints (zero rows elsewhere).
+    let scatter = |k: &SMatrix<f64, M, 6>, k_i: &SMatrix<f64, M, 2>| {
         let mut k_full = GainMatrix::zeros();
         let mut ki_full = IntegralGain::zeros();
         for (c, &j) in cols.iter().enumerate() {
             k_full.row_mut(j).copy_from(&k.row(c));
-            if let Some(k_i) = k_i {
-                ki_full.row_mut(j).copy_from(&k_i.row(c));
-            }
+            ki_full.row_mut(j).copy_from(&k_i.row(c));
         }
         (k_full, ki_full)
     };
     if w.q_integral == 0.0 {
         let sol = solve_dare(a, &b, &q, &r, &SdaOptions::default())?;
         let k = discrete_gain(a, &b, &r, &sol.x)?;
-        let (k_full, ki_full) = scatter(&k, None);
+        let (k_full, ki_full) = scatter(&k, &SMatrix::zeros());
         let rho = spectral_radius(&(a - b * k));
         return Ok(Solved { x: sol.x, k: k_full, k_i: ki_full, iterations: sol.iterations, rho });
     }
@@ -205,7 +204,7 @@ fn design_m<const M: usize>(
     let k8 = discrete_gain(&a8, &b8, &r, &sol.x)?;
     let k: SMatrix<f64, M, 6> = k8.fixed_view::<M, 6>(0, 0).into_owned();
     let k_i: SMatrix<f64, M, 2> = k8.fixed_view::<M, 2>(0, 6).into_owned();
-    let (k_full, ki_full) = scatter(&k, Some(&k_i));
+    let (k_full, ki_full) = scatter(&k, &k_i);
     let rho = spectral_radius(&(a8 - b8 * k8));
     Ok(Solved {
         x: sol.x.fixed_view::<6, 6>(0, 0).into_owned(),
