@@ -16,7 +16,7 @@ fn main() {
 fn bank() -> (LqrBank, [f64; 6]) {
     let robot = Robot::default();
     let cfg = ControllerConfig::default();
-    let mut bank = LqrBank::new(robot.clone(), cfg.weights, cfg.lqr_period_s);
+    let mut bank = LqrBank::new(robot.clone(), cfg.weights, cfg.confirmed_weights, cfg.lqr_period_s);
     for mode in Mode::ALL {
         let (x0, q0) = operating_points::operating_point(&robot, mode);
         bank.set_operating_point(mode, &x0, &q0).expect("design");

@@ -71,6 +71,8 @@ impl LqrWeights {
 /// the integral alone did not help: 10³–10⁵ lengthened that recovery; 10⁵ with the taut pair
 /// did too).
 ///
+/// A mode uses these until it is confirmed, then [`ConfirmedWeightSet`].
+///
 /// A partial table (say `[controller.weights.four_cables] r = 1000`) keeps that motion
 /// model's own defaults for the keys it does not give.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -122,14 +124,78 @@ impl PartialWeights {
     }
 }
 
+impl PartialWeightSet {
+    fn over(self, d: LqrWeightSet) -> LqrWeightSet {
+        LqrWeightSet {
+            four_cables: self.four_cables.over(d.four_cables),
+            three_cables: self.three_cables.over(d.three_cables),
+            two_cables: self.two_cables.over(d.two_cables),
+        }
+    }
+}
+
 impl From<PartialWeightSet> for LqrWeightSet {
     fn from(p: PartialWeightSet) -> Self {
-        let d = Self::default();
-        Self {
-            four_cables: p.four_cables.over(d.four_cables),
-            three_cables: p.three_cables.over(d.three_cables),
-            two_cables: p.two_cables.over(d.two_cables),
-        }
+        p.over(Self::default())
+    }
+}
+
+/// The LQR weights a mode's LQR tracks with once the mode is *confirmed*: it has held
+/// IMM weight ≥ [`crate::controller::CONFIRM_WEIGHT`] for
+/// [`crate::FeedforwardConfig::two_cable_confirm_s`] with the robot back within the far
+/// threshold of the path. Before that, during a failure and its recovery, and again the
+/// moment the weight drops below, the mode's LQR uses [`ControllerConfig::weights`].
+///
+/// Defaults (ours), against [`LqrWeightSet::default`]:
+///
+/// - four and three cables: `R = 10³` instead of 10⁴, i.e. ten times the gain on
+///   everything. On one axis (the cable-held mass under Table-1 noise, the steady-state
+///   Kalman filter of Table 1 at 1 kHz, this LQR at 50 Hz) the position gain goes from
+///   ≈ 65 to ≈ 205 s⁻² and the damping from 14 to 32 s⁻¹, the speed error from 1.7 to
+///   1.3 mm/s, and the corrective force it takes from 0.05 to 0.09 N RMS, which the
+///   tension margin ([`crate::FeedforwardConfig::tension_margin_n`]) leaves room for.
+/// - three cables also leave `φ` and `φ̇` unweighted. The end-effector hangs turned by
+///   ≈ 0.7 rad on three cables and its rotation is soft: the Table-1 noise on `φ̇` swings it
+///   by ≈ 45 mrad, and an LQR that holds `φ` to the feedforward's pose pays for it in
+///   translation (perfect state knowledge, seed 1, three-cable stretch: speed error
+///   1.0 mm/s, 0.49 with `φ`, `φ̇` unweighted).
+/// - two cables: `q_integral = 10⁵` instead of 10⁴.
+///
+/// Used from the start of a failure, the same weights make violent corrections while the
+/// mode is still being identified (three cables: cable D at 28 N, C slack, the second
+/// failure detected after 0.44 s), hence the switch.
+///
+/// Seeds 1–10 of the paper scenario, against the same run with these set to the weights:
+/// speed error 1.31–1.44 mm/s (1.68–1.85), cross-track RMS 0.90–1.01 mm (1.06–1.22), the
+/// 1-s smoothed maximum ≤ 2 mm in 9 of 10 (3), every detection within 0.18 s either way;
+/// the lowest healthy tension 0.42 N (0.54 N).
+///
+/// A partial table keeps these defaults for the keys it does not give.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(from = "PartialWeightSet", into = "LqrWeightSet")]
+pub struct ConfirmedWeightSet(pub LqrWeightSet);
+
+impl Default for ConfirmedWeightSet {
+    fn default() -> Self {
+        let mut w = LqrWeightSet::default();
+        w.four_cables.r = 1e3;
+        w.three_cables.r = 1e3;
+        w.three_cables.q_diag[2] = 0.0;
+        w.three_cables.q_diag[5] = 0.0;
+        w.two_cables.q_integral = 1e5;
+        Self(w)
+    }
+}
+
+impl From<PartialWeightSet> for ConfirmedWeightSet {
+    fn from(p: PartialWeightSet) -> Self {
+        Self(p.over(Self::default().0))
+    }
+}
+
+impl From<ConfirmedWeightSet> for LqrWeightSet {
+    fn from(c: ConfirmedWeightSet) -> Self {
+        c.0
     }
 }
 
@@ -222,6 +288,8 @@ pub struct ControllerConfig {
     pub reference: Reference,
     /// LQR weights per motion model.
     pub weights: LqrWeightSet,
+    /// LQR weights per motion model once a mode is confirmed (see [`ConfirmedWeightSet`]).
+    pub confirmed_weights: ConfirmedWeightSet,
     /// A mode's position-error integral (weights with `q_integral > 0`) is held at zero
     /// while its position error exceeds this, m (ours: 5 mm; during a recovery the
     /// feedforward, not the integral, brings the robot back).
@@ -240,6 +308,7 @@ impl Default for ControllerConfig {
             ff_period_s: 0.5,
             reference: Reference::Ramp,
             weights: LqrWeightSet::default(),
+            confirmed_weights: ConfirmedWeightSet::default(),
             integral_reset_m: 0.005,
             limits: JointLimitsConfig::default(),
             feedforward: FeedforwardConfig::default(),
@@ -260,6 +329,7 @@ impl ControllerConfig {
             ));
         }
         self.weights.validate(&join(prefix, "weights"), errs);
+        self.confirmed_weights.0.validate(&join(prefix, "confirmed_weights"), errs);
         ParamError::positive(errs, prefix, "integral_reset_m", self.integral_reset_m);
         self.limits.validate(&join(prefix, "limits"), errs);
         self.feedforward.validate(&join(prefix, "feedforward"), errs);

@@ -15,6 +15,20 @@
 //!   ([`crate::config::Reference::Ramp`]; `Hold` is eq. 27's `(x0_n, q0_n)`), and `z_n` is
 //!   the integral of the position error where the weights ask for one
 //!   ([`crate::LqrWeights::q_integral`]).
+//! - **Confirmed modes** (ours): a mode that has held weight ≥ [`CONFIRM_WEIGHT`] for
+//!   `two_cable_confirm_s` with the robot back within the far threshold of the path is
+//!   confirmed until its weight falls below [`RELEASE_WEIGHT`]. A confirmed mode's LQR
+//!   applies the gain of the confirmed weights ([`crate::ConfirmedWeightSet`]: tighter
+//!   tracking once the failure is over), and a confirmed two-cable mode plans a taut pair
+//!   ([`crate::FeedforwardConfig::two_cable_confirmed_tension_n`]); every other mode keeps
+//!   the gentler [`crate::ControllerConfig::weights`], which the detection of a failure
+//!   and the recovery from it were tuned with.
+//! - **Slider origin**: each plan's slider steps start from the feedforward part of the
+//!   last command, `Σ w_n l_s0,n`, not from the command itself
+//!   ([`crate::SliderOrigin::Applied`]): with two cables the LQR moves the sliders too, and
+//!   taking its correction as the next plan's origin closed a loop that ran the sliders to
+//!   the ends of their rails during a recovery (seed 3: the end-effector 0.2 m off the
+//!   path, recovered after 26 s instead of 9).
 //!
 //! With `lqr = false` (§6.3) there is no feedback: `q_n = q0_n`, and the caller plans at
 //! the LQR rate (`ff_period()` then equals `lqr_period()`).
@@ -96,11 +110,24 @@ pub struct Controller {
     planned_at: f64,
     /// Per mode: since when its weight has been ≥ [`CONFIRM_WEIGHT`] without a break, s.
     held_since: [Option<f64>; N_MODES],
+    /// Per mode: confirmed at the last plan, and holding the weight since.
+    confirmed: [bool; N_MODES],
+    /// The sliders of the last command's feedforward part, `Σ w_n l_s0,n` (clamped): where
+    /// the feedforward's slider steps start ([`crate::SliderOrigin::Applied`]).
+    ff_sliders: [f64; 4],
 }
 
-/// A mode counts as confirmed (for the two-cable pair tension) while its weight is at
-/// least this.
+/// A mode's hold on the weight starts when its weight reaches this (see
+/// [`RELEASE_WEIGHT`]).
 pub const CONFIRM_WEIGHT: f64 = 0.99;
+
+/// A mode's hold on the weight ends when its weight falls below this. Between the two the
+/// hold goes on: under Table-1 noise a confirmed two-cable mode's weight dips to 0.987 for
+/// a few milliseconds now and then, and releasing it there dropped the pair from 5 to
+/// 0.9 N and threw the end-effector 3 mm off the path (seed 2, 101 s). After a failure the
+/// weight of the mode it ends falls from 1 to 0 within tens of milliseconds, so the release
+/// comes as promptly.
+pub const RELEASE_WEIGHT: f64 = 0.5;
 
 impl Controller {
     /// A controller following `path` at `v_ref` (m/s), starting at rest at `initial_pose`
@@ -127,7 +154,7 @@ impl Controller {
             return Err(ControllerError::InitialState);
         }
         let limits = JointLimits::new(&cfg.limits, &robot.geometry);
-        let lqr = LqrBank::new(robot.clone(), cfg.weights.clone(), cfg.lqr_period_s);
+        let lqr = LqrBank::new(robot.clone(), cfg.weights.clone(), cfg.confirmed_weights.clone(), cfg.lqr_period_s);
         let ff = FeedforwardBank::new(robot, cfg.feedforward.clone(), path, v_ref, *initial_pose, *initial);
         let mut mode1 = [0.0; N_MODES];
         mode1[0] = 1.0;
@@ -140,6 +167,7 @@ impl Controller {
             mix_error: None,
         };
         let ramp_from = ff.targets().map(|t| (t.x0, t.q0));
+        let ff_sliders = last.command.ls;
         let mut c = Self {
             cfg,
             limits,
@@ -150,6 +178,8 @@ impl Controller {
             ramp_from,
             planned_at: 0.0,
             held_since: [None; N_MODES],
+            confirmed: [false; N_MODES],
+            ff_sliders,
         };
         c.refresh_lqr(0.0);
         Ok(c)
@@ -176,17 +206,26 @@ impl Controller {
         let dt = self.ff_period();
         self.ramp_from = self.ff.targets().map(|t| (t.x0, t.q0));
         self.planned_at = t;
-        let confirm = self.cfg.feedforward.two_cable_confirm_s;
-        // Confirmed: the mode has held the weight long enough, and the robot is back near
-        // the path (during a recovery the pair stays soft: noise off, a taut pair while the
-        // robot was still returning moved the rejoin point 3 mm further along the path).
-        let near = self.ff.last_guidance().is_some_and(|g| !g.far);
-        let confirmed = self.held_since.map(|s| near && s.is_some_and(|s| t - s >= confirm));
-        self.ff.set_confirmed(&confirmed, dt);
-        self.ff.set_applied_sliders(&self.last.command.ls);
+        self.confirmed = self.confirmed_at(t);
+        self.ff.set_confirmed(&self.confirmed, dt);
+        self.ff.set_applied_sliders(if std::env::var("RCDPR_CMDSL").is_ok() {
+            &self.last.command.ls
+        } else {
+            &self.ff_sliders
+        });
         self.ff.tick(t, dt, x_hat);
         self.refresh_lqr(t);
         &self.plan
+    }
+
+    /// Per mode: confirmed at `t`, i.e. it has held weight ≥ [`CONFIRM_WEIGHT`] for
+    /// `two_cable_confirm_s` and at the last plan the robot was back near the path (during
+    /// a recovery the pair stays soft: noise off, a taut pair while the robot was still
+    /// returning moved the rejoin point 3 mm further along the path).
+    fn confirmed_at(&self, t: f64) -> [bool; N_MODES] {
+        let confirm = self.cfg.feedforward.two_cable_confirm_s;
+        let near = self.ff.last_guidance().is_some_and(|g| !g.far);
+        self.held_since.map(|s| near && s.is_some_and(|s| t - s >= confirm))
     }
 
     fn refresh_lqr(&mut self, t: f64) {
@@ -221,20 +260,30 @@ impl Controller {
                 self.last.weights
             }
         };
-        for (since, &wn) in self.held_since.iter_mut().zip(&w) {
-            *since = if wn >= CONFIRM_WEIGHT { since.or(Some(t)) } else { None };
+        for ((since, confirmed), &wn) in self.held_since.iter_mut().zip(&mut self.confirmed).zip(&w) {
+            *since = if wn >= CONFIRM_WEIGHT {
+                since.or(Some(t))
+            } else if wn >= RELEASE_WEIGHT {
+                *since
+            } else {
+                None
+            };
+            *confirmed &= since.is_some();
         }
         let feedback = self.cfg.lqr && x_hat.iter().all(|v| v.is_finite());
         let targets = self.ff.targets();
         let lqr_cmds = if feedback {
             let refs = self.references(t);
-            self.lqr.tick(x_hat, &refs, self.cfg.integral_reset_m)
+            self.lqr.tick(x_hat, &refs, &self.confirmed, self.cfg.integral_reset_m)
         } else {
             [None; N_MODES]
         };
         // A mode whose LQR has no operating point yet (its targets were all invalid) runs
         // on its feedforward alone.
         let mode_commands: [Joints; N_MODES] = core::array::from_fn(|n| lqr_cmds[n].unwrap_or(targets[n].q0));
+        if let Ok(q) = mix(&targets.map(|t| Some(t.q0)), &w, &self.limits) {
+            self.ff_sliders = q.ls;
+        }
         let command = match mix(&mode_commands.map(Some), &w, &self.limits) {
             Ok(q) => q,
             Err(e) => {
@@ -267,6 +316,18 @@ impl Controller {
             let (a, b) = (q_a.to_array(), q_b.to_array());
             (x, Joints::from_array(&core::array::from_fn(|i| a[i] + s * (b[i] - a[i]))))
         })
+    }
+
+    /// Per mode: whether it is confirmed (see the module docs): its LQR applies the gain of
+    /// the confirmed weights, and a two-cable mode plans a taut pair.
+    pub fn confirmed_modes(&self) -> [bool; N_MODES] {
+        self.confirmed
+    }
+
+    /// The feedforward part of the last command's sliders, `Σ w_n l_s0,n` (clamped): where
+    /// the next plan's slider steps start (see the module docs).
+    pub fn feedforward_sliders(&self) -> &[f64; 4] {
+        &self.ff_sliders
     }
 
     /// The configuration.

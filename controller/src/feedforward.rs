@@ -132,11 +132,13 @@ pub struct FeedforwardConfig {
     /// detection of the second failure (0.145 s at 1 N, 1.0 s at 2 N, seed 1), so this is
     /// the tension until the mode is confirmed; then `two_cable_confirmed_tension_n`.
     pub two_cable_tension_n: f64,
-    /// The pair tension once the two-cable mode is confirmed, N (ours: 2.5 N, planned with
-    /// eq. (22)'s stiffness approximation, so the plant realises ≈ 5 N: the set-point
+    /// The pair tension once the two-cable mode is confirmed, N (ours: 3 N, planned with
+    /// eq. (22)'s stiffness approximation, so the plant realises 7.5 N: the set-point
     /// `l_c = l_p (1 − τ/k0)` gives the plant's `τ' = τ / (1 − τ/k0)`, which is 0.88 N for
-    /// the base 0.75 N and 5 N for 2.5 N; 3.5 N, i.e. 11.7 N in the plant, made the
-    /// two-cable stretch worse, 5.0–6.1 mm smoothed maximum over seeds 1–10). The
+    /// the base 0.75 N and 7.5 N for 3 N. Seeds 1–10 with the confirmed LQR weights: the
+    /// smoothed cross-track maximum ≤ 2 mm in 9 of them at 3 N, in 7 at 2.5 N, and the
+    /// recovery after C within 10 s in 7 and 5; with the weaker LQR of earlier versions
+    /// 3.5 N had made the two-cable stretch worse). The
     /// stiffness across the cable line is `τ (1/l₁ + 1/l₂)`, so a taut pair holds the path
     /// far better under noise, but planned before the second failure is identified it
     /// slowed the detection (C: 1.7–2.0 s at 2.5 N, seeds 1–2): a mode-6 command mixed in
@@ -144,11 +146,12 @@ pub struct FeedforwardConfig {
     /// slack too. So the pair stays at
     /// `two_cable_tension_n` until the controller has seen the mode hold weight ≥ 0.99 for
     /// `two_cable_confirm_s` and the robot is back within `far_threshold_m` of the path,
-    /// then rises at `two_cable_tension_rate_n_per_s`; it drops back at once when either
-    /// ends.
+    /// then rises at `two_cable_tension_rate_n_per_s`; it drops back at once when the
+    /// mode's weight falls below [`crate::controller::RELEASE_WEIGHT`].
     pub two_cable_confirmed_tension_n: f64,
-    /// How long a two-cable mode must hold weight ≥ 0.99 before its pair tension rises, s
-    /// (ours: 1 s).
+    /// How long a mode must hold weight ≥ 0.99, with the robot back near the path, before
+    /// it counts as confirmed, s (ours: 1 s): a two-cable mode's pair tension then rises,
+    /// and every mode's LQR switches to the confirmed weights ([`crate::ConfirmedWeightSet`]).
     pub two_cable_confirm_s: f64,
     /// How fast a confirmed pair's tension rises, N/s (ours: 4 N/s, the whole rise within
     /// one 2 Hz tick, which the LQR's reference ramp spreads over the 0.5 s; seeds 1–10:
@@ -199,9 +202,12 @@ pub struct FeedforwardConfig {
     /// 0.38 s), at 0.4 in none (0.18 s at most).
     pub feasible_kappa_min: f64,
     /// With three or four cables eq. (21) is solved with `τ ≥ τ_min + tension_margin_n`,
-    /// N (ours: 0.1). The LQR's corrections swing the tensions by about ±0.1–0.2 N under
+    /// N (ours: 0.15). The LQR's corrections swing the tensions by about ±0.1–0.3 N under
     /// Table-1 noise; planning exactly at `τ_min` let healthy cables dip to 0.34 N (seeds
-    /// 1–10 with the integral action), with the margin the lowest is 0.47 N.
+    /// 1–10 with the integral action). With the confirmed modes' tighter tracking
+    /// ([`crate::ConfirmedWeightSet`]) the lowest is 0.42 N at 0.15 (0.36 N at 0.1, below
+    /// 0.4 in half the seeds); 0.25 N let cable C sag to 0.17 N while A's failure was being
+    /// identified (seed 5: detected after 0.38 s).
     pub tension_margin_n: f64,
 }
 
@@ -214,12 +220,14 @@ pub struct FeedforwardConfig {
 /// hands such a mode the weight, its winch payouts belong to a slider configuration the
 /// robot does not have, and the cables go slack (measured on the paper scenario: every
 /// cable slack 0.5 s after cable A snaps, 20 cm of drift). `Applied` starts every mode's
-/// step from the sliders last commanded to the robot, so its winch payouts always match
-/// sliders at most one thresholded step away from the real ones.
+/// step from the sliders last commanded to the robot, less the LQR's correction (the
+/// controller passes the mixed feedforward sliders, see [`crate::Controller`]), so its
+/// winch payouts always match sliders at most one thresholded step away from the real ones.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SliderOrigin {
-    /// The sliders last commanded to the robot (ours, the default).
+    /// The sliders last commanded to the robot, without the LQR's correction (ours, the
+    /// default).
     Applied,
     /// The mode's own propagated sliders (§5.3 as printed).
     Own,
@@ -230,7 +238,7 @@ impl Default for FeedforwardConfig {
         Self {
             tension_min_n: 0.5,
             two_cable_tension_n: 0.75,
-            two_cable_confirmed_tension_n: 2.5,
+            two_cable_confirmed_tension_n: 3.0,
             two_cable_confirm_s: 1.0,
             two_cable_tension_rate_n_per_s: 4.0,
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
@@ -248,7 +256,7 @@ impl Default for FeedforwardConfig {
             max_lead_m: 0.01,
             slider_origin: SliderOrigin::Applied,
             feasible_kappa_min: 0.4,
-            tension_margin_n: 0.1,
+            tension_margin_n: 0.15,
         }
     }
 }
@@ -759,6 +767,33 @@ pub fn initial_configuration(
     mode_initial_configuration(robot, cfg, mode1, start, 0.5, &mid)
 }
 
+/// Whether a mode's carrot step starts from its previous target `prev` rather than the
+/// estimate `p_hat` ([`CarrotAnchor::PreviousTarget`]): while `prev` is within
+/// `max_lead_m` of `p_hat`; and, for a two-cable mode away from the path (`gd` at
+/// `p_hat` far), while `prev` is nearer the path than `p_hat`. A two-cable robot
+/// swings across its cable line after the second failure (±6 cm, noise off): stepping
+/// from the estimate, the target followed the swing back down, and from the bottom of
+/// the fall no line through it reached both rails, so the return took 5 s instead of
+/// the sliders' 3.2 s.
+fn keeps_lead(
+    cfg: &FeedforwardConfig,
+    follower: &CarrotFollower,
+    v_ref: f64,
+    mode: Mode,
+    prev: [f64; 2],
+    p_hat: [f64; 2],
+    gd: &Guidance,
+) -> bool {
+    if (prev[0] - p_hat[0]).hypot(prev[1] - p_hat[1]) <= cfg.max_lead_m {
+        return true;
+    }
+    if !(gd.far && mode.motion_model() == MotionModel::TwoCables) {
+        return false;
+    }
+    let e_prev = follower.guidance(prev, v_ref, cfg.cross_track_gain_per_s).e;
+    e_prev[0].hypot(e_prev[1]) < gd.e[0].hypot(gd.e[1])
+}
+
 /// The bank of seven feedforward controllers sharing one path and carrot follower.
 #[derive(Clone, Debug)]
 pub struct FeedforwardBank {
@@ -829,8 +864,9 @@ impl FeedforwardBank {
         self.modes[mode.index()].pair_tension.max(base_pair_tension(&self.cfg))
     }
 
-    /// The sliders last commanded to the robot; with [`SliderOrigin::Applied`] every
-    /// mode's next slider step starts there.
+    /// The sliders last commanded to the robot, without the LQR's correction (the
+    /// [`crate::Controller`] passes the mixed feedforward sliders); with
+    /// [`SliderOrigin::Applied`] every mode's next slider step starts there.
     pub fn set_applied_sliders(&mut self, ls: &[f64; N_CABLES]) {
         self.applied = Some(*ls);
     }
@@ -850,7 +886,7 @@ impl FeedforwardBank {
             let anchor = match self.cfg.carrot_anchor {
                 CarrotAnchor::PreviousTarget
                     if prev.valid
-                        && (prev.target[0] - p_hat[0]).hypot(prev.target[1] - p_hat[1]) <= self.cfg.max_lead_m =>
+                        && keeps_lead(&self.cfg, &self.follower, self.v_ref, m.mode, prev.target, p_hat, &gd) =>
                 {
                     prev.target
                 }

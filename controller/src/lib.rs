@@ -12,7 +12,7 @@ pub mod redundancy;
 pub mod riccati;
 pub mod tension;
 
-pub use config::{ControllerConfig, JointLimitsConfig, LqrWeightSet, LqrWeights, Reference};
+pub use config::{ConfirmedWeightSet, ControllerConfig, JointLimitsConfig, LqrWeightSet, LqrWeights, Reference};
 pub use controller::{CommandReport, Controller, ControllerError, PlanReport};
 pub use feedforward::{
     CarrotAnchor, FeedforwardBank, FeedforwardConfig, FeedforwardError, ModeFeedforward, ModeTarget, PerMotionModel,

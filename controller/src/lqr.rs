@@ -19,12 +19,15 @@
 //! small matrix–vector product per mode.
 //!
 //! Gains are recomputed only when the feedforward moves an operating point (2 Hz), never
-//! per 50 Hz tick; a failed design keeps the previous gain and reports why.
+//! per 50 Hz tick; a failed design keeps the previous gain and reports why. Where the
+//! confirmed weights of a motion model differ from its weights
+//! ([`crate::ConfirmedWeightSet`]) a second gain is designed at the same point, and each
+//! tick says which of the two a mode applies.
 
 use nalgebra::{SMatrix, SVector};
 use rcdpr_plant::{Joints, Mode, MotionModel, N_CABLES, N_MODES, Robot, jacobian_q, jacobian_x};
 
-use crate::config::{LqrWeightSet, LqrWeights};
+use crate::config::{ConfirmedWeightSet, LqrWeightSet, LqrWeights};
 use crate::riccati::{RiccatiError, SdaOptions, discrete_gain, solve_dare, spectral_radius};
 
 /// `6 × 6` state matrix.
@@ -281,6 +284,8 @@ pub struct Lqr {
     q0: Joints,
     k: GainMatrix,
     k_i: IntegralGain,
+    /// The gains of the confirmed weights, where they differ from the weights.
+    confirmed: Option<(GainMatrix, IntegralGain)>,
     /// `z = ∫ (p̂ − p_ref) dt`, m·s (stays zero without integral action).
     z: [f64; 2],
     design: Option<LqrDesign>,
@@ -298,6 +303,7 @@ impl Lqr {
             q0: Joints { ls: [0.0; 4], lc: [0.0; 4] },
             k: GainMatrix::zeros(),
             k_i: IntegralGain::zeros(),
+            confirmed: None,
             z: [0.0; 2],
             design: None,
             has_target: false,
@@ -310,11 +316,14 @@ impl Lqr {
     /// moved: `x0` or a joint of a healthy cable changed (a failed cable's joints do not
     /// enter the mode's model, so they are taken over without a new design). On a failed
     /// design the new operating point is still taken (it is the feedforward's best
-    /// knowledge) and the previous gain kept; the error is returned and remembered.
+    /// knowledge) and the previous gain kept; the error is returned and remembered. With
+    /// `confirmed` weights different from `weights` their gain is designed too (and kept
+    /// likewise when its design fails).
     pub fn set_operating_point(
         &mut self,
         robot: &Robot,
         weights: &LqrWeights,
+        confirmed: &LqrWeights,
         period: f64,
         x0: &[f64; 6],
         q0: &Joints,
@@ -335,11 +344,19 @@ impl Lqr {
         if !moved && self.design.is_some() {
             return Ok(GainUpdate::Unchanged);
         }
-        match design(robot, self.mode, x0, q0, weights, period) {
-            Ok(d) => {
-                self.k = d.k;
-                self.k_i = d.k_i;
-                self.design = Some(d);
+        let res = design(robot, self.mode, x0, q0, weights, period).map(|d| {
+            self.k = d.k;
+            self.k_i = d.k_i;
+            self.design = Some(d);
+        });
+        let res_confirmed = if confirmed == weights {
+            self.confirmed = None;
+            Ok(())
+        } else {
+            design(robot, self.mode, x0, q0, confirmed, period).map(|d| self.confirmed = Some((d.k, d.k_i)))
+        };
+        match res.and(res_confirmed) {
+            Ok(()) => {
                 self.designs += 1;
                 self.last_error = None;
                 Ok(GainUpdate::Recomputed)
@@ -361,19 +378,20 @@ impl Lqr {
     /// `q_n = q0_n − K_n (x̂ − x0_n)` (eq. 27). Before any operating point is set this is
     /// `None`.
     pub fn command(&self, x_hat: &[f64; 6]) -> Option<Joints> {
-        self.command_about(x_hat, &self.x0, &self.q0)
+        self.command_about(x_hat, &self.x0, &self.q0, false)
     }
 
     /// `q_ref − K_n (x̂ − x_ref) − K_i,n z`: the gains of the current operating point
     /// applied about a reference `(x_ref, q_ref)` near it (the controller's ramp between
-    /// feedforward targets), with the integral `z` as it stands. `None` before any
-    /// operating point is set.
-    pub fn command_about(&self, x_hat: &[f64; 6], x_ref: &[f64; 6], q_ref: &Joints) -> Option<Joints> {
+    /// feedforward targets), with the integral `z` as it stands; the confirmed weights'
+    /// gains if `confirmed` and they differ. `None` before any operating point is set.
+    pub fn command_about(&self, x_hat: &[f64; 6], x_ref: &[f64; 6], q_ref: &Joints, confirmed: bool) -> Option<Joints> {
         if !self.has_target {
             return None;
         }
+        let (k, k_i) = self.gains(confirmed);
         let dx = SVector::<f64, 6>::from_fn(|i, _| x_hat[i] - x_ref[i]);
-        let dq = self.k * dx + self.k_i * SVector::<f64, 2>::from(self.z);
+        let dq = k * dx + k_i * SVector::<f64, 2>::from(self.z);
         let q0 = q_ref.to_array();
         Some(Joints::from_array(&core::array::from_fn(|i| q0[i] - dq[i])))
     }
@@ -387,17 +405,26 @@ impl Lqr {
         x_hat: &[f64; 6],
         x_ref: &[f64; 6],
         q_ref: &Joints,
+        confirmed: bool,
         period: f64,
         reset_m: f64,
     ) -> Option<Joints> {
-        let q = self.command_about(x_hat, x_ref, q_ref);
+        let q = self.command_about(x_hat, x_ref, q_ref, confirmed);
         let e = [x_hat[0] - x_ref[0], x_hat[1] - x_ref[1]];
-        if self.k_i != IntegralGain::zeros() && e[0].hypot(e[1]) <= reset_m {
+        if *self.gains(confirmed).1 != IntegralGain::zeros() && e[0].hypot(e[1]) <= reset_m {
             self.z = [self.z[0] + period * e[0], self.z[1] + period * e[1]];
         } else {
             self.z = [0.0; 2];
         }
         q
+    }
+
+    /// The gains `(K, K_i)` applied: the confirmed weights' where asked for and designed.
+    fn gains(&self, confirmed: bool) -> (&GainMatrix, &IntegralGain) {
+        match &self.confirmed {
+            Some((k, k_i)) if confirmed => (k, k_i),
+            _ => (&self.k, &self.k_i),
+        }
     }
 
     /// The position-error integral `z`, m·s.
@@ -413,9 +440,13 @@ impl Lqr {
     pub fn operating_point(&self) -> Option<(&[f64; 6], &Joints)> {
         self.has_target.then_some((&self.x0, &self.q0))
     }
-    /// The gain in force (zero until the first successful design).
+    /// The gain of the weights (zero until the first successful design).
     pub fn gain(&self) -> &GainMatrix {
         &self.k
+    }
+    /// The gain of the confirmed weights, where they differ from the weights.
+    pub fn confirmed_gain(&self) -> Option<&GainMatrix> {
+        self.confirmed.as_ref().map(|(k, _)| k)
     }
     /// The last successful design (matrices, `X`, spectral radius).
     pub fn design(&self) -> Option<&LqrDesign> {
@@ -436,20 +467,23 @@ impl Lqr {
 pub struct LqrBank {
     robot: Robot,
     weights: LqrWeightSet,
+    confirmed: LqrWeightSet,
     period: f64,
     lqrs: [Lqr; N_MODES],
 }
 
 impl LqrBank {
-    /// A bank for `robot` with weights per motion model and the LQR `period` (s).
-    pub fn new(robot: Robot, weights: LqrWeightSet, period: f64) -> Self {
-        Self { robot, weights, period, lqrs: Mode::ALL.map(Lqr::new) }
+    /// A bank for `robot` with weights per motion model, the weights once a mode is
+    /// confirmed, and the LQR `period` (s).
+    pub fn new(robot: Robot, weights: LqrWeightSet, confirmed: ConfirmedWeightSet, period: f64) -> Self {
+        Self { robot, weights, confirmed: confirmed.0, period, lqrs: Mode::ALL.map(Lqr::new) }
     }
 
     /// Move mode `mode`'s operating point (see [`Lqr::set_operating_point`]).
     pub fn set_operating_point(&mut self, mode: Mode, x0: &[f64; 6], q0: &Joints) -> Result<GainUpdate, LqrError> {
-        let w = self.weights.get(mode.motion_model());
-        self.lqrs[mode.index()].set_operating_point(&self.robot, w, self.period, x0, q0)
+        let model = mode.motion_model();
+        let (w, c) = (self.weights.get(model), self.confirmed.get(model));
+        self.lqrs[mode.index()].set_operating_point(&self.robot, w, c, self.period, x0, q0)
     }
 
     /// Record an invalid feedforward target for `mode`; its LQR keeps operating point and
@@ -463,15 +497,17 @@ impl LqrBank {
         core::array::from_fn(|n| self.lqrs[n].command(x_hat))
     }
 
-    /// One tick of every mode's LQR about its own reference (see [`Lqr::tick`]).
+    /// One tick of every mode's LQR about its own reference, with the confirmed weights'
+    /// gains for the modes `confirmed` marks (see [`Lqr::tick`]).
     pub fn tick(
         &mut self,
         x_hat: &[f64; 6],
         refs: &[([f64; 6], Joints); N_MODES],
+        confirmed: &[bool; N_MODES],
         reset_m: f64,
     ) -> [Option<Joints>; N_MODES] {
         let period = self.period;
-        core::array::from_fn(|n| self.lqrs[n].tick(x_hat, &refs[n].0, &refs[n].1, period, reset_m))
+        core::array::from_fn(|n| self.lqrs[n].tick(x_hat, &refs[n].0, &refs[n].1, confirmed[n], period, reset_m))
     }
 
     /// One mode's LQR.

@@ -214,13 +214,14 @@ pub struct Guidance {
     pub segment_length_m: f64,
     /// Capped projection `‖p‖ ∈ [0, l_W]`, m.
     pub along_m: f64,
-    /// Cross-track error vector `e = o_W + ‖p‖ p̂`, from the robot to the segment, m.
+    /// Cross-track error vector `e = o_W + ‖p‖ p̂`, from the robot to the segment, m; when
+    /// far, from the robot to the return point (see [`CarrotFollower`]).
     pub e: [f64; 2],
     /// Desired direction `v_d = k_e e + v_ref p̂` (k_e = 1 s⁻¹ in the paper), m/s.
     pub v_d: [f64; 2],
     /// Carrot velocity `v = v_ref v̂_d` (|v| = v_ref, or 0 if `v_d = 0` or completed), m/s.
     pub v: [f64; 2],
-    /// Whether `|e|` exceeds the far threshold (eq. 19 applies).
+    /// Whether the distance to the segment exceeds the far threshold (eq. 19 applies).
     pub far: bool,
     /// Whether the path is completed (every waypoint but the last was dropped): `v = 0`.
     pub completed: bool,
@@ -242,6 +243,13 @@ impl Guidance {
 }
 
 /// The constant-velocity carrot follower (§5.1): the remaining waypoints of one path.
+///
+/// **Return point (ours).** Far from the path, `e` points at the segment point nearest
+/// the robot at the last [`update`](Self::update) that found it near, i.e. where it left
+/// the path, not at the segment point nearest it now: so the robot returns to the point
+/// of failure (§6.2). Where the segment slopes, the nearest point to a robot that fell far
+/// below it is the segment's end `W₂`, up to one waypoint spacing ahead; after cable C
+/// (noise off) the robot rejoined 16 mm ahead of the break point instead of 4.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CarrotFollower {
     waypoints: Vec<[f64; 2]>,
@@ -249,12 +257,14 @@ pub struct CarrotFollower {
     first: usize,
     reach_threshold_m: f64,
     far_threshold_m: f64,
+    /// The segment point nearest the robot at the last update that found it near.
+    return_point: Option<[f64; 2]>,
 }
 
 impl CarrotFollower {
     /// A follower at the start of `path`: `W_1` = the path start.
     pub fn new(path: &Path, reach_threshold_m: f64, far_threshold_m: f64) -> Self {
-        Self { waypoints: path.waypoints().to_vec(), first: 0, reach_threshold_m, far_threshold_m }
+        Self { waypoints: path.waypoints().to_vec(), first: 0, reach_threshold_m, far_threshold_m, return_point: None }
     }
 
     /// Index of `W_1` in the path's waypoints; the waypoints before it were dropped.
@@ -303,20 +313,47 @@ impl CarrotFollower {
             self.first += 1;
             dropped += 1;
         }
+        let (e, foot) = self.to_segment(p);
+        if norm(e) <= self.far_threshold_m {
+            self.return_point = Some(foot);
+        }
         dropped
+    }
+
+    /// The segment point a robot far from the path returns to (see [`CarrotFollower`]).
+    pub fn return_point(&self) -> Option<[f64; 2]> {
+        self.return_point
+    }
+
+    /// The tracked segment `(W_1, W_2)`: the last one once completed.
+    fn segment(&self) -> (usize, usize) {
+        let last = self.waypoints.len() - 1;
+        if self.is_completed() { (last.saturating_sub(1), last) } else { (self.first, self.first + 1) }
+    }
+
+    /// `e = o_W + ‖p‖ p̂` (from `p` to the tracked segment) and the segment point `p + e`.
+    fn to_segment(&self, p: [f64; 2]) -> ([f64; 2], [f64; 2]) {
+        let (i, j) = self.segment();
+        let (from, to) = (self.waypoints[i], self.waypoints[j]);
+        let proj = project_on_segment(from, to, p);
+        let foot = [from[0] + proj.along * proj.dir[0], from[1] + proj.along * proj.dir[1]];
+        ([foot[0] - p[0], foot[1] - p[1]], foot)
     }
 
     /// The carrot guidance at position `p` (does not drop waypoints: call
     /// [`update`](Self::update) first). `cross_track_gain_per_s` multiplies `e` in `v_d`
     /// (1 s⁻¹ is §5.1's formula).
     pub fn guidance(&self, p: [f64; 2], v_ref: f64, cross_track_gain_per_s: f64) -> Guidance {
-        let last = self.waypoints.len() - 1;
-        let (i, j) = if self.is_completed() { (last.saturating_sub(1), last) } else { (self.first, self.first + 1) };
+        let (i, j) = self.segment();
         let (from, to) = (self.waypoints[i], self.waypoints[j]);
         let proj = project_on_segment(from, to, p);
-        // e = o_W + ‖p‖ p̂ with o_W = W_1 − O.
-        let o_w = [from[0] - p[0], from[1] - p[1]];
-        let e = [o_w[0] + proj.along * proj.dir[0], o_w[1] + proj.along * proj.dir[1]];
+        // e = o_W + ‖p‖ p̂ with o_W = W_1 − O; far from the path, to the return point.
+        let (e_segment, _) = self.to_segment(p);
+        let far = norm(e_segment) > self.far_threshold_m;
+        let e = match self.return_point {
+            Some(r) if far => [r[0] - p[0], r[1] - p[1]],
+            _ => e_segment,
+        };
         let v_d =
             [cross_track_gain_per_s * e[0] + v_ref * proj.dir[0], cross_track_gain_per_s * e[1] + v_ref * proj.dir[1]];
         let completed = self.is_completed();
@@ -332,7 +369,7 @@ impl CarrotFollower {
             e,
             v_d,
             v,
-            far: norm(e) > self.far_threshold_m,
+            far,
             completed,
         }
     }

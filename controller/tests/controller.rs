@@ -2,6 +2,7 @@
 //! plant: the weighted sum and its clamps, rejected weights, the comparison mode without
 //! LQR (§6.3), path following, gain caching across plans, and damping after a failure.
 
+use rcdpr_controller::controller::{CONFIRM_WEIGHT, RELEASE_WEIGHT};
 use rcdpr_controller::mixing::{JointLimits, MixError, mix, normalise_weights};
 use rcdpr_controller::{Controller, ControllerConfig, ControllerError, Path, Reference, initial_configuration};
 use rcdpr_plant::{Cable, Failure, Joints, Mode, N_MODES, Plant, PlantParams, PlantState, Robot};
@@ -108,6 +109,23 @@ fn config_defaults_validate_and_bad_values_are_named() {
     assert!(d.four_cables.q_integral > 0.0);
     assert_eq!(parsed.weights.two_cables, d.two_cables);
     assert!(serde_json::from_str::<ControllerConfig>(r#"{"weights": {"four_cables": {"rr": 1}}}"#).is_err());
+    // The confirmed weights: a partial table keeps the confirmed defaults, which differ
+    // from the weights; bad values are named under their own key; they round-trip.
+    let parsed: ControllerConfig =
+        serde_json::from_str(r#"{"confirmed_weights": {"three_cables": {"q_integral": 7.0}}}"#).expect("partial");
+    let c = ControllerConfig::default().confirmed_weights.0;
+    assert_eq!(parsed.confirmed_weights.0.three_cables.q_integral, 7.0);
+    assert_eq!(parsed.confirmed_weights.0.three_cables.r, c.three_cables.r);
+    assert_ne!(c.three_cables, d.three_cables);
+    assert_eq!(parsed.confirmed_weights.0.four_cables, c.four_cables);
+    let back: ControllerConfig = serde_json::from_str(&serde_json::to_string(&parsed).unwrap()).unwrap();
+    assert_eq!(back, parsed);
+    let mut bad = ControllerConfig::default();
+    bad.confirmed_weights.0.four_cables.r = -1.0;
+    let mut errs = Vec::new();
+    bad.validate("controller", &mut errs);
+    assert_eq!(errs.len(), 1);
+    assert_eq!(errs[0].key, "controller.confirmed_weights.four_cables.r");
     assert!(serde_json::from_str::<ControllerConfig>(r#"{"lqr_gain": 1}"#).is_err(), "unknown key accepted");
 }
 
@@ -362,8 +380,41 @@ fn a_confirmed_two_cable_mode_plans_a_taut_pair() {
     // The target's tensions follow (the plant model's, from eq. 22's set-points).
     let tension = ctl.targets()[m6.index()].tension;
     assert!(tension[1] > top * 0.9 && tension[3] > top * 0.9, "{tension:?}");
-    // The weight goes: back to the base tension at the next plan.
-    ctl.command(5.0, &x, &one_hot(0));
+    // Confirmed (mode 6's LQR then applies the gain of the confirmed weights, tested in
+    // tests/lqr.rs). A dip of the weight above RELEASE_WEIGHT keeps it confirmed.
+    const { assert!(RELEASE_WEIGHT < 0.95 && CONFIRM_WEIGHT > 0.95) };
+    assert_eq!(ctl.confirmed_modes(), one_hot(m6.index()).map(|w| w == 1.0));
+    let mut dip = [0.05 / 6.0; N_MODES];
+    dip[m6.index()] = 0.95;
+    ctl.command(5.0, &x, &dip);
+    assert!(ctl.confirmed_modes()[m6.index()], "a dip to 0.95 released the mode");
     ctl.plan(5.5, &x);
+    assert_eq!(ctl.feedforward().pair_tension(m6), top);
+    // Below RELEASE_WEIGHT: released at once, and back to the base tension at the next plan.
+    let mut gone = [0.6 / 6.0; N_MODES];
+    gone[m6.index()] = 0.4;
+    ctl.command(5.52, &x, &gone);
+    assert_eq!(ctl.confirmed_modes(), [false; N_MODES]);
+    ctl.plan(6.0, &x);
     assert_eq!(ctl.feedforward().pair_tension(m6), base);
+}
+
+/// The next plan's slider steps start from the feedforward part of the command: with two
+/// cables the LQR corrects the sliders too, and that correction must not become the next
+/// plan's origin (it ran the sliders to the rail ends during a recovery).
+#[test]
+fn the_slider_origin_is_the_feedforward_part_of_the_command() {
+    let (mut ctl, plant, _) = setup(true);
+    let m6 = Mode::new(6).expect("mode");
+    let mut x = plant.state().x;
+    ctl.plan(0.5, &x);
+    // 1 cm off in y and moving: mode 6's LQR moves its sliders.
+    x[1] += 0.01;
+    x[4] += 0.02;
+    let q = ctl.command(0.52, &x, &one_hot(m6.index()));
+    let ff = ctl.targets()[m6.index()].q0.ls;
+    let ff = ctl.limits().clamp(&Joints { ls: ff, lc: q.lc }).ls;
+    assert_eq!(ctl.feedforward_sliders(), &ff);
+    let moved = (0..4).map(|i| (q.ls[i] - ff[i]).abs()).fold(0.0, f64::max);
+    assert!(moved > 1e-4, "the LQR corrected the sliders by {moved} m only");
 }

@@ -238,3 +238,28 @@ fn carrot_anchor_and_tracking_lag() {
     assert!((speeds[0] / V_REF - 0.5).abs() < 0.05, "estimate anchor: {}", speeds[0]);
     assert!((speeds[1] / V_REF - 1.0).abs() < 0.05, "previous-target anchor: {}", speeds[1]);
 }
+
+/// Away from the path a two-cable target steps from the previous target while that is
+/// nearer the path than the estimate: after the second failure the end-effector swings
+/// across its cable line, and stepping from the estimate the target followed the swing
+/// back down.
+#[test]
+fn a_two_cable_target_keeps_closing_in_while_the_robot_swings_below_the_path() {
+    let robot = Robot::default();
+    let cfg = FeedforwardConfig::default();
+    let path = Path::from_polyline(&[[0.40, 0.34], [0.60, 0.34]], 0.01).unwrap();
+    let (pose, q) = initial_configuration(&robot, &cfg, path.start()).unwrap();
+    let mut bank = FeedforwardBank::new(robot, cfg, path.clone(), V_REF, pose, q);
+    let m6 = Mode::new(6).unwrap();
+    let mut last = path.distance([bank.targets()[m6.index()].x0[0], bank.targets()[m6.index()].x0[1]]);
+    for k in 1..=8 {
+        // 15 cm below the path, swinging ±4 cm.
+        let y = 0.19 + if k % 2 == 0 { 0.04 } else { -0.04 };
+        let x = [pose[0], y, pose[2], 0.0, 0.0, 0.0];
+        let t = bank.tick(DT_FF * k as f64, DT_FF, &x)[m6.index()];
+        assert!(t.valid, "tick {k}: {:?}", bank.mode(m6).last_error());
+        let d = path.distance([t.x0[0], t.x0[1]]);
+        assert!(d <= last + 1e-9, "tick {k}: the target fell back from {last} to {d} m off the path");
+        last = d;
+    }
+}

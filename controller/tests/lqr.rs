@@ -209,7 +209,7 @@ fn lqr_damps_the_nonlinear_plant_faster_than_the_open_loop() {
 fn gains_are_cached_until_the_operating_point_moves() {
     let robot = Robot::default();
     let cfg = ControllerConfig::default();
-    let mut bank = LqrBank::new(robot.clone(), cfg.weights.clone(), T);
+    let mut bank = LqrBank::new(robot.clone(), cfg.weights.clone(), cfg.confirmed_weights.clone(), T);
     let mode = Mode::new(2).expect("mode");
     let (x0, q0) = operating_point(&robot, mode);
     assert!(bank.commands(&x0)[mode.index()].is_none());
@@ -247,7 +247,7 @@ fn gains_are_cached_until_the_operating_point_moves() {
 fn a_failed_design_or_invalid_target_keeps_the_previous_gain() {
     let robot = Robot::default();
     let mode = Mode::new(1).expect("mode");
-    let mut bank = LqrBank::new(robot.clone(), ControllerConfig::default().weights, T);
+    let mut bank = bank_of(&robot);
     let (x0, q0) = operating_point(&robot, mode);
     bank.set_operating_point(mode, &x0, &q0).expect("first design");
     let k = *bank.lqr(mode).gain();
@@ -321,16 +321,63 @@ fn the_integral_resets_beyond_the_reset_distance() {
     let robot = Robot::default();
     let mode = Mode::new(1).expect("mode");
     let (x0, q0) = operating_point(&robot, mode);
-    let mut bank = LqrBank::new(robot.clone(), ControllerConfig::default().weights, T);
+    let mut bank = bank_of(&robot);
     bank.set_operating_point(mode, &x0, &q0).expect("design");
     let refs = [(x0, q0); 7];
     let mut x = x0;
     x[0] += 0.002;
-    bank.tick(&x, &refs, 0.005);
-    bank.tick(&x, &refs, 0.005);
+    bank.tick(&x, &refs, &[false; 7], 0.005);
+    bank.tick(&x, &refs, &[false; 7], 0.005);
     let z = bank.lqr(mode).integral();
     assert!((z[0] - 2.0 * T * 0.002).abs() < 1e-15 && z[1].abs() < 1e-15, "{z:?}");
     x[0] = x0[0] + 0.006;
-    bank.tick(&x, &refs, 0.005);
+    bank.tick(&x, &refs, &[false; 7], 0.005);
     assert_eq!(bank.lqr(mode).integral(), [0.0, 0.0]);
+}
+
+fn bank_of(robot: &Robot) -> LqrBank {
+    let cfg = ControllerConfig::default();
+    LqrBank::new(robot.clone(), cfg.weights, cfg.confirmed_weights, T)
+}
+
+/// Where the confirmed weights of a motion model differ from its weights, each operating
+/// point gets both gains; a tick applies the confirmed one only for the modes it marks
+/// confirmed, and the integral runs with either.
+#[test]
+fn a_confirmed_mode_applies_the_gain_of_the_confirmed_weights() {
+    let robot = Robot::default();
+    let cfg = ControllerConfig::default();
+    for n in [1, 2, 6] {
+        let mode = Mode::new(n).expect("mode");
+        let model = mode.motion_model();
+        assert_ne!(cfg.weights.get(model), cfg.confirmed_weights.0.get(model), "mode {n}: defaults differ");
+        let (x0, q0) = operating_point(&robot, mode);
+        let mut bank = bank_of(&robot);
+        bank.set_operating_point(mode, &x0, &q0).expect("design");
+        let lqr = bank.lqr(mode);
+        let plain = lqr::design(&robot, mode, &x0, &q0, cfg.weights.get(model), T).expect("design");
+        let tight = lqr::design(&robot, mode, &x0, &q0, cfg.confirmed_weights.0.get(model), T).expect("design");
+        assert_eq!(lqr.gain(), &plain.k);
+        assert_eq!(lqr.confirmed_gain(), Some(&tight.k));
+        // The same error, commanded unconfirmed and confirmed.
+        let mut x = x0;
+        x[0] += 1e-3;
+        x[4] += 2e-3;
+        let refs = [(x0, q0); 7];
+        let mut flags = [false; 7];
+        let q_plain = bank.tick(&x, &refs, &flags, 0.005)[mode.index()].expect("command");
+        flags[mode.index()] = true;
+        let z = bank.lqr(mode).integral();
+        let q_tight = bank.tick(&x, &refs, &flags, 0.005)[mode.index()].expect("command");
+        let dx = SVector::<f64, 6>::from_fn(|i, _| x[i] - x0[i]);
+        let want = |k: &lqr::GainMatrix, ki: &lqr::IntegralGain, z: [f64; 2]| {
+            let dq = k * dx + ki * SVector::<f64, 2>::from(z);
+            let q = q0.to_array();
+            core::array::from_fn::<f64, 8, _>(|j| q[j] - dq[j])
+        };
+        let close = |a: [f64; 8], b: [f64; 8]| a.iter().zip(&b).all(|(p, q)| (p - q).abs() < 1e-12);
+        assert!(close(q_plain.to_array(), want(&plain.k, &plain.k_i, [0.0; 2])), "mode {n}: unconfirmed");
+        assert!(close(q_tight.to_array(), want(&tight.k, &tight.k_i, z)), "mode {n}: confirmed");
+        assert!(z[0] > 0.0, "mode {n}: the integral ran on the unconfirmed tick");
+    }
 }

@@ -221,3 +221,34 @@ fn a_waypoint_passed_near_the_path_counts_as_reached() {
     let mut f = CarrotFollower::new(&path, 0.003, 0.01);
     assert_eq!(f.update([0.315, 0.32]), 0);
 }
+
+/// Far from the path, the carrot points at where the robot left it (the segment point
+/// nearest it at the last update that found it near), not at the segment point nearest it
+/// now: a robot that fell far below a sloping segment would otherwise head for `W₂`.
+#[test]
+fn far_from_the_path_the_carrot_returns_to_where_the_robot_left_it() {
+    // Descending to the right, like the paper path where cable C snaps.
+    let path = Path::from_polyline(&[[0.48, 0.35], [0.52, 0.32]], 0.01).unwrap();
+    let mut f = CarrotFollower::new(&path, 0.003, 0.01);
+    assert_eq!(f.return_point(), None);
+    let on = path.point_at(0.004);
+    f.update(on);
+    let left = f.return_point().expect("near: a return point");
+    assert!((left[0] - on[0]).hypot(left[1] - on[1]) < 1e-12);
+    // 15 cm below: the segment point nearest it is W₂ (the projection is capped), 5 mm
+    // further along than where it left; the carrot points back at where it left.
+    let fallen = [on[0] + 0.008, on[1] - 0.15];
+    assert_eq!(f.update(fallen), 0);
+    assert_eq!(f.return_point(), Some(left), "kept while far");
+    let g = f.guidance(fallen, V_REF, 1.0);
+    assert!(g.far);
+    assert!((g.e[0] - (left[0] - fallen[0])).abs() < 1e-12 && (g.e[1] - (left[1] - fallen[1])).abs() < 1e-12);
+    assert!((g.to[0] - left[0]).hypot(g.to[1] - left[1]) > 0.005, "W₂ {:?} is not where it left", g.to);
+    // Near again: the usual e, and the return point follows the robot.
+    let back = path.point_at(0.007);
+    let back = [back[0] + 0.001, back[1] + 0.001];
+    f.update(back);
+    let g = f.guidance(back, V_REF, 1.0);
+    assert!(!g.far && g.e[0].hypot(g.e[1]) < 0.0015);
+    assert_ne!(f.return_point(), Some(left));
+}
