@@ -55,7 +55,13 @@ impl LqrWeights {
 /// their open-loop frequency (7–14 rad/s) and move to ζ ≈ 0.6–0.9, with gains of a few
 /// millimetres of winch per 20 mm/s of velocity, far below what the 10 ms winch lag the
 /// LQR ignores could destabilise. With two cables `R = 2000 I`: the slow sideways mode
-/// (2.8 rad/s, moved by the sliders) goes from ζ 0.35 to ≈ 0.8.
+/// (2.8 rad/s, moved by the sliders) goes from ζ 0.35 to ≈ 0.8; and the ẋ, ẏ weights
+/// are 300, not 1000. Across its cable line a two-cable robot is moved by the sliders,
+/// and at 1000 the velocity feedback passed the estimate's 8 mm/s of noise on to them:
+/// ≈ 0.4 m of slider per m/s, 3 mm per 20 ms tick, more than the sliders' 50 mm/s follow.
+/// Seeds 1–10 at 300 (with the confirmed weights alike): the recovery after the second
+/// failure within 10 s in 8 of them (7 at 1000), the smoothed cross-track maximum ≤ 2 mm
+/// in all (9); at 100 the second failure was detected after 0.55 s in one.
 ///
 /// Integral action (ours) with four and three cables, `q_integral = 10⁶`: under Table-1
 /// noise the position error is mostly slow wander the cables' own stiffness cannot hold
@@ -91,7 +97,7 @@ impl Default for LqrWeightSet {
         Self {
             four_cables: LqrWeights { q_integral: 1e6, ..LqrWeights::default() },
             three_cables: LqrWeights { q_integral: 1e6, ..LqrWeights::default() },
-            two_cables: LqrWeights { r: 2000.0, q_integral: 1e4, ..LqrWeights::default() },
+            two_cables: LqrWeights { q_diag: [10.0, 10.0, 1.0, 300.0, 300.0, 5.0], r: 2000.0, q_integral: 1e4 },
         }
     }
 }
@@ -166,8 +172,8 @@ impl From<PartialWeightSet> for LqrWeightSet {
 /// failure detected after 0.44 s), hence the switch.
 ///
 /// Seeds 1–10 of the paper scenario, against the same run with these set to the weights:
-/// speed error 1.31–1.44 mm/s (1.68–1.85), cross-track RMS 0.90–1.01 mm (1.06–1.22), the
-/// 1-s smoothed maximum ≤ 2 mm in 9 of 10 (3), every detection within 0.18 s either way;
+/// speed error 1.30–1.38 mm/s (1.65–1.80), cross-track RMS 0.88–0.97 mm (1.05–1.19), the
+/// 1-s smoothed maximum ≤ 2 mm in 10 of 10 (4), every detection within 0.19 s either way;
 /// the lowest healthy tension 0.42 N (0.54 N).
 ///
 /// A partial table keeps these defaults for the keys it does not give.
