@@ -42,12 +42,12 @@ fn golden_paper_run() {
     let (m, out) = run(&[], "golden");
     let j = &m.judgement;
     close("wrong_mode_fraction", j.wrong_mode_fraction, 6.756711103303356e-06);
-    close("cross_track_rms_m", j.cross_track_rms_m, 0.000924216524502539);
-    close("cross_track_max_m", j.cross_track_max_m, 0.0030280233617605737);
+    close("cross_track_rms_m", j.cross_track_rms_m, 0.0009242165019332842);
+    close("cross_track_max_m", j.cross_track_max_m, 0.003028026334135902);
     close("cross_track_smoothed_max_m", j.cross_track_smoothed_max_m, 0.0015573806193356706);
-    close("speed_rms_error_mps", j.speed_rms_error_mps, 0.0013508514195451633);
+    close("speed_rms_error_mps", j.speed_rms_error_mps, 0.001350850999495087);
     close("min_tension_healthy_n", j.min_tension_healthy_n, 0.4464248370004386);
-    close("estimation_rms_m", j.estimation_rms_m, 0.0005957577611165334);
+    close("estimation_rms_m", j.estimation_rms_m, 0.0005957577588501578);
     assert_eq!(j.completion_time_s, Some(117.0));
     let a = &j.failures[0];
     close("A detected_at_s", a.detected_at_s.unwrap(), 40.114);
@@ -57,11 +57,11 @@ fn golden_paper_run() {
     let c = &j.failures[1];
     close("C detected_at_s", c.detected_at_s.unwrap(), 80.145);
     close("C recovery_time_s", c.recovery_time_s.unwrap(), 10.489000000000004);
-    close("C rejoin_offset_m", c.rejoin_offset_m.unwrap(), 0.03681120894139356);
+    close("C rejoin_offset_m", c.rejoin_offset_m.unwrap(), 0.03681120894142498);
     close("C post_failure_max", c.post_failure_max_cross_track_m, 0.2437038895908804);
     let csv = std::fs::read(out.join("timeseries.csv")).unwrap();
     let digest: String = Sha256::digest(&csv).iter().map(|b| format!("{b:02x}")).collect();
-    assert_eq!(digest, "eb932ad25f374415a1b48d90530ffa9d3487902c7721fbb3f104f278ca8221b8", "timeseries.csv digest");
+    assert_eq!(digest, "ce5f8db411f3222bc219f9d1e3730fa149710bcba1533111199e49da8c5b02e6", "timeseries.csv digest");
     // `rcdpr report <dir>` rebuilds the report from the files alone.
     let report = out.join("report.html");
     let first = std::fs::read(&report).unwrap();

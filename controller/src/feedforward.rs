@@ -164,7 +164,12 @@ pub struct FeedforwardConfig {
     /// A waypoint is reached within this distance, m (ours: 3 mm, at least one carrot
     /// step `v_ref Δt_ff` = 2.5 mm at 5 mm/s and 2 Hz, so a straight pass always reaches it).
     pub reach_threshold_m: f64,
-    /// Eq. (19) applies when the cross-track error exceeds this, m (ours: 1 cm).
+    /// Eq. (19) applies when the cross-track error exceeds this, m (ours: 7 mm). Nearer
+    /// the path the carrot moves at `v_ref`, and the last millimetres of a return at
+    /// 5 mm/s, split between closing in and moving on, are slow: seeds 1–10, the rejoin
+    /// after C within 20 mm in 4 of them at 7 mm (2 at 1 cm), A recovered in 4.1–6.3 s
+    /// (4.7–7.6 s); noise off, A in 4.2 s instead of 6.1. At 5 mm the recovery after C
+    /// ended later in one seed.
     pub far_threshold_m: f64,
     /// `v_max` of eq. (19), m/s. Ours: 8 cm/s, so that away from the path the sliders
     /// (5 cm/s at most) and not the carrot limit the return (§6.2: during recovery the
@@ -243,7 +248,7 @@ impl Default for FeedforwardConfig {
             two_cable_tension_rate_n_per_s: 4.0,
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
             reach_threshold_m: 0.003,
-            far_threshold_m: 0.01,
+            far_threshold_m: 0.007,
             far_speed_mps: 0.08,
             cross_track_gain_per_s: 1.0,
             winch_model: WinchModel::Approximate,

@@ -248,8 +248,9 @@ impl Guidance {
 /// the robot at the last [`update`](Self::update) that found it near, i.e. where it left
 /// the path, not at the segment point nearest it now: so the robot returns to the point
 /// of failure (§6.2). Where the segment slopes, the nearest point to a robot that fell far
-/// below it is the segment's end `W₂`, up to one waypoint spacing ahead; after cable C
-/// (noise off) the robot rejoined 16 mm ahead of the break point instead of 4.
+/// below it is the segment's end `W₂`, up to one waypoint spacing ahead: after cable C
+/// (noise off) the robot came back to the path 16 mm ahead of the break point, with the
+/// return point 11 mm (the rest is the end-effector's own drift along its cable line).
 #[derive(Clone, Debug, PartialEq)]
 pub struct CarrotFollower {
     waypoints: Vec<[f64; 2]>,
