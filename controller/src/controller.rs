@@ -208,11 +208,7 @@ impl Controller {
         self.planned_at = t;
         self.confirmed = self.confirmed_at(t);
         self.ff.set_confirmed(&self.confirmed, dt);
-        self.ff.set_applied_sliders(if std::env::var("RCDPR_CMDSL").is_ok() {
-            &self.last.command.ls
-        } else {
-            &self.ff_sliders
-        });
+        self.ff.set_applied_sliders(&self.ff_sliders);
         self.ff.tick(t, dt, x_hat);
         self.refresh_lqr(t);
         &self.plan

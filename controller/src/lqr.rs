@@ -243,13 +243,36 @@ pub fn design(
     weights: &LqrWeights,
     period: f64,
 ) -> Result<LqrDesign, LqrError> {
+    let (a, b) = discretise(robot, mode, x0, q0, period)?;
+    design_discrete(mode, a, b, weights, period)
+}
+
+/// The mode's model at `(x0, q0)`, linearised (eq. 25) and discretised at `period`.
+fn discretise(
+    robot: &Robot,
+    mode: Mode,
+    x0: &[f64; 6],
+    q0: &Joints,
+    period: f64,
+) -> Result<(StateMatrix, InputMatrix), LqrError> {
     check_operating_point(mode, x0, q0)?;
-    let n = mode.number();
     let (a_c, b_c) = linearise(robot, mode, x0, q0);
     let (a, b) = zoh(&a_c, &b_c, period);
     if !(a.iter().chain(b.iter()).all(|v| v.is_finite())) {
-        return Err(LqrError::NonFiniteModel { mode: n });
+        return Err(LqrError::NonFiniteModel { mode: mode.number() });
     }
+    Ok((a, b))
+}
+
+/// The DARE and gain of `weights` on the discrete model `(a, b)` of `mode`.
+fn design_discrete(
+    mode: Mode,
+    a: StateMatrix,
+    b: InputMatrix,
+    weights: &LqrWeights,
+    period: f64,
+) -> Result<LqrDesign, LqrError> {
+    let n = mode.number();
     let inputs = LqrInputs::of(mode);
     let cols = inputs.columns();
     let res = match cols.len() {
@@ -344,7 +367,15 @@ impl Lqr {
         if !moved && self.design.is_some() {
             return Ok(GainUpdate::Unchanged);
         }
-        let res = design(robot, self.mode, x0, q0, weights, period).map(|d| {
+        // One linearisation for both designs.
+        let (a, b) = match discretise(robot, self.mode, x0, q0, period) {
+            Ok(ab) => ab,
+            Err(e) => {
+                self.last_error = Some(e.clone());
+                return Err(e);
+            }
+        };
+        let res = design_discrete(self.mode, a, b, weights, period).map(|d| {
             self.k = d.k;
             self.k_i = d.k_i;
             self.design = Some(d);
@@ -353,7 +384,7 @@ impl Lqr {
             self.confirmed = None;
             Ok(())
         } else {
-            design(robot, self.mode, x0, q0, confirmed, period).map(|d| self.confirmed = Some((d.k, d.k_i)))
+            design_discrete(self.mode, a, b, confirmed, period).map(|d| self.confirmed = Some((d.k, d.k_i)))
         };
         match res.and(res_confirmed) {
             Ok(()) => {

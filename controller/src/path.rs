@@ -314,9 +314,9 @@ impl CarrotFollower {
             self.first += 1;
             dropped += 1;
         }
-        let (e, foot) = self.to_segment(p);
-        if norm(e) <= self.far_threshold_m {
-            self.return_point = Some(foot);
+        let nearest = self.project(p).nearest;
+        if dist(p, nearest) <= self.far_threshold_m {
+            self.return_point = Some(nearest);
         }
         dropped
     }
@@ -332,13 +332,10 @@ impl CarrotFollower {
         if self.is_completed() { (last.saturating_sub(1), last) } else { (self.first, self.first + 1) }
     }
 
-    /// `e = o_W + ‖p‖ p̂` (from `p` to the tracked segment) and the segment point `p + e`.
-    fn to_segment(&self, p: [f64; 2]) -> ([f64; 2], [f64; 2]) {
+    /// `p` projected on the tracked segment.
+    fn project(&self, p: [f64; 2]) -> SegmentProjection {
         let (i, j) = self.segment();
-        let (from, to) = (self.waypoints[i], self.waypoints[j]);
-        let proj = project_on_segment(from, to, p);
-        let foot = [from[0] + proj.along * proj.dir[0], from[1] + proj.along * proj.dir[1]];
-        ([foot[0] - p[0], foot[1] - p[1]], foot)
+        project_on_segment(self.waypoints[i], self.waypoints[j], p)
     }
 
     /// The carrot guidance at position `p` (does not drop waypoints: call
@@ -349,7 +346,7 @@ impl CarrotFollower {
         let (from, to) = (self.waypoints[i], self.waypoints[j]);
         let proj = project_on_segment(from, to, p);
         // e = o_W + ‖p‖ p̂ with o_W = W_1 − O; far from the path, to the return point.
-        let (e_segment, _) = self.to_segment(p);
+        let e_segment = [proj.nearest[0] - p[0], proj.nearest[1] - p[1]];
         let far = norm(e_segment) > self.far_threshold_m;
         let e = match self.return_point {
             Some(r) if far => [r[0] - p[0], r[1] - p[1]],
