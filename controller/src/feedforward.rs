@@ -57,7 +57,7 @@ use thiserror::Error;
 
 use crate::fk::{FkError, FkOptions, FkSolution, forward_kinematics};
 use crate::indices::{indices, wrench_quality};
-use crate::path::{CarrotFollower, Guidance, Path};
+use crate::path::{CarrotFollower, Guidance, Path, RejoinConfig};
 use crate::redundancy::{SliderSearchConfig, optimal_sliders, threshold_sliders, two_cable_line, two_cable_sliders};
 use crate::tension::{TensionError, tension_distribution, winch_setpoints_approx, winch_setpoints_exact};
 
@@ -175,6 +175,9 @@ pub struct FeedforwardConfig {
     /// (5 cm/s at most) and not the carrot limit the return (§6.2: during recovery the
     /// robot moves "as fast as dynamically feasible"); tuned on the paper scenario.
     pub far_speed_mps: f64,
+    /// After a far excursion, hold at the return point until the robot has settled there
+    /// (ours, on by default; [`RejoinConfig`]).
+    pub rejoin: RejoinConfig,
     /// Gain on `e` in `v_d = k_e e + v_ref p̂`, 1/s (§5.1 writes `e + v_ref`: 1).
     pub cross_track_gain_per_s: f64,
     /// Winch set-point model: eq. (22)'s approximation (MODEL.md) by default.
@@ -250,6 +253,7 @@ impl Default for FeedforwardConfig {
             reach_threshold_m: 0.003,
             far_threshold_m: 0.007,
             far_speed_mps: 0.08,
+            rejoin: RejoinConfig::default(),
             cross_track_gain_per_s: 1.0,
             winch_model: WinchModel::Approximate,
             slider_search: SliderSearchConfig::default(),
@@ -277,6 +281,7 @@ impl FeedforwardConfig {
         ParamError::positive(errs, prefix, "reach_threshold_m", self.reach_threshold_m);
         ParamError::positive(errs, prefix, "far_threshold_m", self.far_threshold_m);
         ParamError::non_negative(errs, prefix, "far_speed_mps", self.far_speed_mps);
+        self.rejoin.validate(&format!("{prefix}.rejoin"), errs);
         ParamError::non_negative(errs, prefix, "cross_track_gain_per_s", self.cross_track_gain_per_s);
         self.slider_search.validate(&format!("{prefix}.slider_search"), errs);
         ParamError::positive(errs, prefix, "consistency_tol_m", self.consistency_tol_m);
@@ -825,7 +830,7 @@ impl FeedforwardBank {
         initial_pose: [f64; 3],
         initial_joints: Joints,
     ) -> Self {
-        let follower = CarrotFollower::new(&path, cfg.reach_threshold_m, cfg.far_threshold_m);
+        let follower = CarrotFollower::new(&path, cfg.reach_threshold_m, cfg.far_threshold_m).with_rejoin(cfg.rejoin);
         let modes = core::array::from_fn(|i| {
             let mode = Mode::from_index(i).expect("seven modes");
             if i == 0 {
@@ -880,7 +885,7 @@ impl FeedforwardBank {
     /// (module docs); returns the seven targets.
     pub fn tick(&mut self, t: f64, dt_ff: f64, x_hat: &[f64; 6]) -> &[ModeTarget; N_MODES] {
         let p_hat = [x_hat[0], x_hat[1]];
-        self.follower.update(p_hat);
+        self.follower.update(t, p_hat);
         let gd = self.follower.guidance(p_hat, self.v_ref, self.cfg.cross_track_gain_per_s);
         self.guidance = Some(gd);
         let pose_hat = [x_hat[0], x_hat[1], x_hat[2]];
@@ -905,11 +910,14 @@ impl FeedforwardBank {
             let p_star = if gda.completed {
                 self.path.end()
             } else {
-                let kappa =
-                    if gda.far { wrench_quality(&self.robot.geometry, &pose_hat, m.sliders(), m.cables) } else { 1.0 };
+                let kappa = if gda.far || gda.rejoining {
+                    wrench_quality(&self.robot.geometry, &pose_hat, m.sliders(), m.cables)
+                } else {
+                    1.0
+                };
                 let mut v = gda.velocity(self.cfg.far_speed_mps, kappa);
                 let step = v[0].hypot(v[1]) * dt_ff;
-                let to_go = (gda.to[0] - anchor[0]).hypot(gda.to[1] - anchor[1]);
+                let to_go = (gda.goal[0] - anchor[0]).hypot(gda.goal[1] - anchor[1]);
                 if step > to_go && step > 0.0 {
                     let s = to_go / step;
                     v = [v[0] * s, v[1] * s];

@@ -17,7 +17,20 @@
 //!
 //! Eq. (19), the κ-limited speed `v_max √κ v̂_d`, applies only far from the path
 //! (`|e| >` the far threshold): [`Guidance::velocity`].
+//!
+//! **Rejoin hold (ours, [`RejoinConfig`]).** With `v_d = e + v_ref p̂` a robot coming back
+//! from far away keeps moving along the path as it closes in, and the carrot moves on at
+//! `v_ref` the moment it is within the far threshold, still settling. After cable C
+//! (seeds 1–10) it came back 5–12 mm past the break point and moved on up to 30 mm more
+//! before it had settled, so it rejoined the path up to 39 mm from where it left it. With
+//! the hold, once the robot has been beyond the far threshold the carrot heads for the
+//! return point itself (`v_d = k_e e`, eq. (19)'s speed, the step ending there) and stays
+//! there until the estimate has been within `radius_m` of the path at every update for
+//! `settle_s` (at most `max_hold_s` after it came back within the far threshold); no
+//! waypoint is dropped meanwhile. Only then does the carrot move on along the path.
 
+use rcdpr_plant::ParamError;
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// Why a polyline cannot be made into a [`Path`].
@@ -223,14 +236,20 @@ pub struct Guidance {
     pub v: [f64; 2],
     /// Whether the distance to the segment exceeds the far threshold (eq. 19 applies).
     pub far: bool,
+    /// Whether the robot is rejoining the path at the return point ([`RejoinConfig`]):
+    /// `e` points at it, `v_d = k_e e`, and eq. (19) applies near the path too.
+    pub rejoining: bool,
+    /// The point a carrot step must not go past: `W₂`, or the return point when rejoining.
+    pub goal: [f64; 2],
     /// Whether the path is completed (every waypoint but the last was dropped): `v = 0`.
     pub completed: bool,
 }
 
 impl Guidance {
-    /// The velocity command: `v` on the path, eq. (19) `v_max √κ v̂_d` when far from it.
+    /// The velocity command: `v` on the path, eq. (19) `v_max √κ v̂_d` when far from it
+    /// or rejoining it.
     pub fn velocity(&self, v_max: f64, kappa: f64) -> [f64; 2] {
-        if self.completed || !self.far {
+        if self.completed || !(self.far || self.rejoining) {
             return self.v;
         }
         let n = norm(self.v_d);
@@ -240,6 +259,64 @@ impl Guidance {
         let speed = v_max * kappa.max(0.0).sqrt();
         [speed * self.v_d[0] / n, speed * self.v_d[1] / n]
     }
+}
+
+/// The rejoin hold after a far excursion (`[controller.feedforward.rejoin]`, module docs).
+///
+/// Measured on the paper scenario, seeds 1–60, against the same code without the hold:
+/// the rejoin offset after C within 20 mm in 55 of 60 (12 of 60), after A at most 12 mm
+/// (19 mm); the recovery after C within 10 s in 52 (50); noise off, both rejoin offsets
+/// 0.0 mm (11 and 15 mm). The hold costs a little elsewhere: it ends by the controller's own
+/// test, not the metric's centred average, so it can outlast the recovery window while
+/// `v_ref` runs on (speed error RMS 1.23–1.47 mm/s against 1.23–1.44); and the robot
+/// reaches the second failure a few millimetres further back along the path, where in
+/// seed 8 the IMM took 1.0 s to settle on mode 6 (the 59 others ≤ 0.19 s; see the closing
+/// note of issue 5: falling toward rail A, cable A is slack in mode 4's model too).
+///
+/// Defaults: `radius_m` = 2 mm, about twice the raw cross-track RMS under Table-1 noise
+/// (0.9–1.0 mm), so that a settled robot is seldom found outside it; `settle_s` = 1 s, the
+/// recovery window's own "stayed below for 1 s"; `max_hold_s` = 3 s. Seeds 1–60 with
+/// 1.5 or 3 mm, a 1.5 s settle or a 2 s cap: 73–79 of 780 requirement checks unmet, against
+/// 78 with the defaults and 121 without the hold.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RejoinConfig {
+    /// Whether to hold at the return point (false: §5.1's follower, moving on at once).
+    pub hold: bool,
+    /// The estimate counts as back on the path within this distance of it, m.
+    pub radius_m: f64,
+    /// How long the estimate must stay within `radius_m` before the carrot moves on, s.
+    pub settle_s: f64,
+    /// The hold ends at the latest this long after the robot came back within the far
+    /// threshold, s.
+    pub max_hold_s: f64,
+}
+
+impl Default for RejoinConfig {
+    fn default() -> Self {
+        Self { hold: true, radius_m: 0.002, settle_s: 1.0, max_hold_s: 3.0 }
+    }
+}
+
+impl RejoinConfig {
+    /// Check ranges; keys are reported under `prefix`.
+    pub fn validate(&self, prefix: &str, errs: &mut Vec<ParamError>) {
+        ParamError::positive(errs, prefix, "radius_m", self.radius_m);
+        ParamError::non_negative(errs, prefix, "settle_s", self.settle_s);
+        ParamError::non_negative(errs, prefix, "max_hold_s", self.max_hold_s);
+    }
+}
+
+/// Where a follower with the rejoin hold is in it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Rejoin {
+    /// On the path (or the hold is off).
+    Off,
+    /// Beyond the far threshold since the last update.
+    Away,
+    /// Back within the far threshold since `back`, within the radius of the return point
+    /// since `within` (if it is).
+    Holding { back: f64, within: Option<f64> },
 }
 
 /// The constant-velocity carrot follower (§5.1): the remaining waypoints of one path.
@@ -260,12 +337,35 @@ pub struct CarrotFollower {
     far_threshold_m: f64,
     /// The segment point nearest the robot at the last update that found it near.
     return_point: Option<[f64; 2]>,
+    /// The rejoin hold's settings, if it is on.
+    hold: Option<RejoinConfig>,
+    rejoin: Rejoin,
 }
 
 impl CarrotFollower {
     /// A follower at the start of `path`: `W_1` = the path start.
     pub fn new(path: &Path, reach_threshold_m: f64, far_threshold_m: f64) -> Self {
-        Self { waypoints: path.waypoints().to_vec(), first: 0, reach_threshold_m, far_threshold_m, return_point: None }
+        Self {
+            waypoints: path.waypoints().to_vec(),
+            first: 0,
+            reach_threshold_m,
+            far_threshold_m,
+            return_point: None,
+            hold: None,
+            rejoin: Rejoin::Off,
+        }
+    }
+
+    /// The same follower with the rejoin hold of `cfg` (none if `cfg.hold` is false; see
+    /// the module docs).
+    pub fn with_rejoin(mut self, cfg: RejoinConfig) -> Self {
+        self.hold = cfg.hold.then_some(cfg);
+        self
+    }
+
+    /// Whether the robot is rejoining the path: away from it, or held at the return point.
+    pub fn is_rejoining(&self) -> bool {
+        self.rejoin != Rejoin::Off
     }
 
     /// Index of `W_1` in the path's waypoints; the waypoints before it were dropped.
@@ -288,9 +388,24 @@ impl CarrotFollower {
         self.reach_threshold_m
     }
 
-    /// Drop `W_1` while the robot at `p` is within the reach threshold of `W_2`, in order
-    /// (never skipping a waypoint); returns how many were dropped.
-    pub fn update(&mut self, p: [f64; 2]) -> usize {
+    /// Advance the rejoin hold to time `t` (s), then, unless it holds, drop `W_1` while the
+    /// robot at `p` is within the reach threshold of `W_2`, in order (never skipping a
+    /// waypoint); returns how many waypoints were dropped.
+    pub fn update(&mut self, t: f64, p: [f64; 2]) -> usize {
+        // The rejoin hold first, on the segment the robot left: while it lasts no waypoint
+        // is dropped, so the return point stays on the tracked segment.
+        if let Some(h) = self.hold.filter(|_| self.return_point.is_some()) {
+            let d = dist(p, self.project(p).nearest);
+            self.rejoin = match self.rejoin {
+                _ if d > self.far_threshold_m => Rejoin::Away,
+                Rejoin::Off => Rejoin::Off,
+                Rejoin::Away => Self::hold_at(&h, t, t, None, d),
+                Rejoin::Holding { back, within } => Self::hold_at(&h, t, back, within, d),
+            };
+        }
+        if self.is_rejoining() {
+            return 0;
+        }
         let mut dropped = 0;
         loop {
             if self.is_completed() {
@@ -321,6 +436,17 @@ impl CarrotFollower {
         dropped
     }
 
+    /// The hold at time `t` for a robot back near the path since `back`, within the radius
+    /// of it since `within`, now `d` from it.
+    fn hold_at(h: &RejoinConfig, t: f64, back: f64, within: Option<f64>, d: f64) -> Rejoin {
+        // Update times are multiples of a period: a small tolerance keeps `settle_s = 1`
+        // at 2 Hz three updates, not four.
+        const EPS_S: f64 = 1e-9;
+        let within = if d <= h.radius_m { Some(within.unwrap_or(t)) } else { None };
+        let settled = within.is_some_and(|w| t - w >= h.settle_s - EPS_S);
+        if settled || t - back >= h.max_hold_s - EPS_S { Rejoin::Off } else { Rejoin::Holding { back, within } }
+    }
+
     /// The segment point a robot far from the path returns to (see [`CarrotFollower`]).
     pub fn return_point(&self) -> Option<[f64; 2]> {
         self.return_point
@@ -348,12 +474,15 @@ impl CarrotFollower {
         // e = o_W + ‖p‖ p̂ with o_W = W_1 − O; far from the path, to the return point.
         let e_segment = [proj.nearest[0] - p[0], proj.nearest[1] - p[1]];
         let far = norm(e_segment) > self.far_threshold_m;
+        let rejoin_at = self.return_point.filter(|_| self.is_rejoining());
         let e = match self.return_point {
-            Some(r) if far => [r[0] - p[0], r[1] - p[1]],
+            Some(r) if far || rejoin_at.is_some() => [r[0] - p[0], r[1] - p[1]],
             _ => e_segment,
         };
+        // Rejoining, the carrot heads for the return point alone (no `v_ref p̂`).
+        let along = if rejoin_at.is_some() { 0.0 } else { v_ref };
         let v_d =
-            [cross_track_gain_per_s * e[0] + v_ref * proj.dir[0], cross_track_gain_per_s * e[1] + v_ref * proj.dir[1]];
+            [cross_track_gain_per_s * e[0] + along * proj.dir[0], cross_track_gain_per_s * e[1] + along * proj.dir[1]];
         let completed = self.is_completed();
         let n = norm(v_d);
         let v = if completed || n == 0.0 { [0.0, 0.0] } else { [v_ref * v_d[0] / n, v_ref * v_d[1] / n] };
@@ -368,6 +497,8 @@ impl CarrotFollower {
             v_d,
             v,
             far,
+            rejoining: rejoin_at.is_some(),
+            goal: rejoin_at.unwrap_or(to),
             completed,
         }
     }

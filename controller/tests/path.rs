@@ -3,7 +3,7 @@
 //! in order and only when reached (or passed near the path), projection onto the whole
 //! polyline.
 
-use rcdpr_controller::{CarrotFollower, Path, PathError};
+use rcdpr_controller::{CarrotFollower, Path, PathError, RejoinConfig};
 
 const V_REF: f64 = 0.005;
 
@@ -130,7 +130,7 @@ fn speed_is_never_above_v_ref_and_eq_19_scales_with_sqrt_kappa() {
     for k in 0..2000 {
         let p = [0.2 + 0.5 * uniform(&mut st), 0.2 + 0.5 * uniform(&mut st)];
         if k % 100 == 0 {
-            f.update(p);
+            f.update(0.0, p);
         }
         for gain in [1.0, 0.3, 5.0] {
             let g = f.guidance(p, V_REF, gain);
@@ -157,13 +157,13 @@ fn waypoints_are_dropped_in_order_and_only_when_reached() {
     let n = path.waypoints().len();
     let mut f = CarrotFollower::new(&path, 0.003, 0.01);
     // Far from W2: nothing dropped, however close to later waypoints.
-    assert_eq!(f.update([0.35, 0.3]), 0);
-    assert_eq!(f.update([0.5, 0.5]), 0);
+    assert_eq!(f.update(0.0, [0.35, 0.3]), 0);
+    assert_eq!(f.update(0.0, [0.5, 0.5]), 0);
     assert_eq!(f.first_remaining(), 0);
     // Integrate the carrot kinematically: waypoints go one by one, in order.
     let (dt, mut p, mut last_first, mut drops) = (0.5, [0.3, 0.3], 0, Vec::new());
     for _ in 0..1000 {
-        let d = f.update(p);
+        let d = f.update(0.0, p);
         if d > 0 {
             assert_eq!(d, 1, "one waypoint per reach at this speed");
             assert_eq!(f.first_remaining(), last_first + 1);
@@ -190,14 +190,14 @@ fn after_a_detour_the_robot_returns_to_the_break_point() {
     let mut f = CarrotFollower::new(&path, 0.003, 0.01);
     let mut p = [0.3, 0.3];
     for _ in 0..40 {
-        f.update(p);
+        f.update(0.0, p);
         let g = f.guidance(p, V_REF, 1.0);
         p = [p[0] + g.v[0] * 0.5, p[1] + g.v[1] * 0.5];
     }
     let first_at_break = f.first_remaining();
     // A "snap": the robot is thrown 4 cm off the path and 5 cm ahead.
     p = [p[0] + 0.05, p[1] + 0.04];
-    assert_eq!(f.update(p), 0, "no waypoint is dropped while away");
+    assert_eq!(f.update(0.0, p), 0, "no waypoint is dropped while away");
     let g = f.guidance(p, V_REF, 1.0);
     assert_eq!(g.segment, first_at_break, "still tracking the segment of the break point");
     assert!(g.v[0] < 0.0, "it heads back toward the break point");
@@ -212,14 +212,14 @@ fn a_waypoint_passed_near_the_path_counts_as_reached() {
     let path = Path::from_polyline(&[[0.3, 0.3], [0.5, 0.3]], 0.01).unwrap();
     let mut f = CarrotFollower::new(&path, 0.003, 0.01);
     // Beyond W₂ = (0.31, 0.3) along the segment, 5 mm to the side: passed.
-    assert_eq!(f.update([0.313, 0.304]), 1);
+    assert_eq!(f.update(0.0, [0.313, 0.304]), 1);
     assert_eq!(f.first_remaining(), 1);
     // The guidance then moves on along the path instead of stalling.
     let g = f.guidance([0.313, 0.304], V_REF, 1.0);
     assert!(g.v[0] > 0.0);
     // Beyond the next waypoint but 2 cm off the path: a detour, not dropped.
     let mut f = CarrotFollower::new(&path, 0.003, 0.01);
-    assert_eq!(f.update([0.315, 0.32]), 0);
+    assert_eq!(f.update(0.0, [0.315, 0.32]), 0);
 }
 
 /// Far from the path, the carrot points at where the robot left it (the segment point
@@ -232,13 +232,13 @@ fn far_from_the_path_the_carrot_returns_to_where_the_robot_left_it() {
     let mut f = CarrotFollower::new(&path, 0.003, 0.01);
     assert_eq!(f.return_point(), None);
     let on = path.point_at(0.004);
-    f.update(on);
+    f.update(0.0, on);
     let left = f.return_point().expect("near: a return point");
     assert!((left[0] - on[0]).hypot(left[1] - on[1]) < 1e-12);
     // 15 cm below: the segment point nearest it is W₂ (the projection is capped), 5 mm
     // further along than where it left; the carrot points back at where it left.
     let fallen = [on[0] + 0.008, on[1] - 0.15];
-    assert_eq!(f.update(fallen), 0);
+    assert_eq!(f.update(0.0, fallen), 0);
     assert_eq!(f.return_point(), Some(left), "kept while far");
     let g = f.guidance(fallen, V_REF, 1.0);
     assert!(g.far);
@@ -247,8 +247,88 @@ fn far_from_the_path_the_carrot_returns_to_where_the_robot_left_it() {
     // Near again: the usual e, and the return point follows the robot.
     let back = path.point_at(0.007);
     let back = [back[0] + 0.001, back[1] + 0.001];
-    f.update(back);
+    f.update(0.0, back);
     let g = f.guidance(back, V_REF, 1.0);
     assert!(!g.far && g.e[0].hypot(g.e[1]) < 0.0015);
     assert_ne!(f.return_point(), Some(left));
+}
+
+/// The rejoin hold: after a far excursion the carrot heads for the return point itself
+/// (no `v_ref p̂`, eq. (19)'s speed even near the path, the step ending there), holds there
+/// until the robot has been within the radius of the path for `settle_s`, and then moves
+/// on; a robot that never settles is released `max_hold_s` after it came back near.
+#[test]
+fn rejoin_hold_returns_to_the_break_point_and_waits_until_settled() {
+    let path = Path::from_polyline(&[[0.3, 0.3], [0.5, 0.3]], 0.01).unwrap();
+    let cfg = RejoinConfig { hold: true, radius_m: 0.002, settle_s: 1.0, max_hold_s: 3.0 };
+    let mut f = CarrotFollower::new(&path, 0.003, 0.007).with_rejoin(cfg);
+    let on = path.point_at(0.004);
+    f.update(0.0, on);
+    assert!(!f.is_rejoining());
+    let left = f.return_point().unwrap();
+    // Thrown 3 cm off and 2 cm ahead: away; the carrot points straight at the break point.
+    let fallen = [on[0] + 0.02, on[1] - 0.03];
+    f.update(0.5, fallen);
+    assert!(f.is_rejoining());
+    let g = f.guidance(fallen, V_REF, 1.0);
+    assert!(g.far && g.rejoining && g.goal == left);
+    let back_dir = [(left[0] - fallen[0]) / 0.02f64.hypot(0.03), (left[1] - fallen[1]) / 0.02f64.hypot(0.03)];
+    let v = g.velocity(0.08, 0.25);
+    assert!(close(v, [0.04 * back_dir[0], 0.04 * back_dir[1]], 1e-12), "{v:?}");
+    // Back within the far threshold, 5 mm past the break point and 3 mm off: held, heading
+    // back to the break point at eq. (19)'s speed rather than on along the path.
+    let near = [left[0] + 0.005, left[1] + 0.003];
+    f.update(1.0, near);
+    let g = f.guidance(near, V_REF, 1.0);
+    assert!(!g.far && g.rejoining && g.goal == left);
+    assert!(g.v[0] < 0.0, "back toward the break point: {:?}", g.v);
+    let v = g.velocity(0.08, 1.0);
+    assert!((v[0].hypot(v[1]) - 0.08).abs() < 1e-12);
+    // At the break point the carrot stands still...
+    f.update(1.5, left);
+    assert_eq!(f.guidance(left, V_REF, 1.0).v, [0.0, 0.0]);
+    assert_eq!(f.return_point(), Some(left), "the return point is kept while holding");
+    // ...until the robot has been within the radius for settle_s: 1.0, 1.5, 2.0 s.
+    f.update(2.0, left);
+    assert!(f.is_rejoining());
+    let off = [left[0], left[1] + 0.003];
+    f.update(2.5, off);
+    assert!(f.is_rejoining(), "3 mm off: not settled, the count starts again");
+    for t in [3.0, 3.5] {
+        f.update(t, left);
+        assert!(f.is_rejoining(), "within since 3.0 s, at {t} s");
+    }
+    f.update(4.0, left);
+    assert!(!f.is_rejoining(), "within for 1 s: released");
+    let g = f.guidance(left, V_REF, 1.0);
+    assert!(!g.rejoining && close(g.v, [V_REF, 0.0], 1e-15));
+    // A robot that never settles is released max_hold_s after it came back near.
+    f.update(4.5, fallen);
+    for k in 0..6 {
+        f.update(5.0 + 0.5 * k as f64, off);
+        assert!(f.is_rejoining(), "at {} s", 5.0 + 0.5 * k as f64);
+    }
+    f.update(8.0, off);
+    assert!(!f.is_rejoining(), "released 3 s after it came back");
+    // Without the hold (§5.1's follower) the same excursion moves on at once.
+    let mut f = CarrotFollower::new(&path, 0.003, 0.007).with_rejoin(RejoinConfig { hold: false, ..cfg });
+    f.update(0.0, on);
+    f.update(0.5, fallen);
+    f.update(1.0, near);
+    let g = f.guidance(near, V_REF, 1.0);
+    assert!(!f.is_rejoining() && !g.rejoining && g.v[0] > 0.0);
+}
+
+#[test]
+fn rejoin_config_validates_and_parses_partially() {
+    let mut errs = Vec::new();
+    RejoinConfig::default().validate("controller.feedforward.rejoin", &mut errs);
+    assert!(errs.is_empty(), "{errs:?}");
+    let bad = RejoinConfig { radius_m: 0.0, settle_s: -1.0, ..RejoinConfig::default() };
+    bad.validate("controller.feedforward.rejoin", &mut errs);
+    let keys: Vec<&str> = errs.iter().map(|e| e.key.as_str()).collect();
+    assert_eq!(keys, ["controller.feedforward.rejoin.radius_m", "controller.feedforward.rejoin.settle_s"]);
+    let parsed: RejoinConfig = serde_json::from_str(r#"{"hold": false}"#).unwrap();
+    assert_eq!(parsed, RejoinConfig { hold: false, ..RejoinConfig::default() });
+    assert!(serde_json::from_str::<RejoinConfig>(r#"{"radius": 0.002}"#).is_err());
 }
