@@ -270,8 +270,9 @@ impl Guidance {
 /// test, not the metric's centred average, so it can outlast the recovery window while
 /// `v_ref` runs on (speed error RMS 1.23–1.47 mm/s against 1.23–1.44); and the robot
 /// reaches the second failure a few millimetres further back along the path, where in
-/// seed 8 the IMM took 1.0 s to settle on mode 6 (the 59 others ≤ 0.19 s; see the closing
-/// note of issue 5: falling toward rail A, cable A is slack in mode 4's model too).
+/// seed 8 the IMM took 1.0 s to settle on mode 6 (the 59 others ≤ 0.19 s): falling toward
+/// rail A after C snaps, the end-effector leaves cable A slack in mode 4's model too, so
+/// modes 4 and 6 predict the same motion until it climbs back.
 ///
 /// Defaults: `radius_m` = 2 mm, about twice the raw cross-track RMS under Table-1 noise
 /// (0.9–1.0 mm), so that a settled robot is seldom found outside it; `settle_s` = 1 s, the
@@ -314,7 +315,7 @@ enum Rejoin {
     Off,
     /// Beyond the far threshold since the last update.
     Away,
-    /// Back within the far threshold since `back`, within the radius of the return point
+    /// Back within the far threshold since `back`, within the hold radius of the path
     /// since `within` (if it is).
     Holding { back: f64, within: Option<f64> },
 }
