@@ -15,7 +15,9 @@ use crate::feedforward::FeedforwardConfig;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LqrWeights {
-    /// Diagonal of `Q`; the ẋ, ẏ entries dominate (§5.4).
+    /// Diagonal of `Q`; the ẋ, ẏ entries dominate (§5.4). For the two-cable models the
+    /// position and velocity entries are along (`[0]`, `[3]`) and across (`[1]`, `[4]`) the
+    /// cable line instead of along x and y ([`crate::lqr::state_weight`]).
     pub q_diag: [f64; 6],
     /// The common diagonal entry of `R`.
     pub r: f64,

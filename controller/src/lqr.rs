@@ -165,15 +165,51 @@ struct Solved {
     rho: f64,
 }
 
+/// The state weight `Q` of eq. (26) for `mode` at joints `q0`.
+///
+/// With four or three cables `Q = diag(q_diag)`. With two cables the position and
+/// velocity entries are read in the frame of the cable line (ours): `q_diag[0]`, `[3]`
+/// along the line from one healthy anchor to the other, `q_diag[1]`, `[4]` across it —
+/// the block is `q_across I + (q_along − q_across) u uᵀ`. Along the line the winches move
+/// the end-effector within their 10 ms lag; across it only the sliders do, slowly and at
+/// most at their speed limit, so the two directions want different weights whatever way
+/// the line lies (modes 6 and 7 have it about horizontal and vertical). Equal entries give
+/// exactly `diag(q_diag)` in either case.
+pub fn state_weight(robot: &Robot, mode: Mode, q0: &Joints, w: &LqrWeights) -> StateMatrix {
+    let mut q = StateMatrix::from_diagonal(&SVector::<f64, 6>::from(w.q_diag));
+    if mode.motion_model() != MotionModel::TwoCables {
+        return q;
+    }
+    let mut ends = mode.healthy().iter().map(|c| robot.geometry.anchor(c.index(), q0.ls[c.index()]));
+    let (Some(p), Some(e)) = (ends.next(), ends.next()) else { return q };
+    let (dx, dy) = (e[0] - p[0], e[1] - p[1]);
+    let len = dx.hypot(dy);
+    if len.is_nan() || len <= 0.0 {
+        return q;
+    }
+    let u = [dx / len, dy / len];
+    for (along, across) in [(0, 1), (3, 4)] {
+        let (qa, qc) = (w.q_diag[along], w.q_diag[across]);
+        for r in 0..2 {
+            for c in 0..2 {
+                let eye = if r == c { qc } else { 0.0 };
+                q[(along + r, along + c)] = eye + (qa - qc) * u[r] * u[c];
+            }
+        }
+    }
+    q
+}
+
 fn design_m<const M: usize>(
     a: &StateMatrix,
     b_full: &InputMatrix,
     cols: &[usize],
+    q: &StateMatrix,
     w: &LqrWeights,
     period: f64,
 ) -> Result<Solved, RiccatiError> {
     let b = SMatrix::<f64, 6, M>::from_fn(|r, c| b_full[(r, cols[c])]);
-    let q = StateMatrix::from_diagonal(&SVector::<f64, 6>::from(w.q_diag));
+    let q = *q;
     let r = SMatrix::<f64, M, M>::identity() * w.r;
     // The gains over the mode's inputs, spread over all eight joints (zero rows elsewhere).
     let scatter = |k: &SMatrix<f64, M, 6>, k_i: &SMatrix<f64, M, 2>| {
@@ -244,7 +280,7 @@ pub fn design(
     period: f64,
 ) -> Result<LqrDesign, LqrError> {
     let (a, b) = discretise(robot, mode, x0, q0, period)?;
-    design_discrete(mode, a, b, weights, period)
+    design_discrete(mode, a, b, &state_weight(robot, mode, q0, weights), weights, period)
 }
 
 /// The mode's model at `(x0, q0)`, linearised (eq. 25) and discretised at `period`.
@@ -269,6 +305,7 @@ fn design_discrete(
     mode: Mode,
     a: StateMatrix,
     b: InputMatrix,
+    q: &StateMatrix,
     weights: &LqrWeights,
     period: f64,
 ) -> Result<LqrDesign, LqrError> {
@@ -276,9 +313,9 @@ fn design_discrete(
     let inputs = LqrInputs::of(mode);
     let cols = inputs.columns();
     let res = match cols.len() {
-        2 => design_m::<2>(&a, &b, cols, weights, period),
-        3 => design_m::<3>(&a, &b, cols, weights, period),
-        4 => design_m::<4>(&a, &b, cols, weights, period),
+        2 => design_m::<2>(&a, &b, cols, q, weights, period),
+        3 => design_m::<3>(&a, &b, cols, q, weights, period),
+        4 => design_m::<4>(&a, &b, cols, q, weights, period),
         // Modes have 2..=4 healthy cables; two-cable modes use 2 sliders + 2 winches.
         _ => unreachable!("a working mode has 3 or 4 LQR inputs"),
     };
@@ -375,16 +412,18 @@ impl Lqr {
                 return Err(e);
             }
         };
-        let res = design_discrete(self.mode, a, b, weights, period).map(|d| {
-            self.k = d.k;
-            self.k_i = d.k_i;
-            self.design = Some(d);
-        });
+        let res =
+            design_discrete(self.mode, a, b, &state_weight(robot, self.mode, q0, weights), weights, period).map(|d| {
+                self.k = d.k;
+                self.k_i = d.k_i;
+                self.design = Some(d);
+            });
         let res_confirmed = if confirmed == weights {
             self.confirmed = None;
             Ok(())
         } else {
-            design_discrete(self.mode, a, b, confirmed, period).map(|d| self.confirmed = Some((d.k, d.k_i)))
+            let q = state_weight(robot, self.mode, q0, confirmed);
+            design_discrete(self.mode, a, b, &q, confirmed, period).map(|d| self.confirmed = Some((d.k, d.k_i)))
         };
         match res.and(res_confirmed) {
             Ok(()) => {

@@ -381,3 +381,47 @@ fn a_confirmed_mode_applies_the_gain_of_the_confirmed_weights() {
         assert!(z[0] > 0.0, "mode {n}: the integral ran on the unconfirmed tick");
     }
 }
+
+/// With two cables `Q`'s position and velocity entries are read along the cable line
+/// (`q_diag[0]`, `[3]`) and across it (`[1]`, `[4]`): mode 6's B–D line lies about
+/// horizontal, mode 7's A–C line about vertical, so the same weights land on different
+/// world axes. Equal entries give exactly the diagonal, and so does any weight of a
+/// three- or four-cable mode.
+#[test]
+fn two_cable_state_weight_is_read_along_and_across_the_cable_line() {
+    let robot = Robot::default();
+    let w = LqrWeights { q_diag: [1e6, 1e4, 1.0, 300.0, 30.0, 5.0], r: 1.0, q_integral: 0.0 };
+    for (n, ends) in [(6u8, [1usize, 3]), (7, [0, 2])] {
+        let mode = Mode::new(n).unwrap();
+        let (_, q0) = operating_point(&robot, mode);
+        let q = lqr::state_weight(&robot, mode, &q0, &w);
+        let (p, e) = (robot.geometry.anchor(ends[0], q0.ls[ends[0]]), robot.geometry.anchor(ends[1], q0.ls[ends[1]]));
+        let len = (e[0] - p[0]).hypot(e[1] - p[1]);
+        let u = SVector::<f64, 2>::new((e[0] - p[0]) / len, (e[1] - p[1]) / len);
+        let nrm = SVector::<f64, 2>::new(-u[1], u[0]);
+        for (k, along, across) in [(0, 1e6, 1e4), (3, 300.0, 30.0)] {
+            let b: SMatrix<f64, 2, 2> = q.fixed_view::<2, 2>(k, k).into_owned();
+            assert!(((u.transpose() * b * u)[0] - along).abs() < 1e-6 * along, "mode {n}: along weight");
+            assert!(((nrm.transpose() * b * nrm)[0] - across).abs() < 1e-6 * along, "mode {n}: across weight");
+            assert!((u.transpose() * b * nrm)[0].abs() < 1e-6 * along, "mode {n}: cross term");
+            assert_eq!(b, b.transpose(), "mode {n}: symmetric");
+        }
+        // The world axes: B–D about horizontal puts the along weight on x, A–C on y.
+        let (wx, wy) = (q[(0, 0)], q[(1, 1)]);
+        if n == 6 {
+            assert!(wx > 0.9e6 && wy < 0.2e6, "mode 6: {wx}, {wy}")
+        } else {
+            assert!(wy > 0.9e6 && wx < 0.2e6, "mode 7: {wx}, {wy}")
+        }
+        assert_eq!((q[(2, 2)], q[(5, 5)]), (1.0, 5.0), "mode {n}: rotation entries as given");
+        let iso = LqrWeights { q_diag: [10.0, 10.0, 1.0, 300.0, 300.0, 5.0], ..w.clone() };
+        let diag = StateMatrix::from_diagonal(&SVector::<f64, 6>::from(iso.q_diag));
+        assert_eq!(lqr::state_weight(&robot, mode, &q0, &iso), diag, "mode {n}: isotropic weights unchanged");
+    }
+    for n in 1..=5u8 {
+        let mode = Mode::new(n).unwrap();
+        let (_, q0) = operating_point(&robot, mode);
+        let diag = StateMatrix::from_diagonal(&SVector::<f64, 6>::from(w.q_diag));
+        assert_eq!(lqr::state_weight(&robot, mode, &q0, &w), diag, "mode {n}");
+    }
+}

@@ -106,7 +106,7 @@ pub fn robot_system(robot: &Robot, mode: Mode, w: &LqrWeights, period: f64) -> S
         name: format!("robot_mode{}", mode.number()),
         a: rows(&a),
         b,
-        q: diag(&w.q_diag),
+        q: rows(&rcdpr_controller::lqr::state_weight(robot, mode, &q0, w)),
         r: diag(&vec![w.r; cols.columns().len()]),
     }
 }
