@@ -6,20 +6,24 @@
 //! RMS of the 1-s centred average of the along-path velocity, here `(x(t+½) − x(t−½)) / 1 s`;
 //! the smoothed maximum the largest 1-s average of `|x|`.
 //!
-//! It prints the controller's own gains mapped onto the axis (`B K` of its designs at the
-//! mode-1 operating point) and what they give, then searches `(kp, kv, ki)` and prints, for
-//! each budget of corrective force (RMS, N), the smallest speed error found. The tension
-//! margin leaves the healthy cables about 0.1 N RMS of corrective force.
+//! The axis is taken twice at the paper path's start: with the feedforward's default
+//! tension margin ([`rcdpr_controller::FeedforwardConfig::tension_margin_n`]), and
+//! pretensioned (a 2 N margin: 5 N per cable in the plant), under which each cable's
+//! stiffness `k0 / l'_c` is higher. For each it prints the controller's own gains mapped
+//! onto the axis (`B K` of its designs there) and what they give, then searches
+//! `(kp, kv, ki)` and prints, for each budget of corrective force (RMS, N), the smallest
+//! speed error found. Feedback on the 3 mm pose measurement levels off (the estimate's own
+//! error passes through); a stiffer robot starts lower. What this axis leaves out is
+//! delay: a stiffer robot and stiffer gains both shorten the estimate delay the closed
+//! loop tolerates (measured on the whole robot in issue 5's closing note).
 //!
 //! `cargo run --release -p rcdpr-controller --example one_axis_bound`
 
-#[path = "../tests/common/operating_points.rs"]
-mod operating_points;
 #[path = "../tests/common/splitmix.rs"]
 mod splitmix;
 
-use rcdpr_controller::{ControllerConfig, LqrWeights, lqr};
-use rcdpr_plant::{Mode, PlantParams, Robot};
+use rcdpr_controller::{ControllerConfig, FeedforwardConfig, LqrWeights, initial_configuration, lqr};
+use rcdpr_plant::{Joints, Mode, PlantParams, Robot};
 
 /// One axis: `ẍ = −w0² x − c ẋ + u + w`, `w` white with intensity `q`.
 struct Axis {
@@ -32,6 +36,9 @@ struct Axis {
 }
 
 const DT: f64 = 1e-3;
+/// A stiff alternative to the default tension margin, N: eq. (22) plans 2.5 N per cable
+/// and the plant realises 5 N.
+const PRETENSION_MARGIN_N: f64 = 2.0;
 const PERIOD: f64 = 0.02;
 
 /// What one run gave.
@@ -120,80 +127,94 @@ fn run(ax: &Axis, k: [f64; 2], g: [f64; 3], perfect: bool, seconds: f64, seed: u
 }
 
 /// The gains of a design on this axis: `(B_c K)` and `(B_c K_i)` on `x` (row ẍ).
-fn axis_gains(robot: &Robot, w: &LqrWeights) -> [f64; 3] {
+fn axis_gains(robot: &Robot, x0: &[f64; 6], q0: &Joints, w: &LqrWeights) -> [f64; 3] {
     let mode = Mode::new(1).expect("mode 1");
-    let (x0, q0) = operating_points::operating_point(robot, mode);
-    let (_, b) = lqr::linearise(robot, mode, &x0, &q0);
-    let d = lqr::design(robot, mode, &x0, &q0, w, PERIOD).expect("design");
+    let (_, b) = lqr::linearise(robot, mode, x0, q0);
+    let d = lqr::design(robot, mode, x0, q0, w, PERIOD).expect("design");
     let (bk, bki) = (b * d.k, b * d.k_i);
     [bk[(3, 0)], bk[(3, 3)], bki[(3, 0)]]
+}
+
+/// Mode 1 at rest at the paper path's start, as the feedforward plans it with
+/// `tension_margin_n = margin`.
+fn rest_at_start(robot: &Robot, margin: f64) -> ([f64; 6], Joints) {
+    let cfg = FeedforwardConfig { tension_margin_n: margin, ..FeedforwardConfig::default() };
+    let (pose, q) = initial_configuration(robot, &cfg, [0.25, 0.43]).expect("initial configuration");
+    ([pose[0], pose[1], pose[2], 0.0, 0.0, 0.0], q)
 }
 
 fn main() {
     let robot = Robot::default();
     let params = PlantParams::default();
-    let mode = Mode::new(1).expect("mode 1");
-    let (x0, q0) = operating_points::operating_point(&robot, mode);
-    let (a, _) = lqr::linearise(&robot, mode, &x0, &q0);
-    let ax = Axis {
-        w0sq: -a[(3, 0)],
-        c: -a[(3, 3)],
-        q: params.noise.process_var[3],
-        r: params.noise.pose_var[0],
-        mass: robot.body.mass_kg,
-        winch_s: params.winch.settling_s,
-    };
-    let (k, sd_x, sd_v) = kalman(&ax);
-    println!(
-        "axis: stiffness {:.1} s⁻², damping {:.2} s⁻¹, process noise {:.0e} m²/s³, pose noise {:.0e} m², winch lag {} s",
-        ax.w0sq, ax.c, ax.q, ax.r, ax.winch_s
-    );
-    println!("Kalman filter at 1 kHz: position {:.3} mm, velocity {:.2} mm/s (1 σ)", sd_x * 1e3, sd_v * 1e3);
-    let seconds = 300.0;
-    let show = |name: &str, g: [f64; 3]| {
-        for perfect in [false, true] {
-            let o = run(&ax, k, g, perfect, seconds, 1).expect("stable");
-            println!(
-                "{name:<34} {:<8} kp {:>7.1} kv {:>6.2} ki {:>7.1} | rms {:.3} mm, speed {:.3} mm/s, smoothed max {:.3} mm, force {:.3} N",
-                if perfect { "truth" } else { "estimate" },
-                g[0],
-                g[1],
-                g[2],
-                o.rms_mm,
-                o.speed_mmps,
-                o.smoothed_max_mm,
-                o.force_n
-            );
-        }
-    };
-    show("no feedback", [0.0; 3]);
     let cfg = ControllerConfig::default();
-    show("LQR weights (four cables)", axis_gains(&robot, &cfg.weights.four_cables));
-    show("LQR confirmed weights", axis_gains(&robot, &cfg.confirmed_weights.0.four_cables));
-    // The search: kp 10..2000 s⁻², kv 3..125 s⁻¹, ki 0 or 4 kp (the LQI's ratio).
-    let mut found: Vec<([f64; 3], Outcome)> = Vec::new();
-    for i in 0..15 {
-        let kp = 10.0 * 200f64.powf(i as f64 / 14.0);
-        for j in 0..11 {
-            let kv = 3.0 * (125.0f64 / 3.0).powf(j as f64 / 10.0);
-            for ki in [0.0, 4.0 * kp] {
-                let g = [kp, kv, ki];
-                if let Some(o) = run(&ax, k, g, false, seconds, 7 + found.len() as u64) {
-                    found.push((g, o));
+    let mode = Mode::new(1).expect("mode 1");
+    let margin = cfg.feedforward.tension_margin_n;
+    for (label, m) in [("with the default margin", margin), ("pretensioned", PRETENSION_MARGIN_N)] {
+        let (x0, q0) = rest_at_start(&robot, m);
+        let ev = rcdpr_plant::eval(&robot, &x0, &q0, &[1.0; 4]);
+        let (a, _) = lqr::linearise(&robot, mode, &x0, &q0);
+        let ax = Axis {
+            w0sq: -a[(3, 0)],
+            c: -a[(3, 3)],
+            q: params.noise.process_var[3],
+            r: params.noise.pose_var[0],
+            mass: robot.body.mass_kg,
+            winch_s: params.winch.settling_s,
+        };
+        let (k, sd_x, sd_v) = kalman(&ax);
+        println!("\n== four cables {label} ({m} N): tensions in the plant {:.2?} N", ev.tau);
+        println!(
+            "axis: stiffness {:.1} s⁻², damping {:.2} s⁻¹, process noise {:.0e} m²/s³, pose noise {:.0e} m², winch lag {} s",
+            ax.w0sq, ax.c, ax.q, ax.r, ax.winch_s
+        );
+        println!("Kalman filter at 1 kHz: position {:.3} mm, velocity {:.2} mm/s (1 σ)", sd_x * 1e3, sd_v * 1e3);
+        let seconds = 300.0;
+        let show = |name: &str, g: [f64; 3]| {
+            for perfect in [false, true] {
+                let o = run(&ax, k, g, perfect, seconds, 1).expect("stable");
+                println!(
+                    "{name:<34} {:<8} kp {:>7.1} kv {:>6.2} ki {:>7.1} | rms {:.3} mm, speed {:.3} mm/s, smoothed max {:.3} mm, force {:.3} N",
+                    if perfect { "truth" } else { "estimate" },
+                    g[0],
+                    g[1],
+                    g[2],
+                    o.rms_mm,
+                    o.speed_mmps,
+                    o.smoothed_max_mm,
+                    o.force_n
+                );
+            }
+        };
+        show("no feedback", [0.0; 3]);
+        show("LQR weights (four cables)", axis_gains(&robot, &x0, &q0, &cfg.weights.four_cables));
+        show("LQR confirmed weights", axis_gains(&robot, &x0, &q0, &cfg.confirmed_weights.0.four_cables));
+        // The search: kp 10..2000 s⁻², kv 3..125 s⁻¹, ki 0 or 4 kp (the LQI's ratio).
+        let mut found: Vec<([f64; 3], Outcome)> = Vec::new();
+        for i in 0..15 {
+            let kp = 10.0 * 200f64.powf(i as f64 / 14.0);
+            for j in 0..11 {
+                let kv = 3.0 * (125.0f64 / 3.0).powf(j as f64 / 10.0);
+                for ki in [0.0, 4.0 * kp] {
+                    let g = [kp, kv, ki];
+                    if let Some(o) = run(&ax, k, g, false, seconds, 7 + found.len() as u64) {
+                        found.push((g, o));
+                    }
                 }
             }
         }
-    }
-    println!("\nsearch over {} stable gains, on the estimate; per budget of corrective force:", found.len());
-    for budget in [0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0] {
-        let best =
-            found.iter().filter(|(_, o)| o.force_n <= budget).min_by(|a, b| a.1.speed_mmps.total_cmp(&b.1.speed_mmps));
-        match best {
-            Some((g, o)) => println!(
-                "force ≤ {budget:.2} N: speed error ≥ {:.3} mm/s (kp {:.0}, kv {:.1}, ki {:.0}: rms {:.3} mm, smoothed max {:.3} mm, force {:.3} N)",
-                o.speed_mmps, g[0], g[1], g[2], o.rms_mm, o.smoothed_max_mm, o.force_n
-            ),
-            None => println!("force ≤ {budget:.2} N: no stable gain found"),
+        println!("search over {} stable gains, on the estimate; per budget of corrective force:", found.len());
+        for budget in [0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0] {
+            let best = found
+                .iter()
+                .filter(|(_, o)| o.force_n <= budget)
+                .min_by(|a, b| a.1.speed_mmps.total_cmp(&b.1.speed_mmps));
+            match best {
+                Some((g, o)) => println!(
+                    "force ≤ {budget:.2} N: speed error ≥ {:.3} mm/s (kp {:.0}, kv {:.1}, ki {:.0}: rms {:.3} mm, smoothed max {:.3} mm, force {:.3} N)",
+                    o.speed_mmps, g[0], g[1], g[2], o.rms_mm, o.smoothed_max_mm, o.force_n
+                ),
+                None => println!("force ≤ {budget:.2} N: no stable gain found"),
+            }
         }
     }
 }
