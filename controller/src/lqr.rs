@@ -28,6 +28,7 @@ use nalgebra::{SMatrix, SVector};
 use rcdpr_plant::{Joints, Mode, MotionModel, N_CABLES, N_MODES, Robot, jacobian_q, jacobian_x};
 
 use crate::config::{ConfirmedWeightSet, LqrWeightSet, LqrWeights};
+use crate::redundancy::two_cable_line;
 use crate::riccati::{RiccatiError, SdaOptions, discrete_gain, solve_dare, spectral_radius};
 
 /// `6 × 6` state matrix.
@@ -180,14 +181,11 @@ pub fn state_weight(robot: &Robot, mode: Mode, q0: &Joints, w: &LqrWeights) -> S
     if mode.motion_model() != MotionModel::TwoCables {
         return q;
     }
-    let mut ends = mode.healthy().iter().map(|c| robot.geometry.anchor(c.index(), q0.ls[c.index()]));
-    let (Some(p), Some(e)) = (ends.next(), ends.next()) else { return q };
-    let (dx, dy) = (e[0] - p[0], e[1] - p[1]);
-    let len = dx.hypot(dy);
-    if len.is_nan() || len <= 0.0 {
+    let Some(line) = two_cable_line(&robot.geometry, &q0.ls, mode.healthy(), 0.0) else { return q };
+    let u = line.direction;
+    if !(u[0].is_finite() && u[1].is_finite()) {
         return q;
     }
-    let u = [dx / len, dy / len];
     for (along, across) in [(0, 1), (3, 4)] {
         let (qa, qc) = (w.q_diag[along], w.q_diag[across]);
         for r in 0..2 {
@@ -209,7 +207,6 @@ fn design_m<const M: usize>(
     period: f64,
 ) -> Result<Solved, RiccatiError> {
     let b = SMatrix::<f64, 6, M>::from_fn(|r, c| b_full[(r, cols[c])]);
-    let q = *q;
     let r = SMatrix::<f64, M, M>::identity() * w.r;
     // The gains over the mode's inputs, spread over all eight joints (zero rows elsewhere).
     let scatter = |k: &SMatrix<f64, M, 6>, k_i: &SMatrix<f64, M, 2>| {
@@ -222,7 +219,7 @@ fn design_m<const M: usize>(
         (k_full, ki_full)
     };
     if w.q_integral == 0.0 {
-        let sol = solve_dare(a, &b, &q, &r, &SdaOptions::default())?;
+        let sol = solve_dare(a, &b, q, &r, &SdaOptions::default())?;
         let k = discrete_gain(a, &b, &r, &sol.x)?;
         let (k_full, ki_full) = scatter(&k, &SMatrix::zeros());
         let rho = spectral_radius(&(a - b * k));
@@ -236,7 +233,7 @@ fn design_m<const M: usize>(
     let mut b8 = SMatrix::<f64, 8, M>::zeros();
     b8.fixed_view_mut::<6, M>(0, 0).copy_from(&b);
     let mut q8 = SMatrix::<f64, 8, 8>::zeros();
-    q8.fixed_view_mut::<6, 6>(0, 0).copy_from(&q);
+    q8.fixed_view_mut::<6, 6>(0, 0).copy_from(q);
     q8[(6, 6)] = w.q_integral;
     q8[(7, 7)] = w.q_integral;
     let sol = solve_dare(&a8, &b8, &q8, &r, &SdaOptions::default())?;
