@@ -13,9 +13,12 @@
 //! onto the axis (`B K` of its designs there) and what they give, then searches
 //! `(kp, kv, ki)` and prints, for each budget of corrective force (RMS, N), the smallest
 //! speed error found. Feedback on the 3 mm pose measurement levels off (the estimate's own
-//! error passes through); a stiffer robot starts lower. What this axis leaves out is
-//! delay: a stiffer robot and stiffer gains both shorten the estimate delay the closed
-//! loop tolerates (measured on the whole robot in issue 5's closing note).
+//! error passes through); a stiffer robot starts lower.
+//!
+//! Each gain is also run with the estimate reaching the controller 5, 10 and 15 ms late
+//! (on the same noise), and the search prints the smallest *worst case* over on time up
+//! to each delay: what a loop that must keep working when a sample comes late can have.
+//! The gains that reach the lowest on-time figures are the ones a few milliseconds undo.
 //!
 //! `cargo run --release -p rcdpr-controller --example one_axis_bound`
 
@@ -40,6 +43,13 @@ const DT: f64 = 1e-3;
 /// and the plant realises 5 N.
 const PRETENSION_MARGIN_N: f64 = 2.0;
 const PERIOD: f64 = 0.02;
+/// How late the estimate reaches the controller, ms, in the delay columns.
+const DELAYS_MS: [usize; 4] = [0, 5, 10, 15];
+
+/// The gain with the smallest value.
+fn best(items: impl Iterator<Item = ([f64; 3], f64)>) -> Option<([f64; 3], f64)> {
+    items.min_by(|a, b| a.1.total_cmp(&b.1))
+}
 
 /// What one run gave.
 struct Outcome {
@@ -79,8 +89,18 @@ fn kalman(ax: &Axis) -> ([f64; 2], f64, f64) {
 
 /// `seconds` of the axis under `u = −kp x̂ − kv v̂ − ki ∫x̂` (the truth with `perfect`);
 /// `None` if it diverges.
-fn run(ax: &Axis, k: [f64; 2], g: [f64; 3], perfect: bool, seconds: f64, seed: u64) -> Option<Outcome> {
+fn run(
+    ax: &Axis,
+    k: [f64; 2],
+    g: [f64; 3],
+    perfect: bool,
+    delay_ms: usize,
+    seconds: f64,
+    seed: u64,
+) -> Option<Outcome> {
     let mut s = seed;
+    // The controller's view of the state, `delay_ms` plant ticks late.
+    let mut seen = std::collections::VecDeque::from(vec![(0.0, 0.0); delay_ms + 1]);
     let (mut x, mut v, mut u, mut cmd) = (0.0, 0.0, 0.0, 0.0);
     let (mut xh, mut vh, mut z) = (0.0, 0.0, 0.0);
     let (sq, sr) = ((ax.q * DT).sqrt(), ax.r.sqrt());
@@ -88,8 +108,10 @@ fn run(ax: &Axis, k: [f64; 2], g: [f64; 3], perfect: bool, seconds: f64, seed: u
     let every = (PERIOD / DT).round() as usize;
     let (mut xs, mut us) = (Vec::with_capacity(steps / 10), Vec::with_capacity(steps / 10));
     for i in 0..steps {
+        seen.pop_front();
+        seen.push_back(if perfect { (x, v) } else { (xh, vh) });
         if i % every == 0 {
-            let (px, pv) = if perfect { (x, v) } else { (xh, vh) };
+            let (px, pv) = seen[0];
             z += PERIOD * px;
             cmd = -(g[0] * px + g[1] * pv + g[2] * z);
         }
@@ -171,7 +193,7 @@ fn main() {
         let seconds = 300.0;
         let show = |name: &str, g: [f64; 3]| {
             for perfect in [false, true] {
-                let o = run(&ax, k, g, perfect, seconds, 1).expect("stable");
+                let o = run(&ax, k, g, perfect, 0, seconds, 1).expect("stable");
                 println!(
                     "{name:<34} {:<8} kp {:>7.1} kv {:>6.2} ki {:>7.1} | rms {:.3} mm, speed {:.3} mm/s, smoothed max {:.3} mm, force {:.3} N",
                     if perfect { "truth" } else { "estimate" },
@@ -184,37 +206,65 @@ fn main() {
                     o.force_n
                 );
             }
+            let late: Vec<String> = DELAYS_MS
+                .iter()
+                .map(|&d| match run(&ax, k, g, false, d, seconds, 1) {
+                    Some(o) => format!("{d} ms {:.3}", o.speed_mmps),
+                    None => format!("{d} ms unstable"),
+                })
+                .collect();
+            println!("{:<34} speed error with the estimate late by {}", "", late.join(", "));
         };
         show("no feedback", [0.0; 3]);
         show("LQR weights (four cables)", axis_gains(&robot, &x0, &q0, &cfg.weights.four_cables));
         show("LQR confirmed weights", axis_gains(&robot, &x0, &q0, &cfg.confirmed_weights.0.four_cables));
-        // The search: kp 10..2000 s⁻², kv 3..125 s⁻¹, ki 0 or 4 kp (the LQI's ratio).
-        let mut found: Vec<([f64; 3], Outcome)> = Vec::new();
+        // The search: kp 10..2000 s⁻², kv 3..125 s⁻¹, ki 0 or 4 kp (the LQI's ratio); each
+        // gain run with the estimate late by each of DELAYS_MS, on the same noise.
+        let mut found: Vec<([f64; 3], Vec<Option<Outcome>>)> = Vec::new();
         for i in 0..15 {
             let kp = 10.0 * 200f64.powf(i as f64 / 14.0);
             for j in 0..11 {
                 let kv = 3.0 * (125.0f64 / 3.0).powf(j as f64 / 10.0);
                 for ki in [0.0, 4.0 * kp] {
                     let g = [kp, kv, ki];
-                    if let Some(o) = run(&ax, k, g, false, seconds, 7 + found.len() as u64) {
-                        found.push((g, o));
+                    let seed = 7 + found.len() as u64;
+                    let late: Vec<Option<Outcome>> =
+                        DELAYS_MS.iter().map(|&d| run(&ax, k, g, false, d, seconds, seed)).collect();
+                    if late[0].is_some() {
+                        found.push((g, late));
                     }
                 }
             }
         }
-        println!("search over {} stable gains, on the estimate; per budget of corrective force:", found.len());
+        println!(
+            "search over {} gains stable on the estimate; per budget of corrective force (on time), the smallest speed error,\n\
+             and the smallest worst case over the estimate on time up to late by 5, 10, 15 ms:",
+            found.len()
+        );
         for budget in [0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 1.0] {
-            let best = found
-                .iter()
-                .filter(|(_, o)| o.force_n <= budget)
-                .min_by(|a, b| a.1.speed_mmps.total_cmp(&b.1.speed_mmps));
-            match best {
-                Some((g, o)) => println!(
-                    "force ≤ {budget:.2} N: speed error ≥ {:.3} mm/s (kp {:.0}, kv {:.1}, ki {:.0}: rms {:.3} mm, smoothed max {:.3} mm, force {:.3} N)",
-                    o.speed_mmps, g[0], g[1], g[2], o.rms_mm, o.smoothed_max_mm, o.force_n
-                ),
-                None => println!("force ≤ {budget:.2} N: no stable gain found"),
+            let within: Vec<&([f64; 3], Vec<Option<Outcome>>)> =
+                found.iter().filter(|(_, o)| o[0].as_ref().is_some_and(|o| o.force_n <= budget)).collect();
+            let on_time = within.iter().map(|(g, o)| (*g, o[0].as_ref().map_or(f64::INFINITY, |o| o.speed_mmps)));
+            let mut line = match best(on_time) {
+                Some((g, s)) => {
+                    format!("force ≤ {budget:.2} N: {s:.3} mm/s (kp {:.0}, kv {:.1}, ki {:.0})", g[0], g[1], g[2])
+                }
+                None => format!("force ≤ {budget:.2} N: no stable gain found"),
+            };
+            for upto in 1..DELAYS_MS.len() {
+                let worst = within.iter().map(|(g, o)| {
+                    let w = o[..=upto]
+                        .iter()
+                        .map(|o| o.as_ref().map_or(f64::INFINITY, |o| o.speed_mmps))
+                        .fold(0.0, f64::max);
+                    (*g, w)
+                });
+                if let Some((g, s)) = best(worst).filter(|(_, s)| s.is_finite()) {
+                    line +=
+                        &format!("; ≤ {} ms {s:.3} (kp {:.0}, kv {:.1}, ki {:.0})", DELAYS_MS[upto], g[0], g[1], g[2]);
+                }
             }
+            println!("{line}");
         }
     }
 }
