@@ -18,6 +18,8 @@
 //!   speed are computed within each such judged stretch from its own samples (the average
 //!   and the centred difference truncated at the stretch's ends): the stretch before an
 //!   onset is judged without the failure's transient leaking back half a second into it.
+//!   Each stretch's own figures are in `stretches` too (ours): where in the run, and with
+//!   how many cables, an error comes from.
 
 use serde::{Deserialize, Serialize};
 
@@ -164,6 +166,70 @@ pub struct Judgement {
     pub path_completed: bool,
     /// When the last waypoint was reached, s.
     pub completion_time_s: Option<f64>,
+    /// The same figures per judged stretch, in time order (ours).
+    #[serde(default)]
+    pub stretches: Vec<StretchMetrics>,
+}
+
+/// One judged stretch: a contiguous run of judged ticks (outside recovery windows, after
+/// the start-up, before completion), over which the true working mode does not change.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StretchMetrics {
+    /// First tick, s.
+    pub from_s: f64,
+    /// Last tick, s.
+    pub to_s: f64,
+    /// The true working mode (1..=7).
+    pub true_mode: u8,
+    /// RMS raw cross-track error, m.
+    pub cross_track_rms_m: f64,
+    /// Max raw cross-track error, m.
+    pub cross_track_max_m: f64,
+    /// Max smoothed cross-track error, m.
+    pub cross_track_smoothed_max_m: f64,
+    /// RMS of (speed − v_ref), m/s.
+    pub speed_rms_error_mps: f64,
+    /// Least tension of a cable not failed, N.
+    pub min_tension_healthy_n: f64,
+}
+
+/// Sums over judged ticks: one stretch's, or the whole run's.
+#[derive(Clone, Copy)]
+struct Sums {
+    sum2: f64,
+    max: f64,
+    smax: f64,
+    count: usize,
+    speed_sum2: f64,
+    speed_count: usize,
+    min_tension: f64,
+}
+
+impl Sums {
+    const EMPTY: Self =
+        Self { sum2: 0.0, max: 0.0, smax: 0.0, count: 0, speed_sum2: 0.0, speed_count: 0, min_tension: f64::INFINITY };
+
+    fn add(&mut self, o: &Self) {
+        self.sum2 += o.sum2;
+        self.max = self.max.max(o.max);
+        self.smax = self.smax.max(o.smax);
+        self.count += o.count;
+        self.speed_sum2 += o.speed_sum2;
+        self.speed_count += o.speed_count;
+        self.min_tension = self.min_tension.min(o.min_tension);
+    }
+
+    fn cross_track_rms(&self) -> f64 {
+        if self.count > 0 { (self.sum2 / self.count as f64).sqrt() } else { 0.0 }
+    }
+
+    fn speed_rms_error(&self) -> f64 {
+        if self.speed_count > 0 { (self.speed_sum2 / self.speed_count as f64).sqrt() } else { 0.0 }
+    }
+
+    fn min_tension(&self) -> f64 {
+        if self.min_tension.is_finite() { self.min_tension } else { 0.0 }
+    }
 }
 
 /// A failure onset to judge: `(cable letter, onset, resulting mode)`.
@@ -282,13 +348,8 @@ pub fn judge(ticks: &[Tick], dt: f64, path: &Polyline, onsets: &[Onset], v_ref: 
         .map(|i| !in_recovery[i] && ticks[i].t >= t0 + 2.0 && completion.is_none_or(|c| ticks[i].t < c))
         .collect();
     let half = one_s / 2;
-    let mut sum2 = 0.0;
-    let mut max: f64 = 0.0;
-    let mut smax: f64 = 0.0;
-    let mut count = 0usize;
-    let mut speed_sum2 = 0.0;
-    let mut speed_count = 0usize;
-    let mut min_tension = f64::INFINITY;
+    let mut total = Sums::EMPTY;
+    let mut stretches = Vec::new();
     // Each contiguous judged stretch on its own: its moving average and speed difference
     // use only its own samples, truncated at its ends, so a failure's transient does not
     // leak into the half second before its onset.
@@ -304,38 +365,51 @@ pub fn judge(ticks: &[Tick], dt: f64, path: &Polyline, onsets: &[Onset], v_ref: 
         }
         let end = i; // exclusive
         let smooth = moving_average(&ct[start..end], dt, 1.0);
+        let mut st = Sums::EMPTY;
         for j in start..end {
             let k = &ticks[j];
-            sum2 += ct[j] * ct[j];
-            max = max.max(ct[j]);
-            smax = smax.max(smooth[j - start]);
-            count += 1;
+            st.sum2 += ct[j] * ct[j];
+            st.max = st.max.max(ct[j]);
+            st.smax = st.smax.max(smooth[j - start]);
+            st.count += 1;
             let (lo, hi) = (j.saturating_sub(half).max(start), (j + half).min(end - 1));
             if hi > lo {
                 let speed = (s[hi] - s[lo]) / (ticks[hi].t - ticks[lo].t);
-                speed_sum2 += (speed - v_ref).powi(2);
-                speed_count += 1;
+                st.speed_sum2 += (speed - v_ref).powi(2);
+                st.speed_count += 1;
             }
             for c in 0..4 {
                 if !k.failed[c] {
-                    min_tension = min_tension.min(k.tension[c]);
+                    st.min_tension = st.min_tension.min(k.tension[c]);
                 }
             }
         }
+        total.add(&st);
+        stretches.push(StretchMetrics {
+            from_s: ticks[start].t,
+            to_s: ticks[end - 1].t,
+            true_mode: ticks[start].true_mode,
+            cross_track_rms_m: st.cross_track_rms(),
+            cross_track_max_m: st.max,
+            cross_track_smoothed_max_m: st.smax,
+            speed_rms_error_mps: st.speed_rms_error(),
+            min_tension_healthy_n: st.min_tension(),
+        });
     }
     let est2: f64 = ticks.iter().map(|k| (k.est[0] - k.pos[0]).powi(2) + (k.est[1] - k.pos[1]).powi(2)).sum();
 
     Judgement {
         failures,
         wrong_mode_fraction: if counted > 0 { wrong as f64 / counted as f64 } else { 0.0 },
-        cross_track_rms_m: if count > 0 { (sum2 / count as f64).sqrt() } else { 0.0 },
-        cross_track_max_m: max,
-        cross_track_smoothed_max_m: smax,
-        speed_rms_error_mps: if speed_count > 0 { (speed_sum2 / speed_count as f64).sqrt() } else { 0.0 },
-        min_tension_healthy_n: if min_tension.is_finite() { min_tension } else { 0.0 },
+        cross_track_rms_m: total.cross_track_rms(),
+        cross_track_max_m: total.max,
+        cross_track_smoothed_max_m: total.smax,
+        speed_rms_error_mps: total.speed_rms_error(),
+        min_tension_healthy_n: total.min_tension(),
         estimation_rms_m: if n > 0 { (est2 / n as f64).sqrt() } else { 0.0 },
         path_completed: completion.is_some(),
         completion_time_s: completion,
+        stretches,
     }
 }
 
@@ -529,6 +603,46 @@ mod tests {
         assert!(j.failures[0].recovery_time_s.is_some());
         assert!(j.cross_track_smoothed_max_m < 1e-12, "{}", j.cross_track_smoothed_max_m);
         assert!(j.speed_rms_error_mps < 1e-9, "{}", j.speed_rms_error_mps);
+    }
+
+    #[test]
+    fn each_judged_stretch_has_its_own_figures() {
+        let dt = 1e-3;
+        let onset = 6.0;
+        // Mode 1: 3 mm off the path at v_ref, every cable at 1 N. At the onset 50 mm off
+        // for 3 s; then mode 2: 0.5 mm off at 2 v_ref, the healthy cables at 2 N.
+        let tk = ticks(15_000, dt, |t| {
+            if t < onset {
+                return base(t, 0.25 + 0.005 * t, 0.403);
+            }
+            let off = if t < onset + 3.0 { 0.05 } else { 0.0005 };
+            let mut k = base(t, 0.25 + 0.005 * onset + 0.01 * (t - onset), 0.4 + off);
+            k.true_mode = 2;
+            k.most_probable = 2;
+            k.failed[0] = true;
+            k.tension = [0.0, 2.0, 2.0, 2.0];
+            k
+        });
+        let onsets = [Onset { cable: 'A', at_s: onset, mode: 2 }];
+        let j = judge(&tk, dt, &straight(), &onsets, 0.005, 0.001);
+        let rec_end = onset + j.failures[0].recovery_time_s.expect("recovers");
+        assert_eq!(j.stretches.len(), 2, "{:?}", j.stretches);
+        let (a, b) = (&j.stretches[0], &j.stretches[1]);
+        assert_eq!((a.true_mode, b.true_mode), (1, 2));
+        assert!((a.from_s - 2.0).abs() < 1e-9 && (a.to_s - (onset - dt)).abs() < 1e-9, "{a:?}");
+        assert!((b.from_s - rec_end).abs() < 1e-9 && (b.to_s - 14.999).abs() < 1e-9, "{b:?}");
+        for (st, off) in [(a, 0.003), (b, 0.0005)] {
+            assert!((st.cross_track_rms_m - off).abs() < 1e-12, "{st:?}");
+            assert!((st.cross_track_max_m - off).abs() < 1e-12, "{st:?}");
+            assert!((st.cross_track_smoothed_max_m - off).abs() < 1e-12, "{st:?}");
+        }
+        assert!(a.speed_rms_error_mps < 1e-9 && (b.speed_rms_error_mps - 0.005).abs() < 1e-9, "{a:?} {b:?}");
+        assert_eq!((a.min_tension_healthy_n, b.min_tension_healthy_n), (1.0, 2.0));
+        // The whole run's figures are the stretches' together.
+        let (na, nb) = (4000.0, (15.0 - rec_end) / dt);
+        let rms = ((na * 0.003f64.powi(2) + nb * 0.0005f64.powi(2)) / (na + nb)).sqrt();
+        assert!((j.cross_track_rms_m - rms).abs() < 1e-6 * rms, "{} vs {rms}", j.cross_track_rms_m);
+        assert_eq!((j.cross_track_max_m, j.min_tension_healthy_n), (a.cross_track_max_m, 1.0));
     }
 
     #[test]

@@ -710,6 +710,9 @@ fn label_of(key: &str) -> &str {
         "recovery_time_s" => "Recovery time",
         "rejoin_offset_m" => "Rejoin offset",
         "post_failure_max_cross_track_m" => "Max cross-track, 5 s after onset",
+        "from_s" => "From",
+        "to_s" => "To",
+        "true_mode" => "Mode",
         _ => key,
     }
 }
@@ -842,7 +845,9 @@ fn metrics_tables(html: &mut String, m: &Value) {
     // Scalars nobody told us about.
     let extra: Vec<(&String, &Value)> = obj
         .iter()
-        .filter(|(k, v)| !RUN_KEYS.contains(&k.as_str()) && !JUDGED_KEYS.contains(&k.as_str()) && !v.is_object())
+        .filter(|(k, v)| {
+            !RUN_KEYS.contains(&k.as_str()) && !JUDGED_KEYS.contains(&k.as_str()) && !v.is_object() && !v.is_array()
+        })
         .collect();
     if !extra.is_empty() {
         html.push_str("<table class=\"kv\"><caption>Other fields</caption>\n");
@@ -873,6 +878,25 @@ fn metrics_tables(html: &mut String, m: &Value) {
         matrix(html, &cols, failures.iter().map(|f| (None, f)));
     }
     html.push_str("</table>\n");
+    let stretches = obj.get("stretches").and_then(Value::as_array).cloned().unwrap_or_default();
+    if !stretches.is_empty() {
+        html.push_str("<table class=\"grid\"><caption>Judged stretches (between recovery windows)</caption>\n");
+        let cols = column_keys(
+            &[
+                "from_s",
+                "to_s",
+                "true_mode",
+                "cross_track_rms_m",
+                "cross_track_max_m",
+                "cross_track_smoothed_max_m",
+                "speed_rms_error_mps",
+                "min_tension_healthy_n",
+            ],
+            stretches.iter(),
+        );
+        matrix(html, &cols, stretches.iter().map(|st| (None, st)));
+        html.push_str("</table>\n");
+    }
     // Objects (e.g. `timing`): a matrix if their values are objects, else key/value.
     for (k, v) in obj.iter().filter(|(_, v)| v.is_object()) {
         let inner = v.as_object().map(|o| o.iter().collect::<Vec<_>>()).unwrap_or_default();

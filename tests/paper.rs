@@ -16,6 +16,7 @@
 
 use std::path::PathBuf;
 
+use rcdpr::metrics::StretchMetrics;
 use rcdpr::scenario;
 use sha2::{Digest, Sha256};
 
@@ -156,7 +157,7 @@ fn table1_checks(m: &rcdpr::record::Metrics, ff: &rcdpr::record::Metrics, spacin
 fn table1_noise_requirements_seeds_1_to_10() {
     let spacing = 0.01;
     let seeds: Vec<u64> = (1..=10).collect();
-    let runs: Vec<(u64, Vec<Check>)> = std::thread::scope(|scope| {
+    let runs: Vec<(u64, Vec<Check>, Vec<StretchMetrics>)> = std::thread::scope(|scope| {
         let jobs: Vec<_> = seeds
             .chunks(seeds.len().div_ceil(2))
             .map(|chunk| {
@@ -169,7 +170,7 @@ fn table1_noise_requirements_seeds_1_to_10() {
                             let (ff, out_ff) = run_file("paper-ff-only", &[&set], &format!("ff-seed{seed}"));
                             let _ = std::fs::remove_dir_all(out);
                             let _ = std::fs::remove_dir_all(out_ff);
-                            (seed, table1_checks(&m, &ff, spacing))
+                            (seed, table1_checks(&m, &ff, spacing), m.judgement.stretches)
                         })
                         .collect::<Vec<_>>()
                 })
@@ -179,7 +180,7 @@ fn table1_noise_requirements_seeds_1_to_10() {
     });
     let names: Vec<&str> = runs[0].1.iter().map(|c| c.what.as_str()).collect();
     print!("{:<40}", "requirement (value per seed, * = not met)");
-    for (seed, _) in &runs {
+    for (seed, ..) in &runs {
         print!("{:>9}", format!("seed {seed}"));
     }
     println!("{:>8}", "met");
@@ -187,13 +188,31 @@ fn table1_noise_requirements_seeds_1_to_10() {
     for (i, name) in names.iter().enumerate() {
         print!("{name:<40}");
         let mut met = 0;
-        for (_, checks) in &runs {
+        for (_, checks, _) in &runs {
             let c = &checks[i];
             print!("{:>9}", format!("{}{}", c.value, if c.ok { " " } else { "*" }));
             met += usize::from(c.ok);
         }
         println!("{:>8}", format!("{met}/{}", runs.len()));
         unmet += runs.len() - met;
+    }
+    // Not requirements: where the errors come from, per judged stretch (by its mode).
+    println!("per judged stretch (not requirements):");
+    for (what, value) in [
+        ("speed error rms, mm/s", (|st: &StretchMetrics| 1e3 * st.speed_rms_error_mps) as fn(&StretchMetrics) -> f64),
+        ("cross-track rms, mm", |st: &StretchMetrics| 1e3 * st.cross_track_rms_m),
+    ] {
+        for mode in runs[0].2.iter().map(|st| st.true_mode) {
+            print!("{:<40}", format!("{what}, mode {mode}"));
+            for (_, _, stretches) in &runs {
+                let v = stretches
+                    .iter()
+                    .find(|st| st.true_mode == mode)
+                    .map_or("—".into(), |st| format!("{:.3}", value(st)));
+                print!("{:>9}", format!("{v} "));
+            }
+            println!();
+        }
     }
     assert_eq!(unmet, 0, "{unmet} requirement checks not met (table above)");
 }

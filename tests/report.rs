@@ -37,6 +37,12 @@ const METRICS: &str = r#"{
   "estimation_rms_m": 0.00081,
   "path_completed": true,
   "completion_time_s": 113.5,
+  "stretches": [
+    { "from_s": 2.0, "to_s": 39.999, "true_mode": 1, "cross_track_rms_m": 0.00031, "cross_track_max_m": 0.00143,
+      "cross_track_smoothed_max_m": 0.00077, "speed_rms_error_mps": 0.000277, "min_tension_healthy_n": 0.655 },
+    { "from_s": 43.25, "to_s": 79.999, "true_mode": 2, "cross_track_rms_m": 0.00052, "cross_track_max_m": 0.00187,
+      "cross_track_smoothed_max_m": 0.00111, "speed_rms_error_mps": 0.000366, "min_tension_healthy_n": 0.612 }
+  ],
   "solver_iterations_mean": 17.25,
   "timing": { "controller": { "mean_us": 41.5, "max_us": 310.0 }, "estimator": { "mean_us": 12.25, "max_us": 88.0 } }
 }"#;
@@ -166,6 +172,12 @@ fn report_is_self_contained_and_complete() {
         assert!(html.contains(cell), "failures table lacks `{cell}`");
     }
     assert!(html.matches(">—<").count() >= 4, "C's null fields are not shown as —");
+    // The judged stretches, a row each (units in the header), not among the scalars.
+    assert!(html.contains("<caption>Judged stretches (between recovery windows)</caption>"));
+    for cell in [">43.2<", ">0.310<", ">1.43<", ">0.277<", ">0.366<", ">0.655<"] {
+        assert!(html.contains(cell), "stretches table lacks `{cell}`");
+    }
+    assert!(!html.contains("<code>[{"), "the stretches list is shown raw");
     // The timing object as a sub-table.
     assert!(html.contains("<caption>timing</caption>"));
     for cell in [">controller<", ">estimator<", ">41.5<", ">310<", ">12.2<", ">88.0<"] {
