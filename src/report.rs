@@ -857,45 +857,38 @@ fn metrics_tables(html: &mut String, m: &Value) {
         html.push_str("</table>\n");
     }
     html.push_str("</div>\n");
-    let failures = obj.get("failures").and_then(Value::as_array).cloned().unwrap_or_default();
-    html.push_str("<table class=\"grid\"><caption>Failures</caption>\n");
+    let list = |key: &str| obj.get(key).and_then(Value::as_array).cloned().unwrap_or_default();
+    let failures = list("failures");
     if failures.is_empty() {
-        html.push_str("<tr><td>no failures in this run</td></tr>\n");
+        html.push_str(
+            "<table class=\"grid\"><caption>Failures</caption>\n<tr><td>no failures in this run</td></tr>\n</table>\n",
+        );
     } else {
-        let cols = column_keys(
-            &[
-                "cable",
-                "at_s",
-                "mode",
-                "detected_at_s",
-                "detection_delay_s",
-                "recovery_time_s",
-                "rejoin_offset_m",
-                "post_failure_max_cross_track_m",
-            ],
-            failures.iter(),
-        );
-        matrix(html, &cols, failures.iter().map(|f| (None, f)));
+        let cols = [
+            "cable",
+            "at_s",
+            "mode",
+            "detected_at_s",
+            "detection_delay_s",
+            "recovery_time_s",
+            "rejoin_offset_m",
+            "post_failure_max_cross_track_m",
+        ];
+        list_table(html, "Failures", &cols, &failures);
     }
-    html.push_str("</table>\n");
-    let stretches = obj.get("stretches").and_then(Value::as_array).cloned().unwrap_or_default();
+    let stretches = list("stretches");
     if !stretches.is_empty() {
-        html.push_str("<table class=\"grid\"><caption>Judged stretches (between recovery windows)</caption>\n");
-        let cols = column_keys(
-            &[
-                "from_s",
-                "to_s",
-                "true_mode",
-                "cross_track_rms_m",
-                "cross_track_max_m",
-                "cross_track_smoothed_max_m",
-                "speed_rms_error_mps",
-                "min_tension_healthy_n",
-            ],
-            stretches.iter(),
-        );
-        matrix(html, &cols, stretches.iter().map(|st| (None, st)));
-        html.push_str("</table>\n");
+        let cols = [
+            "from_s",
+            "to_s",
+            "true_mode",
+            "cross_track_rms_m",
+            "cross_track_max_m",
+            "cross_track_smoothed_max_m",
+            "speed_rms_error_mps",
+            "min_tension_healthy_n",
+        ];
+        list_table(html, "Judged stretches (between recovery windows)", &cols, &stretches);
     }
     // Objects (e.g. `timing`): a matrix if their values are objects, else key/value.
     for (k, v) in obj.iter().filter(|(_, v)| v.is_object()) {
@@ -912,6 +905,14 @@ fn metrics_tables(html: &mut String, m: &Value) {
         }
         html.push_str("</table>\n");
     }
+}
+
+/// A list of objects as a table, a row each: the `preferred` columns first.
+fn list_table(html: &mut String, caption: &str, preferred: &[&str], rows: &[Value]) {
+    let _ = writeln!(html, "<table class=\"grid\"><caption>{}</caption>", esc(caption));
+    let cols = column_keys(preferred, rows.iter());
+    matrix(html, &cols, rows.iter().map(|r| (None, r)));
+    html.push_str("</table>\n");
 }
 
 /// Column keys of a list of objects: the preferred ones first, then any others in order seen.
