@@ -325,14 +325,15 @@ fn axis_gains(robot: &Robot, ax: &Axis, op: &OperatingPoint, w: &LqrWeights) -> 
         }
     }
     let (bk, bki) = (b_used * d.k, b_used * d.k_i);
-    let n = op.n;
-    let on = |m: &dyn Fn(usize, usize) -> f64, off: usize| {
-        n[0] * (m(3, off) * n[0] + m(3, off + 1) * n[1]) + n[1] * (m(4, off) * n[0] + m(4, off + 1) * n[1])
-    };
-    let kp = on(&|r, c| bk[(r, c)], 0);
-    let kv = on(&|r, c| bk[(r, c)], 3);
-    let ki = on(&|r, c| bki[(r, c)], 0);
+    let kp = on_axis(op.n, |r, c| bk[(r, c)], 3, 0);
+    let kv = on_axis(op.n, |r, c| bk[(r, c)], 3, 3);
+    let ki = on_axis(op.n, |r, c| bki[(r, c)], 3, 0);
     [kp / ax.b, kv / ax.b, 0.0, 0.0, ki / ax.b]
+}
+
+/// `nᵀ M n` of the 2 × 2 block of `m` at `(r0, c0)`.
+fn on_axis(n: [f64; 2], m: impl Fn(usize, usize) -> f64, r0: usize, c0: usize) -> f64 {
+    n[0] * (m(r0, c0) * n[0] + m(r0, c0 + 1) * n[1]) + n[1] * (m(r0 + 1, c0) * n[0] + m(r0 + 1, c0 + 1) * n[1])
 }
 
 /// Where an axis is taken: the mode, its operating point, the direction and the inputs
@@ -377,10 +378,6 @@ fn two_cables_across(robot: &Robot) -> OperatingPoint {
 fn axis_of(robot: &Robot, params: &PlantParams, op: &OperatingPoint, slider_limit: Option<f64>) -> Axis {
     let (a, b) = lqr::linearise(robot, op.mode, &op.x0, &op.q0);
     let n = op.n;
-    let on = |r0: usize, c0: usize| {
-        n[0] * (a[(r0, c0)] * n[0] + a[(r0, c0 + 1)] * n[1])
-            + n[1] * (a[(r0 + 1, c0)] * n[0] + a[(r0 + 1, c0 + 1)] * n[1])
-    };
     let per_input: Vec<f64> = op.cols.iter().map(|&j| n[0] * b[(3, j)] + n[1] * b[(4, j)]).collect();
     let gain = per_input.iter().map(|v| v * v).sum::<f64>().sqrt();
     let actuator = match slider_limit {
@@ -401,8 +398,8 @@ fn axis_of(robot: &Robot, params: &PlantParams, op: &OperatingPoint, slider_limi
     // one input (b = 1, `a` an acceleration).
     let b_axis = if slider_limit.is_some() { gain } else { 1.0 };
     Axis {
-        w0sq: -on(3, 0),
-        c: -on(3, 3),
+        w0sq: -on_axis(n, |r, c| a[(r, c)], 3, 0),
+        c: -on_axis(n, |r, c| a[(r, c)], 3, 3),
         b: b_axis,
         q: params.noise.process_var[3],
         r: params.noise.pose_var[0],
