@@ -272,7 +272,9 @@ impl Guidance {
 /// reaches the second failure a few millimetres further back along the path, where in
 /// seed 8 the IMM took 1.0 s to settle on mode 6 (the 59 others ≤ 0.19 s): falling toward
 /// rail A after C snaps, the end-effector leaves cable A slack in mode 4's model too, so
-/// modes 4 and 6 predict the same motion until it climbs back.
+/// modes 4 and 6 predict the same motion until it climbs back. (Since the estimator's
+/// default Markov matrix stopped letting a failed cable heal, which takes mode 4 out of
+/// that race, seed 8's C is identified after 0.13 s: `rcdpr_estimator::EstimatorConfig`.)
 ///
 /// Defaults: `radius_m` = 2 mm, about twice the raw cross-track RMS under Table-1 noise
 /// (0.9–1.0 mm), so that a settled robot is seldom found outside it; `settle_s` = 1 s, the

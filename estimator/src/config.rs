@@ -11,23 +11,37 @@
 //!   it, otherwise every mode's velocity lags and the likelihoods lose their contrast.
 //! - **R** is Table 1, `1e-5 I3` (σ ≈ 3.2 mm, 3.2 mrad).
 //! - **Markov matrix** `a_ij` = P(mode j at k | mode i at k−1) (Bar-Shalom; rows sum to
-//!   1). We keep the 2022 setup's shape (symmetric, uniform off-diagonal: any mode can be
-//!   left again, so a wrongly chosen mode is abandoned — §7) but not its 0.70 / 0.05,
-//!   which at 1 kHz is far too loose. Why: with the Euler model of eq. (11) the modes
-//!   differ only in their predicted *velocity*, which reaches the measured pose a step
-//!   later, so a mode gathers evidence only while it keeps its own history, and the
-//!   per-step log-likelihood ratio between two models is a Gaussian shift whose mean
-//!   (`b²/2R`) equals half its variance: a wrong mode's weight makes excursions of `D`
-//!   nats above its floor with probability ≈ `e^{−D}`. The depth `D` is set by the
-//!   Markov inflow `(1 − a_ii)/6` a wrong mode receives every step. Measured (sweep in
+//!   1). Not the 2022 setup's 0.70 / 0.05, which at 1 kHz is far too loose. Why: with the
+//!   Euler model of eq. (11) the modes differ only in their predicted *velocity*, which
+//!   reaches the measured pose a step later, so a mode gathers evidence only while it
+//!   keeps its own history, and the per-step log-likelihood ratio between two models is a
+//!   Gaussian shift whose mean (`b²/2R`) equals half its variance: a wrong mode's weight
+//!   makes excursions of `D` nats above its floor with probability ≈ `e^{−D}`. The depth
+//!   `D` is set by the Markov inflow `a_ij` a wrong mode receives every step. Measured with
+//!   a uniform matrix (`stay` on the diagonal, `(1 − stay)/6` elsewhere; sweep in
 //!   `examples/tune_detection.rs`): stay 0.97 → a wrong mode most probable ≈1.5 % of the
-//!   healthy time, detections beyond 1 s; 0.999 → a few false steps per 10 s, slow
-//!   second detections in the pairs (near the two-cable equilibrium the modes differ
-//!   mainly in stiffness); 0.9999 → a few false steps in 2 of 20 seeds, one 0.46 s
-//!   detection; 0.99999 → clean over 20 seeds, detection 0.06–0.19 s; 0.999999 →
-//!   likewise. Default 0.99999 ([`DEFAULT_MARKOV_STAY`]). A real failure gives ≈1 nat
-//!   per step once the wrong model's bias has built up (≈1/ω ≈ 60 ms, the filter
-//!   bandwidth), so the deeper well costs little delay.
+//!   healthy time, detections beyond 1 s; 0.999 → a few false steps per 10 s, slow second
+//!   detections in the pairs (near the two-cable equilibrium the modes differ mainly in
+//!   stiffness); 0.9999 → a few false steps in 2 of 20 seeds, one 0.46 s detection;
+//!   0.99999 → clean over 20 seeds, detection 0.06–0.19 s; 0.999999 → likewise. A real
+//!   failure gives ≈1 nat per step once the wrong model's bias has built up (≈1/ω ≈ 60 ms,
+//!   the filter bandwidth), so the deeper well costs little delay.
+//!
+//!   The default ([`EstimatorConfig::no_heal_markov`]) keeps that inflow,
+//!   `(1 − 0.99999)/6`, for every switch a robot can make — one or more cables more
+//!   failed — and gives the switches that would *restore* a failed cable
+//!   [`DEFAULT_MARKOV_HEAL_FACTOR`] (1 %) of it: a snapped cable does not come back. So
+//!   mode 1's row is the uniform one (the healthy robot's wells are unchanged), and only
+//!   the wells of impossible switches are 4.6 nats deeper. Why: after A has failed, the
+//!   motion after C snaps is the same in mode 6 (A, C failed) as in mode 4 (C alone) for
+//!   as long as cable A would be slack in mode 4's model, and with equal inflow the two
+//!   split the weight; on the paper scenario C was identified after 1.01 s in seed 8 of
+//!   1–10 (0.56 s with a symmetric matrix that only damps switches between modes two
+//!   cables apart). With this default, seeds 1–40: every C detection ≤ 0.16 s (was up to
+//!   1.01), every A detection ≤ 0.18 s (unchanged worst case, faster in 17 seeds), nothing
+//!   else moved. The paper calls its tuned matrix symmetric (§4.2); this one is not, on
+//!   purpose. A wrongly chosen mode is still abandoned (§7; `tests/api.rs`): the healing
+//!   switch it needs is rarer, not forbidden, and its floor still lets every mode back.
 //! - **Probability floor** ([`DEFAULT_PROB_FLOOR`] = 1e-8): every weight is kept ≥ the
 //!   floor, then renormalised. It lies below the inflow (1.7e-6 per step), so with the
 //!   default matrix it only binds when a likelihood crushes a mode; it guarantees that a
@@ -39,11 +53,16 @@
 
 use serde::{Deserialize, Serialize};
 
-use rcdpr_plant::{N_MODES, ParamError};
+use rcdpr_plant::{Mode, N_MODES, ParamError};
 
-/// Default probability of staying in the same mode for one 1 ms step; the rest is split
-/// evenly over the six other modes. Tuned (module docs; `tests/detection.rs`).
+/// Default probability of staying in mode 1 (no failure) for one 1 ms step; the rest is
+/// split evenly over the six other modes, and `(1 − stay)/6` is every mode's probability of
+/// a switch to a mode with more cables failed. Tuned (module docs; `tests/detection.rs`).
 pub const DEFAULT_MARKOV_STAY: f64 = 0.99999;
+
+/// Default share of the switch probability `(1 − stay)/6` given to a switch that would
+/// restore a failed cable (module docs).
+pub const DEFAULT_MARKOV_HEAL_FACTOR: f64 = 0.01;
 
 /// Default probability floor of each mode weight.
 pub const DEFAULT_PROB_FLOOR: f64 = 1e-8;
@@ -53,9 +72,10 @@ pub const DEFAULT_PROB_FLOOR: f64 = 1e-8;
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorConfig {
     /// Markov transition matrix, `markov[i][j]` = `a_ij` = P(mode j+1 at k | mode i+1 at
-    /// k−1) (Bar-Shalom's convention, rows sum to 1). Default: [`DEFAULT_MARKOV_STAY`] on
-    /// the diagonal, the rest spread evenly (tuned, see the module docs; the 2022 setup used
-    /// 0.70 / 0.05).
+    /// k−1) (Bar-Shalom's convention, rows sum to 1). Default:
+    /// [`EstimatorConfig::no_heal_markov`] with [`DEFAULT_MARKOV_STAY`] and
+    /// [`DEFAULT_MARKOV_HEAL_FACTOR`] (tuned, see the module docs; the 2022 setup used a
+    /// uniform 0.70 / 0.05).
     pub markov: [[f64; N_MODES]; N_MODES],
     /// Initial mode weights `w_0` (sum 1). Default: certain of mode 1 (no failure) up to
     /// the probability floor.
@@ -79,7 +99,7 @@ impl Default for EstimatorConfig {
         let mut initial_weights = [DEFAULT_PROB_FLOOR; N_MODES];
         initial_weights[0] = 1.0 - (N_MODES - 1) as f64 * DEFAULT_PROB_FLOOR;
         Self {
-            markov: Self::uniform_markov(DEFAULT_MARKOV_STAY),
+            markov: Self::no_heal_markov(DEFAULT_MARKOV_STAY, DEFAULT_MARKOV_HEAL_FACTOR),
             initial_weights,
             initial_cov: [1e-5, 1e-5, 1e-5, 2.25e-4, 2.25e-4, 2.25e-4],
             q: [1e-10, 1e-10, 1e-10, 1e-3, 1e-3, 1e-3],
@@ -99,6 +119,29 @@ impl EstimatorConfig {
     pub fn uniform_markov(stay: f64) -> [[f64; N_MODES]; N_MODES] {
         let off = (1.0 - stay) / (N_MODES - 1) as f64;
         core::array::from_fn(|i| core::array::from_fn(|j| if i == j { stay } else { off }))
+    }
+
+    /// A Markov matrix in which cables do not heal: from mode `i`, a switch to a mode `j`
+    /// whose failed cables include all of `i`'s (and more) has probability
+    /// `(1 − stay)/6`, any other switch (one that would restore a failed cable)
+    /// `heal_factor` times that, and the diagonal takes the rest. Mode 1's row is
+    /// [`EstimatorConfig::uniform_markov`]'s; `heal_factor = 1` gives that matrix.
+    pub fn no_heal_markov(stay: f64, heal_factor: f64) -> [[f64; N_MODES]; N_MODES] {
+        let off = (1.0 - stay) / (N_MODES - 1) as f64;
+        core::array::from_fn(|i| {
+            let from = Mode::ALL[i].failed();
+            let mut row: [f64; N_MODES] = core::array::from_fn(|j| {
+                let to = Mode::ALL[j].failed();
+                let worsens = to != from && to.includes(from);
+                match (i == j, worsens) {
+                    (true, _) => 0.0,
+                    (false, true) => off,
+                    (false, false) => off * heal_factor,
+                }
+            });
+            row[i] = 1.0 - row.iter().sum::<f64>();
+            row
+        })
     }
 
     /// Check ranges; keys are reported under `prefix` (e.g. `estimator`).

@@ -28,7 +28,7 @@ mod error;
 pub mod imm;
 mod robot;
 
-pub use config::{DEFAULT_MARKOV_STAY, DEFAULT_PROB_FLOOR, EstimatorConfig};
+pub use config::{DEFAULT_MARKOV_HEAL_FACTOR, DEFAULT_MARKOV_STAY, DEFAULT_PROB_FLOOR, EstimatorConfig};
 pub use error::EstimatorError;
 pub use imm::{Imm, ImmParams, ModeBank, normalize_log};
 pub use robot::{Estimate, RobotImm, RobotModes};

@@ -1,8 +1,9 @@
 //! Issue 3, the API contract: configuration validation (keys named, rows summing to 1,
-//! unknown keys refused), typed errors instead of panics for NaN/Inf measurements and
-//! joints, bad time steps, non-positive-definite covariances and non-finite predictions —
-//! each leaving the filter unchanged — log-domain normalisation that cannot underflow,
-//! and a wrongly chosen mode being abandoned again.
+//! unknown keys refused), the default Markov matrix's shape (cables fail, do not heal),
+//! typed errors instead of panics for NaN/Inf measurements and joints, bad time steps,
+//! non-positive-definite covariances and non-finite predictions — each leaving the filter
+//! unchanged — log-domain normalisation that cannot underflow, and a wrongly chosen mode
+//! being abandoned again.
 
 mod common;
 
@@ -18,6 +19,38 @@ fn default_config_is_valid_and_rows_sum_to_one() {
     assert!(errs.is_empty(), "{errs:?}");
     for row in cfg.markov {
         assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn default_markov_lets_cables_fail_but_not_heal() {
+    use rcdpr_estimator::{DEFAULT_MARKOV_HEAL_FACTOR, DEFAULT_MARKOV_STAY};
+    let a = EstimatorConfig::default().markov;
+    let off = (1.0 - DEFAULT_MARKOV_STAY) / 6.0;
+    // Mode 1's row is the uniform matrix's.
+    let uniform = EstimatorConfig::uniform_markov(DEFAULT_MARKOV_STAY);
+    for j in 0..7 {
+        assert!((a[0][j] - uniform[0][j]).abs() < 1e-15, "a[0][{j}] = {}", a[0][j]);
+    }
+    // From mode 2 (A failed): on to mode 6 (A and C) at the switch probability; back to
+    // mode 1, or over to modes that need A intact, at 1 % of it.
+    assert!((a[1][5] - off).abs() < 1e-18);
+    for j in [0, 2, 3, 4, 6] {
+        assert!((a[1][j] - off * DEFAULT_MARKOV_HEAL_FACTOR).abs() < 1e-18, "a[1][{j}] = {}", a[1][j]);
+    }
+    // From mode 6 every switch restores a cable; mode 4 (C alone) only by restoring A.
+    assert!((a[5][3] - off * DEFAULT_MARKOV_HEAL_FACTOR).abs() < 1e-18);
+    assert!((a[5][5] - (1.0 - 6.0 * off * DEFAULT_MARKOV_HEAL_FACTOR)).abs() < 1e-15);
+    // Mode 3 (B) → 7 (B and D), mode 5 (D) → 7, mode 4 (C) → 6.
+    for (i, j) in [(2, 6), (4, 6), (3, 5)] {
+        assert!((a[i][j] - off).abs() < 1e-18, "a[{i}][{j}] = {}", a[i][j]);
+    }
+    // heal_factor = 1 is the uniform matrix.
+    let h1 = EstimatorConfig::no_heal_markov(DEFAULT_MARKOV_STAY, 1.0);
+    for i in 0..7 {
+        for j in 0..7 {
+            assert!((h1[i][j] - uniform[i][j]).abs() < 1e-15, "[{i}][{j}]");
+        }
     }
 }
 

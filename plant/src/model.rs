@@ -72,6 +72,10 @@ impl CableSet {
     pub fn contains_index(self, i: usize) -> bool {
         self.0 & (1 << i) != 0
     }
+    /// Whether every cable of `other` is in the set.
+    pub fn includes(self, other: CableSet) -> bool {
+        self.0 & other.0 == other.0
+    }
     /// The set with `c` added.
     pub fn with(self, c: Cable) -> CableSet {
         CableSet(self.0 | (1 << c.index()))
