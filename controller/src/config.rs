@@ -150,9 +150,10 @@ impl From<PartialWeightSet> for LqrWeightSet {
 
 /// The LQR weights a mode's LQR tracks with once the mode is *confirmed*: it has held
 /// IMM weight ≥ [`crate::controller::CONFIRM_WEIGHT`] for
-/// [`crate::FeedforwardConfig::two_cable_confirm_s`] with the robot back within the far
-/// threshold of the path. Before that, during a failure and its recovery, and again the
-/// moment the weight drops below, the mode's LQR uses [`ControllerConfig::weights`].
+/// [`crate::FeedforwardConfig::two_cable_confirm_s`] with the robot back within
+/// [`crate::FeedforwardConfig::confirm_radius_m`] of the path. Before that, during a
+/// failure and most of its recovery, and again the moment the weight drops below, the
+/// mode's LQR uses [`ControllerConfig::weights`].
 ///
 /// Defaults (ours), against [`LqrWeightSet::default`]:
 ///

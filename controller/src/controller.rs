@@ -16,7 +16,7 @@
 //!   the integral of the position error where the weights ask for one
 //!   ([`crate::LqrWeights::q_integral`]).
 //! - **Confirmed modes** (ours): a mode that has held weight ≥ [`CONFIRM_WEIGHT`] for
-//!   `two_cable_confirm_s` with the robot back within the far threshold of the path is
+//!   `two_cable_confirm_s` with the robot back within `confirm_radius_m` of the path is
 //!   confirmed until its weight falls below [`RELEASE_WEIGHT`]. A confirmed mode's LQR
 //!   applies the gain of the confirmed weights ([`crate::ConfirmedWeightSet`]: tighter
 //!   tracking once the failure is over), and a confirmed two-cable mode plans a taut pair
@@ -215,12 +215,14 @@ impl Controller {
     }
 
     /// Per mode: confirmed at `t`, i.e. it has held weight ≥ [`CONFIRM_WEIGHT`] for
-    /// `two_cable_confirm_s` and at the last plan the robot was back near the path (during
-    /// a recovery the pair stays soft: noise off, a taut pair while the robot was still
-    /// returning moved the rejoin point 3 mm further along the path).
+    /// `two_cable_confirm_s` and at the last plan the robot was within `confirm_radius_m`
+    /// of the path (of the return point while far; for most of a recovery the pair stays
+    /// soft: noise off, a taut pair for the whole return moved the rejoin point 3 mm
+    /// further along the path).
     fn confirmed_at(&self, t: f64) -> [bool; N_MODES] {
-        let confirm = self.cfg.feedforward.two_cable_confirm_s;
-        let near = self.ff.last_guidance().is_some_and(|g| !g.far);
+        let ff = &self.cfg.feedforward;
+        let (confirm, radius) = (ff.two_cable_confirm_s, ff.confirm_radius_m);
+        let near = self.ff.last_guidance().is_some_and(|g| g.e[0].hypot(g.e[1]) < radius);
         self.held_since.map(|s| near && s.is_some_and(|s| t - s >= confirm))
     }
 

@@ -145,14 +145,28 @@ pub struct FeedforwardConfig {
     /// early reels B and D in, the end-effector follows, and cable C of mode 2's model goes
     /// slack too. So the pair stays at
     /// `two_cable_tension_n` until the controller has seen the mode hold weight ≥ 0.99 for
-    /// `two_cable_confirm_s` and the robot is back within `far_threshold_m` of the path,
+    /// `two_cable_confirm_s` and the robot is back within `confirm_radius_m` of the path,
     /// then rises at `two_cable_tension_rate_n_per_s`; it drops back at once when the
     /// mode's weight falls below [`crate::controller::RELEASE_WEIGHT`].
     pub two_cable_confirmed_tension_n: f64,
-    /// How long a mode must hold weight ≥ 0.99, with the robot back near the path, before
-    /// it counts as confirmed, s (ours: 1 s): a two-cable mode's pair tension then rises,
-    /// and every mode's LQR switches to the confirmed weights ([`crate::ConfirmedWeightSet`]).
+    /// How long a mode must hold weight ≥ 0.99, with the robot within `confirm_radius_m`,
+    /// before it counts as confirmed, s (ours: 1 s): a two-cable mode's pair tension then
+    /// rises, and every mode's LQR switches to the confirmed weights
+    /// ([`crate::ConfirmedWeightSet`]).
     pub two_cable_confirm_s: f64,
+    /// A mode is confirmed only once the robot is within this distance of the path (of
+    /// the return point while far from it), m (ours: 5 cm). Seeds 1–40 against the far
+    /// threshold (7 mm) used before: the recovery after C median 6.39 s (was 7.65), 90th
+    /// percentile 7.89 (10.50), over 10 s in 3 of 40 (6); its rejoin offset median 2.1 mm
+    /// (4.7), 90th percentile 10.0 (18.5), over 20 mm in 3 (3); the recovery after A
+    /// median 4.24 s (4.33). The taut pair and the confirmed gains then come in over the
+    /// last centimetres of the return instead of after it, so the robot settles on the
+    /// path sooner. Noise off: both rejoin offsets ≤ 0.04 mm, C recovered in 6.02 s (6.07).
+    /// With 3 cm: 7 unmet checks on seeds 11–40 against 5 at 5 cm; with no radius at all
+    /// (confirmed anywhere) the rejoin after C exceeded 20 mm in 5 of 40. With the estimate
+    /// 10 ms late (a stress, not a requirement) seeds 1–10 meet as many checks at 5 cm as
+    /// at 7 mm.
+    pub confirm_radius_m: f64,
     /// How fast a confirmed pair's tension rises, N/s (ours: 4 N/s, the whole rise within
     /// one 2 Hz tick, which the LQR's reference ramp spreads over the 0.5 s; seeds 1–10:
     /// the recovery after C ended within 10 s in 4 of them at 4 N/s, in 2 at 1 N/s, and
@@ -248,6 +262,7 @@ impl Default for FeedforwardConfig {
             two_cable_tension_n: 0.75,
             two_cable_confirmed_tension_n: 3.0,
             two_cable_confirm_s: 1.0,
+            confirm_radius_m: 0.05,
             two_cable_tension_rate_n_per_s: 4.0,
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
             reach_threshold_m: 0.003,
@@ -299,6 +314,7 @@ impl FeedforwardConfig {
         ParamError::positive(errs, prefix, "two_cable_tension_n", self.two_cable_tension_n);
         ParamError::positive(errs, prefix, "two_cable_confirmed_tension_n", self.two_cable_confirmed_tension_n);
         ParamError::non_negative(errs, prefix, "two_cable_confirm_s", self.two_cable_confirm_s);
+        ParamError::positive(errs, prefix, "confirm_radius_m", self.confirm_radius_m);
         ParamError::positive(errs, prefix, "two_cable_tension_rate_n_per_s", self.two_cable_tension_rate_n_per_s);
         ParamError::in_range(errs, prefix, "feasible_kappa_min", self.feasible_kappa_min, 0.0, 1.0);
         ParamError::non_negative(errs, prefix, "tension_margin_n", self.tension_margin_n);

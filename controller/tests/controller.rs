@@ -399,6 +399,36 @@ fn a_confirmed_two_cable_mode_plans_a_taut_pair() {
     assert_eq!(ctl.feedforward().pair_tension(m6), base);
 }
 
+/// A mode is confirmed only once the robot is within `confirm_radius_m` of the path: held
+/// weight alone is not enough while the robot is still returning from further away.
+#[test]
+fn a_mode_is_confirmed_only_near_the_path() {
+    let m6 = Mode::new(6).expect("mode");
+    let confirmed_after_2_s = |radius: f64| {
+        let mut cfg = ControllerConfig::default();
+        cfg.feedforward.confirm_radius_m = radius;
+        let (mut ctl, plant, _) = setup_with(cfg);
+        // 3 cm off the path (beyond the far threshold, within the default radius).
+        let mut x = plant.state().x;
+        x[1] += 0.03;
+        for k in 1..=100 {
+            let t = 0.02 * k as f64;
+            if k % 25 == 0 {
+                ctl.plan(t, &x);
+            }
+            ctl.command(t, &x, &one_hot(m6.index()));
+        }
+        let g = ctl.guidance().expect("guidance");
+        assert!(g.far, "3 cm off counts as far");
+        let d = g.e[0].hypot(g.e[1]);
+        assert!((0.025..0.035).contains(&d), "distance {d}");
+        ctl.confirmed_modes()[m6.index()]
+    };
+    assert_eq!(ControllerConfig::default().feedforward.confirm_radius_m, 0.05);
+    assert!(confirmed_after_2_s(0.05), "within 5 cm: confirmed");
+    assert!(!confirmed_after_2_s(0.02), "3 cm off with a 2 cm radius: not confirmed");
+}
+
 /// The next plan's slider steps start from the feedforward part of the command: with two
 /// cables the LQR corrects the sliders too, and that correction must not become the next
 /// plan's origin (it ran the sliders to the rail ends during a recovery).
