@@ -167,6 +167,12 @@ pub struct FeedforwardConfig {
     /// 10 ms late (a stress, not a requirement) seeds 1–10 meet as many checks at 5 cm as
     /// at 7 mm.
     pub confirm_radius_m: f64,
+    /// A two-cable pair's tension is lowered where its planned payout would fall below
+    /// this, m (ours: 6 cm, 1 cm above the winches' shortest payout,
+    /// [`crate::JointLimitsConfig::winch_min_m`]): the taut pair pays out little (eq.
+    /// (22): `l_c = l_p (1 − τ/k0)`), and near a rail a winch at its limit no longer holds
+    /// the end-effector on the line.
+    pub two_cable_min_payout_m: f64,
     /// How fast a confirmed pair's tension rises, N/s (ours: 4 N/s, the whole rise within
     /// one 2 Hz tick, which the LQR's reference ramp spreads over the 0.5 s; seeds 1–10:
     /// the recovery after C ended within 10 s in 4 of them at 4 N/s, in 2 at 1 N/s, and
@@ -263,6 +269,7 @@ impl Default for FeedforwardConfig {
             two_cable_confirmed_tension_n: 3.0,
             two_cable_confirm_s: 1.0,
             confirm_radius_m: 0.05,
+            two_cable_min_payout_m: 0.06,
             two_cable_tension_rate_n_per_s: 4.0,
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
             reach_threshold_m: 0.003,
@@ -315,6 +322,7 @@ impl FeedforwardConfig {
         ParamError::positive(errs, prefix, "two_cable_confirmed_tension_n", self.two_cable_confirmed_tension_n);
         ParamError::non_negative(errs, prefix, "two_cable_confirm_s", self.two_cable_confirm_s);
         ParamError::positive(errs, prefix, "confirm_radius_m", self.confirm_radius_m);
+        ParamError::positive(errs, prefix, "two_cable_min_payout_m", self.two_cable_min_payout_m);
         ParamError::positive(errs, prefix, "two_cable_tension_rate_n_per_s", self.two_cable_tension_rate_n_per_s);
         ParamError::in_range(errs, prefix, "feasible_kappa_min", self.feasible_kappa_min, 0.0, 1.0);
         ParamError::non_negative(errs, prefix, "tension_margin_n", self.tension_margin_n);
@@ -641,6 +649,15 @@ fn settle(
     Ok((best.expect("at least one pass"), p_star))
 }
 
+/// The largest tension whose winch set-point for prismatic length `lp` is a payout of at
+/// least `min_payout`, N (both set-point models pay out less the higher the tension).
+fn max_tension_for_payout(model: WinchModel, lp: f64, k0: f64, min_payout: f64) -> f64 {
+    match model {
+        WinchModel::Approximate => k0 * (1.0 - min_payout / lp),
+        WinchModel::Exact => k0 * (lp / min_payout - 1.0),
+    }
+}
+
 /// The pair tension of a two-cable mode that is not confirmed, N.
 fn base_pair_tension(cfg: &FeedforwardConfig) -> f64 {
     cfg.two_cable_tension_n.max(cfg.tension_min_n)
@@ -671,6 +688,12 @@ fn settle_two_cables(
     let mut a = offset[0] * d[0] + offset[1] * d[1];
     let mut start = [p_line[0], p_line[1], line.phi];
     let mut best: Option<Settled> = None;
+    let lp0 = cable_geometry(g, &[p_line[0] + a * d[0], p_line[1] + a * d[1], line.phi], ls0).lp;
+    let tau_pair = cables
+        .iter()
+        .map(|c| max_tension_for_payout(cfg.winch_model, lp0[c.index()], k0, cfg.two_cable_min_payout_m))
+        .fold(tau_pair, f64::min)
+        .max(cfg.tension_min_n);
     let tau: [f64; N_CABLES] = core::array::from_fn(|i| if cables.contains_index(i) { tau_pair } else { 0.0 });
     for _ in 0..cfg.consistency_max_iterations.max(1) {
         let pose_cmd = [p_line[0] + a * d[0], p_line[1] + a * d[1], line.phi];

@@ -448,3 +448,34 @@ fn the_slider_origin_is_the_feedforward_part_of_the_command() {
     let moved = (0..4).map(|i| (q.ls[i] - ff[i]).abs()).fold(0.0, f64::max);
     assert!(moved > 1e-4, "the LQR corrected the sliders by {moved} m only");
 }
+
+/// A confirmed pair so taut that eq. (22) would pay its winches out to a few centimetres
+/// (4.5 N of k0 = 5 N: `l_c = l_p (1 − τ/k0)` ≈ 0.1 `l_p`) is planned at a lower tension,
+/// so no payout falls below `two_cable_min_payout_m`; without that floor it would.
+#[test]
+fn a_taut_pair_keeps_its_winches_off_their_limit() {
+    let m6 = Mode::new(6).expect("mode");
+    let payouts = |floor: f64| {
+        let mut cfg = ControllerConfig::default();
+        cfg.feedforward.two_cable_confirmed_tension_n = 4.5;
+        cfg.feedforward.two_cable_tension_rate_n_per_s = 100.0;
+        cfg.feedforward.two_cable_min_payout_m = floor;
+        let (mut ctl, plant, _) = setup_with(cfg);
+        let x = plant.state().x;
+        for k in 0..=150 {
+            let t = 0.02 * k as f64;
+            if k > 0 && k % 25 == 0 {
+                ctl.plan(t, &x);
+            }
+            ctl.command(t, &x, &one_hot(m6.index()));
+        }
+        assert_eq!(ctl.feedforward().pair_tension(m6), 4.5, "confirmed and risen");
+        let q0 = ctl.targets()[m6.index()].q0;
+        [q0.lc[1], q0.lc[3]]
+    };
+    let floored = payouts(0.06);
+    assert!(floored.iter().all(|&l| l >= 0.06 - 1e-9), "payouts {floored:?}");
+    assert!(floored.iter().any(|&l| l < 0.061), "the floor binds: {floored:?}");
+    let free = payouts(0.001);
+    assert!(free.iter().all(|&l| l < 0.05), "without the floor: {free:?}");
+}
