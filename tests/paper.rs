@@ -43,12 +43,12 @@ fn golden_paper_run() {
     let (m, out) = run(&[], "golden");
     let j = &m.judgement;
     close("wrong_mode_fraction", j.wrong_mode_fraction, 0.0);
-    close("cross_track_rms_m", j.cross_track_rms_m, 0.0009562071495941803);
-    close("cross_track_max_m", j.cross_track_max_m, 0.0033989358655425847);
+    close("cross_track_rms_m", j.cross_track_rms_m, 0.0009152133730760502);
+    close("cross_track_max_m", j.cross_track_max_m, 0.002941768565745665);
     close("cross_track_smoothed_max_m", j.cross_track_smoothed_max_m, 0.001557381381382203);
-    close("speed_rms_error_mps", j.speed_rms_error_mps, 0.0013107211186480275);
+    close("speed_rms_error_mps", j.speed_rms_error_mps, 0.0013040216704833898);
     close("min_tension_healthy_n", j.min_tension_healthy_n, 0.444451114203417);
-    close("estimation_rms_m", j.estimation_rms_m, 0.0005973388712780239);
+    close("estimation_rms_m", j.estimation_rms_m, 0.0005896789845792578);
     assert_eq!(j.completion_time_s, Some(121.0));
     let a = &j.failures[0];
     close("A detected_at_s", a.detected_at_s.unwrap(), 40.079);
@@ -57,12 +57,12 @@ fn golden_paper_run() {
     close("A post_failure_max", a.post_failure_max_cross_track_m, 0.04848181687575784);
     let c = &j.failures[1];
     close("C detected_at_s", c.detected_at_s.unwrap(), 80.074);
-    close("C recovery_time_s", c.recovery_time_s.unwrap(), 6.0589999999999975);
-    close("C rejoin_offset_m", c.rejoin_offset_m.unwrap(), 0.0008748769368187026);
+    close("C recovery_time_s", c.recovery_time_s.unwrap(), 6.021000000000001);
+    close("C rejoin_offset_m", c.rejoin_offset_m.unwrap(), 0.0012133281807485963);
     close("C post_failure_max", c.post_failure_max_cross_track_m, 0.2422028503114731);
     let csv = std::fs::read(out.join("timeseries.csv")).unwrap();
     let digest: String = Sha256::digest(&csv).iter().map(|b| format!("{b:02x}")).collect();
-    assert_eq!(digest, "25f07307c89fb60fdf04f29d9044ad17a313291af41c3cba52e093feb6ae4e46", "timeseries.csv digest");
+    assert_eq!(digest, "e699e28899477cc68d90092a3ae12ed6cead936e7a7c8db7246722bceadec213", "timeseries.csv digest");
     // `rcdpr report <dir>` rebuilds the report from the files alone.
     let report = out.join("report.html");
     let first = std::fs::read(&report).unwrap();

@@ -168,15 +168,19 @@ impl From<PartialWeightSet> for LqrWeightSet {
 ///   by ≈ 45 mrad, and an LQR that holds `φ` to the feedforward's pose pays for it in
 ///   translation (perfect state knowledge, seed 1, three-cable stretch: speed error
 ///   1.0 mm/s, 0.49 with `φ`, `φ̇` unweighted).
-/// - two cables: `q_integral = 10⁵` instead of 10⁴.
+/// - two cables: `q_integral = 3·10⁴` instead of 10⁴. With the taut confirmed pair
+///   ([`crate::FeedforwardConfig::two_cable_confirmed_tension_n`], 3.5 N), seeds 1–10:
+///   the smoothed cross-track maximum ≤ 2 mm in 10 of them (9 at 10⁴, 10 at 10⁵, 1 at 0);
+///   with the estimate 10 ms late (a stress) 7 of issue 5's checks unmet (6 at 10⁴, 19 at
+///   10⁵): more integral action holds the two-cable line tighter but tolerates less delay.
 ///
 /// Used from the start of a failure, the same weights make violent corrections while the
 /// mode is still being identified (three cables: cable D at 28 N, C slack, the second
 /// failure detected after 0.44 s), hence the switch.
 ///
 /// Seeds 1–10 of the paper scenario, against the same run with these set to the weights:
-/// speed error 1.30–1.38 mm/s (1.65–1.80), cross-track RMS 0.88–0.97 mm (1.05–1.19), the
-/// 1-s smoothed maximum ≤ 2 mm in 10 of 10 (4), every detection within 0.19 s either way;
+/// speed error 1.27–1.35 mm/s (1.59–1.78), cross-track RMS 0.85–0.96 mm (1.02–1.15), the
+/// 1-s smoothed maximum ≤ 2 mm in 10 of 10 (5), every detection within 0.18 s either way;
 /// the lowest healthy tension 0.42 N (0.54 N).
 ///
 /// A partial table keeps these defaults for the keys it does not give.
@@ -191,7 +195,7 @@ impl Default for ConfirmedWeightSet {
         w.three_cables.r = 1e3;
         w.three_cables.q_diag[2] = 0.0;
         w.three_cables.q_diag[5] = 0.0;
-        w.two_cables.q_integral = 1e5;
+        w.two_cables.q_integral = 3e4;
         Self(w)
     }
 }

@@ -132,13 +132,14 @@ pub struct FeedforwardConfig {
     /// detection of the second failure (0.145 s at 1 N, 1.0 s at 2 N, seed 1), so this is
     /// the tension until the mode is confirmed; then `two_cable_confirmed_tension_n`.
     pub two_cable_tension_n: f64,
-    /// The pair tension once the two-cable mode is confirmed, N (ours: 3 N, planned with
-    /// eq. (22)'s stiffness approximation, so the plant realises 7.5 N: the set-point
+    /// The pair tension once the two-cable mode is confirmed, N (ours: 3.5 N, planned with
+    /// eq. (22)'s stiffness approximation, so the plant realises 11.7 N: the set-point
     /// `l_c = l_p (1 − τ/k0)` gives the plant's `τ' = τ / (1 − τ/k0)`, which is 0.88 N for
-    /// the base 0.75 N and 7.5 N for 3 N. Seeds 1–10 with the confirmed LQR weights: the
-    /// smoothed cross-track maximum ≤ 2 mm in 9 of them at 3 N, in 7 at 2.5 N, and the
-    /// recovery after C within 10 s in 7 and 5; with the weaker LQR of earlier versions
-    /// 3.5 N had made the two-cable stretch worse). The
+    /// the base 0.75 N and 11.7 N for 3.5 N; lowered where a winch would pay out less than
+    /// `two_cable_min_payout_m`). Seeds 1–10 with the confirmed LQR weights: the recovery
+    /// after C within 10 s in 10 of them at 3.5 N (longest 8.4 s), in 10 at 4 N (7.1 s), in
+    /// 8 at 3 N (11.2 s); with the estimate 10 ms late (a stress, not a requirement) 7, 18
+    /// and 11 of issue 5's checks were unmet, so the tauter 4 N was not taken. The
     /// stiffness across the cable line is `τ (1/l₁ + 1/l₂)`, so a taut pair holds the path
     /// far better under noise, but planned before the second failure is identified it
     /// slowed the detection (C: 1.7–2.0 s at 2.5 N, seeds 1–2): a mode-6 command mixed in
@@ -165,7 +166,7 @@ pub struct FeedforwardConfig {
     /// With 3 cm: 7 unmet checks on seeds 11–40 against 5 at 5 cm; with no radius at all
     /// (confirmed anywhere) the rejoin after C exceeded 20 mm in 5 of 40. With the estimate
     /// 10 ms late (a stress, not a requirement) seeds 1–10 meet as many checks at 5 cm as
-    /// at 7 mm.
+    /// at 7 mm. (Measured with the 3 N confirmed pair of earlier versions.)
     pub confirm_radius_m: f64,
     /// A two-cable pair's tension is lowered where its planned payout would fall below
     /// this, m (ours: 6 cm, 1 cm above the winches' shortest payout,
@@ -173,10 +174,11 @@ pub struct FeedforwardConfig {
     /// (22): `l_c = l_p (1 − τ/k0)`), and near a rail a winch at its limit no longer holds
     /// the end-effector on the line.
     pub two_cable_min_payout_m: f64,
-    /// How fast a confirmed pair's tension rises, N/s (ours: 4 N/s, the whole rise within
-    /// one 2 Hz tick, which the LQR's reference ramp spreads over the 0.5 s; seeds 1–10:
-    /// the recovery after C ended within 10 s in 4 of them at 4 N/s, in 2 at 1 N/s, and
-    /// nothing else moved).
+    /// How fast a confirmed pair's tension rises, N/s (ours: 4 N/s, the rise from 0.75 to
+    /// 3.5 N over two 2 Hz ticks, each ramped over its 0.5 s by the LQR's reference; seeds
+    /// 1–10 with the 3 N pair of earlier versions: the recovery after C ended within 10 s
+    /// in 4 of them at 4 N/s, in 2 at 1 N/s, and nothing else moved; at 3.5 N, 6 N/s — one
+    /// tick — met the same checks, C recovered in a median 6.17 s against 6.35).
     pub two_cable_tension_rate_n_per_s: f64,
     /// Slider speed threshold `v_s,max` of eq. (20), m/s, per motion model. Default: the
     /// 2022 setup drove 5 mm/s with four cables up to 50 mm/s with two; 25 mm/s for three.
@@ -266,7 +268,7 @@ impl Default for FeedforwardConfig {
         Self {
             tension_min_n: 0.5,
             two_cable_tension_n: 0.75,
-            two_cable_confirmed_tension_n: 3.0,
+            two_cable_confirmed_tension_n: 3.5,
             two_cable_confirm_s: 1.0,
             confirm_radius_m: 0.05,
             two_cable_min_payout_m: 0.06,
