@@ -6,13 +6,15 @@
 //! 1-s centred average of the along-path velocity, here `(x(t+½) − x(t−½)) / 1 s`; the
 //! smoothed maximum the largest 1-s average of `|x|`.
 //!
-//! Four axes:
+//! Five axes:
 //!
 //! - four cables at the paper path's start, moved by the winches (10 ms lag): with the
 //!   feedforward's default tension margin
 //!   ([`rcdpr_controller::FeedforwardConfig::tension_margin_n`]), and pretensioned (a 2 N
 //!   margin: 5 N per cable in the plant), under which each cable's stiffness `k0 / l'_c`
 //!   is higher;
+//! - three cables (mode 2, A failed) in the three-cable stretch of the path, along the
+//!   path, moved by the three winches;
 //! - two cables (mode 6, the pair taut at its confirmed tension, in the two-cable stretch
 //!   of the path), across the cable line: there only the sliders move the end-effector
 //!   (eq. 1's screw drive, a critically damped 40 rad/s loop), at most 50 mm/s; and the
@@ -32,7 +34,7 @@
 //! the actuator's position and rate, which the feedback then reads exactly): how much a
 //! lag-aware design would buy over the search's gains, on time and late.
 //!
-//! `cargo run --release -p rcdpr-controller --example one_axis_bound` (about 2 min on two
+//! `cargo run --release -p rcdpr-controller --example one_axis_bound` (about 3 min on two
 //! cores)
 
 #[path = "../tests/common/splitmix.rs"]
@@ -79,8 +81,12 @@ const PERIOD: f64 = 0.02;
 const DELAYS_MS: [usize; 4] = [0, 5, 10, 15];
 /// Simulated seconds per run.
 const SECONDS: f64 = 300.0;
-/// The paper path's start, and a point of its two-cable stretch (the end-effector at 100 s).
+/// The paper path's start, a point of its three-cable stretch (a waypoint, where the
+/// end-effector is at 60 s) with the path's direction there, and a point of its two-cable
+/// stretch (the end-effector at 100 s).
 const PATH_START: [f64; 2] = [0.25, 0.43];
+const THREE_CABLE_POINT: [f64; 2] = [0.43, 0.43];
+const THREE_CABLE_PATH_DIRECTION: [f64; 2] = [0.01, -0.0174];
 const TWO_CABLE_POINT: [f64; 2] = [0.55, 0.34];
 
 /// What one run gave.
@@ -357,6 +363,20 @@ fn four_cables_at_start(robot: &Robot, margin: f64) -> OperatingPoint {
     OperatingPoint { mode, x0: [pose[0], pose[1], pose[2], 0.0, 0.0, 0.0], q0, n: [1.0, 0.0], cols: (4..8).collect() }
 }
 
+/// Mode 2 (A failed) at rest in the three-cable stretch, as the feedforward plans it; the
+/// axis is the path's direction there, moved by the three winches.
+fn three_cables_along_path(robot: &Robot) -> OperatingPoint {
+    let cfg = FeedforwardConfig::default();
+    let mode = Mode::new(2).expect("mode 2");
+    let mid = [0.5 * robot.geometry.rail_span_m; 4];
+    let (pose, q0) =
+        mode_initial_configuration(robot, &cfg, mode, THREE_CABLE_POINT, 0.7, &mid).expect("three-cable configuration");
+    let [dx, dy] = THREE_CABLE_PATH_DIRECTION;
+    let n = [dx / dx.hypot(dy), dy / dx.hypot(dy)];
+    let cols = mode.healthy().iter().map(|c| 4 + c.index()).collect();
+    OperatingPoint { mode, x0: [pose[0], pose[1], pose[2], 0.0, 0.0, 0.0], q0, n, cols }
+}
+
 /// Mode 6 (B and D) at rest in the two-cable stretch with the pair at its confirmed
 /// tension; the axis is across the B–D line, moved by the two sliders.
 fn two_cables_across(robot: &Robot) -> OperatingPoint {
@@ -394,8 +414,8 @@ fn axis_of(robot: &Robot, params: &PlantParams, op: &OperatingPoint, slider_limi
             }
         }
     };
-    // The winches of mode 1 move world x together: per unit of `b a` the axis moves as
-    // one input (b = 1, `a` an acceleration).
+    // The winches (four or three cables) move the axis together: per unit of `b a` the
+    // axis moves as one input (b = 1, `a` an acceleration).
     let b_axis = if slider_limit.is_some() { gain } else { 1.0 };
     Axis {
         w0sq: -on_axis(n, |r, c| a[(r, c)], 3, 0),
@@ -495,6 +515,18 @@ fn main() {
         let title = format!("four cables {label} ({m} N), world x: tensions in the plant {:.2?} N", ev.tau);
         study(&title, &ax, &own);
     }
+    let op = three_cables_along_path(&robot);
+    let ax = axis_of(&robot, &params, &op, None);
+    let ev = rcdpr_plant::eval(&robot, &op.x0, &op.q0, &[0.0, 1.0, 1.0, 1.0]);
+    let own = [
+        ("LQR weights (three cables)", axis_gains(&robot, &ax, &op, &cfg.weights.three_cables)),
+        ("LQR confirmed weights", axis_gains(&robot, &ax, &op, &cfg.confirmed_weights.0.three_cables)),
+    ];
+    let title = format!(
+        "three cables (mode 2) at {THREE_CABLE_POINT:?}, along the path {:.3?}: tensions in the plant {:.2?} N",
+        op.n, ev.tau
+    );
+    study(&title, &ax, &own);
     let op = two_cables_across(&robot);
     let ev = rcdpr_plant::eval(&robot, &op.x0, &op.q0, &[0.0, 1.0, 0.0, 1.0]);
     let limit = params.slider.max_speed_mps;
