@@ -10,13 +10,15 @@
 //!   paper path and failures without noise (`model.noise_scale = 0`).
 //! - `table1_noise_requirements_seeds_1_to_10` checks issue 5's Table-1-noise requirements
 //!   (and the §6.3 ratio against `paper-ff-only.toml`) for the shipped seed and seeds 1–10,
-//!   printing every value against its bound. They are not all met yet (issue 5's closing
-//!   notes give the figures and why), so it is ignored by default; the sweep is
+//!   printing every value against its bound. Two are out of reach (`OUT_OF_REACH`; issue
+//!   5's closing notes give the figures and why), so it is ignored by default; the sweep is
 //!   `cargo test --release --test paper -- --ignored --nocapture`.
 //! - `table1_noise_requirements_paper_seed` checks the same requirements on the shipped
-//!   seed in the default suite, all but the two in `OUT_OF_REACH`.
+//!   seed in the default suite, all but the two in `OUT_OF_REACH`, on the golden test's
+//!   run (simulated once for both).
 
 use std::path::PathBuf;
+use std::sync::OnceLock;
 
 use rcdpr::metrics::StretchMetrics;
 use rcdpr::scenario;
@@ -36,13 +38,19 @@ fn run_file(scenario: &str, overrides: &[&str], tag: &str) -> (rcdpr::record::Me
     (m, out)
 }
 
+/// The shipped `paper.toml` as it is (seed 1), simulated once for the tests that judge it.
+fn paper_seed_run() -> &'static (rcdpr::record::Metrics, PathBuf) {
+    static RUN: OnceLock<(rcdpr::record::Metrics, PathBuf)> = OnceLock::new();
+    RUN.get_or_init(|| run(&[], "golden"))
+}
+
 fn close(name: &str, got: f64, pinned: f64) {
     assert!((got - pinned).abs() <= 1e-12 * pinned.abs().max(1e-3), "{name}: {got:?}, pinned {pinned:?}");
 }
 
 #[test]
 fn golden_paper_run() {
-    let (m, out) = run(&[], "golden");
+    let (m, out) = paper_seed_run();
     let j = &m.judgement;
     close("wrong_mode_fraction", j.wrong_mode_fraction, 0.0);
     close("cross_track_rms_m", j.cross_track_rms_m, 0.0009152133730760502);
@@ -69,7 +77,7 @@ fn golden_paper_run() {
     let report = out.join("report.html");
     let first = std::fs::read(&report).unwrap();
     std::fs::remove_file(&report).unwrap();
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_rcdpr")).arg("report").arg(&out).status().unwrap();
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_rcdpr")).arg("report").arg(out).status().unwrap();
     assert!(status.success());
     assert_eq!(std::fs::read(&report).unwrap(), first, "rebuilt report differs");
     let _ = std::fs::remove_dir_all(out);
@@ -166,9 +174,9 @@ const OUT_OF_REACH: [&str; 2] = ["speed error rms ≤ 1 mm/s", "C FF-only / LQR 
 /// (and `paper-ff-only.toml` for the §6.3 ratio after A).
 #[test]
 fn table1_noise_requirements_paper_seed() {
-    let (m, out) = run(&[], "table1");
+    let (m, _) = paper_seed_run();
     let (ff, out_ff) = run_file("paper-ff-only", &[], "table1-ff");
-    let checks = table1_checks(&m, &ff, 0.01);
+    let checks = table1_checks(m, &ff, 0.01);
     assert!(OUT_OF_REACH.iter().all(|name| checks.iter().any(|c| c.what == *name)), "unknown OUT_OF_REACH name");
     let unmet: Vec<String> = checks
         .iter()
@@ -179,7 +187,6 @@ fn table1_noise_requirements_paper_seed() {
         println!("not judged here (out of reach): {}: {}", c.what, c.value);
     }
     assert!(unmet.is_empty(), "requirements not met on the paper seed: {unmet:?}");
-    let _ = std::fs::remove_dir_all(out);
     let _ = std::fs::remove_dir_all(out_ff);
 }
 

@@ -690,7 +690,8 @@ fn settle_two_cables(
     let mut a = offset[0] * d[0] + offset[1] * d[1];
     let mut start = [p_line[0], p_line[1], line.phi];
     let mut best: Option<Settled> = None;
-    let lp0 = cable_geometry(g, &[p_line[0] + a * d[0], p_line[1] + a * d[1], line.phi], ls0).lp;
+    let pose_at = |a: f64| [p_line[0] + a * d[0], p_line[1] + a * d[1], line.phi];
+    let lp0 = cable_geometry(g, &pose_at(a), ls0).lp;
     let tau_pair = cables
         .iter()
         .map(|c| max_tension_for_payout(cfg.winch_model, lp0[c.index()], k0, cfg.two_cable_min_payout_m))
@@ -698,8 +699,7 @@ fn settle_two_cables(
         .max(cfg.tension_min_n);
     let tau: [f64; N_CABLES] = core::array::from_fn(|i| if cables.contains_index(i) { tau_pair } else { 0.0 });
     for _ in 0..cfg.consistency_max_iterations.max(1) {
-        let pose_cmd = [p_line[0] + a * d[0], p_line[1] + a * d[1], line.phi];
-        let lp = cable_geometry(g, &pose_cmd, ls0).lp;
+        let lp = cable_geometry(g, &pose_at(a), ls0).lp;
         let lc_set = winches(cfg, k0, &lp, &tau);
         let lc = core::array::from_fn(|i| if cables.contains_index(i) { lc_set[i] } else { lc_keep[i] });
         let q = Joints { ls: *ls0, lc };
