@@ -337,6 +337,22 @@ fn axis_gains(robot: &Robot, ax: &Axis, op: &OperatingPoint, w: &LqrWeights) -> 
     [kp / ax.b, kv / ax.b, 0.0, 0.0, ki / ax.b]
 }
 
+/// The controller's own gains on the axis: its weights for the mode's motion model
+/// (labelled `label`), then its confirmed weights.
+fn own_gains(
+    robot: &Robot,
+    ax: &Axis,
+    op: &OperatingPoint,
+    cfg: &ControllerConfig,
+    label: &'static str,
+) -> [(&'static str, Gains); 2] {
+    let model = op.mode.motion_model();
+    [
+        (label, axis_gains(robot, ax, op, cfg.weights.get(model))),
+        ("LQR confirmed weights", axis_gains(robot, ax, op, cfg.confirmed_weights.0.get(model))),
+    ]
+}
+
 /// `nᵀ M n` of the 2 × 2 block of `m` at `(r0, c0)`.
 fn on_axis(n: [f64; 2], m: impl Fn(usize, usize) -> f64, r0: usize, c0: usize) -> f64 {
     n[0] * (m(r0, c0) * n[0] + m(r0, c0 + 1) * n[1]) + n[1] * (m(r0 + 1, c0) * n[0] + m(r0 + 1, c0 + 1) * n[1])
@@ -508,20 +524,14 @@ fn main() {
         let op = four_cables_at_start(&robot, m);
         let ax = axis_of(&robot, &params, &op, None);
         let ev = rcdpr_plant::eval(&robot, &op.x0, &op.q0, &[1.0; 4]);
-        let own = [
-            ("LQR weights (four cables)", axis_gains(&robot, &ax, &op, &cfg.weights.four_cables)),
-            ("LQR confirmed weights", axis_gains(&robot, &ax, &op, &cfg.confirmed_weights.0.four_cables)),
-        ];
+        let own = own_gains(&robot, &ax, &op, &cfg, "LQR weights (four cables)");
         let title = format!("four cables {label} ({m} N), world x: tensions in the plant {:.2?} N", ev.tau);
         study(&title, &ax, &own);
     }
     let op = three_cables_along_path(&robot);
     let ax = axis_of(&robot, &params, &op, None);
     let ev = rcdpr_plant::eval(&robot, &op.x0, &op.q0, &[0.0, 1.0, 1.0, 1.0]);
-    let own = [
-        ("LQR weights (three cables)", axis_gains(&robot, &ax, &op, &cfg.weights.three_cables)),
-        ("LQR confirmed weights", axis_gains(&robot, &ax, &op, &cfg.confirmed_weights.0.three_cables)),
-    ];
+    let own = own_gains(&robot, &ax, &op, &cfg, "LQR weights (three cables)");
     let title = format!(
         "three cables (mode 2) at {THREE_CABLE_POINT:?}, along the path {:.3?}: tensions in the plant {:.2?} N",
         op.n, ev.tau
@@ -532,10 +542,7 @@ fn main() {
     let limit = params.slider.max_speed_mps;
     for (label, lim) in [("as the plant has them", limit), ("ten times as fast", 10.0 * limit)] {
         let ax = axis_of(&robot, &params, &op, Some(lim));
-        let own = [
-            ("LQR weights (two cables)", axis_gains(&robot, &ax, &op, &cfg.weights.two_cables)),
-            ("LQR confirmed weights", axis_gains(&robot, &ax, &op, &cfg.confirmed_weights.0.two_cables)),
-        ];
+        let own = own_gains(&robot, &ax, &op, &cfg, "LQR weights (two cables)");
         let title = format!(
             "two cables (mode 6) at {TWO_CABLE_POINT:?} across the B–D line {:.3?}, sliders {label}: pair tensions {:.2} N, {:.2} N",
             op.n, ev.tau[1], ev.tau[3]
