@@ -1,14 +1,16 @@
-//! The command line: raw arguments become a validated configuration before anything runs;
-//! errors map to exit codes (2 = bad input, 1 = the run failed).
+//! The command line: raw arguments become a validated configuration before anything runs
+//! (a bad flag or scenario value is refused by name, exit 2); errors map to the exit codes
+//! of [`crate::exit::ExitCode`]. It uses every other module; none uses it.
 
 use std::path::PathBuf;
-use std::process::ExitCode;
-use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 use rcdpr_bridge::{Role, RunId};
 
-use crate::scenario::{self, ScenarioError};
+use crate::exit::{ExitCode, ExitError};
+use crate::scenario;
+use crate::summary::print_summary;
+use crate::timeouts::{Timeouts, parse_seconds, seconds};
 
 /// Fault-tolerant control and co-simulation of a reconfigurable cable-driven parallel robot.
 #[derive(Debug, Parser)]
@@ -34,7 +36,14 @@ pub struct ScenarioArgs {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Load and validate a scenario; print the resolved configuration (defaults filled in).
-    Validate(ScenarioArgs),
+    Validate {
+        /// The scenario.
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Print the initial state every role starts from (JSON: pose, joints) instead.
+        #[arg(long)]
+        initial: bool,
+    },
     /// Rebuild report.html from a run's timeseries.csv, metrics.json and scenario.toml.
     Report {
         /// The run's output directory.
@@ -115,9 +124,12 @@ pub struct RoleArgs {
     /// Write the loop statistics (JSON) here before reporting `Done`.
     #[arg(long, hide = true)]
     pub timing_file: Option<PathBuf>,
-    /// Longest wait for a peer in lockstep, and for the launcher's start, s.
-    #[arg(long, hide = true, default_value_t = 20.0)]
+    /// Longest wait for a peer's sample in lockstep, and for the launcher's start, s.
+    #[arg(long, default_value_t = 20.0, value_parser = parse_seconds)]
     pub peer_timeout_s: f64,
+    /// The launcher that started this process: the role dies with it (set by the launcher).
+    #[arg(long, hide = true)]
+    pub launcher_pid: Option<u32>,
 }
 
 /// Arguments of `rcdpr launch`.
@@ -140,8 +152,21 @@ pub struct LaunchArgs {
     #[arg(long)]
     pub external_plant: bool,
     /// How long to wait for an external role, s.
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = 120.0, value_parser = parse_seconds)]
     pub external_timeout_s: f64,
+    /// How long the roles the launcher starts may take to get ready, s.
+    #[arg(long, default_value_t = 60.0, value_parser = parse_seconds)]
+    pub startup_timeout_s: f64,
+    /// Longest wait of a lockstep role for a peer's sample, s.
+    #[arg(long, default_value_t = 20.0, value_parser = parse_seconds)]
+    pub peer_timeout_s: f64,
+    /// A running role whose status heartbeat is silent this long counts as hung, s.
+    #[arg(long, default_value_t = 30.0, value_parser = parse_seconds)]
+    pub max_silence_s: f64,
+    /// Start this program for a role instead of `rcdpr <role>`, supervised like our own
+    /// (`ROLE=PROGRAM`, repeatable); it gets the arguments `rcdpr <role>` would get.
+    #[arg(long, value_name = "ROLE=PROGRAM")]
+    pub role_exec: Vec<String>,
     /// The run id (default: a fresh one; 1-64 characters from A-Z a-z 0-9 - _).
     #[arg(long)]
     pub run_id: Option<String>,
@@ -151,49 +176,37 @@ pub struct LaunchArgs {
     pub affinity: crate::launch::Affinity,
 }
 
-/// An error with the exit code it maps to.
-#[derive(Debug)]
-pub struct Failure {
-    /// Process exit code.
-    pub code: u8,
-    /// What went wrong.
-    pub error: anyhow::Error,
-}
-
-impl From<ScenarioError> for Failure {
-    fn from(e: ScenarioError) -> Self {
-        Failure { code: 2, error: e.into() }
-    }
-}
-
-impl From<anyhow::Error> for Failure {
-    fn from(error: anyhow::Error) -> Self {
-        Failure { code: 1, error }
-    }
-}
-
 /// Run the command line.
-pub fn main() -> ExitCode {
+pub fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => ExitCode::Done.into(),
         Err(f) => {
             eprintln!("error: {:#}", f.error);
-            ExitCode::from(f.code)
+            f.code.into()
         }
     }
+}
+
+fn bad_input(e: impl Into<anyhow::Error>) -> ExitError {
+    ExitError::new(ExitCode::BadInput, e)
 }
 
 /// Dispatch one command.
-pub fn run(cli: Cli) -> Result<(), Failure> {
+pub fn run(cli: Cli) -> Result<(), ExitError> {
     match cli.command {
-        Command::Validate(a) => {
+        Command::Validate { scenario: a, initial } => {
             let s = scenario::load(&a.scenario, &a.overrides)?;
-            print!("# {} — valid; resolved configuration:\n{}", a.scenario.display(), s.to_toml());
+            if initial {
+                let init = crate::runtime::Initial::of(&s)?;
+                println!("{}", serde_json::to_string_pretty(&init.to_json()).map_err(anyhow::Error::from)?);
+            } else {
+                print!("# {} — valid; resolved configuration:\n{}", a.scenario.display(), s.to_toml());
+            }
             Ok(())
         }
         Command::Report { dir } => {
-            let path = crate::report::write_report(&dir).map_err(|e| Failure { code: 2, error: e })?;
+            let path = crate::report::write_report(&dir).map_err(bad_input)?;
             println!("report: {}", path.display());
             Ok(())
         }
@@ -208,7 +221,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             let overrides = a.clock.overrides(&a.scenario.overrides);
             let s = scenario::load(&a.scenario.scenario, &overrides)?;
             let run = match &a.run_id {
-                Some(id) => RunId::new(id).map_err(|e| Failure { code: 2, error: e.into() })?,
+                Some(id) => RunId::new(id).map_err(bad_input)?,
                 None => RunId::fresh(),
             };
             let mut external: Vec<Role> = a.external.iter().filter_map(|r| Role::from_name(r)).collect();
@@ -216,15 +229,36 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 external.push(Role::Plant);
             }
             external.dedup();
+            let timeouts = Timeouts {
+                peer: seconds("--peer-timeout-s", a.peer_timeout_s).map_err(bad_input)?,
+                startup: seconds("--startup-timeout-s", a.startup_timeout_s).map_err(bad_input)?,
+                external: seconds("--external-timeout-s", a.external_timeout_s).map_err(bad_input)?,
+                max_silence: seconds("--max-silence-s", a.max_silence_s).map_err(bad_input)?,
+                ..Timeouts::default()
+            };
+            let mut role_exec = Vec::new();
+            for spec in &a.role_exec {
+                let parsed = spec.split_once('=').and_then(|(r, p)| {
+                    Role::from_name(r).filter(|r| crate::launch::STAGES.contains(r)).map(|r| (r, PathBuf::from(p)))
+                });
+                match parsed {
+                    Some((r, p)) if !p.as_os_str().is_empty() => role_exec.push((r, p)),
+                    _ => {
+                        return Err(ExitError::msg(
+                            ExitCode::BadInput,
+                            format!(
+                                "--role-exec {spec:?}: expected ROLE=PROGRAM with ROLE one of plant, estimator, controller"
+                            ),
+                        ));
+                    }
+                }
+            }
             let opts = crate::launch::LaunchOptions {
-                scenario_path: a.scenario.scenario.clone(),
-                overrides,
                 out: a.out.clone(),
                 run,
                 external,
-                external_timeout: Duration::from_secs_f64(a.external_timeout_s.max(0.0)),
-                startup_timeout: Duration::from_secs(60),
-                max_silence: Duration::from_secs(30),
+                timeouts,
+                role_exec,
                 affinity: a.affinity,
             };
             let (m, report) = crate::launch::launch(&s, &opts)?;
@@ -239,54 +273,19 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
     }
 }
 
-fn run_role(role: Role, a: &RoleArgs, out: Option<&std::path::Path>) -> Result<(), Failure> {
+fn run_role(role: Role, a: &RoleArgs, out: Option<&std::path::Path>) -> Result<(), ExitError> {
+    if let Some(pid) = a.launcher_pid {
+        crate::launch::die_with_launcher(pid)?;
+    }
     let overrides = a.clock.overrides(&a.scenario.overrides);
     let s = scenario::load(&a.scenario.scenario, &overrides)?;
-    let run = RunId::new(&a.run_id).map_err(|e| Failure { code: 2, error: e.into() })?;
+    let run = RunId::new(&a.run_id).map_err(bad_input)?;
     let mut opts = crate::roles::RoleOptions::new(run);
     opts.t0_wall_ns = a.t0_wall_ns;
     opts.timing_file = a.timing_file.clone();
-    opts.peer_timeout = Duration::from_secs_f64(a.peer_timeout_s.max(0.0));
+    opts.timeouts.peer = seconds("--peer-timeout-s", a.peer_timeout_s).map_err(bad_input)?;
     match out {
-        Some(dir) => crate::roles::run_recorder_role(&s, &opts, dir),
-        None => crate::roles::run_stage_role(role, &s, &opts),
+        Some(dir) => crate::roles::recorder::run_recorder_role(&s, &opts, dir),
+        None => crate::roles::run_stage_role(role, &s, &opts, &mut crate::roles::NoHooks),
     }
-}
-
-/// The headline numbers of a run, one line each.
-pub fn print_summary(m: &crate::record::Metrics) {
-    let j = &m.judgement;
-    println!(
-        "{}: {:.1} s simulated in {:.2} s wall ({:.0}x real time), seed {}, noise {}",
-        m.scenario, m.sim_time_s, m.wall_time_s, m.realtime_factor, m.seed, m.noise_scale
-    );
-    for f in &j.failures {
-        let opt = |v: Option<f64>, unit: &str, scale: f64| {
-            v.map_or("never".to_string(), |v| format!("{:.3} {unit}", v * scale))
-        };
-        println!(
-            "  cable {} at {:.1} s: detected after {}, recovered in {}, rejoined {} along the path, max cross-track {:.2} mm in 5 s",
-            f.cable,
-            f.at_s,
-            opt(f.detection_delay_s, "s", 1.0),
-            opt(f.recovery_time_s, "s", 1.0),
-            opt(f.rejoin_offset_m, "mm", 1e3),
-            f.post_failure_max_cross_track_m * 1e3
-        );
-    }
-    println!(
-        "  cross-track rms {:.3} mm, max {:.3} mm (smoothed {:.3} mm); speed error rms {:.3} mm/s; min healthy tension {:.3} N",
-        j.cross_track_rms_m * 1e3,
-        j.cross_track_max_m * 1e3,
-        j.cross_track_smoothed_max_m * 1e3,
-        j.speed_rms_error_mps * 1e3,
-        j.min_tension_healthy_n
-    );
-    println!(
-        "  wrong mode {:.2} %, estimation rms {:.3} mm, path completed: {}{}",
-        j.wrong_mode_fraction * 100.0,
-        j.estimation_rms_m * 1e3,
-        j.path_completed,
-        j.completion_time_s.map_or(String::new(), |t| format!(" at {t:.1} s"))
-    );
 }

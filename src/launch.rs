@@ -40,10 +40,12 @@ use anyhow::anyhow;
 use rcdpr_bridge::transport::WakeSource;
 use rcdpr_bridge::{BridgeError, Handshake, Node, PeerMonitor, PeerState, Role, RunId, RunState, StatusReporter};
 
-use crate::cli::Failure;
+use crate::exit::{ExitCode, ExitError};
 use crate::record::Metrics;
-use crate::roles::{self, EXIT_TERMINATED, HEARTBEAT, Recording, delivery_of};
+use crate::roles::{self, delivery_of};
+use crate::runtime::{Initial, Recording};
 use crate::scenario::{ClockKind, Scenario};
+use crate::timeouts::Timeouts;
 
 /// The stage roles, in start order.
 pub const STAGES: [Role; 3] = [Role::Plant, Role::Estimator, Role::Controller];
@@ -51,24 +53,48 @@ pub const STAGES: [Role; 3] = [Role::Plant, Role::Estimator, Role::Controller];
 /// What `rcdpr launch` was asked to do.
 #[derive(Debug, Clone)]
 pub struct LaunchOptions {
-    /// The scenario file, as given (the children load it themselves).
-    pub scenario_path: PathBuf,
-    /// The `--set` overrides, including those from `--clock` / `--speed`.
-    pub overrides: Vec<String>,
-    /// Output directory.
+    /// Output directory; the resolved scenario every role loads is written there first
+    /// ([`scenario_file`]).
     pub out: PathBuf,
     /// The run id.
     pub run: RunId,
     /// Roles provided by someone else.
     pub external: Vec<Role>,
-    /// How long to wait for an external role.
-    pub external_timeout: Duration,
-    /// How long our own children may take to get ready.
-    pub startup_timeout: Duration,
-    /// A role silent (no status) this long while running counts as hung.
-    pub max_silence: Duration,
+    /// Timeouts and grace periods.
+    pub timeouts: Timeouts,
+    /// Roles started from another program than this executable (`--role-exec`).
+    pub role_exec: Vec<(Role, PathBuf)>,
     /// CPU placement of the children and the recorder thread.
     pub affinity: Affinity,
+}
+
+/// The resolved scenario of a launch in `out`: written before any role starts, it is what
+/// every role — ours or external — loads, so `--set` overrides given to the launcher reach
+/// them all (`bridge/README.md`, "Scenario and initial state").
+pub fn scenario_file(out: &std::path::Path) -> PathBuf {
+    out.join("scenario.toml")
+}
+
+/// The initial state of a launch in `out` (JSON, as `rcdpr validate --initial` prints it).
+pub fn initial_file(out: &std::path::Path) -> PathBuf {
+    out.join("initial.json")
+}
+
+/// Makes this role process die with the launcher `launcher_pid` that started it
+/// (`PR_SET_PDEATHSIG` = SIGKILL): a killed launcher leaves no role of its run behind. An
+/// error if the launcher is already gone.
+pub fn die_with_launcher(launcher_pid: u32) -> Result<(), ExitError> {
+    rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL))
+        .map_err(|e| ExitError::msg(ExitCode::Failed, format!("cannot tie this role to its launcher: {e}")))?;
+    // The launcher may have died before the line above: then our parent is someone else.
+    let parent = rustix::process::getppid().map_or(0, |p| p.as_raw_nonzero().get() as u32);
+    if parent != launcher_pid {
+        return Err(ExitError::msg(
+            ExitCode::Failed,
+            format!("the launcher (pid {launcher_pid}) that started this role is gone"),
+        ));
+    }
+    Ok(())
 }
 
 /// Where the launcher runs its processes (`--affinity`; module docs).
@@ -105,22 +131,21 @@ struct Placement {
 
 impl Placement {
     /// Resolves `affinity` for this run; `None` when nothing is pinned.
-    fn resolve(affinity: Affinity, s: &Scenario, node: &Node) -> Result<Option<Placement>, Failure> {
+    fn resolve(affinity: Affinity, s: &Scenario, node: &Node) -> Result<Option<Placement>, ExitError> {
         let allowed = rustix::thread::sched_getaffinity(None)
-            .map_err(|e| failure(1, format!("cannot read this process's CPU affinity: {e}")))?;
+            .map_err(|e| failure(ExitCode::Failed, format!("cannot read this process's CPU affinity: {e}")))?;
         let allowed: Vec<usize> = (0..rustix::thread::CpuSet::MAX_CPU).filter(|&c| allowed.is_set(c)).collect();
         let stages = match affinity {
             Affinity::Off => return Ok(None),
             Affinity::Auto if s.file.run.clock != ClockKind::Lockstep || allowed.len() < 2 => return Ok(None),
             Affinity::Auto => {
-                let others =
-                    node.live_in_other_runs(Role::Launcher).map_err(|e| Failure { code: 1, error: e.into() })?;
+                let others = node.live_in_other_runs(Role::Launcher)?;
                 allowed[allowed.len() - 1 - others % allowed.len()]
             }
             Affinity::Cpu(c) if allowed.contains(&c) => c,
             Affinity::Cpu(c) => {
                 return Err(failure(
-                    2,
+                    ExitCode::BadInput,
                     format!("--affinity {c}: CPU {c} is not one this process may run on (allowed: {allowed:?})"),
                 ));
             }
@@ -211,14 +236,15 @@ fn send_sigterm(pid: u32) {
     }
 }
 
-/// The command that starts `role` for this run (printed for `--external`).
+/// The arguments that start `role` for this run (printed for `--external`): the role, the
+/// resolved scenario, the run id.
 pub fn role_command(opts: &LaunchOptions, role: Role) -> Vec<String> {
-    let mut v = vec![role.name().to_string(), opts.scenario_path.display().to_string()];
-    v.extend(["--run-id".to_string(), opts.run.to_string()]);
-    for o in &opts.overrides {
-        v.extend(["--set".to_string(), o.clone()]);
-    }
-    v
+    vec![
+        role.name().to_string(),
+        scenario_file(&opts.out).display().to_string(),
+        "--run-id".to_string(),
+        opts.run.to_string(),
+    ]
 }
 
 fn shell_quote(a: &str) -> String {
@@ -244,8 +270,8 @@ struct Launch<'a> {
 }
 
 /// Why the launch failed: the message and the exit code.
-fn failure(code: u8, msg: String) -> Failure {
-    Failure { code, error: anyhow!(msg) }
+fn failure(code: ExitCode, msg: String) -> ExitError {
+    ExitError { code, error: anyhow!(msg) }
 }
 
 impl Launch<'_> {
@@ -256,14 +282,14 @@ impl Launch<'_> {
     /// Checks everything that can go wrong at any time: a protocol mismatch, a child that
     /// exited (during the run only a non-zero exit, or a zero exit before its `Done`), a
     /// `Failed` status, the recorder thread ending, a termination signal.
-    fn check(&mut self, running: bool) -> Result<(), Failure> {
+    fn check(&mut self, running: bool) -> Result<(), ExitError> {
         if roles::terminated(&self.node) {
-            return Err(failure(EXIT_TERMINATED, "terminated by SIGINT/SIGTERM; stopped every role".into()));
+            return Err(failure(ExitCode::Terminated, "terminated by SIGINT/SIGTERM; stopped every role".into()));
         }
         if let Err(e) = self.hello.poll() {
-            return Err(failure(roles::EXIT_PROTOCOL, format!("{e}")));
+            return Err(failure(ExitCode::Protocol, format!("{e}")));
         }
-        self.monitor.poll().map_err(|e| Failure { code: 1, error: e.into() })?;
+        self.monitor.poll()?;
         for i in 0..self.children.len() {
             let role = self.children[i].role;
             if let Some(st) = self.children[i].poll() {
@@ -279,7 +305,7 @@ impl Launch<'_> {
             {
                 // Give the process a moment to exit, to report how; our recorder thread,
                 // to return its error (what failed, not just that it did).
-                let deadline = Instant::now() + Duration::from_secs(2);
+                let deadline = Instant::now() + self.opts.timeouts.failed_exit;
                 while Instant::now() < deadline {
                     if let Some(c) = self.child_of(role)
                         && let Some(st) = c.poll()
@@ -297,7 +323,7 @@ impl Launch<'_> {
                 }
                 let how = format!("reported failure ({}, error code {})", status_error_name(s.error), s.error);
                 let who = if self.opts.external.contains(&role) { "external " } else { "" };
-                return Err(failure(1, format!("the {who}{role} (pid {}) {how}", s.pid)));
+                return Err(failure(ExitCode::Failed, format!("the {who}{role} (pid {}) {how}", s.pid)));
             }
         }
         if self.recorder.as_ref().is_some_and(|h| h.is_finished()) && !running {
@@ -306,11 +332,11 @@ impl Launch<'_> {
         Ok(())
     }
 
-    fn child_failed(&mut self, role: Role, st: ExitStatus) -> Failure {
+    fn child_failed(&mut self, role: Role, st: ExitStatus) -> ExitError {
         let pid = self.child_of(role).map_or(0, |c| c.pid());
         // A refused hello is the root cause even if another role noticed it first.
         if let Err(e @ BridgeError::ProtocolMismatch { .. }) = self.hello.poll() {
-            return failure(roles::EXIT_PROTOCOL, format!("{e}"));
+            return failure(ExitCode::Protocol, format!("{e}"));
         }
         let reported = self
             .monitor
@@ -318,28 +344,28 @@ impl Launch<'_> {
             .filter(|s| s.run_state() == Some(RunState::Failed))
             .map(|s| format!(" after reporting failure ({}, error code {})", status_error_name(s.error), s.error))
             .unwrap_or_default();
-        failure(1, format!("the {role} (pid {pid}) {}{reported}", describe_exit(st)))
+        failure(ExitCode::Failed, format!("the {role} (pid {pid}) {}{reported}", describe_exit(st)))
     }
 
-    fn recorder_failed(&mut self) -> Failure {
+    fn recorder_failed(&mut self) -> ExitError {
         match self.recorder.take().map(|h| h.join()) {
-            Some(Ok(Err(e))) => Failure { code: 1, error: e.context("the recorder failed") },
-            Some(Err(_)) => failure(1, "the recorder thread panicked".into()),
-            _ => failure(1, "the recorder stopped early".into()),
+            Some(Ok(Err(e))) => ExitError::new(ExitCode::Failed, e.context("the recorder failed")),
+            Some(Err(_)) => failure(ExitCode::Failed, "the recorder thread panicked".into()),
+            _ => failure(ExitCode::Failed, "the recorder stopped early".into()),
         }
     }
 
-    fn wait_a_bit(&self, timeout: Duration) -> Result<(), Failure> {
+    fn wait_a_bit(&self, timeout: Duration) -> Result<(), ExitError> {
         let mut sources: Vec<&dyn WakeSource> = vec![&self.hello];
         sources.extend(self.monitor.sources());
         match roles::wait(&self.waiter, &sources, timeout) {
             Ok(_) => Ok(()),
-            Err(e) => Err(Failure { code: 1, error: e.into() }),
+            Err(e) => Err(e.into()),
         }
     }
 
     /// Start-up: every role's hello and `Ready`.
-    fn startup(&mut self) -> Result<(), Failure> {
+    fn startup(&mut self) -> Result<(), ExitError> {
         let all: Vec<Role> = STAGES.into_iter().chain([Role::Recorder]).collect();
         let start = Instant::now();
         let mut last_beat = Instant::now();
@@ -354,10 +380,10 @@ impl Launch<'_> {
             let waited = start.elapsed();
             let ext_missing: Vec<Role> = missing.iter().copied().filter(|r| self.opts.external.contains(r)).collect();
             let own_missing: Vec<Role> = missing.iter().copied().filter(|r| !self.opts.external.contains(r)).collect();
-            if !ext_missing.is_empty() && waited >= self.opts.external_timeout {
+            if !ext_missing.is_empty() && waited >= self.opts.timeouts.external {
                 let names: Vec<&str> = ext_missing.iter().map(|r| r.name()).collect();
                 return Err(failure(
-                    4,
+                    ExitCode::PeerTimeout,
                     format!(
                         "timed out after {:.0} s waiting for the external {}: no process announced itself as {} of run {} (start one with `{}`)",
                         waited.as_secs_f64(),
@@ -368,10 +394,10 @@ impl Launch<'_> {
                     ),
                 ));
             }
-            if !own_missing.is_empty() && waited >= self.opts.startup_timeout {
+            if !own_missing.is_empty() && waited >= self.opts.timeouts.startup {
                 let names: Vec<&str> = own_missing.iter().map(|r| r.name()).collect();
                 return Err(failure(
-                    4,
+                    ExitCode::PeerTimeout,
                     format!(
                         "timed out after {:.0} s waiting for {} to get ready",
                         waited.as_secs_f64(),
@@ -379,7 +405,7 @@ impl Launch<'_> {
                     ),
                 ));
             }
-            if last_beat.elapsed() >= HEARTBEAT {
+            if last_beat.elapsed() >= self.opts.timeouts.heartbeat {
                 // Re-sent so that a role that subscribed after our first status gets it.
                 let _ = self.status.set(RunState::Starting, 0);
                 last_beat = Instant::now();
@@ -394,22 +420,25 @@ impl Launch<'_> {
     }
 
     /// The run: until every stage role is `Done` and the recorder has everything.
-    fn watch(&mut self, s: &Scenario) -> Result<Recording, Failure> {
+    fn watch(&mut self, s: &Scenario) -> Result<Recording, ExitError> {
         let pb = crate::simulate::progress(s.file.run.duration_s.round() as u64, &format!("launch {}", s.name));
         let result = loop {
             self.check(true)?;
             if let Some(st) = self.monitor.status(Role::Plant) {
                 pb.set_position(st.header.t_sim_ns / 1_000_000_000);
             }
-            if let Err(e) = self.monitor.check(self.opts.max_silence) {
+            if let Err(e) = self.monitor.check(self.opts.timeouts.max_silence) {
                 let role = STAGES.into_iter().find(|r| e.to_string().contains(r.name()));
                 if let Some(role) = role
                     && self.opts.external.contains(&role)
                     && self.node.peer(role).ok() == Some(PeerState::Dead)
                 {
-                    break Err(failure(1, format!("the external {role} died (its iceoryx2 node is dead)")));
+                    break Err(failure(
+                        ExitCode::Failed,
+                        format!("the external {role} died (its iceoryx2 node is dead)"),
+                    ));
                 }
-                break Err(Failure { code: 1, error: e.into() });
+                break Err(ExitError::new(ExitCode::Failed, e));
             }
             // The recorder reports `Done` (or `Failed`) as its last act: join it then
             // rather than a heartbeat later. (A second recorder of the run, `rcdpr
@@ -423,11 +452,11 @@ impl Launch<'_> {
             if self.recorder.as_ref().is_some_and(|h| recorder_ended || h.is_finished()) {
                 match self.recorder.take().map(|h| h.join()) {
                     Some(Ok(Ok(rec))) => break Ok(rec),
-                    Some(Ok(Err(e))) => break Err(Failure { code: 1, error: e.context("the recorder failed") }),
-                    _ => break Err(failure(1, "the recorder thread panicked".into())),
+                    Some(Ok(Err(e))) => break Err(ExitError::new(ExitCode::Failed, e.context("the recorder failed"))),
+                    _ => break Err(failure(ExitCode::Failed, "the recorder thread panicked".into())),
                 }
             }
-            self.wait_a_bit(HEARTBEAT)?;
+            self.wait_a_bit(self.opts.timeouts.heartbeat)?;
         };
         pb.finish_and_clear();
         result
@@ -442,7 +471,7 @@ impl Launch<'_> {
                 send_sigterm(c.pid());
             }
         }
-        self.reap(Duration::from_secs(3));
+        self.reap(self.opts.timeouts.terminate_grace);
         if let Some(h) = self.recorder.take() {
             let _ = h.join();
         }
@@ -464,25 +493,36 @@ impl Launch<'_> {
 }
 
 /// Runs the launch; on success returns the metrics and the report path.
-pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), Failure> {
+pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), ExitError> {
     let wall = Instant::now();
-    std::fs::create_dir_all(&opts.out)
-        .map_err(|e| failure(1, format!("cannot create the output directory {}: {e}", opts.out.display())))?;
+    std::fs::create_dir_all(&opts.out).map_err(|e| {
+        failure(ExitCode::Failed, format!("cannot create the output directory {}: {e}", opts.out.display()))
+    })?;
     println!("run id: {}", opts.run);
+    // The resolved scenario and the initial state, before any role starts: every role loads
+    // this file, so the launcher's overrides reach them all.
+    let init = Initial::of(s)?;
+    let write = |path: PathBuf, text: String| {
+        std::fs::write(&path, text)
+            .map_err(|e| failure(ExitCode::Failed, format!("cannot write {}: {e}", path.display())))
+    };
+    write(scenario_file(&opts.out), s.to_toml())?;
+    write(initial_file(&opts.out), serde_json::to_string_pretty(&init.to_json()).map_err(anyhow::Error::from)? + "\n")?;
     let delivery = delivery_of(s);
-    let node = Node::new(&opts.run, Role::Launcher, delivery).map_err(|e| Failure { code: 1, error: e.into() })?;
+    let node = Node::new(&opts.run, Role::Launcher, delivery)?;
     let setup = || -> anyhow::Result<_> {
         let waiter = node.waiter()?;
         let monitor = PeerMonitor::new(&node, &[Role::Plant, Role::Estimator, Role::Controller, Role::Recorder])?;
         let hello = Handshake::new(&node)?;
-        let status = StatusReporter::new(&node, HEARTBEAT)?;
+        let status = StatusReporter::new(&node, opts.timeouts.heartbeat)?;
         Ok((waiter, monitor, hello, status))
     };
-    let (waiter, monitor, hello, status) = setup().map_err(|e| Failure { code: 1, error: e })?;
+    let (waiter, monitor, hello, status) = setup().map_err(|e| ExitError::new(ExitCode::Failed, e))?;
     let placement = Placement::resolve(opts.affinity, s, &node)?;
     let stop = Arc::new(AtomicBool::new(false));
     let recorder = {
-        let (s, run, out, stop) = (s.clone(), opts.run.clone(), opts.out.clone(), stop.clone());
+        let (s, run, out, stop, timeouts) =
+            (s.clone(), opts.run.clone(), opts.out.clone(), stop.clone(), opts.timeouts);
         let recorder_cpus = placement.as_ref().map(|p| Placement::set(&p.recorder));
         std::thread::Builder::new()
             .name("recorder".into())
@@ -491,9 +531,9 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
                     rustix::thread::sched_setaffinity(None, set)
                         .map_err(|e| anyhow::anyhow!("cannot pin the recorder thread to its CPUs: {e}"))?;
                 }
-                roles::record_run(&s, &run, &out, &stop)
+                roles::recorder::record_run(&s, &run, &out, &stop, timeouts)
             })
-            .map_err(|e| failure(1, format!("cannot start the recorder thread: {e}")))?
+            .map_err(|e| failure(ExitCode::Failed, format!("cannot start the recorder thread: {e}")))?
     };
     let mut l = Launch {
         opts,
@@ -514,21 +554,27 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
     result
 }
 
-fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metrics, PathBuf), Failure> {
-    let exe = std::env::current_exe().map_err(|e| failure(1, format!("cannot find this executable: {e}")))?;
+fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metrics, PathBuf), ExitError> {
+    let own =
+        std::env::current_exe().map_err(|e| failure(ExitCode::Failed, format!("cannot find this executable: {e}")))?;
     for role in STAGES {
         if l.opts.external.contains(&role) {
             eprintln!("waiting for an external {role}; start it with:\n  {}", l.command_line(role));
             continue;
         }
+        let exe = l.opts.role_exec.iter().find(|(r, _)| *r == role).map_or(own.clone(), |(_, p)| p.clone());
         let child = std::process::Command::new(&exe)
             .args(role_command(l.opts, role))
             .arg("--timing-file")
             .arg(roles::timing_file(&l.opts.out, role))
+            .arg("--peer-timeout-s")
+            .arg(l.opts.timeouts.peer.as_secs_f64().to_string())
+            .arg("--launcher-pid")
+            .arg(std::process::id().to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .spawn()
-            .map_err(|e| failure(1, format!("cannot start the {role} ({}): {e}", exe.display())))?;
+            .map_err(|e| failure(ExitCode::Failed, format!("cannot start the {role} ({}): {e}", exe.display())))?;
         if let Some(p) = &l.placement {
             // Set from here, at once: the child has created no thread yet, and the CPU of
             // its first instructions does not matter. ESRCH: it has already exited, which
@@ -540,7 +586,7 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
                 Ok(()) | Err(rustix::io::Errno::SRCH) => {}
                 Err(e) => {
                     return Err(failure(
-                        1,
+                        ExitCode::Failed,
                         format!("cannot pin the {role} (pid {}) to CPU {}: {e}", child.id(), p.stages),
                     ));
                 }
@@ -550,11 +596,11 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
     }
     l.startup()?;
     let startup_s = wall.elapsed().as_secs_f64();
-    l.status.set(RunState::Running, 0).map_err(|e| Failure { code: 1, error: e.into() })?;
+    l.status.set(RunState::Running, 0)?;
     let run_start = Instant::now();
     let recording = l.watch(s)?;
     let run_wall = run_start.elapsed();
-    l.status.set(RunState::Done, 0).map_err(|e| Failure { code: 1, error: e.into() })?;
+    l.status.set(RunState::Done, 0)?;
     // The stage roles wrote their timing files before reporting `Done`, so the outputs can
     // be written while the children exit (they do on seeing our `Done`).
     let mut timing = roles::merge_timing(&l.opts.out, &STAGES, recording.timing, &l.opts.run);
@@ -576,10 +622,10 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
     let (metrics, report) = recording
         .recorder
         .finish(run_wall.as_secs_f64(), Some(timing))
-        .map_err(|e| Failure { code: 1, error: e.context("write the outputs") })?;
+        .map_err(|e| ExitError::new(ExitCode::Failed, e.context("write the outputs")))?;
     // Any child that has not exited by now is killed; one that exited with an error still
     // fails the launch (its outputs are written).
-    let deadline = Instant::now() + Duration::from_secs(10);
+    let deadline = Instant::now() + l.opts.timeouts.exit_grace;
     while Instant::now() < deadline && l.children.iter_mut().any(|c| c.poll().is_none()) {
         std::thread::sleep(Duration::from_millis(10));
     }
@@ -589,7 +635,7 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
             && !st.success()
         {
             return Err(failure(
-                1,
+                ExitCode::Failed,
                 format!("the {} (pid {}) {} at the end of the run", c.role, c.pid(), describe_exit(st)),
             ));
         }
@@ -629,7 +675,7 @@ mod tests {
         let cpu = rustix::thread::CpuSet::MAX_CPU - 1;
         assert!(!allowed().contains(&cpu));
         let e = Placement::resolve(Affinity::Cpu(cpu), &s, &node).unwrap_err();
-        assert_eq!(e.code, 2);
+        assert_eq!(e.code, ExitCode::BadInput);
         let msg = e.error.to_string();
         assert!(msg.contains(&format!("CPU {cpu} is not one this process may run on")), "{msg}");
     }

@@ -1,14 +1,25 @@
 //! `rcdpr`: the command-line package. The math lives in the member crates (`plant`,
 //! `estimator`, `controller`); the wire contract and transport in `bridge`. This library
-//! holds what the binary's process roles share: scenario loading and validation, the
-//! closed-loop stages, the recorder, metrics and reports.
+//! holds what the binary's process roles share:
+//!
+//! - [`scenario`]: loading and validating a scenario file;
+//! - [`runtime`]: the run-time core — schedule, stages, ports, driver, join;
+//! - [`simulate`]: the core over in-memory ports in one thread;
+//! - [`roles`]: the core over iceoryx2, one process per role, and the recorder role;
+//! - [`launch`]: the launcher that starts, supervises and tears down a multi-process run;
+//! - [`record`], [`metrics`], [`report`]: the outputs;
+//! - [`exit`], [`timeouts`], [`summary`]: leaves every command uses;
+//! - [`cli`]: the command line, which uses everything and is used by nothing but `main`.
 
 pub mod cli;
+pub mod exit;
 pub mod launch;
 pub mod metrics;
 pub mod record;
 pub mod report;
 pub mod roles;
+pub mod runtime;
 pub mod scenario;
 pub mod simulate;
-pub mod stages;
+pub mod summary;
+pub mod timeouts;

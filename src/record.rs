@@ -16,8 +16,8 @@ use rcdpr_bridge::{Command, Estimate, McapWriter, Measurement, Plan, RecordOptio
 use serde::Serialize;
 
 use crate::metrics::{Judgement, Onset, Polyline, Tick, judge};
+use crate::runtime::Schedule;
 use crate::scenario::Scenario;
-use crate::stages::{tick_ns, tick_of};
 
 /// The CSV columns, in order (units in the names).
 pub const COLUMNS: &[&str] = &[
@@ -124,6 +124,7 @@ struct Slot {
 /// Joins the streams by tick and writes the outputs.
 pub struct Recorder {
     scenario: Scenario,
+    sched: Schedule,
     dir: PathBuf,
     path: Polyline,
     onsets: Vec<Onset>,
@@ -162,6 +163,7 @@ impl Recorder {
         let decimate = ((r.plant_hz / 100.0).round() as u64).max(1);
         Ok(Self {
             scenario: scenario.clone(),
+            sched: Schedule::of(scenario)?,
             dir: dir.to_path_buf(),
             path: Polyline::new(&scenario.file.path.points),
             onsets,
@@ -182,7 +184,7 @@ impl Recorder {
     /// the oldest incomplete one that holding every tick between would take more than
     /// [`MAX_PENDING_TICKS`] slots (a bad stamp, or a stream that stopped long ago).
     fn slot(&mut self, t_ns: u64) -> Result<Option<&mut Slot>> {
-        let k = tick_of(&self.scenario, t_ns);
+        let k = self.sched.tick_of(t_ns);
         let Some(i) = k.checked_sub(self.next) else { return Ok(None) };
         if i >= MAX_PENDING_TICKS {
             anyhow::bail!(
@@ -259,7 +261,7 @@ impl Recorder {
     }
 
     fn row(&mut self, k: u64, tr: &Truth, m: &Measurement, e: &Estimate) -> Result<()> {
-        let t_ns = tick_ns(&self.scenario, k);
+        let t_ns = self.sched.t_ns(k);
         let t = k as f64 / self.scenario.file.rates.plant_hz;
         let cmd = Self::latest(&self.commands, t_ns, |c| c.header.t_sim_ns);
         let plan = Self::latest(&self.plans, t_ns, |p| p.header.t_sim_ns);
@@ -375,7 +377,6 @@ impl Recorder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stages::tick_ns;
 
     fn recorder(name: &str) -> (Scenario, Recorder, PathBuf) {
         let s = crate::scenario::load(Path::new("scenarios/paper.toml"), &[]).expect("paper scenario");
@@ -386,7 +387,7 @@ mod tests {
 
     fn stamped<T: rcdpr_bridge::Message>(s: &Scenario, k: u64) -> T {
         let mut v = T::default();
-        v.header_mut().t_sim_ns = tick_ns(s, k);
+        v.header_mut().t_sim_ns = Schedule::of(s).expect("schedule").t_ns(k);
         v
     }
 

@@ -1,0 +1,129 @@
+//! The iceoryx2 ports of a role: [`IpcInbox`] (a subscriber with an unbounded local FIFO in
+//! front of it, waiting event-driven on the role's [`Waiter`]) and [`IpcOutbox`] (the
+//! role's publishers, one per topic it emits). They implement the run-time core's
+//! [`Inbox`] / [`Outbox`], so a role drives exactly the runner `rcdpr simulate` drives.
+
+use core::time::Duration;
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use anyhow::{Result, anyhow};
+use rcdpr_bridge::services::{self, Topic};
+use rcdpr_bridge::{
+    BridgeError, Command, Estimate, Measurement, Message, Node, Plan, Publisher, Subscriber, Truth, Waiter, WakeReason,
+};
+
+use crate::runtime::ports::{Inbox, Outbox, take_newest_upto};
+use crate::runtime::{Sample, Stage};
+
+/// A subscriber with an unbounded local FIFO in front of it: `poll` moves everything
+/// iceoryx2 holds into the FIFO, so a lossless publisher never waits on us while we hold
+/// samples for later ticks.
+pub struct IpcInbox<'w, T: Message> {
+    sub: Subscriber<T>,
+    q: VecDeque<T>,
+    waiter: &'w Waiter,
+    timeout: Duration,
+}
+
+impl<'w, T: Message> IpcInbox<'w, T> {
+    /// Subscribes to `topic`; lockstep waits give up after `timeout`.
+    pub fn new(
+        node: &Node,
+        waiter: &'w Waiter,
+        topic: Topic<T>,
+        capacity: usize,
+        timeout: Duration,
+    ) -> Result<Self, BridgeError> {
+        Ok(Self { sub: node.subscriber(topic, capacity)?, q: VecDeque::with_capacity(capacity), waiter, timeout })
+    }
+}
+
+impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
+    fn poll(&mut self) -> Result<()> {
+        loop {
+            self.sub.poll()?;
+            if self.sub.is_empty() {
+                return Ok(());
+            }
+            self.q.extend(self.sub.drain());
+        }
+    }
+
+    fn wait_for(&mut self, t_ns: u64, what: &dyn Fn() -> String) -> Result<()> {
+        let start = Instant::now();
+        loop {
+            if self.q.back().is_some_and(|v| v.header().t_sim_ns >= t_ns) {
+                return Ok(());
+            }
+            self.poll()?;
+            if self.q.back().is_some_and(|v| v.header().t_sim_ns >= t_ns) {
+                return Ok(());
+            }
+            let waited = start.elapsed();
+            if waited >= self.timeout {
+                return Err(BridgeError::Timeout { what: what(), waited }.into());
+            }
+            if super::wait(self.waiter, &[&self.sub], self.timeout - waited)? == WakeReason::Terminated {
+                return Err(BridgeError::Terminated.into());
+            }
+        }
+    }
+
+    fn take_newest_upto(&mut self, t_ns: u64) -> Option<T> {
+        take_newest_upto(&mut self.q, t_ns)
+    }
+}
+
+/// The publishers of one role, by topic.
+#[derive(Default)]
+pub struct IpcOutbox {
+    measurement: Option<Publisher<Measurement>>,
+    truth: Option<Publisher<Truth>>,
+    estimate: Option<Publisher<Estimate>>,
+    command: Option<Publisher<Command>>,
+    plan: Option<Publisher<Plan>>,
+}
+
+impl IpcOutbox {
+    /// The publishers stage `S` emits on.
+    pub fn for_stage<S: Stage>(node: &Node) -> Result<IpcOutbox, BridgeError> {
+        let mut o = IpcOutbox::default();
+        match S::ROLE {
+            rcdpr_bridge::Role::Plant => {
+                o.measurement = Some(node.publisher(services::MEASUREMENT)?);
+                o.truth = Some(node.publisher(services::TRUTH)?);
+            }
+            rcdpr_bridge::Role::Estimator => o.estimate = Some(node.publisher(services::ESTIMATE)?),
+            rcdpr_bridge::Role::Controller => {
+                o.command = Some(node.publisher(services::COMMAND)?);
+                o.plan = Some(node.publisher(services::PLAN)?);
+            }
+            _ => {}
+        }
+        Ok(o)
+    }
+}
+
+fn put<T: Message>(p: &mut Option<Publisher<T>>, s: T, notify: bool, topic: &str) -> Result<()> {
+    let p = p.as_mut().ok_or_else(|| anyhow!("this role has no publisher on {topic}"))?;
+    let t = s.header().t_sim_ns;
+    if notify {
+        p.send(t, s)?;
+    } else {
+        p.send_quiet(t, s)?;
+    }
+    Ok(())
+}
+
+impl Outbox for IpcOutbox {
+    fn send(&mut self, sample: Sample, notify: bool) -> Result<()> {
+        match sample {
+            Sample::Measurement(s) => put(&mut self.measurement, s, notify, "plant/measurement"),
+            Sample::Truth(s) => put(&mut self.truth, s, notify, "plant/truth"),
+            Sample::Estimate(s) => put(&mut self.estimate, s, notify, "estimator/estimate"),
+            Sample::Command(s) => put(&mut self.command, s, notify, "controller/command"),
+            Sample::Plan(s) => put(&mut self.plan, s, notify, "controller/plan"),
+        }
+    }
+}

@@ -1,0 +1,240 @@
+//! The process roles of `rcdpr launch`: `rcdpr plant`, `rcdpr estimator`, `rcdpr controller`
+//! and the recorder. Each drives its stage of [`crate::runtime`] — the same runner, schedule
+//! and stages as `rcdpr simulate` — over the iceoryx2 ports of [`ipc`] (contract:
+//! `bridge/README.md`).
+//!
+//! - [`session`]: hello, status and the launcher's start/done;
+//! - [`ipc`]: the iceoryx2 implementation of the core's ports;
+//! - [`recorder`]: the recorder role (a thread of the launcher, or `rcdpr recorder`).
+//!
+//! Lockstep and realtime differ only in the runner's pacing ([`crate::runtime::driver`]);
+//! in realtime `t0` is the wall send stamp of the launcher's (single) `Running` status plus
+//! [`Timeouts::start_lead`], so every process derives the same `t0` from the same sample
+//! (`--t0-wall-ns` overrides it).
+//!
+//! # Timing hand-off
+//!
+//! A role started with `--timing-file <path>` (the launcher passes
+//! `<out>/timing-<role>.json`) writes its loop figures there as JSON
+//! ([`crate::runtime::Runner::timing`]) before reporting `Done`; the launcher merges the
+//! files into `metrics.json` under `timing` ([`merge_timing`]) and removes them.
+//!
+//! # Hooks
+//!
+//! [`RoleHooks`] lets a program that embeds a role act before each of its ticks — the
+//! misbehaving roles of the fault tests (`tests/faults.rs`) are built on it. The shipped
+//! binary passes [`NoHooks`].
+
+pub mod ipc;
+pub mod recorder;
+pub mod session;
+
+use core::time::Duration;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, anyhow};
+use rcdpr_bridge::transport::WakeSource;
+use rcdpr_bridge::{BridgeError, Delivery, Node, Role, RunId, Waiter, WakeReason};
+use serde_json::{Value, json};
+
+use self::ipc::{IpcInbox, IpcOutbox};
+use self::session::Session;
+use crate::exit::{ExitCode, ExitError};
+use crate::runtime::driver::phase_ns;
+use crate::runtime::{
+    ControllerStage, EstimatorStage, Initial, NativePlant, Pacing, PlantStage, Runner, Schedule, Stage,
+};
+use crate::scenario::{ClockKind, Scenario};
+use crate::timeouts::Timeouts;
+
+/// How a role process runs, beyond its scenario.
+#[derive(Debug, Clone)]
+pub struct RoleOptions {
+    /// The run.
+    pub run: RunId,
+    /// Realtime start, wall ns since the epoch (default: from the launcher's `Running`).
+    pub t0_wall_ns: Option<u64>,
+    /// Where to write the loop summary (JSON) before reporting `Done`.
+    pub timing_file: Option<PathBuf>,
+    /// Timeouts (the peer timeout bounds lockstep waits and the wait for the start).
+    pub timeouts: Timeouts,
+}
+
+impl RoleOptions {
+    /// Defaults for `run`: no fixed `t0`, no timing file, default timeouts.
+    pub fn new(run: RunId) -> Self {
+        Self { run, t0_wall_ns: None, timing_file: None, timeouts: Timeouts::default() }
+    }
+}
+
+/// What a program embedding a role may do around its ticks (tests build misbehaving roles
+/// on it). Every method defaults to doing nothing.
+pub trait RoleHooks {
+    /// Before anything else, once the role's node exists.
+    fn at_start(&mut self, _role: Role) -> anyhow::Result<()> {
+        Ok(())
+    }
+    /// Before tick `k`; an error fails the role.
+    fn before_tick(&mut self, _role: Role, _k: u64) -> anyhow::Result<()> {
+        Ok(())
+    }
+}
+
+/// The hooks of the shipped binary: none.
+pub struct NoHooks;
+impl RoleHooks for NoHooks {}
+
+/// The delivery rule of a run's data services for its clock.
+pub fn delivery_of(s: &Scenario) -> Delivery {
+    match s.file.run.clock {
+        ClockKind::Lockstep => Delivery::Lossless,
+        ClockKind::Realtime => Delivery::LatestWins,
+    }
+}
+
+/// Set once SIGINT/SIGTERM was seen anywhere in this process. iceoryx2 reports a
+/// termination request only to the first caller that asks (its signal flag is swapped), so
+/// every wait and check here goes through [`terminated`] / [`wait`], which latch it.
+static TERMINATED: AtomicBool = AtomicBool::new(false);
+
+/// True once SIGINT/SIGTERM was received (latched: iceoryx2 reports a request only once).
+pub fn terminated(node: &Node) -> bool {
+    if TERMINATED.load(Ordering::Relaxed) {
+        return true;
+    }
+    if node.termination_requested() {
+        TERMINATED.store(true, Ordering::Relaxed);
+        return true;
+    }
+    false
+}
+
+/// [`Waiter::wait`] that latches a termination request and returns
+/// [`WakeReason::Terminated`] at once once one was seen.
+pub fn wait(waiter: &Waiter, sources: &[&dyn WakeSource], timeout: Duration) -> Result<WakeReason, BridgeError> {
+    if TERMINATED.load(Ordering::Relaxed) {
+        return Ok(WakeReason::Terminated);
+    }
+    let r = waiter.wait(sources, timeout)?;
+    if r == WakeReason::Terminated {
+        TERMINATED.store(true, Ordering::Relaxed);
+    }
+    Ok(r)
+}
+
+/// Runs `role` (plant, estimator or controller) for the run: the whole process life from
+/// hello to exit, with `hooks` around its ticks.
+pub fn run_stage_role(
+    role: Role,
+    s: &Scenario,
+    opts: &RoleOptions,
+    hooks: &mut dyn RoleHooks,
+) -> Result<(), ExitError> {
+    // `top`, `ps -L` and `perf` show the role instead of "rcdpr" (best effort: only the
+    // name shown changes).
+    if let Ok(name) = std::ffi::CString::new(format!("rcdpr-{role}")) {
+        let _ = rustix::thread::set_name(&name);
+    }
+    let node = Node::new(&opts.run, role, delivery_of(s))?;
+    let waiter = node.waiter()?;
+    let mut session = Session::open(&node, opts.timeouts)?;
+    let result = (|| {
+        hooks.at_start(role)?;
+        let sched = Schedule::of(s)?;
+        let init = Initial::of(s)?;
+        let sess = &mut session;
+        match role {
+            Role::Plant => {
+                let stage = PlantStage::new(sched, NativePlant::new(s, &init), &init);
+                drive(stage, s, sched, &node, &waiter, sess, opts, hooks)
+            }
+            Role::Estimator => {
+                drive(EstimatorStage::new(s, sched, &init)?, s, sched, &node, &waiter, sess, opts, hooks)
+            }
+            Role::Controller => {
+                drive(ControllerStage::new(s, sched, &init)?, s, sched, &node, &waiter, sess, opts, hooks)
+            }
+            other => Err(anyhow!("{other} is not a stage role")),
+        }
+    })();
+    match result {
+        Ok(timing) => {
+            if let Some(path) = &opts.timing_file {
+                write_timing(path, &timing)?;
+            }
+            session.done_and_linger(&waiter)?;
+            Ok(())
+        }
+        Err(e) => {
+            let code = ExitCode::of(&e);
+            session.fail(code);
+            Err(ExitError::new(code, e.context(format!("{role}"))))
+        }
+    }
+}
+
+/// A stage role's loop: its ports, the start, every tick of the schedule.
+#[allow(clippy::too_many_arguments)]
+fn drive<S: Stage>(
+    stage: S,
+    s: &Scenario,
+    sched: Schedule,
+    node: &Node,
+    waiter: &Waiter,
+    session: &mut Session,
+    opts: &RoleOptions,
+    hooks: &mut dyn RoleHooks,
+) -> anyhow::Result<Value> {
+    let mut out = IpcOutbox::for_stage::<S>(node)?;
+    let mut inbox = IpcInbox::new(node, waiter, S::INPUT, 512, opts.timeouts.peer)?;
+    let pacing = match session.ready_and_wait_start(s, opts, waiter)? {
+        None => Pacing::Lockstep,
+        Some(clock) => Pacing::Realtime { clock, phase_ns: phase_ns(&sched, S::ROLE) },
+    };
+    let realtime = matches!(pacing, Pacing::Realtime { .. });
+    let mut runner = Runner::new(stage, sched, pacing, true);
+    let wall = Instant::now();
+    for k in runner.ticks() {
+        hooks.before_tick(S::ROLE, k)?;
+        if let Some(t) = runner.tick(k, &mut inbox, &mut out)? {
+            session.tick(t)?;
+        }
+        // A realtime role checks for SIGINT/SIGTERM every tick; a lockstep one every 64
+        // (its waits wake on the signal themselves).
+        if (realtime || k.is_multiple_of(64)) && terminated(node) {
+            return Err(BridgeError::Terminated.into());
+        }
+    }
+    Ok(runner.timing(wall.elapsed()))
+}
+
+fn write_timing(path: &Path, v: &Value) -> anyhow::Result<()> {
+    std::fs::write(path, serde_json::to_string_pretty(v)? + "\n").with_context(|| format!("write {}", path.display()))
+}
+
+/// The timing file of `role` in `out`.
+pub fn timing_file(out: &Path, role: Role) -> PathBuf {
+    out.join(format!("timing-{}.json", role.name()))
+}
+
+/// Reads and removes the roles' timing files from `out`; returns the `timing` object of
+/// `metrics.json`: one entry per role (`null` when a role left none, e.g. an external
+/// process), plus the recorder's figures and the run id.
+pub fn merge_timing(out: &Path, roles: &[Role], recorder: Value, run: &RunId) -> Value {
+    let mut t = serde_json::Map::new();
+    t.insert("run_id".into(), json!(run.as_str()));
+    for &r in roles {
+        let path = timing_file(out, r);
+        let v = std::fs::read_to_string(&path)
+            .ok()
+            .and_then(|text| serde_json::from_str::<Value>(&text).ok())
+            .unwrap_or(Value::Null);
+        // A file that is not there is what `null` says; nothing else to do.
+        let _ = std::fs::remove_file(&path);
+        t.insert(r.name().into(), v);
+    }
+    t.insert("recorder".into(), recorder);
+    Value::Object(t)
+}

@@ -1,0 +1,184 @@
+//! The recorder role: subscribes to every data service of a run, feeds every sample to the
+//! run-time core's [`Joiner`] (the same join `rcdpr simulate` uses) and hands back the
+//! [`Recording`] when the three stage roles are done. It runs as a thread of the launcher,
+//! or as a process of its own (`rcdpr recorder`).
+
+use core::time::Duration;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::anyhow;
+use rcdpr_bridge::transport::WakeSource;
+use rcdpr_bridge::{
+    BridgeError, Command, Estimate, Handshake, Measurement, Node, PeerMonitor, Plan, Role, RunId, RunState,
+    StatusReporter, Subscriber, Truth, WakeReason, services,
+};
+use serde_json::json;
+
+use super::{RoleOptions, delivery_of, merge_timing, wait};
+use crate::exit::{ExitCode, ExitError};
+use crate::record::Recorder;
+use crate::runtime::{Joiner, Recording, Sample, Schedule};
+use crate::scenario::{ClockKind, Scenario};
+use crate::timeouts::Timeouts;
+
+/// How often the lockstep recorder drains the streams (wall time; the waiter's timeouts
+/// have millisecond resolution).
+pub const LOCKSTEP_DRAIN: Duration = Duration::from_millis(1);
+/// In realtime, after a wake-up, how long samples accumulate before a drain (one wake-up
+/// per batch, not per sample).
+pub const REALTIME_BATCH: Duration = Duration::from_micros(300);
+
+/// The recorder's subscriptions to the five data services.
+struct Streams {
+    truth: Subscriber<Truth>,
+    meas: Subscriber<Measurement>,
+    est: Subscriber<Estimate>,
+    cmd: Subscriber<Command>,
+    plan: Subscriber<Plan>,
+}
+
+impl Streams {
+    fn subscribe(node: &Node) -> Result<Streams, BridgeError> {
+        Ok(Streams {
+            truth: node.subscriber(services::TRUTH, 1024)?,
+            meas: node.subscriber(services::MEASUREMENT, 1024)?,
+            est: node.subscriber(services::ESTIMATE, 1024)?,
+            cmd: node.subscriber(services::COMMAND, 64)?,
+            plan: node.subscriber(services::PLAN, 64)?,
+        })
+    }
+
+    /// Feeds everything received to the join and flushes; returns how many samples. The
+    /// order within a pass does not matter (the join is by stamp), but commands and plans
+    /// go first so rows can flush.
+    fn drain(&mut self, joiner: &mut Joiner) -> anyhow::Result<usize> {
+        self.cmd.poll()?;
+        self.plan.poll()?;
+        self.truth.poll()?;
+        self.meas.poll()?;
+        self.est.poll()?;
+        let mut got = 0usize;
+        let mut feed = |s: Sample| {
+            got += 1;
+            joiner.consume(s)
+        };
+        self.cmd.drain().try_for_each(|c| feed(Sample::Command(c)))?;
+        self.plan.drain().try_for_each(|p| feed(Sample::Plan(p)))?;
+        self.truth.drain().try_for_each(|t| feed(Sample::Truth(t)))?;
+        self.meas.drain().try_for_each(|m| feed(Sample::Measurement(m)))?;
+        self.est.drain().try_for_each(|e| feed(Sample::Estimate(e)))?;
+        joiner.flush()?;
+        Ok(got)
+    }
+
+    fn sources(&self) -> Vec<&dyn WakeSource> {
+        vec![&self.truth, &self.meas, &self.est, &self.cmd, &self.plan]
+    }
+
+    fn seq_gaps(&self) -> u64 {
+        [self.truth.stats(), self.meas.stats(), self.est.stats(), self.cmd.stats(), self.plan.stats()]
+            .iter()
+            .map(|s| s.seq_gaps)
+            .sum()
+    }
+}
+
+/// Records run `run` into `out`: subscribes to every data service, reports `Ready`, feeds
+/// every sample to a [`Joiner`] until the plant, estimator and controller report `Done`,
+/// and returns the recording unfinished. Stops with an error when `stop` is set, on
+/// SIGINT/SIGTERM, or when a stage role reports `Failed`.
+///
+/// In lockstep it drains every stream every [`LOCKSTEP_DRAIN`] of wall time (and when a
+/// stage role's status changes): 100 plant ticks and 5 commands at 100x real time, well
+/// inside the 256- and 16-sample buffers (and a full buffer only holds its publisher back:
+/// the delivery is lossless). A stage never wakes it. In realtime it wakes on every data
+/// service and, after a wake-up, lets [`REALTIME_BATCH`] of samples accumulate before
+/// draining (the buffers hold 256 samples, more than 2 ms of a 1 kHz stream at 100x real
+/// time).
+pub fn record_run(
+    s: &Scenario,
+    run: &RunId,
+    out: &Path,
+    stop: &AtomicBool,
+    timeouts: Timeouts,
+) -> anyhow::Result<Recording> {
+    let node = Node::new(run, Role::Recorder, delivery_of(s))?;
+    let waiter = node.waiter()?;
+    let mut hello = Handshake::new(&node)?;
+    let mut status = StatusReporter::new(&node, timeouts.heartbeat)?;
+    let result = (|| -> anyhow::Result<Recording> {
+        let mut streams = Streams::subscribe(&node)?;
+        let stages = [Role::Plant, Role::Estimator, Role::Controller];
+        let mut monitor = PeerMonitor::new(&node, &stages)?;
+        let sched = Schedule::of(s)?;
+        let mut joiner = Joiner::new(s, sched, Recorder::create(s, out, run)?)?;
+        // A mismatched hello is the launcher's to refuse; the recorder only answers hellos.
+        let _ = hello.poll();
+        status.set(RunState::Ready, 0)?;
+        let lockstep = s.file.run.clock == ClockKind::Lockstep;
+        let mut last_beat = Instant::now();
+        loop {
+            if streams.drain(&mut joiner)? > 0 {
+                continue; // keep draining while samples come in
+            }
+            monitor.poll()?;
+            monitor.check(Duration::MAX)?;
+            if monitor.all_in(RunState::Done) {
+                // Everything was sent before `Done`: two more passes pick up the rest.
+                if streams.drain(&mut joiner)? + streams.drain(&mut joiner)? == 0 {
+                    let mut recording = joiner.end()?;
+                    recording.timing["seq_gaps"] = json!(streams.seq_gaps());
+                    status.set(RunState::Done, 0)?;
+                    return Ok(recording);
+                }
+                continue;
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Err(anyhow!("recorder stopped by the launcher"));
+            }
+            if last_beat.elapsed() >= timeouts.heartbeat {
+                status.tick(0)?;
+                last_beat = Instant::now();
+            }
+            // Lockstep: drain every LOCKSTEP_DRAIN of wall time, woken early only by the
+            // stage roles' status. No data stream wakes us, so no stage pays a system call
+            // (and, on another CPU, an inter-processor interrupt) per sample for us: our
+            // listeners stay notified and absorb every further notification. Realtime: wake
+            // on every stream, then let a batch accumulate.
+            let (sources, timeout): (Vec<&dyn WakeSource>, Duration) = if lockstep {
+                (monitor.sources(), LOCKSTEP_DRAIN)
+            } else {
+                let mut v = streams.sources();
+                v.extend(monitor.sources());
+                (v, timeouts.heartbeat)
+            };
+            match wait(&waiter, &sources, timeout)? {
+                WakeReason::Terminated => return Err(BridgeError::Terminated.into()),
+                WakeReason::Notified(_) if !lockstep => std::thread::sleep(REALTIME_BATCH),
+                _ => {}
+            }
+        }
+    })();
+    if let Err(e) = &result {
+        // Best effort: the error itself goes back to the caller.
+        let _ = status.set(RunState::Failed, ExitCode::of(e).status_error());
+    }
+    result
+}
+
+/// `rcdpr recorder`: the recorder as a process of its own, e.g. a second recording of a
+/// launched run. Start it before the launcher reaches `Running` (lossless delivery covers
+/// connected subscribers only; the launcher waits for one recorder, its own thread). Merges
+/// `<out>/timing-<role>.json` files present at the end (none unless the roles wrote there).
+pub fn run_recorder_role(s: &Scenario, opts: &RoleOptions, out: &Path) -> Result<(), ExitError> {
+    let stop = AtomicBool::new(false);
+    let wall = Instant::now();
+    let recording = record_run(s, &opts.run, out, &stop, opts.timeouts)?;
+    let timing = merge_timing(out, &[Role::Plant, Role::Estimator, Role::Controller], recording.timing, &opts.run);
+    let (metrics, report) = recording.recorder.finish(wall.elapsed().as_secs_f64(), Some(timing))?;
+    crate::summary::print_summary(&metrics);
+    println!("report: {}", report.display());
+    Ok(())
+}

@@ -1,0 +1,137 @@
+//! A role's connection to its run, apart from its stage: the hello handshake, its status
+//! (state changes and heartbeat), and the launcher's status (start, done, failed).
+//!
+//! Start-up: hello (protocol check, refused with a message naming both versions), status
+//! `Starting`, the stage and all its ports, status `Ready`; then the role waits for the
+//! launcher's `Running`, refusing a mismatched hello up to then. After its last tick a
+//! role reports `Done` and keeps its ports open until the launcher is done (or failed, or
+//! [`Timeouts::linger`] passes), so no subscriber can lose a sample because its publisher
+//! went away.
+
+use std::time::Instant;
+
+use anyhow::anyhow;
+use rcdpr_bridge::clock::wall_now_ns;
+use rcdpr_bridge::services;
+use rcdpr_bridge::transport::WakeSource;
+use rcdpr_bridge::{
+    BridgeError, Handshake, Node, RealtimeClock, Role, RunState, Status, StatusReporter, Subscriber, Waiter, WakeReason,
+};
+
+use super::{RoleOptions, wait};
+use crate::exit::ExitCode;
+use crate::scenario::{ClockKind, Scenario};
+use crate::timeouts::Timeouts;
+
+/// One process's hello, status and view of the launcher.
+pub struct Session {
+    hello: Handshake,
+    status: StatusReporter,
+    launcher: Subscriber<Status>,
+    launcher_state: Option<RunState>,
+    running_stamp: Option<u64>,
+    timeouts: Timeouts,
+}
+
+impl Session {
+    /// Hello and status `Starting`.
+    pub fn open(node: &Node, timeouts: Timeouts) -> anyhow::Result<Session> {
+        let launcher = node.subscriber(services::status(Role::Launcher), 16)?;
+        let hello = Handshake::new(node)?;
+        let status = StatusReporter::new(node, timeouts.heartbeat)?;
+        Ok(Session { hello, status, launcher, launcher_state: None, running_stamp: None, timeouts })
+    }
+
+    /// Notes a completed tick (heartbeat).
+    pub fn tick(&mut self, t_sim_ns: u64) -> anyhow::Result<()> {
+        self.status.tick(t_sim_ns)?;
+        Ok(())
+    }
+
+    fn poll_launcher(&mut self) -> Result<(), BridgeError> {
+        self.launcher.poll()?;
+        for s in self.launcher.drain() {
+            let state = s.run_state();
+            if state == Some(RunState::Running) && self.running_stamp.is_none() {
+                self.running_stamp = Some(s.header.t_wall_send_ns);
+            }
+            self.launcher_state = state;
+        }
+        Ok(())
+    }
+
+    /// Reports `Ready`, then waits for the launcher's `Running` (refusing mismatched hellos
+    /// on the way); returns the realtime clock of the run, `None` in lockstep.
+    pub fn ready_and_wait_start(
+        &mut self,
+        s: &Scenario,
+        opts: &RoleOptions,
+        waiter: &Waiter,
+    ) -> anyhow::Result<Option<RealtimeClock>> {
+        self.hello.poll()?;
+        self.status.set(RunState::Ready, 0)?;
+        let start = Instant::now();
+        let mut last_beat = Instant::now();
+        loop {
+            self.hello.poll()?;
+            self.poll_launcher()?;
+            if self.running_stamp.is_some() {
+                break;
+            }
+            if self.launcher_state == Some(RunState::Failed) {
+                return Err(anyhow!("the launcher reported failure before the start"));
+            }
+            let waited = start.elapsed();
+            if waited >= self.timeouts.peer {
+                return Err(BridgeError::Timeout {
+                    what: format!("the launcher of run {} to start the run (status Running)", opts.run),
+                    waited,
+                }
+                .into());
+            }
+            if last_beat.elapsed() >= self.timeouts.heartbeat {
+                // Re-sent so that a launcher or monitor that subscribed late gets our state.
+                self.status.set(RunState::Ready, 0)?;
+                last_beat = Instant::now();
+            }
+            let sources: [&dyn WakeSource; 2] = [&self.hello, &self.launcher];
+            if wait(waiter, &sources, self.timeouts.heartbeat)? == WakeReason::Terminated {
+                return Err(BridgeError::Terminated.into());
+            }
+        }
+        self.status.set(RunState::Running, 0)?;
+        match s.file.run.clock {
+            ClockKind::Lockstep => Ok(None),
+            ClockKind::Realtime => {
+                // The default 50 µs timer slack is a quarter of a 1 kHz period at speed 5.
+                let _ = rustix::thread::set_current_timer_slack(core::num::NonZeroU64::new(1));
+                let lead = self.timeouts.start_lead.as_nanos() as u64;
+                let t0 = opts.t0_wall_ns.unwrap_or(self.running_stamp.unwrap_or_else(wall_now_ns) + lead);
+                Ok(Some(RealtimeClock::new(t0, s.file.run.speed)?))
+            }
+        }
+    }
+
+    /// Reports `Done`, then stays until the launcher is done (or failed, or the linger time).
+    pub fn done_and_linger(&mut self, waiter: &Waiter) -> anyhow::Result<()> {
+        self.status.set(RunState::Done, 0)?;
+        let start = Instant::now();
+        while start.elapsed() < self.timeouts.linger {
+            self.poll_launcher()?;
+            if matches!(self.launcher_state, Some(RunState::Done | RunState::Failed)) {
+                break;
+            }
+            let sources: [&dyn WakeSource; 1] = [&self.launcher];
+            if wait(waiter, &sources, self.timeouts.heartbeat)? == WakeReason::Terminated {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Reports `Failed` with the status code of `code`.
+    pub fn fail(&mut self, code: ExitCode) {
+        // Best effort: the role is failing anyway, and its exit code says how.
+        let _ = self.status.set(RunState::Failed, code.status_error());
+    }
+}

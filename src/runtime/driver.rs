@@ -1,0 +1,262 @@
+//! The stage driver: one [`Runner`] steps one [`Stage`] through its ticks of the
+//! [`Schedule`] over an [`Inbox`] and an [`Outbox`]. Lockstep and realtime are two
+//! [`Pacing`]s of the same tick, not two loops:
+//!
+//! - **lockstep**: no wall clock. Before a tick whose input the schedule says must have
+//!   arrived ([`super::Need::wait_for`]), wait for it on the port (in memory: it must
+//!   already be there); then take the newest sample stamped ≤ the tick it reads.
+//! - **realtime**: sleep until the tick is due (`t0 + (t_k + phase) / speed` on the shared
+//!   clock), take the newest sample that has arrived stamped ≤ that tick, never wait for a
+//!   peer. A tick whose lockstep input had not arrived counts as stale; the stage then does
+//!   what its [`OnStale`] says.
+//!
+//! The samples a step emits are collected and then published, each notified as the
+//! schedule says (in realtime: every one).
+
+use core::time::Duration;
+use std::time::Instant;
+
+use anyhow::{Result, anyhow};
+use rcdpr_bridge::clock::wall_now_ns;
+use rcdpr_bridge::{LoopStats, Message, RealtimeClock, Role, TopicKind};
+use serde_json::{Value, json};
+
+use super::ports::{Inbox, Outbox};
+use super::schedule::Schedule;
+use super::stage::{OnStale, Sample, Stage};
+
+/// How a runner paces its ticks.
+#[derive(Debug, Clone, Copy)]
+pub enum Pacing {
+    /// Sim time only; wait for the inputs the schedule requires.
+    Lockstep,
+    /// Each tick at `clock.wall_at(t_k + phase_ns)`; never wait for a peer.
+    Realtime {
+        /// The run's shared clock.
+        clock: RealtimeClock,
+        /// This role's offset within a plant period, sim ns ([`phase_ns`]).
+        phase_ns: u64,
+    },
+}
+
+/// Realtime offset of a role's ticks within a plant period (sim ns): plant 0, estimator
+/// `dt/2`, controller `3dt/4`, so each consumer wakes after its producer has had time to
+/// send the sample of the same tick (with a common phase every process would wake at the
+/// same instant and find that sample not yet sent most of the time).
+pub fn phase_ns(sched: &Schedule, role: Role) -> u64 {
+    let dt = sched.dt_ns();
+    match role {
+        Role::Estimator => dt / 2,
+        Role::Controller => 3 * dt / 4,
+        _ => 0,
+    }
+}
+
+/// A human name of a sample of `topic` for messages ("the controller's command").
+pub fn describe(topic: TopicKind) -> &'static str {
+    match topic {
+        TopicKind::Measurement => "the plant's measurement",
+        TopicKind::Truth => "the plant's truth",
+        TopicKind::Estimate => "the estimator's estimate",
+        TopicKind::Command => "the controller's command",
+        TopicKind::Plan => "the controller's plan",
+        TopicKind::Hello => "a hello",
+        TopicKind::Status(_) => "a status",
+    }
+}
+
+/// Lockstep loop figures.
+#[derive(Debug, Default)]
+struct LockstepStats {
+    ticks: u64,
+    /// Blocked waiting for a peer's sample.
+    wait: Duration,
+    /// Inside the stage's own step code.
+    step: Duration,
+}
+
+/// Realtime loop figures.
+struct RealtimeStats {
+    loop_stats: LoopStats,
+    speed: f64,
+    stale: u64,
+}
+
+/// Steps one stage through its ticks (module docs).
+pub struct Runner<S: Stage> {
+    stage: S,
+    sched: Schedule,
+    pacing: Pacing,
+    /// The last input used (held by [`OnStale::Reuse`] stages, and for staleness).
+    last: Option<S::Input>,
+    emitted: Vec<Sample>,
+    timed: bool,
+    lockstep: LockstepStats,
+    realtime: Option<RealtimeStats>,
+}
+
+impl<S: Stage> Runner<S> {
+    /// A runner of `stage`; `timed`: measure wait and step times (the roles' `timing`).
+    pub fn new(stage: S, sched: Schedule, pacing: Pacing, timed: bool) -> Self {
+        let realtime = match pacing {
+            Pacing::Lockstep => None,
+            Pacing::Realtime { clock, .. } => {
+                let period_wall = (sched.t_ns(sched.every(S::ROLE)) as f64 / clock.speed()).round() as u64;
+                Some(RealtimeStats { loop_stats: LoopStats::new(period_wall.max(1)), speed: clock.speed(), stale: 0 })
+            }
+        };
+        Runner {
+            stage,
+            sched,
+            pacing,
+            last: None,
+            emitted: Vec::with_capacity(2),
+            timed,
+            lockstep: LockstepStats::default(),
+            realtime,
+        }
+    }
+
+    /// The stage.
+    pub fn stage(&self) -> &S {
+        &self.stage
+    }
+
+    /// The ticks this stage steps at.
+    pub fn ticks(&self) -> impl Iterator<Item = u64> + use<S> {
+        self.sched.ticks(S::ROLE)
+    }
+
+    /// Tick `k`: pace, take the input, step, publish. Returns the sim time of the tick when
+    /// the stage stepped, `None` when it skipped the tick (realtime, [`OnStale`]).
+    pub fn tick(&mut self, k: u64, inbox: &mut dyn Inbox<S::Input>, out: &mut dyn Outbox) -> Result<Option<u64>> {
+        let need = self.sched.need(S::ROLE, k);
+        let mut input = None;
+        match self.pacing {
+            Pacing::Lockstep => {
+                if let Some(need) = need {
+                    if let Some(w) = need.wait_for {
+                        let w_ns = self.sched.t_ns(w);
+                        if self.last.is_none_or(|l| l.header().t_sim_ns < w_ns) {
+                            let t = self.timed.then(Instant::now);
+                            let what =
+                                || format!("{} of tick {w} (t = {:.3} s)", describe(need.topic), self.sched.t_s(w));
+                            inbox.wait_for(w_ns, &what)?;
+                            if let Some(t) = t {
+                                self.lockstep.wait += t.elapsed();
+                            }
+                        }
+                    }
+                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto));
+                    if let Some(w) = need.wait_for {
+                        let got =
+                            input.as_ref().or(self.last.as_ref()).map(|v| self.sched.tick_of(v.header().t_sim_ns));
+                        if got.is_none_or(|g| g < w) {
+                            return Err(anyhow!(
+                                "lockstep violated: at tick {k} the {} needs {} of tick {w}, the newest stamped ≤ tick {} is {}",
+                                S::ROLE,
+                                describe(need.topic),
+                                need.upto,
+                                got.map_or("none".to_string(), |g| format!("of tick {g}"))
+                            ));
+                        }
+                    }
+                }
+                self.lockstep.ticks += 1;
+            }
+            Pacing::Realtime { clock, phase_ns } => {
+                let due = clock.sleep_until(self.sched.t_ns(k) + phase_ns);
+                let st = self.realtime.as_mut().expect("realtime stats");
+                st.loop_stats.record(due);
+                if let Some(need) = need {
+                    inbox.poll()?;
+                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto));
+                    if let Some(v) = &input {
+                        let h = v.header();
+                        st.loop_stats.record_age(self.sched.t_ns(k).saturating_sub(h.t_sim_ns));
+                        st.loop_stats.record_latency(wall_now_ns().saturating_sub(h.t_wall_send_ns));
+                    }
+                    if let Some(w) = need.wait_for {
+                        let newest = input.as_ref().or(self.last.as_ref()).map(|v| v.header().t_sim_ns);
+                        if newest.is_none_or(|t| t < self.sched.t_ns(w)) {
+                            st.stale += 1;
+                        }
+                    }
+                }
+            }
+        }
+        let fresh = input.is_some();
+        if let Some(v) = input {
+            self.last = Some(v);
+        }
+        let arg = match (fresh, S::ON_STALE) {
+            (true, _) | (false, OnStale::Reuse) => match &self.last {
+                Some(v) => Some(v),
+                None => return Ok(None),
+            },
+            (false, OnStale::Hold) => None,
+            (false, OnStale::Skip) => return Ok(None),
+        };
+        let t = self.timed.then(Instant::now);
+        let emitted = &mut self.emitted;
+        self.stage.step(k, arg, &mut |s| {
+            emitted.push(s);
+            Ok(())
+        })?;
+        if let Some(t) = t {
+            self.lockstep.step += t.elapsed();
+        }
+        let realtime = matches!(self.pacing, Pacing::Realtime { .. });
+        for s in self.emitted.drain(..) {
+            let notify = realtime || self.sched.notifies(s.topic(), self.sched.tick_of(s.header().t_sim_ns));
+            out.send(s, notify)?;
+        }
+        Ok(Some(self.sched.t_ns(k)))
+    }
+
+    /// The loop figures for `timing` in `metrics.json` (`wall`: the loop's wall time).
+    ///
+    /// Lockstep: `ticks`, `wall_s`, `blocked_s` (waiting for a peer's sample), `busy_s` (the
+    /// rest), `step_s` (of `busy_s`, inside the stage's step). Realtime: `speed`, `period_s`,
+    /// `ticks`, `jitter_*`, `lateness_*`, `deadline_misses`, `samples_used`,
+    /// `sample_age_sim_*` (tick − stamp of each new input, sim s), `send_to_use_*` (wall
+    /// time from its send to that use), `stale_ticks` (ticks whose lockstep input had not
+    /// arrived), `wall_s`.
+    pub fn timing(&self, wall: Duration) -> Value {
+        match &self.realtime {
+            None => json!({
+                "clock": "lockstep",
+                "ticks": self.lockstep.ticks,
+                "wall_s": wall.as_secs_f64(),
+                "blocked_s": self.lockstep.wait.as_secs_f64(),
+                "busy_s": wall.saturating_sub(self.lockstep.wait).as_secs_f64(),
+                "step_s": self.lockstep.step.as_secs_f64(),
+            }),
+            Some(st) => {
+                let t = st.loop_stats.summary();
+                json!({
+                    "clock": "realtime",
+                    "speed": st.speed,
+                    "wall_s": wall.as_secs_f64(),
+                    "period_s": t.period_s,
+                    "ticks": t.ticks,
+                    "jitter_p50_s": t.jitter_p50_s,
+                    "jitter_p99_s": t.jitter_p99_s,
+                    "jitter_max_s": t.jitter_max_s,
+                    "lateness_p50_s": t.lateness_p50_s,
+                    "lateness_p99_s": t.lateness_p99_s,
+                    "lateness_max_s": t.lateness_max_s,
+                    "deadline_misses": t.deadline_misses,
+                    "samples_used": t.age_count,
+                    "sample_age_sim_p50_s": t.age_p50_s,
+                    "sample_age_sim_p99_s": t.age_p99_s,
+                    "sample_age_sim_max_s": t.age_max_s,
+                    "send_to_use_p50_s": t.latency_p50_s,
+                    "send_to_use_p99_s": t.latency_p99_s,
+                    "send_to_use_max_s": t.latency_max_s,
+                    "stale_ticks": st.stale,
+                })
+            }
+        }
+    }
+}

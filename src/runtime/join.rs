@@ -1,0 +1,174 @@
+//! The recorder as a consumer: joins the five data streams by tick before they reach the
+//! [`Recorder`], filling the ticks that have no sample of their own — the same rule in
+//! `rcdpr simulate` and in `rcdpr launch`'s recorder:
+//!
+//! - a tick with no estimate of its own (between estimator ticks by the schedule,
+//!   [`Schedule::fills_estimate`], or skipped in realtime) gets the latest estimate before
+//!   it, re-stamped; ticks before the first estimate get the estimator's prior;
+//! - a truth or measurement tick that never arrived (realtime overflow) gets the previous
+//!   one re-stamped;
+//! - rows are flushed only up to the newest command and plan stamp received, so every
+//!   command and plan stamped ≤ a row is known when it is written.
+//!
+//! Fills of estimator ticks, truth and measurement ticks are counted (the recorder's
+//! `timing` figures: 0 in lockstep, where nothing is lost).
+
+use anyhow::{Result, anyhow};
+use rcdpr_bridge::{Estimate, Measurement, Message, Truth};
+use serde_json::{Value, json};
+
+use super::schedule::Schedule;
+use super::stage::{EstimatorStage, Initial, Sample};
+use crate::record::Recorder;
+use crate::scenario::Scenario;
+
+/// Joins and fills the streams by tick (module docs).
+pub struct Joiner {
+    sched: Schedule,
+    rec: Recorder,
+    last_truth: Option<Truth>,
+    last_meas: Option<Measurement>,
+    last_est: Estimate,
+    est_upto: Option<u64>,
+    cmd_upto: Option<u64>,
+    plan_upto: Option<u64>,
+    samples: u64,
+    filled_truth: u64,
+    filled_meas: u64,
+    filled_est: u64,
+}
+
+/// What the join hands back at the end: the recorder, ready to `finish`, and its figures.
+pub struct Recording {
+    /// Every sample fed; call [`Recorder::finish`] with the merged timing.
+    pub recorder: Recorder,
+    /// The join's figures (samples, ticks filled in), for `timing.recorder`.
+    pub timing: Value,
+}
+
+impl Joiner {
+    /// Feeding `rec`.
+    pub fn new(s: &Scenario, sched: Schedule, rec: Recorder) -> Result<Self> {
+        let prior = EstimatorStage::new(s, sched, &Initial::of(s)?)?.prior();
+        Ok(Self {
+            sched,
+            rec,
+            last_truth: None,
+            last_meas: None,
+            last_est: prior,
+            est_upto: None,
+            cmd_upto: None,
+            plan_upto: None,
+            samples: 0,
+            filled_truth: 0,
+            filled_meas: 0,
+            filled_est: 0,
+        })
+    }
+
+    /// One received sample, of any stream, in any order across streams (in order within
+    /// one).
+    pub fn consume(&mut self, sample: Sample) -> Result<()> {
+        self.samples += 1;
+        match sample {
+            Sample::Truth(tr) => {
+                for f in self.gap(self.last_truth, &tr) {
+                    self.rec.truth(&f)?;
+                    self.filled_truth += 1;
+                }
+                self.rec.truth(&tr)?;
+                self.last_truth = Some(tr);
+            }
+            Sample::Measurement(m) => {
+                for f in self.gap(self.last_meas, &m) {
+                    self.rec.measurement(&f)?;
+                    self.filled_meas += 1;
+                }
+                self.rec.measurement(&m)?;
+                self.last_meas = Some(m);
+            }
+            Sample::Estimate(e) => {
+                let k = self.sched.tick_of(e.header.t_sim_ns);
+                if self.est_upto.is_some_and(|u| k <= u) {
+                    return Ok(()); // already filled past it (cannot happen with one estimator)
+                }
+                self.fill_estimates(k)?;
+                self.rec.estimate(&e)?;
+                self.last_est = e;
+                self.est_upto = Some(k);
+            }
+            Sample::Command(c) => {
+                self.cmd_upto = Some(self.sched.tick_of(c.header.t_sim_ns));
+                self.rec.command(&c)?;
+            }
+            Sample::Plan(p) => {
+                self.plan_upto = Some(self.sched.tick_of(p.header.t_sim_ns));
+                self.rec.plan(&p)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// `prev` re-stamped at each tick strictly between it and `next` (none before the first
+    /// sample of a stream): the fill of lost realtime samples.
+    fn gap<T: Message>(&self, prev: Option<T>, next: &T) -> impl Iterator<Item = T> + use<T> {
+        let sched = self.sched;
+        let ticks = match prev {
+            Some(p) => sched.tick_of(p.header().t_sim_ns) + 1..sched.tick_of(next.header().t_sim_ns),
+            None => 0..0,
+        };
+        ticks.map(move |j| {
+            let mut f = prev.expect("a gap has a previous sample");
+            f.header_mut().t_sim_ns = sched.t_ns(j);
+            f
+        })
+    }
+
+    /// Fills ticks up to `upto` (exclusive) with the last estimate.
+    fn fill_estimates(&mut self, upto: u64) -> Result<()> {
+        let from = self.est_upto.map_or(0, |t| t + 1);
+        for j in from..upto {
+            let mut f = self.last_est;
+            f.header.t_sim_ns = self.sched.t_ns(j);
+            self.rec.estimate(&f)?;
+            // Between estimator ticks a fill is the schedule; count only the estimator
+            // ticks that had no estimate of their own.
+            if !self.sched.fills_estimate(j) {
+                self.filled_est += 1;
+            }
+        }
+        if upto > from {
+            self.est_upto = Some(upto - 1);
+        }
+        Ok(())
+    }
+
+    /// Writes every complete row whose commands and plans are known.
+    pub fn flush(&mut self) -> Result<()> {
+        if let (Some(c), Some(p)) = (self.cmd_upto, self.plan_upto) {
+            self.rec.flush(c.min(p))?;
+        }
+        Ok(())
+    }
+
+    /// Completes every stream up to the final tick and hands the recorder back; an error
+    /// if the plant's streams stop short of it.
+    pub fn end(mut self) -> Result<Recording> {
+        let n = self.sched.last_tick();
+        let last = self.last_truth.map(|t| self.sched.tick_of(t.header.t_sim_ns));
+        let last_meas = self.last_meas.map(|m| self.sched.tick_of(m.header.t_sim_ns));
+        if last != Some(n) || last_meas != Some(n) {
+            return Err(anyhow!(
+                "the recording is incomplete: plant samples up to tick {last:?} of {n} (the plant stopped early?)"
+            ));
+        }
+        self.fill_estimates(n + 1)?;
+        let timing = json!({
+            "samples": self.samples,
+            "filled_truth_ticks": self.filled_truth,
+            "filled_measurement_ticks": self.filled_meas,
+            "filled_estimate_ticks": self.filled_est,
+        });
+        Ok(Recording { recorder: self.rec, timing })
+    }
+}

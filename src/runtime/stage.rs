@@ -1,0 +1,364 @@
+//! The stages of the closed loop behind one interface, [`Stage`]: a step at a tick with the
+//! input sample the schedule allows, emitting wire samples. `rcdpr simulate` and every role
+//! of `rcdpr launch` run exactly these; only the ports differ. Conversions between wire
+//! samples and the math crates' types happen here, at the edge.
+//!
+//! - [`PlantStage`], generic over the [`PlantModel`] it hosts ([`NativePlant`]: the
+//!   `rcdpr-plant` simulation; an FMU-hosted plant is one more model);
+//! - [`EstimatorStage`]: the IMM of `rcdpr-estimator`;
+//! - [`ControllerStage`]: the feedforward and LQR banks of `rcdpr-controller`.
+//!
+//! A new role (a replay source, a second estimator) is one more implementation.
+
+use anyhow::{Context, Result, anyhow};
+use rcdpr_bridge::services::{COMMAND, ESTIMATE, MEASUREMENT};
+use rcdpr_bridge::{Command, Estimate, Header, Measurement, Message, Plan, Role, Topic, TopicKind, Truth};
+use rcdpr_controller::{Controller, Path};
+use rcdpr_estimator::RobotImm;
+use rcdpr_plant::{Joints, N_MODES, Plant, PlantState};
+
+use super::schedule::Schedule;
+use crate::scenario::Scenario;
+
+/// A sample a stage emits (one of the five data topics).
+#[derive(Debug, Clone, Copy)]
+#[allow(clippy::large_enum_variant)] // moved once per emission, never stored in bulk
+pub enum Sample {
+    /// `plant/measurement`.
+    Measurement(Measurement),
+    /// `plant/truth`.
+    Truth(Truth),
+    /// `estimator/estimate`.
+    Estimate(Estimate),
+    /// `controller/command`.
+    Command(Command),
+    /// `controller/plan`.
+    Plan(Plan),
+}
+
+impl Sample {
+    /// Its topic.
+    pub fn topic(&self) -> TopicKind {
+        match self {
+            Sample::Measurement(_) => TopicKind::Measurement,
+            Sample::Truth(_) => TopicKind::Truth,
+            Sample::Estimate(_) => TopicKind::Estimate,
+            Sample::Command(_) => TopicKind::Command,
+            Sample::Plan(_) => TopicKind::Plan,
+        }
+    }
+    /// Its header.
+    pub fn header(&self) -> &Header {
+        match self {
+            Sample::Measurement(s) => s.header(),
+            Sample::Truth(s) => s.header(),
+            Sample::Estimate(s) => s.header(),
+            Sample::Command(s) => s.header(),
+            Sample::Plan(s) => s.header(),
+        }
+    }
+}
+
+/// What a stage does at a tick whose input has not arrived (realtime; in lockstep the input
+/// is always there).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnStale {
+    /// Step without a new input (the plant holds its command).
+    Hold,
+    /// Do not step this tick (the estimator: nothing new to incorporate).
+    Skip,
+    /// Step with the last input again, if there ever was one (the controller).
+    Reuse,
+}
+
+/// One stage of the loop: steps at its ticks (the [`Schedule`] says which) on the newest
+/// input sample stamped ≤ the tick it needs, and emits samples.
+pub trait Stage {
+    /// Its input sample type.
+    type Input: Message;
+    /// The role it plays.
+    const ROLE: Role;
+    /// The topic it reads.
+    const INPUT: Topic<Self::Input>;
+    /// What it does at a tick without a new input.
+    const ON_STALE: OnStale;
+    /// Steps at tick `k`. `input`: the input to use (a new one, or with [`OnStale::Reuse`]
+    /// the last one again); `None` only with [`OnStale::Hold`]. Every sample produced goes
+    /// to `emit`, in publication order.
+    fn step(&mut self, k: u64, input: Option<&Self::Input>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()>;
+}
+
+fn header(s: &Schedule, role: Role, seq: u64, k: u64) -> Header {
+    Header {
+        seq,
+        t_sim_ns: s.t_ns(k),
+        t_wall_send_ns: 0,
+        protocol: rcdpr_bridge::PROTOCOL_VERSION,
+        source: role.code(),
+    }
+}
+
+/// Where every stage starts: the plant at rest at the path start in mode 1's optimal
+/// configuration (`rcdpr_controller::initial_configuration`). Every process computes it from
+/// the resolved scenario alone; `rcdpr validate --initial` prints it.
+#[derive(Clone, Copy, Debug)]
+pub struct Initial {
+    /// Rest pose `[x, y, φ]` (m, m, rad).
+    pub pose: [f64; 3],
+    /// Joints, commanded = realized: `[l_s A..D, l_c A..D]` (m).
+    pub joints: Joints,
+}
+
+impl Initial {
+    /// Compute it.
+    pub fn of(s: &Scenario) -> Result<Initial> {
+        let robot = s.robot();
+        let start = s.file.path.points[0];
+        let (pose, joints) = rcdpr_controller::initial_configuration(&robot, &s.file.controller.feedforward, start)
+            .map_err(|e| anyhow!("no initial configuration at the path start {start:?}: {e}"))?;
+        Ok(Initial { pose, joints })
+    }
+
+    /// As JSON: `pose` `[x, y, φ]`, `velocity` (zero: at rest), `joints` (the wire order
+    /// `[l_s A..D, l_c A..D]`), and the same split into `sliders_m` and `cable_lengths_m`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let q = self.joints.to_array();
+        serde_json::json!({
+            "pose": self.pose,
+            "velocity": [0.0, 0.0, 0.0],
+            "joints": q,
+            "sliders_m": &q[..4],
+            "cable_lengths_m": &q[4..],
+        })
+    }
+}
+
+/// What the plant stage needs of the plant it hosts: the samples of an instant and a step
+/// under held joints. The stage stamps the headers and keeps the time.
+pub trait PlantModel {
+    /// The measurement (noise drawn now) and the truth at sim time `t` (s); headers are
+    /// ignored. Fields a model cannot provide are NaN.
+    fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)>;
+    /// Integrates `t → t + dt` holding the commanded joints `q`.
+    fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<()>;
+}
+
+/// The native plant: `rcdpr-plant`'s simulation (§3) with the scenario's noise and failure
+/// ramps.
+pub struct NativePlant(Plant);
+
+impl NativePlant {
+    /// At rest at the initial configuration.
+    pub fn new(s: &Scenario, init: &Initial) -> NativePlant {
+        NativePlant(Plant::new(
+            s.robot(),
+            s.plant_params(),
+            PlantState::at_rest(init.pose, init.joints),
+            s.file.run.seed,
+        ))
+    }
+}
+
+impl PlantModel for NativePlant {
+    fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)> {
+        let m = self.0.measure(t);
+        let tr = self.0.truth(t);
+        let meas = Measurement { header: Header::default(), pose: m.pose, joints: m.joints.to_array() };
+        let truth = Truth {
+            header: Header::default(),
+            state: tr.state.x,
+            joints: tr.state.joints.to_array(),
+            slider_vel: tr.state.slider_vel,
+            tension: tr.tension,
+            stiffness: tr.stiffness,
+            health: tr.health,
+        };
+        Ok((meas, truth))
+    }
+    fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<()> {
+        self.0.integrate(t, dt, &Joints::from_array(q));
+        Ok(())
+    }
+}
+
+/// The plant stage: at tick `k ≥ 1` steps `k−1 → k` holding the newest command, then
+/// publishes `Measurement(k)` and `Truth(k)`.
+pub struct PlantStage<M: PlantModel> {
+    sched: Schedule,
+    model: M,
+    dt: f64,
+    q: [f64; 8],
+    seq: u64,
+}
+
+impl<M: PlantModel> PlantStage<M> {
+    /// Hosting `model`, holding the initial joints until the first command.
+    pub fn new(sched: Schedule, model: M, init: &Initial) -> Self {
+        Self { sched, model, dt: sched.dt_s(), q: init.joints.to_array(), seq: 0 }
+    }
+}
+
+impl<M: PlantModel> Stage for PlantStage<M> {
+    type Input = Command;
+    const ROLE: Role = Role::Plant;
+    const INPUT: Topic<Command> = COMMAND;
+    const ON_STALE: OnStale = OnStale::Hold;
+
+    fn step(&mut self, k: u64, input: Option<&Command>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()> {
+        let t_of = |j: u64| j as f64 * self.dt;
+        if let Some(c) = input {
+            if let Some(v) = c.q.iter().find(|v| !v.is_finite()) {
+                return Err(anyhow!(
+                    "command of tick {} has a non-finite joint value {v}",
+                    self.sched.tick_of(c.header.t_sim_ns)
+                ));
+            }
+            self.q = c.q;
+        }
+        if let Some(prev) = k.checked_sub(1) {
+            self.model.advance(t_of(prev), self.dt, &self.q)?;
+        }
+        let (mut m, mut tr) = self.model.observe(t_of(k))?;
+        let h = header(&self.sched, Role::Plant, self.seq, k);
+        self.seq += 1;
+        m.header = h;
+        tr.header = h;
+        emit(Sample::Measurement(m))?;
+        emit(Sample::Truth(tr))
+    }
+}
+
+/// The estimator stage: the IMM over the measurement of its tick; publishes `Estimate`
+/// stamped with the measurement it incorporated (tick 0: the prior).
+pub struct EstimatorStage {
+    sched: Schedule,
+    imm: RobotImm,
+    dt: f64,
+    seq: u64,
+    last_tick: Option<u64>,
+}
+
+impl EstimatorStage {
+    /// With the prior at the initial configuration.
+    pub fn new(s: &Scenario, sched: Schedule, init: &Initial) -> Result<Self> {
+        let x0 = [init.pose[0], init.pose[1], init.pose[2], 0.0, 0.0, 0.0];
+        let imm = RobotImm::new(s.robot(), &s.file.estimator, x0).context("estimator configuration")?;
+        Ok(Self { sched, imm, dt: 1.0 / s.file.rates.estimator_hz, seq: 0, last_tick: None })
+    }
+
+    /// The estimate of the prior (what the estimator publishes at tick 0).
+    pub fn prior(&self) -> Estimate {
+        self.to_wire(0, 0)
+    }
+
+    fn to_wire(&self, seq: u64, k: u64) -> Estimate {
+        let e = self.imm.estimate();
+        let mut p = [0.0; 36];
+        for i in 0..6 {
+            for j in 0..6 {
+                p[6 * i + j] = e.p[i][j];
+            }
+        }
+        Estimate {
+            header: header(&self.sched, Role::Estimator, seq, k),
+            x: e.x,
+            p,
+            weights: e.weights,
+            mode_x: e.mode_x,
+            most_probable: e.most_probable.number() as u32,
+            _pad: 0,
+        }
+    }
+}
+
+impl Stage for EstimatorStage {
+    type Input = Measurement;
+    const ROLE: Role = Role::Estimator;
+    const INPUT: Topic<Measurement> = MEASUREMENT;
+    const ON_STALE: OnStale = OnStale::Skip;
+
+    fn step(&mut self, k: u64, input: Option<&Measurement>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()> {
+        let m = input.ok_or_else(|| anyhow!("estimator tick {k} stepped without a measurement"))?;
+        // The estimate is valid for the measurement's tick (older than `k` in realtime).
+        let km = self.sched.tick_of(m.header.t_sim_ns);
+        if km > 0 {
+            let joints = Joints::from_array(&m.joints);
+            let dt = match self.last_tick {
+                Some(prev) => (km - prev) as f64 * self.sched.dt_s(),
+                None => self.dt,
+            };
+            self.imm
+                .step(dt, &m.pose, &joints)
+                .with_context(|| format!("estimator at tick {km} (t = {:.3} s)", self.sched.t_s(km)))?;
+        }
+        self.last_tick = Some(km);
+        let e = self.to_wire(self.seq, km);
+        self.seq += 1;
+        emit(Sample::Estimate(e))
+    }
+}
+
+/// The controller stage: at its ticks, from the newest estimate, the command (and at
+/// feedforward ticks first the plan), both stamped with the controller's tick.
+pub struct ControllerStage {
+    sched: Schedule,
+    ctrl: Controller,
+    seq_cmd: u64,
+    seq_plan: u64,
+}
+
+impl ControllerStage {
+    /// Planned from the initial configuration.
+    pub fn new(s: &Scenario, sched: Schedule, init: &Initial) -> Result<Self> {
+        let path = Path::from_polyline(&s.file.path.points, s.file.path.spacing_m).context("path")?;
+        let mut cfg = s.file.controller.clone();
+        cfg.lqr_period_s = 1.0 / s.file.rates.lqr_hz;
+        cfg.ff_period_s = 1.0 / s.file.rates.ff_hz;
+        let ctrl = Controller::new(s.robot(), cfg, path, s.file.path.speed_mps, &init.pose, &init.joints)
+            .context("controller")?;
+        Ok(Self { sched, ctrl, seq_cmd: 0, seq_plan: 0 })
+    }
+}
+
+impl Stage for ControllerStage {
+    type Input = Estimate;
+    const ROLE: Role = Role::Controller;
+    const INPUT: Topic<Estimate> = ESTIMATE;
+    const ON_STALE: OnStale = OnStale::Reuse;
+
+    fn step(&mut self, k: u64, input: Option<&Estimate>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()> {
+        let e = input.ok_or_else(|| anyhow!("controller tick {k} stepped without an estimate"))?;
+        let t = self.sched.t_s(k);
+        if let Some(v) = e.x.iter().chain(e.weights.iter()).find(|v| !v.is_finite()) {
+            return Err(anyhow!(
+                "estimate of tick {} has a non-finite value {v}",
+                self.sched.tick_of(e.header.t_sim_ns)
+            ));
+        }
+        if self.sched.plans(k) {
+            self.ctrl.plan(t, &e.x);
+            let mut p = Plan { header: header(&self.sched, Role::Controller, self.seq_plan, k), ..Plan::default() };
+            self.seq_plan += 1;
+            for (i, tg) in self.ctrl.targets().iter().enumerate().take(N_MODES) {
+                p.x0[i] = tg.x0;
+                p.q0[i] = tg.q0.to_array();
+                p.kappa[i] = tg.kappa;
+                p.lambda[i] = tg.lambda;
+                p.valid[i] = tg.valid as u32;
+            }
+            emit(Sample::Plan(p))?;
+        }
+        let q = self.ctrl.command(t, &e.x, &e.weights);
+        let g = self.ctrl.guidance();
+        let cmd = Command {
+            header: header(&self.sched, Role::Controller, self.seq_cmd, k),
+            q: q.to_array(),
+            v_des: g.map_or([0.0; 2], |g| g.v),
+            carrot: g.map_or([f64::NAN; 2], |g| g.to),
+            path_done: self.ctrl.is_completed() as u32,
+            _pad: 0,
+        };
+        self.seq_cmd += 1;
+        emit(Sample::Command(cmd))
+    }
+}

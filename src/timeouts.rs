@@ -1,0 +1,103 @@
+//! Every timeout and grace period of a launched run, in one validated place. The command
+//! line sets the ones a user may need to change (`--peer-timeout-s`, `--startup-timeout-s`,
+//! `--external-timeout-s`, `--max-silence-s`); [`seconds`] turns a flag's value into a
+//! `Duration` or an error naming the flag (NaN, infinity, negative and absurd values are
+//! refused before anything runs).
+
+use core::time::Duration;
+
+/// The longest accepted timeout: a day.
+pub const MAX_SECONDS: f64 = 86_400.0;
+
+/// A timeout flag's value that is not a duration.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{flag} = {value}: expected a number of seconds from 0 to {MAX_SECONDS} (one day)")]
+pub struct TimeoutError {
+    /// The flag or key.
+    pub flag: String,
+    /// The value given.
+    pub value: String,
+}
+
+/// `value` seconds as a `Duration`, or an error naming `flag`.
+pub fn seconds(flag: &str, value: f64) -> Result<Duration, TimeoutError> {
+    if value.is_finite() && (0.0..=MAX_SECONDS).contains(&value) {
+        Ok(Duration::from_secs_f64(value))
+    } else {
+        Err(TimeoutError { flag: flag.to_string(), value: value.to_string() })
+    }
+}
+
+/// A clap value parser for a timeout in seconds: a number, validated by [`seconds`].
+pub fn parse_seconds(v: &str) -> Result<f64, String> {
+    let x: f64 = v.trim().parse().map_err(|_| format!("{v:?} is not a number of seconds"))?;
+    seconds("the value", x).map(|_| x).map_err(|_| {
+        format!("{v} is not a number of seconds from 0 to {MAX_SECONDS} (one day; NaN and infinity are refused)")
+    })
+}
+
+/// The timeouts and grace periods of a run (wall time).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Timeouts {
+    /// Longest wait of a lockstep stage for a peer's sample, and of a role for the
+    /// launcher's `Running` (`--peer-timeout-s`, default 20 s).
+    pub peer: Duration,
+    /// How long the launcher's own children may take to get ready (`--startup-timeout-s`,
+    /// default 60 s).
+    pub startup: Duration,
+    /// How long the launcher waits for an `--external` role to announce itself
+    /// (`--external-timeout-s`, default 120 s).
+    pub external: Duration,
+    /// A running role whose status has been silent this long counts as hung
+    /// (`--max-silence-s`, default 30 s).
+    pub max_silence: Duration,
+    /// Status heartbeat period: every process re-publishes its status at least this often
+    /// (100 ms).
+    pub heartbeat: Duration,
+    /// How long a role stays after its `Done`, waiting for the launcher's (30 s).
+    pub linger: Duration,
+    /// After a role reports `Failed`, how long the launcher waits for it to exit so it can
+    /// say how (2 s).
+    pub failed_exit: Duration,
+    /// After SIGTERM to the children, how long until SIGKILL (3 s).
+    pub terminate_grace: Duration,
+    /// After a run completes, how long the children have to exit before they are killed
+    /// (10 s).
+    pub exit_grace: Duration,
+    /// Realtime runs start this long after the launcher's `Running` (200 ms), so every
+    /// process has seen it before tick 0 is due.
+    pub start_lead: Duration,
+}
+
+impl Default for Timeouts {
+    fn default() -> Self {
+        Timeouts {
+            peer: Duration::from_secs(20),
+            startup: Duration::from_secs(60),
+            external: Duration::from_secs(120),
+            max_silence: Duration::from_secs(30),
+            heartbeat: Duration::from_millis(100),
+            linger: Duration::from_secs(30),
+            failed_exit: Duration::from_secs(2),
+            terminate_grace: Duration::from_secs(3),
+            exit_grace: Duration::from_secs(10),
+            start_lead: Duration::from_millis(200),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nan_infinity_and_negative_timeouts_are_refused_by_name() {
+        assert_eq!(seconds("--peer-timeout-s", 1.5), Ok(Duration::from_millis(1500)));
+        for bad in [f64::NAN, f64::INFINITY, -1.0, 1e9] {
+            let e = seconds("--peer-timeout-s", bad).unwrap_err().to_string();
+            assert!(e.starts_with("--peer-timeout-s = "), "{e}");
+        }
+        assert!(parse_seconds("inf").is_err() && parse_seconds("NaN").is_err() && parse_seconds("x").is_err());
+        assert_eq!(parse_seconds("2"), Ok(2.0));
+    }
+}
