@@ -369,7 +369,56 @@ fn a_missing_external_role_times_out_with_a_clear_message() {
     assert!(!o.status.success(), "{}", o.describe());
     assert!(o.stderr.contains("timed out after"), "{}", o.describe());
     assert!(o.stderr.contains("waiting for the external plant"), "{}", o.describe());
-    assert!(o.stderr.contains(&format!("plant {SHORT} --run-id {id}")), "says how to start it: {}", o.describe());
+    let resolved = dir.join("scenario.toml");
+    assert!(
+        o.stderr.contains(&format!("plant {} --run-id {id}", resolved.display())),
+        "says how to start it, on the resolved scenario: {}",
+        o.describe()
+    );
+}
+
+#[test]
+fn an_external_role_runs_the_overrides_given_only_to_the_launcher() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    let (reference, _) = simulated_with(&["run.seed=2", "failure[0].at_s=8"]);
+    let dir = scratch("external-overrides");
+    let id = run_id("external-overrides");
+    let sets = ["--set", "run.seed=2", "--set", "failure[0].at_s=8", "--external", "estimator"];
+    let launcher = start(&launch_args(&dir, &id, &sets), &[]);
+    // The external estimator is started as the launcher says: on the resolved scenario it
+    // wrote, with no --set of its own.
+    let resolved = dir.join("scenario.toml");
+    let t = Instant::now();
+    while !resolved.exists() && t.elapsed() < WATCHDOG {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let estimator = start(&["estimator", resolved.to_str().expect("utf-8"), "--run-id", &id], &[]);
+    ok(launcher.finish());
+    ok(estimator.finish());
+    assert_same_csv(&reference, &read(&dir, "timeseries.csv"), "external estimator on the launcher's overrides");
+    let initial: serde_json::Value = serde_json::from_slice(&read(&dir, "initial.json")).expect("initial.json");
+    assert_eq!(initial["joints"].as_array().map(Vec::len), Some(8), "{initial}");
+}
+
+#[test]
+fn lockstep_launch_is_byte_identical_to_simulate_at_non_default_rates() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    let rates = ["rates.estimator_hz=500", "rates.lqr_hz=100", "rates.ff_hz=5"];
+    let (reference, sim) = simulated_with(&rates);
+    let dir = scratch("rates");
+    let mut args = launch_args(&dir, "", &[]);
+    let id = run_id("rates");
+    args[5] = &id;
+    for r in &rates {
+        args.extend_from_slice(&["--set", r]);
+    }
+    ok(run(&args, &[]));
+    assert_same_csv(&reference, &read(&dir, "timeseries.csv"), "launch vs simulate, estimator 500 Hz, LQR 100 Hz, FF 5 Hz");
+    let m = metrics(&dir);
+    assert_eq!(m["failures"], sim["failures"]);
+    // Half the estimator ticks, twice the commands: the timing says so.
+    let ticks = |role: &str| m["timing"][role]["ticks"].as_u64().unwrap_or(0);
+    assert_eq!(ticks("estimator"), ticks("plant") / 2 + 1, "{}", m["timing"]);
 }
 
 /// The processes whose command line mentions `needle`.
