@@ -9,6 +9,7 @@
 
 use std::collections::HashMap;
 use std::io::Read;
+use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Mutex, OnceLock, RwLock};
@@ -57,7 +58,6 @@ struct Running {
 fn start(args: &[&str], env: &[(&str, &str)]) -> Running {
     let mut cmd = Command::new(BIN);
     cmd.args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
-    cmd.env_remove("RCDPR_FAULT").env_remove("RCDPR_PROTOCOL");
     for (k, v) in env {
         cmd.env(k, v);
     }
@@ -296,52 +296,16 @@ fn realtime_at_speed_5_completes_tracks_and_reports_loop_statistics() {
 }
 
 #[test]
-fn a_failing_role_stops_the_launch_and_is_named_with_how_it_failed() {
+fn a_recorder_that_cannot_write_says_why() {
     let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
-    // An error exit in the middle of the run.
-    let dir = scratch("fault-exit");
-    let o = run(&launch_args(&dir, &run_id("fault-exit"), &[]), &[("RCDPR_FAULT", "estimator:500")]);
-    assert!(!o.status.success(), "{}", o.describe());
-    assert!(o.stderr.contains("the estimator (pid"), "names the role: {}", o.describe());
-    assert!(o.stderr.contains("exited with exit code 1"), "says how: {}", o.describe());
-    assert!(o.stderr.contains("injected fault"), "the role's own message is shown: {}", o.describe());
-    // A crash (SIGABRT) of the controller.
-    let dir = scratch("fault-abort");
-    let o = run(&launch_args(&dir, &run_id("fault-abort"), &[]), &[("RCDPR_FAULT", "controller:200:abort")]);
-    assert!(!o.status.success(), "{}", o.describe());
-    assert!(o.stderr.contains("the controller (pid"), "names the role: {}", o.describe());
-    assert!(o.stderr.contains("killed by signal 6 (SIGABRT)"), "says how: {}", o.describe());
-    // A failure at start-up, before the run begins.
-    let dir = scratch("fault-start");
-    let o = run(&launch_args(&dir, &run_id("fault-start"), &[]), &[("RCDPR_FAULT", "plant:start")]);
-    assert!(!o.status.success(), "{}", o.describe());
-    assert!(o.stderr.contains("the plant (pid"), "names the role: {}", o.describe());
-    assert!(o.stderr.contains("exited with exit code 1"), "says how: {}", o.describe());
-    // The recorder cannot write its outputs: the launcher says what went wrong, not only
-    // that the recorder reported failure.
+    // Misbehaving stage roles are in tests/faults.rs. Here: the recorder cannot write its
+    // outputs, and the launcher says what went wrong, not only that the recorder failed.
     let dir = scratch("fault-recorder");
     std::fs::create_dir_all(dir.join("timeseries.csv")).unwrap();
     let o = run(&launch_args(&dir, &run_id("fault-recorder"), &[]), &[]);
     assert!(!o.status.success(), "{}", o.describe());
     assert!(o.stderr.contains("the recorder failed"), "names the recorder: {}", o.describe());
     assert!(o.stderr.contains("timeseries.csv: Is a directory"), "says why: {}", o.describe());
-}
-
-#[test]
-fn a_protocol_version_mismatch_is_refused_naming_both_versions() {
-    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
-    let dir = scratch("protocol");
-    let o = run(&launch_args(&dir, &run_id("protocol"), &[]), &[("RCDPR_PROTOCOL", "estimator:99")]);
-    assert!(!o.status.success(), "{}", o.describe());
-    assert_eq!(o.status.code(), Some(3), "exit code 3 = protocol mismatch: {}", o.describe());
-    assert!(o.stderr.contains("protocol version mismatch"), "{}", o.describe());
-    assert!(
-        o.stderr.contains("the estimator (pid") && o.stderr.contains("speaks protocol version 99"),
-        "names the peer and its version: {}",
-        o.describe()
-    );
-    assert!(o.stderr.contains("this process speaks version 1"), "names our version: {}", o.describe());
-    assert!(!dir.join("metrics.json").exists(), "nothing ran");
 }
 
 #[test]
@@ -413,7 +377,11 @@ fn lockstep_launch_is_byte_identical_to_simulate_at_non_default_rates() {
         args.extend_from_slice(&["--set", r]);
     }
     ok(run(&args, &[]));
-    assert_same_csv(&reference, &read(&dir, "timeseries.csv"), "launch vs simulate, estimator 500 Hz, LQR 100 Hz, FF 5 Hz");
+    assert_same_csv(
+        &reference,
+        &read(&dir, "timeseries.csv"),
+        "launch vs simulate, estimator 500 Hz, LQR 100 Hz, FF 5 Hz",
+    );
     let m = metrics(&dir);
     assert_eq!(m["failures"], sim["failures"]);
     // Half the estimator ticks, twice the commands: the timing says so.
@@ -457,4 +425,36 @@ fn sigterm_to_the_launcher_stops_and_reaps_every_role() {
     assert!(o.stderr.contains("terminated by SIGINT/SIGTERM"), "{}", o.describe());
     let left = processes_with(&id);
     assert!(left.is_empty(), "every role is gone and reaped, left: {left:?}");
+}
+
+#[test]
+fn a_killed_launcher_takes_its_roles_with_it_and_the_next_launch_needs_no_clean_up() {
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("kill9");
+    let id = run_id("kill9");
+    let running = start(&launch_args(&dir, &id, &["--set", "run.duration_s=600"]), &[]);
+    let t = Instant::now();
+    while processes_with(&id).len() < 4 && t.elapsed() < WATCHDOG {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(processes_with(&id).len(), 4, "the launcher and its three roles run");
+    let pid = rustix::process::Pid::from_raw(running.child.id() as i32).expect("pid");
+    rustix::process::kill_process(pid, rustix::process::Signal::KILL).expect("send SIGKILL");
+    let o = running.finish();
+    assert_eq!(o.status.signal(), Some(9), "{}", o.describe());
+    std::thread::sleep(Duration::from_secs(1));
+    let left: Vec<u32> = processes_with(&id).into_iter().filter(|&p| !is_zombie(p)).collect();
+    assert!(left.is_empty(), "1 s after kill -9 of the launcher no role of its run is alive: {left:?}");
+    // The next launch starts as if nothing had happened.
+    let (reference, _) = simulated(1);
+    let again = scratch("kill9-again");
+    ok(run(&launch_args(&again, &run_id("kill9-again"), &[]), &[]));
+    assert_same_csv(&reference, &read(&again, "timeseries.csv"), "the launch after a killed one");
+}
+
+/// A process that has exited and waits to be reaped (by init, once its parent is gone).
+fn is_zombie(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map_or(true, |s| s.rsplit_once(')').is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')))
 }
