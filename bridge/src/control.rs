@@ -22,11 +22,13 @@ pub fn check_hello(hello: &Hello) -> Result<(), BridgeError> {
         return Err(BridgeError::BadHello { pid: hello.pid, magic: hello.magic, expected: HELLO_MAGIC });
     }
     if hello.header.protocol != PROTOCOL_VERSION {
-        let role = match Role::from_code(hello.role) {
-            Some(r) => format!("{r} (pid {})", hello.pid),
-            None => format!("process with role code {} (pid {})", hello.role, hello.pid),
-        };
-        return Err(BridgeError::ProtocolMismatch { ours: PROTOCOL_VERSION, theirs: hello.header.protocol, role });
+        return Err(BridgeError::ProtocolMismatch {
+            ours: PROTOCOL_VERSION,
+            theirs: hello.header.protocol,
+            role: Role::from_code(hello.role),
+            role_code: hello.role,
+            pid: hello.pid,
+        });
     }
     Ok(())
 }
@@ -100,13 +102,18 @@ impl Handshake {
         let start = Instant::now();
         loop {
             self.poll()?;
-            let missing: Vec<&str> = roles.iter().filter(|r| self.seen(**r).is_none()).map(|r| r.name()).collect();
+            let missing: Vec<Role> = roles.iter().copied().filter(|r| self.seen(*r).is_none()).collect();
             if missing.is_empty() {
                 return Ok(());
             }
             let waited = start.elapsed();
             if waited >= timeout {
-                return Err(BridgeError::Timeout { what: format!("the hello of: {}", missing.join(", ")), waited });
+                let names: Vec<&str> = missing.iter().map(|r| r.name()).collect();
+                return Err(BridgeError::Timeout {
+                    what: format!("the hello of: {}", names.join(", ")),
+                    waited,
+                    peer: missing.first().copied(),
+                });
             }
             if waiter.wait(&[&self.subscriber], timeout - waited)? == WakeReason::Terminated {
                 return Err(BridgeError::Terminated);
@@ -222,13 +229,13 @@ impl PeerMonitor {
             if let Some((s, at)) = last {
                 match s.run_state() {
                     Some(RunState::Failed) => {
-                        return Err(BridgeError::PeerFailed { role: role.to_string(), code: s.error });
+                        return Err(BridgeError::PeerFailed { role: *role, code: s.error });
                     }
                     Some(RunState::Done) => {}
                     _ => {
                         let silent = Duration::from_nanos(now.saturating_sub(*at));
                         if silent > max_silence {
-                            return Err(BridgeError::PeerSilent { role: role.to_string(), silent_for: silent });
+                            return Err(BridgeError::PeerSilent { role: *role, silent_for: silent });
                         }
                     }
                 }
@@ -247,15 +254,17 @@ impl PeerMonitor {
             }
             let waited = start.elapsed();
             if waited >= timeout {
-                let missing: Vec<String> = self
+                let missing: Vec<Role> = self
                     .peers
                     .iter()
                     .filter(|p| !p.2.is_some_and(|(s, _)| s.run_state() == Some(state)))
-                    .map(|p| p.0.to_string())
+                    .map(|p| p.0)
                     .collect();
+                let names: Vec<&str> = missing.iter().map(|r| r.name()).collect();
                 return Err(BridgeError::Timeout {
-                    what: format!("status {state:?} from: {}", missing.join(", ")),
+                    what: format!("status {state:?} from: {}", names.join(", ")),
                     waited,
+                    peer: missing.first().copied(),
                 });
             }
             let sources: Vec<&dyn WakeSource> = self.peers.iter().map(|p| &p.1 as &dyn WakeSource).collect();

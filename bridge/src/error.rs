@@ -1,6 +1,15 @@
 //! The one error type of the bridge.
+//!
+//! A variant that names a peer carries its [`Role`] (never only a message naming it), and a
+//! failed iceoryx2 (or system) call carries the underlying error as its
+//! [`std::error::Error::source`], so `anyhow`'s `{:#}` prints the chain.
 
 use core::time::Duration;
+
+use crate::samples::Role;
+
+/// The underlying error of a failed operation.
+pub type Source = Box<dyn std::error::Error + Send + Sync + 'static>;
 
 /// Everything that can go wrong in the bridge.
 #[derive(Debug, thiserror::Error)]
@@ -10,15 +19,20 @@ pub enum BridgeError {
     InvalidRunId(String),
     /// A peer speaks another protocol version.
     #[error(
-        "protocol version mismatch: the {role} speaks protocol version {theirs}, this process speaks version {ours}; rebuild both from the same rcdpr version"
+        "protocol version mismatch: the {} (pid {pid}) speaks protocol version {theirs}, this process speaks version {ours}; rebuild both from the same rcdpr version",
+        peer_name(*role, *role_code)
     )]
     ProtocolMismatch {
         /// Our [`crate::PROTOCOL_VERSION`].
         ours: u32,
         /// The peer's version.
         theirs: u32,
-        /// The peer, e.g. `plant (pid 4242)`.
-        role: String,
+        /// The peer's role (`None` for a role code this version does not know).
+        role: Option<Role>,
+        /// The peer's role code as sent (`Hello::role`).
+        role_code: u32,
+        /// The peer's process id.
+        pid: u32,
     },
     /// A sample on the hello service that is not a hello (wrong magic).
     #[error("malformed hello from pid {pid}: magic {magic:#018x}, expected {expected:#018x}")]
@@ -30,15 +44,16 @@ pub enum BridgeError {
         /// [`crate::samples::HELLO_MAGIC`].
         expected: u64,
     },
-    /// An iceoryx2 operation failed.
-    #[error("iceoryx2: {op} on {service:?} failed: {detail}")]
+    /// An iceoryx2 operation (or a system call of the transport) failed.
+    #[error("iceoryx2: {op} on {service:?} failed")]
     Ipc {
         /// What we tried (e.g. `open publish-subscribe service`).
         op: &'static str,
-        /// The service or node name.
+        /// The service or node name (or the component, e.g. `waiter`).
         service: String,
-        /// The iceoryx2 error.
-        detail: String,
+        /// The iceoryx2 (or system) error.
+        #[source]
+        source: Source,
     },
     /// Waited too long for something (a sample, a peer's hello or status).
     #[error("timed out after {waited:?} waiting for {what}")]
@@ -47,12 +62,15 @@ pub enum BridgeError {
         what: String,
         /// How long.
         waited: Duration,
+        /// The role waited on, when it is known: the publisher of the sample waited for,
+        /// the (first) role whose hello or status is missing.
+        peer: Option<Role>,
     },
     /// A peer reported `Failed`.
     #[error("the {role} reported failure (error code {code})")]
     PeerFailed {
         /// The peer.
-        role: String,
+        role: Role,
         /// Its `Status::error`.
         code: u32,
     },
@@ -60,7 +78,7 @@ pub enum BridgeError {
     #[error("the {role} has been silent for {silent_for:?} (no status heartbeat)")]
     PeerSilent {
         /// The peer.
-        role: String,
+        role: Role,
         /// Time since its last status.
         silent_for: Duration,
     },
@@ -79,19 +97,46 @@ pub enum BridgeError {
         /// The stamp waited for.
         wanted_ns: u64,
     },
-    /// SIGINT or SIGTERM was received.
+    /// SIGINT or SIGTERM was received, or [`crate::termination::request_termination`]
+    /// called.
     #[error("termination requested (SIGINT/SIGTERM)")]
     Terminated,
     /// A bad clock or statistics parameter.
     #[error("invalid clock parameter: {0}")]
     InvalidClock(String),
     /// Writing the MCAP recording failed.
-    #[error("recording: {0}")]
-    Record(String),
+    #[error("recording: {what}")]
+    Record {
+        /// What failed (e.g. `create /tmp/out/run.mcap`, `write message`).
+        what: String,
+        /// The I/O or MCAP error.
+        #[source]
+        source: Source,
+    },
+}
+
+/// `plant`, or `process with role code 9` for an unknown code.
+fn peer_name(role: Option<Role>, code: u32) -> String {
+    match role {
+        Some(r) => r.to_string(),
+        None => format!("process with role code {code}"),
+    }
 }
 
 impl BridgeError {
-    pub(crate) fn ipc(op: &'static str, service: &str, detail: impl core::fmt::Debug) -> Self {
-        BridgeError::Ipc { op, service: service.to_string(), detail: format!("{detail:?}") }
+    pub(crate) fn ipc(op: &'static str, service: &str, source: impl std::error::Error + Send + Sync + 'static) -> Self {
+        BridgeError::Ipc { op, service: service.to_string(), source: Box::new(source) }
+    }
+
+    /// The peer this error is about, if any: the role of [`BridgeError::PeerFailed`],
+    /// [`BridgeError::PeerSilent`], [`BridgeError::ProtocolMismatch`] (a known role), and
+    /// the `peer` of [`BridgeError::Timeout`].
+    pub fn peer(&self) -> Option<Role> {
+        match self {
+            BridgeError::PeerFailed { role, .. } | BridgeError::PeerSilent { role, .. } => Some(*role),
+            BridgeError::ProtocolMismatch { role, .. } => *role,
+            BridgeError::Timeout { peer, .. } => *peer,
+            _ => None,
+        }
     }
 }

@@ -48,14 +48,16 @@ impl<W: Write + Seek> core::fmt::Debug for McapWriter<W> {
     }
 }
 
-fn rec_err(e: impl core::fmt::Display) -> BridgeError {
-    BridgeError::Record(e.to_string())
+/// A [`BridgeError::Record`] saying what failed, with the underlying error as its source.
+fn rec_err<E: std::error::Error + Send + Sync + 'static>(what: &str) -> impl FnOnce(E) -> BridgeError + '_ {
+    move |e| BridgeError::Record { what: what.to_string(), source: Box::new(e) }
 }
 
 impl McapWriter<BufWriter<File>> {
     /// Creates (truncates) the file at `path`.
     pub fn create(path: &Path, options: RecordOptions) -> Result<Self, BridgeError> {
-        let file = File::create(path).map_err(|e| BridgeError::Record(format!("create {}: {e}", path.display())))?;
+        let file = File::create(path)
+            .map_err(|e| BridgeError::Record { what: format!("create {}", path.display()), source: Box::new(e) })?;
         // 1 MiB: a few hundred large write(2) calls for a run instead of tens of thousands.
         McapWriter::new(BufWriter::with_capacity(1 << 20, file), options)
     }
@@ -65,12 +67,18 @@ impl<W: Write + Seek> McapWriter<W> {
     /// Starts a recording on `w`; writes a metadata record `rcdpr` with the run id and the
     /// protocol version.
     pub fn new(w: W, options: RecordOptions) -> Result<Self, BridgeError> {
-        let mut writer = mcap::WriteOptions::new().compression(None).profile("").create(w).map_err(rec_err)?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(None)
+            .profile("")
+            .create(w)
+            .map_err(rec_err("start the MCAP file"))?;
         let metadata = BTreeMap::from([
             ("run_id".to_string(), options.run.to_string()),
             ("protocol".to_string(), PROTOCOL_VERSION.to_string()),
         ]);
-        writer.write_metadata(&mcap::records::Metadata { name: "rcdpr".into(), metadata }).map_err(rec_err)?;
+        writer
+            .write_metadata(&mcap::records::Metadata { name: "rcdpr".into(), metadata })
+            .map_err(rec_err("write the run metadata"))?;
         Ok(McapWriter {
             writer,
             channels: HashMap::new(),
@@ -91,7 +99,7 @@ impl<W: Write + Seek> McapWriter<W> {
                 let id = self
                     .writer
                     .add_schema(&T::ros2_name(), "ros2msg", T::schema_ros2msg().as_bytes())
-                    .map_err(rec_err)?;
+                    .map_err(rec_err("add a schema"))?;
                 self.schemas.insert(T::TYPE_NAME, id);
                 id
             }
@@ -104,7 +112,7 @@ impl<W: Write + Seek> McapWriter<W> {
         let id = self
             .writer
             .add_channel(schema_id, &format!("/{}", topic.short_name()), "cdr", &metadata)
-            .map_err(rec_err)?;
+            .map_err(rec_err("add a channel"))?;
         self.channels.insert(topic, id);
         Ok(id)
     }
@@ -121,7 +129,7 @@ impl<W: Write + Seek> McapWriter<W> {
         sample.encode_cdr(&mut self.buf);
         let header =
             mcap::records::MessageHeader { channel_id, sequence: h.seq as u32, log_time: h.t_sim_ns, publish_time };
-        self.writer.write_to_known_channel(&header, &self.buf).map_err(rec_err)?;
+        self.writer.write_to_known_channel(&header, &self.buf).map_err(rec_err("write a message"))?;
         self.messages += 1;
         Ok(())
     }
@@ -133,9 +141,9 @@ impl<W: Write + Seek> McapWriter<W> {
 
     /// Writes the summary and footer and returns the underlying writer (flushed).
     pub fn finish(mut self) -> Result<W, BridgeError> {
-        self.writer.finish().map_err(rec_err)?;
+        self.writer.finish().map_err(rec_err("write the summary and footer"))?;
         let mut w = self.writer.into_inner();
-        w.flush().map_err(rec_err)?;
+        w.flush().map_err(rec_err("flush"))?;
         Ok(w)
     }
 }

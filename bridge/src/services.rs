@@ -186,6 +186,16 @@ impl TopicKind {
             TopicKind::Status(role) => names::status(run, *role),
         }
     }
+    /// The role that publishes on this service (`None` for hello: every role does).
+    pub fn publisher(&self) -> Option<Role> {
+        match self {
+            TopicKind::Measurement | TopicKind::Truth => Some(Role::Plant),
+            TopicKind::Estimate => Some(Role::Estimator),
+            TopicKind::Command | TopicKind::Plan => Some(Role::Controller),
+            TopicKind::Hello => None,
+            TopicKind::Status(role) => Some(*role),
+        }
+    }
     /// The last two segments of the service name (`plant/measurement`), used as MCAP topic.
     pub fn short_name(&self) -> String {
         match self {

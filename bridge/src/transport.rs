@@ -245,6 +245,7 @@ impl Node {
             last_seq: None,
             stats: SubscriberStats::default(),
             name,
+            peer: topic.kind().publisher(),
         })
     }
 
@@ -371,6 +372,7 @@ pub struct Subscriber<T: Message> {
     last_seq: Option<u64>,
     stats: SubscriberStats,
     name: String,
+    peer: Option<Role>,
 }
 
 impl<T: Message> Subscriber<T> {
@@ -479,6 +481,7 @@ impl<T: Message> Subscriber<T> {
                 return Err(BridgeError::Timeout {
                     what: format!("a sample stamped >= {t_ns} ns on {}", self.name),
                     waited,
+                    peer: self.peer,
                 });
             }
             if let WakeReason::Terminated = waiter.wait(&[self], timeout - waited)? {
@@ -658,5 +661,5 @@ impl Waiter {
 
 /// Takes a listener's pending notifications; returns how many.
 fn drain(listener: &Listener<ipc::Service>) -> Result<u64, BridgeError> {
-    listener.try_wait(|_| {}).map_err(|e| BridgeError::ipc("take pending notifications", "", e))
+    listener.try_wait(|_| {}).map_err(|e| BridgeError::ipc("take pending notifications", "listener", e))
 }

@@ -84,7 +84,10 @@ fn wait_for_wakes_on_the_event_and_times_out_without_one() {
 
     // Nothing sent: the wait ends with a timeout error naming the service.
     match cmd_sub.wait_for(&waiter, 20 * MS, Duration::from_millis(50)) {
-        Err(BridgeError::Timeout { what, .. }) => assert!(what.contains("controller/command"), "{what}"),
+        Err(BridgeError::Timeout { what, peer, .. }) => {
+            assert!(what.contains("controller/command"), "{what}");
+            assert_eq!(peer, Some(Role::Controller), "the command's publisher");
+        }
         other => panic!("expected a timeout, got {other:?}"),
     }
     // A command stamped earlier than wanted does not end the wait; one stamped at the tick does.
@@ -250,7 +253,11 @@ fn mixed_delivery_modes_cannot_share_a_run() {
     let p = Node::new(&run, Role::Plant, Delivery::Lossless).unwrap();
     let e = Node::new(&run, Role::Estimator, Delivery::LatestWins).unwrap();
     let _publ = p.publisher(services::MEASUREMENT).unwrap();
-    assert!(matches!(e.subscriber(services::MEASUREMENT, 8), Err(BridgeError::Ipc { .. })));
+    let err = e.subscriber(services::MEASUREMENT, 8).unwrap_err();
+    assert!(matches!(err, BridgeError::Ipc { .. }), "{err:?}");
+    // The iceoryx2 error is the source, not a string.
+    let source = std::error::Error::source(&err).expect("the iceoryx2 error as source");
+    assert!(!source.to_string().is_empty());
 }
 
 #[test]
@@ -268,7 +275,10 @@ fn handshake_sees_every_role_and_late_joiners_get_the_history() {
     hs.wait_for(&waiter, &[Role::Plant, Role::Launcher], Duration::from_secs(10)).unwrap();
     assert_eq!(hs.seen(Role::Plant).unwrap().pid, std::process::id());
     match hs.wait_for(&waiter, &[Role::Plant, Role::Estimator], Duration::from_millis(50)) {
-        Err(BridgeError::Timeout { what, .. }) => assert!(what.contains("estimator"), "{what}"),
+        Err(BridgeError::Timeout { what, peer, .. }) => {
+            assert!(what.contains("estimator"), "{what}");
+            assert_eq!(peer, Some(Role::Estimator));
+        }
         other => panic!("expected a timeout naming the estimator, got {other:?}"),
     }
     assert_eq!(plant.peer(Role::Plant).unwrap(), PeerState::Alive { pid: std::process::id() });
@@ -289,14 +299,16 @@ fn protocol_mismatch_is_refused_naming_both_versions() {
     let waiter = launcher.waiter().unwrap();
     let err = hs.wait_for(&waiter, &[Role::Estimator], Duration::from_secs(10)).unwrap_err();
     match &err {
-        BridgeError::ProtocolMismatch { ours, theirs, role } => {
+        BridgeError::ProtocolMismatch { ours, theirs, role, role_code, pid } => {
             assert_eq!((*ours, *theirs), (PROTOCOL_VERSION, 999));
-            assert!(role.contains("estimator") && role.contains("4242"), "{role}");
+            assert_eq!((*role, *role_code, *pid), (Some(Role::Estimator), Role::Estimator.code(), 4242));
         }
         other => panic!("expected a protocol mismatch, got {other:?}"),
     }
+    assert_eq!(err.peer(), Some(Role::Estimator));
     let msg = err.to_string();
     assert!(msg.contains("version 999") && msg.contains(&format!("version {PROTOCOL_VERSION}")), "{msg}");
+    assert!(msg.contains("the estimator (pid 4242)"), "{msg}");
     assert!(hs.seen(Role::Estimator).is_none());
 }
 
@@ -319,11 +331,17 @@ fn status_reporting_and_peer_monitoring() {
     assert_eq!(monitor.status(Role::Estimator).unwrap().ticks, 0);
     // Silence is detected relative to the last status received.
     std::thread::sleep(Duration::from_millis(30));
-    assert!(matches!(monitor.check(Duration::from_millis(10)), Err(BridgeError::PeerSilent { .. })));
+    match monitor.check(Duration::from_millis(10)) {
+        Err(BridgeError::PeerSilent { role, silent_for }) => {
+            assert_eq!(role, Role::Estimator);
+            assert!(silent_for >= Duration::from_millis(30), "{silent_for:?}");
+        }
+        other => panic!("expected PeerSilent, got {other:?}"),
+    }
     reporter.set(RunState::Failed, error_code::STAGE).unwrap();
     let err = monitor.wait_all(&waiter, RunState::Done, Duration::from_secs(10)).unwrap_err();
     match err {
-        BridgeError::PeerFailed { role, code } => assert_eq!((role.as_str(), code), ("estimator", error_code::STAGE)),
+        BridgeError::PeerFailed { role, code } => assert_eq!((role, code), (Role::Estimator, error_code::STAGE)),
         other => panic!("expected PeerFailed, got {other:?}"),
     }
     assert_eq!(monitor.status(Role::Estimator).unwrap().ticks, 5);
