@@ -8,6 +8,7 @@
 //! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`];
 //! - [`control`]: hello handshake with version check, status reporting, peer watching;
 //! - [`clock`]: lockstep and realtime pacing, loop statistics;
+//! - [`termination`]: the process-wide, sticky SIGINT/SIGTERM (or self-requested) stop flag;
 //! - [`record`]: MCAP writer (JSON messages with JSON Schemas).
 //!
 //! This crate knows nothing of the plant, estimator or controller: the root package
@@ -19,6 +20,7 @@ mod error;
 pub mod record;
 pub mod samples;
 pub mod services;
+pub mod termination;
 pub mod transport;
 pub mod wire;
 
@@ -28,6 +30,7 @@ pub use error::BridgeError;
 pub use record::{McapWriter, RecordOptions};
 pub use samples::{Command, Estimate, Header, Hello, Measurement, Plan, Role, RunState, Status, Truth};
 pub use services::{Delivery, RunId, Topic, TopicKind};
+pub use termination::{request_termination, termination_requested};
 pub use transport::{Node, PeerState, Publisher, Signals, Subscriber, Waiter, WakeReason, WakeSource};
 pub use wire::Message;
 

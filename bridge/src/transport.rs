@@ -6,7 +6,9 @@
 //! Signals: a [`Node`] created with [`Signals::Handle`] (the default) installs iceoryx2's
 //! SIGINT/SIGTERM handler at once, so those signals no longer kill the process: they set a
 //! flag that [`Node::termination_requested`] and [`Waiter::wait`] report, and the role shuts
-//! down cleanly (status `Failed`/`TERMINATED`, recorder finishes its file).
+//! down cleanly (status `Failed`/`TERMINATED`, recorder finishes its file). The request is
+//! latched process-wide in [`crate::termination`], so it is reported to every later check,
+//! not just the first.
 
 use core::mem::MaybeUninit;
 use core::time::Duration;
@@ -24,14 +26,13 @@ use iceoryx2::prelude::FileDescriptorBased;
 use iceoryx2::prelude::{
     BackpressureStrategy, CallbackProgression, LogLevel, NodeBuilder, NodeName, ServiceName, SignalHandlingMode, ipc,
 };
-use iceoryx2_bb_posix::signal::SignalHandler;
 use rustix::event::epoll;
 
 use crate::clock::wall_now_ns;
 use crate::samples::Role;
 use crate::services::{Delivery, Qos, RunId, Topic, names};
 use crate::wire::Message;
-use crate::{BridgeError, PROTOCOL_VERSION};
+use crate::{BridgeError, PROTOCOL_VERSION, termination};
 
 /// Whether the node takes over SIGINT/SIGTERM (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -60,6 +61,7 @@ pub struct Node {
     run: RunId,
     role: Role,
     delivery: Delivery,
+    signals: Signals,
 }
 
 /// What [`Node::peer`] found about a role's node.
@@ -98,12 +100,11 @@ impl Node {
             .signal_handling_mode(mode)
             .create::<ipc::Service>()
             .map_err(|e| BridgeError::ipc("create node", &name, e))?;
-        let node = Node { inner, run: run.clone(), role, delivery };
         if signals == Signals::Handle {
             // Installs iceoryx2's handler now rather than at the first wait.
-            let _ = node.termination_requested();
+            termination::install_handler();
         }
-        Ok(node)
+        Ok(Node { inner, run: run.clone(), role, delivery, signals })
     }
 
     /// The run.
@@ -123,9 +124,11 @@ impl Node {
         &self.inner
     }
 
-    /// True once SIGINT or SIGTERM was received (with [`Signals::Handle`]).
+    /// True once SIGINT or SIGTERM was received (with [`Signals::Handle`]) or
+    /// [`crate::termination::request_termination`] was called; sticky (latched
+    /// process-wide, see [`crate::termination`]).
     pub fn termination_requested(&self) -> bool {
-        self.inner.wait(Duration::ZERO).is_err()
+        termination::check(self.signals == Signals::Handle)
     }
 
     /// Whether a node of `role` exists in this run and is alive. Dead nodes' resources are
@@ -251,12 +254,7 @@ impl Node {
 
     /// A [`Waiter`] for this process.
     pub fn waiter(&self) -> Result<Waiter, BridgeError> {
-        let mode = self.inner.signal_handling_mode();
-        Waiter::new(if mode == SignalHandlingMode::HandleTerminationRequests {
-            Signals::Handle
-        } else {
-            Signals::Default
-        })
+        Waiter::new(self.signals)
     }
 }
 
@@ -547,6 +545,9 @@ struct Registration {
     id: UniqueListenerId,
 }
 
+/// The epoll data of [`termination::wake_fd`] (descriptors are registered with their number).
+const WAKE_TOKEN: u64 = u64::MAX;
+
 /// The listener's socket descriptor, borrowed for as long as the listener is.
 fn listener_fd(listener: &Listener<ipc::Service>) -> BorrowedFd<'_> {
     // SAFETY: the descriptor is owned by the listener and open for its whole lifetime (iceoryx2
@@ -562,6 +563,10 @@ impl Waiter {
     fn new(signals: Signals) -> Result<Waiter, BridgeError> {
         let epoll = epoll::create(epoll::CreateFlags::CLOEXEC)
             .map_err(|e| BridgeError::ipc("create epoll instance", "waiter", e))?;
+        // Level-triggered: once a termination was requested every wait ends at once.
+        let wake = termination::wake_fd().map_err(|e| BridgeError::ipc("create the wake-up eventfd", "waiter", e))?;
+        epoll::add(&epoll, wake, epoll::EventData::new_u64(WAKE_TOKEN), epoll::EventFlags::IN)
+            .map_err(|e| BridgeError::ipc("register the wake-up eventfd with epoll", "waiter", e))?;
         Ok(Waiter { epoll, signals, registered: RefCell::new(Vec::new()) })
     }
 
@@ -628,6 +633,9 @@ impl Waiter {
             match epoll::wait(&self.epoll, &mut events[..], Some(&spec)) {
                 Ok((ready, _)) => {
                     for ev in ready.iter() {
+                        if ev.data.u64() == WAKE_TOKEN {
+                            return Ok(WakeReason::Terminated);
+                        }
                         let fd = ev.data.u64() as RawFd;
                         for (i, source) in sources.iter().enumerate() {
                             if listener_fd(source.listener()).as_raw_fd() == fd {
@@ -655,7 +663,7 @@ impl Waiter {
     }
 
     fn termination_requested(&self) -> bool {
-        self.signals == Signals::Handle && SignalHandler::termination_requested()
+        termination::check(self.signals == Signals::Handle)
     }
 }
 
