@@ -13,7 +13,7 @@ use std::time::Instant;
 use crate::clock::wall_now_ns;
 use crate::samples::{HELLO_MAGIC, Hello, Role, RunState, Status};
 use crate::services::{self, TopicKind};
-use crate::transport::{Node, Publisher, Subscriber, Waiter, WakeReason, WakeSource};
+use crate::transport::{Node, Publisher, Subscriber, Waiter, WakeHandle, WakeReason, WakeSource};
 use crate::{BridgeError, PROTOCOL_VERSION};
 
 /// Checks a received hello: right magic and our protocol version.
@@ -129,8 +129,8 @@ impl Handshake {
 }
 
 impl WakeSource for Handshake {
-    fn listener(&self) -> &iceoryx2::port::listener::Listener<iceoryx2::prelude::ipc::Service> {
-        self.subscriber.listener()
+    fn wake_handle(&self) -> WakeHandle<'_> {
+        self.subscriber.wake_handle()
     }
 }
 

@@ -5,7 +5,7 @@
 //! - [`wire`]: one field list per type, and from it the byte encoding, JSON, JSON Schema
 //!   and the layout tables of `bridge/README.md`;
 //! - [`services`]: run ids, service names `rcdpr/<run>/…`, quality of service;
-//! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`];
+//! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`], [`ChildWatch`];
 //! - [`control`]: hello handshake with version check, status reporting, peer watching;
 //! - [`clock`]: lockstep and realtime pacing, loop statistics;
 //! - [`termination`]: the process-wide, sticky SIGINT/SIGTERM (or self-requested) stop flag;
@@ -31,7 +31,9 @@ pub use record::{McapWriter, RecordOptions};
 pub use samples::{Command, Estimate, Header, Hello, Measurement, Plan, Role, RunState, Status, Truth};
 pub use services::{Delivery, RunId, Topic, TopicKind};
 pub use termination::{request_termination, termination_requested};
-pub use transport::{Node, PeerState, Publisher, Signals, Subscriber, Waiter, WakeReason, WakeSource};
+pub use transport::{
+    ChildWatch, Node, PeerState, Publisher, Signals, Subscriber, Waiter, WakeHandle, WakeReason, WakeSource,
+};
 pub use wire::Message;
 
 /// The protocol version of this contract. Bump it on any change to a sample layout, a

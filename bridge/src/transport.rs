@@ -1,7 +1,8 @@
 //! iceoryx2 transport: a [`Node`] per process, typed [`Publisher`]s that send zero-copy and
 //! notify, [`Subscriber`]s that drain into a fixed-capacity queue, and a [`Waiter`] on an
 //! epoll instance over the iceoryx2 event listeners for event-driven wake-ups with a timeout
-//! (what iceoryx2's `WaitSet` does, with the listeners kept registered between waits).
+//! (what iceoryx2's `WaitSet` does, with the listeners kept registered between waits). A
+//! [`ChildWatch`] (a pidfd) lets the same wait end when a child process exits.
 //!
 //! Signals: a [`Node`] created with [`Signals::Handle`] (the default) installs iceoryx2's
 //! SIGINT/SIGTERM handler at once, so those signals no longer kill the process: they set a
@@ -14,7 +15,8 @@ use core::mem::MaybeUninit;
 use core::time::Duration;
 use std::cell::RefCell;
 use std::collections::VecDeque;
-use std::os::fd::{AsRawFd, BorrowedFd, OwnedFd, RawFd};
+use std::os::fd::{AsFd, AsRawFd, BorrowedFd, OwnedFd, RawFd};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use iceoryx2::config::Config;
@@ -489,47 +491,177 @@ impl<T: Message> Subscriber<T> {
     }
 }
 
-/// Something a [`Waiter`] can sleep on: it exposes the listener of its paired event service.
+/// Something a [`Waiter`] can sleep on: an iceoryx2 listener (a [`Subscriber`]'s paired
+/// event service) or a child process ([`ChildWatch`]). Implement it for a type of your own
+/// by handing out the [`WakeHandle`] of a subscriber, listener or watch it holds.
 pub trait WakeSource {
-    /// The listener notified whenever the source has new data.
-    fn listener(&self) -> &Listener<ipc::Service>;
+    /// What the waiter watches for this source.
+    fn wake_handle(&self) -> WakeHandle<'_>;
 }
 
 impl<T: Message> WakeSource for Subscriber<T> {
-    fn listener(&self) -> &Listener<ipc::Service> {
-        &self.listener
+    fn wake_handle(&self) -> WakeHandle<'_> {
+        WakeHandle::listener(&self.listener)
+    }
+}
+
+impl WakeSource for Listener<ipc::Service> {
+    fn wake_handle(&self) -> WakeHandle<'_> {
+        WakeHandle::listener(self)
+    }
+}
+
+impl WakeSource for ChildWatch {
+    fn wake_handle(&self) -> WakeHandle<'_> {
+        WakeHandle(Handle::Child(self))
+    }
+}
+
+/// One source as the [`Waiter`] sees it: a descriptor to watch, the identity of what owns
+/// it, and how to take what is pending.
+#[derive(Debug, Clone, Copy)]
+pub struct WakeHandle<'a>(Handle<'a>);
+
+#[derive(Debug, Clone, Copy)]
+enum Handle<'a> {
+    Listener(&'a Listener<ipc::Service>),
+    Child(&'a ChildWatch),
+}
+
+/// What owns a registered descriptor: the number can be reused by a later source once the
+/// first is closed (which also removed it from epoll).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SourceId {
+    Listener(UniqueListenerId),
+    Child(u64),
+}
+
+impl<'a> WakeHandle<'a> {
+    /// An iceoryx2 listener: woken by its notifications, which a wait takes (drains).
+    pub fn listener(listener: &'a Listener<ipc::Service>) -> WakeHandle<'a> {
+        WakeHandle(Handle::Listener(listener))
+    }
+
+    fn fd(&self) -> BorrowedFd<'a> {
+        match self.0 {
+            Handle::Listener(l) => listener_fd(l),
+            Handle::Child(c) => c.fd.as_fd(),
+        }
+    }
+
+    fn id(&self) -> SourceId {
+        match self.0 {
+            Handle::Listener(l) => SourceId::Listener(l.id()),
+            Handle::Child(c) => SourceId::Child(c.id),
+        }
+    }
+
+    /// Before blocking: takes a listener's pending notifications, checks whether a child
+    /// has exited. True if the source has fired.
+    fn take_pending(&self) -> Result<bool, BridgeError> {
+        match self.0 {
+            Handle::Listener(l) => Ok(drain(l)? > 0),
+            Handle::Child(c) => c.has_exited(),
+        }
+    }
+
+    /// After epoll reported the descriptor: takes a listener's notifications.
+    fn take_ready(&self) -> Result<(), BridgeError> {
+        match self.0 {
+            Handle::Listener(l) => drain(l).map(|_| ()),
+            Handle::Child(_) => Ok(()),
+        }
+    }
+}
+
+/// Watches a child process for its exit, as a [`WakeSource`]: a wait on it returns as soon
+/// as the child has exited (a pidfd from `pidfd_open(2)`, readable from then on; Linux ≥ 5.3).
+///
+/// Exiting is a state, not an event: once the child has exited, every wait that includes
+/// its watch returns at once with its bit set, so reap the child (`Child::wait`, or
+/// `try_wait`, which now succeeds without blocking) and stop waiting on the watch. The
+/// watch does not reap: create it while the child is still unreaped (a pid is not reused
+/// before then), i.e. right after spawning.
+#[derive(Debug)]
+pub struct ChildWatch {
+    fd: OwnedFd,
+    pid: u32,
+    id: u64,
+}
+
+impl ChildWatch {
+    /// Watches `child` (not reaped yet).
+    pub fn new(child: &std::process::Child) -> Result<ChildWatch, BridgeError> {
+        ChildWatch::from_pid(child.id())
+    }
+
+    /// Watches the process `pid` (a child of ours not reaped yet, or any process whose pid
+    /// cannot have been reused).
+    pub fn from_pid(pid: u32) -> Result<ChildWatch, BridgeError> {
+        static NEXT_ID: AtomicU64 = AtomicU64::new(0);
+        let what = format!("pid {pid}");
+        let raw = rustix::process::Pid::from_raw(pid as i32)
+            .ok_or_else(|| BridgeError::ipc("watch a child process", &what, rustix::io::Errno::INVAL))?;
+        let fd = rustix::process::pidfd_open(raw, rustix::process::PidfdFlags::empty())
+            .map_err(|e| BridgeError::ipc("pidfd_open", &what, e))?;
+        Ok(ChildWatch { fd, pid, id: NEXT_ID.fetch_add(1, Ordering::Relaxed) })
+    }
+
+    /// The process id watched.
+    pub fn pid(&self) -> u32 {
+        self.pid
+    }
+
+    /// True once the process has exited (without blocking; it is not reaped).
+    pub fn has_exited(&self) -> Result<bool, BridgeError> {
+        use rustix::event::{PollFd, PollFlags, poll};
+        let mut fds = [PollFd::new(&self.fd, PollFlags::IN)];
+        let zero = rustix::time::Timespec { tv_sec: 0, tv_nsec: 0 };
+        loop {
+            match poll(&mut fds, Some(&zero)) {
+                Ok(n) => return Ok(n > 0 && fds[0].revents().intersects(PollFlags::IN | PollFlags::HUP)),
+                Err(rustix::io::Errno::INTR) => continue,
+                Err(e) => return Err(BridgeError::ipc("poll the pidfd", &format!("pid {}", self.pid), e)),
+            }
+        }
     }
 }
 
 /// Why [`Waiter::wait`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WakeReason {
-    /// Notifications arrived; bit `i` is set when `sources[i]` was notified (sources
-    /// beyond 64 are reported in bit 63).
+    /// Sources fired; bit `i` is set when `sources[i]` was notified or (a [`ChildWatch`])
+    /// its child has exited (sources beyond 64 are reported in bit 63).
     Notified(u64),
     /// The timeout passed with no notification.
     Timeout,
-    /// SIGINT or SIGTERM was received.
+    /// SIGINT or SIGTERM was received, or termination requested
+    /// ([`crate::termination`]).
     Terminated,
 }
 
 /// Event-driven sleeping on several [`WakeSource`]s with a timeout, on an epoll instance of
-/// its own that keeps each listener registered from one call to the next.
+/// its own that keeps each source's descriptor registered from one call to the next.
 ///
 /// iceoryx2's `WaitSet` does the same job, but its attachments borrow the listener, so they
 /// cannot outlive one call here, and attaching costs an `epoll_ctl` plus opening and reading
 /// `/proc/sys/fs/epoll/max_user_watches` (its capacity check), detaching another
 /// `epoll_ctl`. A lockstep role waits thousands of times a second on the same one or two
-/// listeners, so that was most of the cost of a wait. Here a listener is registered the
+/// listeners, so that was most of the cost of a wait. Here a descriptor is registered the
 /// first time it is waited on, edge-triggered, and stays registered until it is closed
-/// (closing removes it from epoll); in steady state a wait is one `epoll_wait`.
+/// (closing removes it from epoll); in steady state a wait is one `epoll_wait`. A source
+/// is known by its identity (iceoryx2's listener id, a [`ChildWatch`]'s own), so a new
+/// source that got the number of a closed one is registered afresh.
 ///
-/// Edge-triggered, because a listener registered by an earlier call and not waited on now
+/// Edge-triggered, because a source registered by an earlier call and not waited on now
 /// must not end every wait at once, and only its owner can drain it: its notifications
-/// wake a wait at most once each, which then goes back to sleep. Each woken source is
+/// wake a wait at most once each, which then goes back to sleep. Each woken listener is
 /// drained (its notifications, never samples); nothing else is consumed: the caller then
 /// [`Subscriber::poll`]s. Callers poll before they wait, so a notification taken on the
-/// way never hides a sample.
+/// way never hides a sample. A [`ChildWatch`] is checked before blocking, so a child that
+/// exited while nobody waited on its watch is still reported.
+///
+/// Every waiter also watches the process's termination eventfd ([`crate::termination`]).
 #[derive(Debug)]
 pub struct Waiter {
     epoll: OwnedFd,
@@ -537,12 +669,11 @@ pub struct Waiter {
     registered: RefCell<Vec<Registration>>,
 }
 
-/// A listener known to the epoll instance: its descriptor and its identity (the number can
-/// be reused by a later listener once the first is closed, which also removed it from epoll).
+/// A descriptor known to the epoll instance and the identity of its source.
 #[derive(Debug, Clone, Copy)]
 struct Registration {
     fd: RawFd,
-    id: UniqueListenerId,
+    id: SourceId,
 }
 
 /// The epoll data of [`termination::wake_fd`] (descriptors are registered with their number).
@@ -558,7 +689,6 @@ fn listener_fd(listener: &Listener<ipc::Service>) -> BorrowedFd<'_> {
         BorrowedFd::borrow_raw(listener.file_descriptor().native_handle())
     }
 }
-
 impl Waiter {
     fn new(signals: Signals) -> Result<Waiter, BridgeError> {
         let epoll = epoll::create(epoll::CreateFlags::CLOEXEC)
@@ -570,20 +700,20 @@ impl Waiter {
         Ok(Waiter { epoll, signals, registered: RefCell::new(Vec::new()) })
     }
 
-    /// Registers the listeners of `sources` not registered yet (no system call otherwise).
+    /// Registers the descriptors of `sources` not registered yet (no system call otherwise).
     fn register(&self, sources: &[&dyn WakeSource]) -> Result<(), BridgeError> {
         let mut regs = self.registered.borrow_mut();
         for s in sources {
-            let listener = s.listener();
-            let fd = listener_fd(listener);
-            let reg = Registration { fd: fd.as_raw_fd(), id: listener.id() };
+            let handle = s.wake_handle();
+            let fd = handle.fd();
+            let reg = Registration { fd: fd.as_raw_fd(), id: handle.id() };
             let known = regs.iter().position(|r| r.fd == reg.fd);
             if known.is_some_and(|i| regs[i].id == reg.id) {
                 continue;
             }
             let flags = epoll::EventFlags::IN | epoll::EventFlags::ET;
             epoll::add(&self.epoll, fd, epoll::EventData::new_u64(reg.fd as u64), flags)
-                .map_err(|e| BridgeError::ipc("register listener with epoll", "waiter", e))?;
+                .map_err(|e| BridgeError::ipc("register a wake source with epoll", "waiter", e))?;
             match known {
                 Some(i) => regs[i] = reg, // the number of a closed listener, reused
                 None => regs.push(reg),
@@ -592,9 +722,11 @@ impl Waiter {
         Ok(())
     }
 
-    /// Sleeps until one of `sources` is notified, `timeout` passes, or a termination signal
-    /// arrives. Pending notifications count: a sample published before the call wakes it at
-    /// once. With no sources it just sleeps for `timeout`. The timeout is rounded up to
+    /// Sleeps until one of `sources` is notified (a listener) or has exited (a
+    /// [`ChildWatch`]), `timeout` passes, or termination is requested (a signal, or
+    /// [`crate::termination::request_termination`] from any thread). Pending notifications
+    /// count: a sample published before the call wakes it at once; so does a child that has
+    /// already exited. With no sources it just sleeps for `timeout`. The timeout is rounded up to
     /// whole milliseconds (`epoll_pwait`; `epoll_pwait2` needs Linux 5.11).
     pub fn wait(&self, sources: &[&dyn WakeSource], timeout: Duration) -> Result<WakeReason, BridgeError> {
         if self.termination_requested() {
@@ -614,7 +746,7 @@ impl Waiter {
         // goes back to its queue instead of sleeping.
         let mut mask = 0u64;
         for (i, source) in sources.iter().enumerate() {
-            if drain(source.listener())? > 0 {
+            if source.wake_handle().take_pending()? {
                 mask |= 1u64 << i.min(63);
             }
         }
@@ -638,8 +770,9 @@ impl Waiter {
                         }
                         let fd = ev.data.u64() as RawFd;
                         for (i, source) in sources.iter().enumerate() {
-                            if listener_fd(source.listener()).as_raw_fd() == fd {
-                                drain(source.listener())?;
+                            let handle = source.wake_handle();
+                            if handle.fd().as_raw_fd() == fd {
+                                handle.take_ready()?;
                                 mask |= 1u64 << i.min(63);
                             }
                         }

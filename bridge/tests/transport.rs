@@ -424,3 +424,73 @@ fn no_wake_up_is_lost_in_bursts() {
     }
     answer.join().unwrap().unwrap();
 }
+
+/// A child process that exits wakes a wait on its [`ChildWatch`] at once; one still running
+/// does not end the wait, nor does a listener's notification report the child.
+#[test]
+fn a_child_exit_wakes_the_wait_at_once_and_a_running_child_does_not() {
+    use rcdpr_bridge::ChildWatch;
+    use std::process::Command as Process;
+    use std::time::Instant;
+
+    let run = run("child");
+    let a = Node::new(&run, Role::Plant, Delivery::LatestWins).unwrap();
+    let b = Node::new(&run, Role::Launcher, Delivery::LatestWins).unwrap();
+    let mut m_pub = a.publisher(services::MEASUREMENT).unwrap();
+    let m_sub = b.subscriber(services::MEASUREMENT, 8).unwrap();
+    let waiter = b.waiter().unwrap();
+
+    // Still running: the wait times out; a sample reports the listener only.
+    let mut long = Process::new("sleep").arg("30").spawn().unwrap();
+    let long_watch = ChildWatch::new(&long).unwrap();
+    assert_eq!(long_watch.pid(), long.id());
+    assert!(!long_watch.has_exited().unwrap());
+    assert_eq!(waiter.wait(&[&m_sub, &long_watch], Duration::from_millis(100)).unwrap(), WakeReason::Timeout);
+    m_pub.send(0, measurement(1.0)).unwrap();
+    assert_eq!(waiter.wait(&[&m_sub, &long_watch], Duration::from_secs(5)).unwrap(), WakeReason::Notified(0b01));
+
+    // A child that exits while we wait: woken at once, long before the timeout.
+    let mut short = Process::new("sleep").arg("0.2").spawn().unwrap();
+    let short_watch = ChildWatch::new(&short).unwrap();
+    let t = Instant::now();
+    let r = waiter.wait(&[&m_sub, &long_watch, &short_watch], Duration::from_secs(20)).unwrap();
+    let woke = t.elapsed();
+    assert_eq!(r, WakeReason::Notified(0b100));
+    assert!(woke < Duration::from_secs(5), "woken by the exit, not the timeout: {woke:?}");
+    assert!(short_watch.has_exited().unwrap());
+    // Exiting is a state: until reaped and dropped, every wait on the watch returns at once.
+    assert_eq!(waiter.wait(&[&short_watch], Duration::from_secs(20)).unwrap(), WakeReason::Notified(0b1));
+    assert!(short.try_wait().unwrap().is_some_and(|s| s.success()), "reaped without blocking");
+    drop(short_watch);
+
+    // Killed while nobody waits on its watch: the next wait on it still sees the exit.
+    long.kill().unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(waiter.wait(&[&m_sub], Duration::from_millis(20)).unwrap(), WakeReason::Timeout);
+    assert_eq!(waiter.wait(&[&m_sub, &long_watch], Duration::from_secs(20)).unwrap(), WakeReason::Notified(0b10));
+    long.wait().unwrap();
+}
+
+/// Watches and listeners alternate on freed descriptor numbers: each new source is
+/// registered afresh and wakes the wait.
+#[test]
+fn child_watches_and_listeners_on_reused_descriptors() {
+    use rcdpr_bridge::ChildWatch;
+    use std::process::Command as Process;
+
+    let run = run("reusechild");
+    let b = Node::new(&run, Role::Launcher, Delivery::LatestWins).unwrap();
+    let waiter = b.waiter().unwrap();
+    for i in 0..4u64 {
+        let mut child = Process::new("sleep").arg("0.05").spawn().unwrap();
+        let watch = ChildWatch::new(&child).unwrap();
+        assert_eq!(waiter.wait(&[&watch], Duration::from_secs(20)).unwrap(), WakeReason::Notified(0b1), "round {i}");
+        child.wait().unwrap();
+        drop(watch);
+        let m_sub = b.subscriber(services::MEASUREMENT, 8).unwrap();
+        assert_eq!(waiter.wait(&[&m_sub], Duration::from_millis(2)).unwrap(), WakeReason::Timeout, "round {i}");
+        let sender = send_later(&run, Duration::from_millis(20), i as f64);
+        assert_eq!(waiter.wait(&[&m_sub], Duration::from_secs(5)).unwrap(), WakeReason::Notified(0b1), "round {i}");
+        sender.join().unwrap();
+    }
+}
