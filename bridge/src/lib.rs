@@ -5,9 +5,10 @@
 //! - [`wire`]: one field list per type, and from it the byte encoding, JSON, JSON Schema
 //!   and the layout tables of `bridge/README.md`;
 //! - [`services`]: run ids, service names `rcdpr/<run>/…`, quality of service;
-//! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`];
+//! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`], [`ChildWatch`];
 //! - [`control`]: hello handshake with version check, status reporting, peer watching;
 //! - [`clock`]: lockstep and realtime pacing, loop statistics;
+//! - [`termination`]: the process-wide, sticky SIGINT/SIGTERM (or self-requested) stop flag;
 //! - [`record`]: MCAP writer (JSON messages with JSON Schemas).
 //!
 //! This crate knows nothing of the plant, estimator or controller: the root package
@@ -19,6 +20,7 @@ mod error;
 pub mod record;
 pub mod samples;
 pub mod services;
+pub mod termination;
 pub mod transport;
 pub mod wire;
 
@@ -28,7 +30,10 @@ pub use error::BridgeError;
 pub use record::{McapWriter, RecordOptions};
 pub use samples::{Command, Estimate, Header, Hello, Measurement, Plan, Role, RunState, Status, Truth};
 pub use services::{Delivery, RunId, Topic, TopicKind};
-pub use transport::{Node, PeerState, Publisher, Signals, Subscriber, Waiter, WakeReason, WakeSource};
+pub use termination::{request_termination, termination_requested};
+pub use transport::{
+    ChildWatch, Node, PeerState, Publisher, Signals, Subscriber, Waiter, WakeHandle, WakeReason, WakeSource,
+};
 pub use wire::Message;
 
 /// The protocol version of this contract. Bump it on any change to a sample layout, a

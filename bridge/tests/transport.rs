@@ -84,7 +84,10 @@ fn wait_for_wakes_on_the_event_and_times_out_without_one() {
 
     // Nothing sent: the wait ends with a timeout error naming the service.
     match cmd_sub.wait_for(&waiter, 20 * MS, Duration::from_millis(50)) {
-        Err(BridgeError::Timeout { what, .. }) => assert!(what.contains("controller/command"), "{what}"),
+        Err(BridgeError::Timeout { what, peer, .. }) => {
+            assert!(what.contains("controller/command"), "{what}");
+            assert_eq!(peer, Some(Role::Controller), "the command's publisher");
+        }
         other => panic!("expected a timeout, got {other:?}"),
     }
     // A command stamped earlier than wanted does not end the wait; one stamped at the tick does.
@@ -250,7 +253,11 @@ fn mixed_delivery_modes_cannot_share_a_run() {
     let p = Node::new(&run, Role::Plant, Delivery::Lossless).unwrap();
     let e = Node::new(&run, Role::Estimator, Delivery::LatestWins).unwrap();
     let _publ = p.publisher(services::MEASUREMENT).unwrap();
-    assert!(matches!(e.subscriber(services::MEASUREMENT, 8), Err(BridgeError::Ipc { .. })));
+    let err = e.subscriber(services::MEASUREMENT, 8).unwrap_err();
+    assert!(matches!(err, BridgeError::Ipc { .. }), "{err:?}");
+    // The iceoryx2 error is the source, not a string.
+    let source = std::error::Error::source(&err).expect("the iceoryx2 error as source");
+    assert!(!source.to_string().is_empty());
 }
 
 #[test]
@@ -268,7 +275,10 @@ fn handshake_sees_every_role_and_late_joiners_get_the_history() {
     hs.wait_for(&waiter, &[Role::Plant, Role::Launcher], Duration::from_secs(10)).unwrap();
     assert_eq!(hs.seen(Role::Plant).unwrap().pid, std::process::id());
     match hs.wait_for(&waiter, &[Role::Plant, Role::Estimator], Duration::from_millis(50)) {
-        Err(BridgeError::Timeout { what, .. }) => assert!(what.contains("estimator"), "{what}"),
+        Err(BridgeError::Timeout { what, peer, .. }) => {
+            assert!(what.contains("estimator"), "{what}");
+            assert_eq!(peer, Some(Role::Estimator));
+        }
         other => panic!("expected a timeout naming the estimator, got {other:?}"),
     }
     assert_eq!(plant.peer(Role::Plant).unwrap(), PeerState::Alive { pid: std::process::id() });
@@ -289,14 +299,16 @@ fn protocol_mismatch_is_refused_naming_both_versions() {
     let waiter = launcher.waiter().unwrap();
     let err = hs.wait_for(&waiter, &[Role::Estimator], Duration::from_secs(10)).unwrap_err();
     match &err {
-        BridgeError::ProtocolMismatch { ours, theirs, role } => {
+        BridgeError::ProtocolMismatch { ours, theirs, role, role_code, pid } => {
             assert_eq!((*ours, *theirs), (PROTOCOL_VERSION, 999));
-            assert!(role.contains("estimator") && role.contains("4242"), "{role}");
+            assert_eq!((*role, *role_code, *pid), (Some(Role::Estimator), Role::Estimator.code(), 4242));
         }
         other => panic!("expected a protocol mismatch, got {other:?}"),
     }
+    assert_eq!(err.peer(), Some(Role::Estimator));
     let msg = err.to_string();
     assert!(msg.contains("version 999") && msg.contains(&format!("version {PROTOCOL_VERSION}")), "{msg}");
+    assert!(msg.contains("the estimator (pid 4242)"), "{msg}");
     assert!(hs.seen(Role::Estimator).is_none());
 }
 
@@ -319,11 +331,17 @@ fn status_reporting_and_peer_monitoring() {
     assert_eq!(monitor.status(Role::Estimator).unwrap().ticks, 0);
     // Silence is detected relative to the last status received.
     std::thread::sleep(Duration::from_millis(30));
-    assert!(matches!(monitor.check(Duration::from_millis(10)), Err(BridgeError::PeerSilent { .. })));
+    match monitor.check(Duration::from_millis(10)) {
+        Err(BridgeError::PeerSilent { role, silent_for }) => {
+            assert_eq!(role, Role::Estimator);
+            assert!(silent_for >= Duration::from_millis(30), "{silent_for:?}");
+        }
+        other => panic!("expected PeerSilent, got {other:?}"),
+    }
     reporter.set(RunState::Failed, error_code::STAGE).unwrap();
     let err = monitor.wait_all(&waiter, RunState::Done, Duration::from_secs(10)).unwrap_err();
     match err {
-        BridgeError::PeerFailed { role, code } => assert_eq!((role.as_str(), code), ("estimator", error_code::STAGE)),
+        BridgeError::PeerFailed { role, code } => assert_eq!((role, code), (Role::Estimator, error_code::STAGE)),
         other => panic!("expected PeerFailed, got {other:?}"),
     }
     assert_eq!(monitor.status(Role::Estimator).unwrap().ticks, 5);
@@ -405,4 +423,74 @@ fn no_wake_up_is_lost_in_bursts() {
         cmd.take_at_or_before(last);
     }
     answer.join().unwrap().unwrap();
+}
+
+/// A child process that exits wakes a wait on its [`ChildWatch`] at once; one still running
+/// does not end the wait, nor does a listener's notification report the child.
+#[test]
+fn a_child_exit_wakes_the_wait_at_once_and_a_running_child_does_not() {
+    use rcdpr_bridge::ChildWatch;
+    use std::process::Command as Process;
+    use std::time::Instant;
+
+    let run = run("child");
+    let a = Node::new(&run, Role::Plant, Delivery::LatestWins).unwrap();
+    let b = Node::new(&run, Role::Launcher, Delivery::LatestWins).unwrap();
+    let mut m_pub = a.publisher(services::MEASUREMENT).unwrap();
+    let m_sub = b.subscriber(services::MEASUREMENT, 8).unwrap();
+    let waiter = b.waiter().unwrap();
+
+    // Still running: the wait times out; a sample reports the listener only.
+    let mut long = Process::new("sleep").arg("30").spawn().unwrap();
+    let long_watch = ChildWatch::new(&long).unwrap();
+    assert_eq!(long_watch.pid(), long.id());
+    assert!(!long_watch.has_exited().unwrap());
+    assert_eq!(waiter.wait(&[&m_sub, &long_watch], Duration::from_millis(100)).unwrap(), WakeReason::Timeout);
+    m_pub.send(0, measurement(1.0)).unwrap();
+    assert_eq!(waiter.wait(&[&m_sub, &long_watch], Duration::from_secs(5)).unwrap(), WakeReason::Notified(0b01));
+
+    // A child that exits while we wait: woken at once, long before the timeout.
+    let mut short = Process::new("sleep").arg("0.2").spawn().unwrap();
+    let short_watch = ChildWatch::new(&short).unwrap();
+    let t = Instant::now();
+    let r = waiter.wait(&[&m_sub, &long_watch, &short_watch], Duration::from_secs(20)).unwrap();
+    let woke = t.elapsed();
+    assert_eq!(r, WakeReason::Notified(0b100));
+    assert!(woke < Duration::from_secs(5), "woken by the exit, not the timeout: {woke:?}");
+    assert!(short_watch.has_exited().unwrap());
+    // Exiting is a state: until reaped and dropped, every wait on the watch returns at once.
+    assert_eq!(waiter.wait(&[&short_watch], Duration::from_secs(20)).unwrap(), WakeReason::Notified(0b1));
+    assert!(short.try_wait().unwrap().is_some_and(|s| s.success()), "reaped without blocking");
+    drop(short_watch);
+
+    // Killed while nobody waits on its watch: the next wait on it still sees the exit.
+    long.kill().unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(waiter.wait(&[&m_sub], Duration::from_millis(20)).unwrap(), WakeReason::Timeout);
+    assert_eq!(waiter.wait(&[&m_sub, &long_watch], Duration::from_secs(20)).unwrap(), WakeReason::Notified(0b10));
+    long.wait().unwrap();
+}
+
+/// Watches and listeners alternate on freed descriptor numbers: each new source is
+/// registered afresh and wakes the wait.
+#[test]
+fn child_watches_and_listeners_on_reused_descriptors() {
+    use rcdpr_bridge::ChildWatch;
+    use std::process::Command as Process;
+
+    let run = run("reusechild");
+    let b = Node::new(&run, Role::Launcher, Delivery::LatestWins).unwrap();
+    let waiter = b.waiter().unwrap();
+    for i in 0..4u64 {
+        let mut child = Process::new("sleep").arg("0.05").spawn().unwrap();
+        let watch = ChildWatch::new(&child).unwrap();
+        assert_eq!(waiter.wait(&[&watch], Duration::from_secs(20)).unwrap(), WakeReason::Notified(0b1), "round {i}");
+        child.wait().unwrap();
+        drop(watch);
+        let m_sub = b.subscriber(services::MEASUREMENT, 8).unwrap();
+        assert_eq!(waiter.wait(&[&m_sub], Duration::from_millis(2)).unwrap(), WakeReason::Timeout, "round {i}");
+        let sender = send_later(&run, Duration::from_millis(20), i as f64);
+        assert_eq!(waiter.wait(&[&m_sub], Duration::from_secs(5)).unwrap(), WakeReason::Notified(0b1), "round {i}");
+        sender.join().unwrap();
+    }
 }
