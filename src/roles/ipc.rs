@@ -10,7 +10,8 @@ use std::time::Instant;
 use anyhow::{Result, anyhow};
 use rcdpr_bridge::services::{self, Topic};
 use rcdpr_bridge::{
-    BridgeError, Command, Estimate, Measurement, Message, Node, Plan, Publisher, Subscriber, Truth, Waiter, WakeReason,
+    BridgeError, Command, Estimate, Measurement, Message, Node, Plan, Publisher, Role, Subscriber, TopicKind, Truth,
+    Waiter, WakeReason,
 };
 
 use crate::runtime::ports::{Inbox, Outbox, take_newest_upto};
@@ -24,6 +25,8 @@ pub struct IpcInbox<'w, T: Message> {
     q: VecDeque<T>,
     waiter: &'w Waiter,
     timeout: Duration,
+    /// The role that publishes the topic (named in a timeout).
+    peer: Option<Role>,
 }
 
 impl<'w, T: Message> IpcInbox<'w, T> {
@@ -35,7 +38,14 @@ impl<'w, T: Message> IpcInbox<'w, T> {
         capacity: usize,
         timeout: Duration,
     ) -> Result<Self, BridgeError> {
-        Ok(Self { sub: node.subscriber(topic, capacity)?, q: VecDeque::with_capacity(capacity), waiter, timeout })
+        let peer = match topic.kind() {
+            TopicKind::Measurement | TopicKind::Truth => Some(Role::Plant),
+            TopicKind::Estimate => Some(Role::Estimator),
+            TopicKind::Command | TopicKind::Plan => Some(Role::Controller),
+            TopicKind::Hello => None,
+            TopicKind::Status(r) => Some(r),
+        };
+        Ok(Self { sub: node.subscriber(topic, capacity)?, q: VecDeque::with_capacity(capacity), waiter, timeout, peer })
     }
 }
 
@@ -62,9 +72,9 @@ impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
             }
             let waited = start.elapsed();
             if waited >= self.timeout {
-                return Err(BridgeError::Timeout { what: what(), waited }.into());
+                return Err(BridgeError::Timeout { what: what(), waited, peer: self.peer }.into());
             }
-            if super::wait(self.waiter, &[&self.sub], self.timeout - waited)? == WakeReason::Terminated {
+            if self.waiter.wait(&[&self.sub], self.timeout - waited)? == WakeReason::Terminated {
                 return Err(BridgeError::Terminated.into());
             }
         }

@@ -29,14 +29,11 @@ pub mod ipc;
 pub mod recorder;
 pub mod session;
 
-use core::time::Duration;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, anyhow};
-use rcdpr_bridge::transport::WakeSource;
-use rcdpr_bridge::{BridgeError, Delivery, Node, Role, RunId, Waiter, WakeReason};
+use rcdpr_bridge::{BridgeError, Delivery, Node, Role, RunId, Waiter};
 use serde_json::{Value, json};
 
 use self::ipc::{IpcInbox, IpcOutbox};
@@ -92,36 +89,6 @@ pub fn delivery_of(s: &Scenario) -> Delivery {
         ClockKind::Lockstep => Delivery::Lossless,
         ClockKind::Realtime => Delivery::LatestWins,
     }
-}
-
-/// Set once SIGINT/SIGTERM was seen anywhere in this process. iceoryx2 reports a
-/// termination request only to the first caller that asks (its signal flag is swapped), so
-/// every wait and check here goes through [`terminated`] / [`wait`], which latch it.
-static TERMINATED: AtomicBool = AtomicBool::new(false);
-
-/// True once SIGINT/SIGTERM was received (latched: iceoryx2 reports a request only once).
-pub fn terminated(node: &Node) -> bool {
-    if TERMINATED.load(Ordering::Relaxed) {
-        return true;
-    }
-    if node.termination_requested() {
-        TERMINATED.store(true, Ordering::Relaxed);
-        return true;
-    }
-    false
-}
-
-/// [`Waiter::wait`] that latches a termination request and returns
-/// [`WakeReason::Terminated`] at once once one was seen.
-pub fn wait(waiter: &Waiter, sources: &[&dyn WakeSource], timeout: Duration) -> Result<WakeReason, BridgeError> {
-    if TERMINATED.load(Ordering::Relaxed) {
-        return Ok(WakeReason::Terminated);
-    }
-    let r = waiter.wait(sources, timeout)?;
-    if r == WakeReason::Terminated {
-        TERMINATED.store(true, Ordering::Relaxed);
-    }
-    Ok(r)
 }
 
 /// Runs `role` (plant, estimator or controller) for the run: the whole process life from
@@ -203,7 +170,7 @@ fn drive<S: Stage>(
         }
         // A realtime role checks for SIGINT/SIGTERM every tick; a lockstep one every 64
         // (its waits wake on the signal themselves).
-        if (realtime || k.is_multiple_of(64)) && terminated(node) {
+        if (realtime || k.is_multiple_of(64)) && node.termination_requested() {
             return Err(BridgeError::Terminated.into());
         }
     }

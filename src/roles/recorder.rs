@@ -16,7 +16,7 @@ use rcdpr_bridge::{
 };
 use serde_json::json;
 
-use super::{RoleOptions, delivery_of, merge_timing, wait};
+use super::{RoleOptions, delivery_of, merge_timing};
 use crate::exit::{ExitCode, ExitError};
 use crate::record::Recorder;
 use crate::runtime::{Joiner, Recording, Sample, Schedule};
@@ -154,7 +154,7 @@ pub fn record_run(
                 v.extend(monitor.sources());
                 (v, timeouts.heartbeat)
             };
-            match wait(&waiter, &sources, timeout)? {
+            match waiter.wait(&sources, timeout)? {
                 WakeReason::Terminated => return Err(BridgeError::Terminated.into()),
                 WakeReason::Notified(_) if !lockstep => std::thread::sleep(REALTIME_BATCH),
                 _ => {}

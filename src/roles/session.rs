@@ -18,7 +18,7 @@ use rcdpr_bridge::{
     BridgeError, Handshake, Node, RealtimeClock, Role, RunState, Status, StatusReporter, Subscriber, Waiter, WakeReason,
 };
 
-use super::{RoleOptions, wait};
+use super::RoleOptions;
 use crate::exit::ExitCode;
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
@@ -86,6 +86,7 @@ impl Session {
                 return Err(BridgeError::Timeout {
                     what: format!("the launcher of run {} to start the run (status Running)", opts.run),
                     waited,
+                    peer: Some(Role::Launcher),
                 }
                 .into());
             }
@@ -95,7 +96,7 @@ impl Session {
                 last_beat = Instant::now();
             }
             let sources: [&dyn WakeSource; 2] = [&self.hello, &self.launcher];
-            if wait(waiter, &sources, self.timeouts.heartbeat)? == WakeReason::Terminated {
+            if waiter.wait(&sources, self.timeouts.heartbeat)? == WakeReason::Terminated {
                 return Err(BridgeError::Terminated.into());
             }
         }
@@ -122,7 +123,7 @@ impl Session {
                 break;
             }
             let sources: [&dyn WakeSource; 1] = [&self.launcher];
-            if wait(waiter, &sources, self.timeouts.heartbeat)? == WakeReason::Terminated {
+            if waiter.wait(&sources, self.timeouts.heartbeat)? == WakeReason::Terminated {
                 break;
             }
         }
