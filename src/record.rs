@@ -16,7 +16,7 @@ use rcdpr_bridge::{Command, Estimate, McapWriter, Measurement, Plan, RecordOptio
 use serde::Serialize;
 
 use crate::metrics::{Judgement, Onset, Polyline, Tick, judge};
-use crate::runtime::Schedule;
+use crate::runtime::{RecordSink, Schedule};
 use crate::scenario::Scenario;
 
 /// The CSV columns, in order (units in the names).
@@ -371,6 +371,28 @@ impl Recorder {
         self.mcap.finish().context("finish run.mcap")?;
         let report = crate::report::write_report(&self.dir).context("write report.html")?;
         Ok((metrics, report))
+    }
+}
+
+/// The recorder is where the run-time core's join ([`crate::runtime::Joiner`]) delivers.
+impl RecordSink for Recorder {
+    fn truth(&mut self, s: &Truth) -> Result<()> {
+        Recorder::truth(self, s)
+    }
+    fn measurement(&mut self, s: &Measurement) -> Result<()> {
+        Recorder::measurement(self, s)
+    }
+    fn estimate(&mut self, s: &Estimate) -> Result<()> {
+        Recorder::estimate(self, s)
+    }
+    fn command(&mut self, s: &Command) -> Result<()> {
+        Recorder::command(self, s)
+    }
+    fn plan(&mut self, s: &Plan) -> Result<()> {
+        Recorder::plan(self, s)
+    }
+    fn flush(&mut self, upto: u64) -> Result<()> {
+        Recorder::flush(self, upto)
     }
 }
 

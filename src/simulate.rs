@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Result;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rcdpr_bridge::{Role, RunId};
 
 use crate::record::{Metrics, Recorder};
@@ -16,16 +15,7 @@ use crate::runtime::{
     Sample, Schedule,
 };
 use crate::scenario::Scenario;
-
-/// A progress bar on a terminal, hidden otherwise.
-pub fn progress(total: u64, what: &str) -> ProgressBar {
-    let pb = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} s sim ({elapsed}, eta {eta})") {
-        pb.set_style(style.progress_chars("=> "));
-    }
-    pb.set_message(what.to_string());
-    pb
-}
+use crate::summary::progress;
 
 /// The recorder's subscriptions to the five in-memory channels.
 struct RecorderInboxes {
@@ -47,7 +37,7 @@ impl RecorderInboxes {
         }
     }
     /// Everything queued, to the join.
-    fn drain_into(&mut self, joiner: &mut Joiner) -> Result<()> {
+    fn drain_into(&mut self, joiner: &mut Joiner<Recorder>) -> Result<()> {
         while let Some(s) = self.truth.pop() {
             joiner.consume(Sample::Truth(s))?;
         }

@@ -1,5 +1,8 @@
-//! The run summary printed at the end of `simulate`, `launch` and `rcdpr recorder`: the
-//! headline numbers of `metrics.json`, one line each.
+//! What a run prints on the terminal: a progress bar while it runs, and at the end of
+//! `simulate`, `launch` and `rcdpr recorder` the headline numbers of `metrics.json`, one
+//! line each.
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// The headline numbers of a run, one line each.
 pub fn print_summary(m: &crate::record::Metrics) {
@@ -37,4 +40,14 @@ pub fn print_summary(m: &crate::record::Metrics) {
         j.path_completed,
         j.completion_time_s.map_or(String::new(), |t| format!(" at {t:.1} s"))
     );
+}
+
+/// A progress bar on a terminal, hidden otherwise.
+pub fn progress(total: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} s sim ({elapsed}, eta {eta})") {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb.set_message(what.to_string());
+    pb
 }

@@ -16,6 +16,7 @@ use super::children::{ChildProc, describe_exit, send_sigterm, shell_quote, statu
 use super::placement::Placement;
 use super::{LaunchOptions, STAGES, failure, role_command};
 use crate::exit::{ExitCode, ExitError};
+use crate::record::Recorder;
 use crate::runtime::Recording;
 use crate::scenario::Scenario;
 
@@ -28,7 +29,7 @@ pub(super) struct Launch<'a> {
     pub(super) status: StatusReporter,
     pub(super) monitor: PeerMonitor,
     pub(super) children: Vec<ChildProc>,
-    pub(super) recorder: Option<JoinHandle<anyhow::Result<Recording>>>,
+    pub(super) recorder: Option<JoinHandle<anyhow::Result<Recording<Recorder>>>>,
     pub(super) stop: Arc<AtomicBool>,
     pub(super) placement: Option<Placement>,
     /// When the launcher's status was last sent.
@@ -198,8 +199,8 @@ impl Launch<'_> {
     }
 
     /// The run: until every stage role is `Done` and the recorder has everything.
-    pub(super) fn watch(&mut self, s: &Scenario) -> Result<Recording, ExitError> {
-        let pb = crate::simulate::progress(s.file.run.duration_s.round() as u64, &format!("launch {}", s.name));
+    pub(super) fn watch(&mut self, s: &Scenario) -> Result<Recording<Recorder>, ExitError> {
+        let pb = crate::summary::progress(s.file.run.duration_s.round() as u64, &format!("launch {}", s.name));
         let result = loop {
             self.check(true)?;
             if let Some(st) = self.monitor.status(Role::Plant) {

@@ -53,7 +53,7 @@ impl Streams {
     /// Feeds everything received to the join and flushes; returns how many samples. The
     /// order within a pass does not matter (the join is by stamp), but commands and plans
     /// go first so rows can flush.
-    fn drain(&mut self, joiner: &mut Joiner) -> anyhow::Result<usize> {
+    fn drain(&mut self, joiner: &mut Joiner<Recorder>) -> anyhow::Result<usize> {
         self.cmd.poll()?;
         self.plan.poll()?;
         self.truth.poll()?;
@@ -103,12 +103,12 @@ pub fn record_run(
     out: &Path,
     stop: &AtomicBool,
     timeouts: Timeouts,
-) -> anyhow::Result<Recording> {
+) -> anyhow::Result<Recording<Recorder>> {
     let node = Node::new(run, Role::Recorder, delivery_of(s))?;
     let waiter = node.waiter()?;
     let mut hello = Handshake::new(&node)?;
     let mut status = StatusReporter::new(&node, timeouts.heartbeat)?;
-    let result = (|| -> anyhow::Result<Recording> {
+    let result = (|| -> anyhow::Result<Recording<Recorder>> {
         let mut streams = Streams::subscribe(&node)?;
         let stages = [Role::Plant, Role::Estimator, Role::Controller];
         let mut monitor = PeerMonitor::new(&node, &stages)?;

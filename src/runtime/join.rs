@@ -1,5 +1,5 @@
-//! The recorder as a consumer: joins the five data streams by tick before they reach the
-//! [`Recorder`], filling the ticks that have no sample of their own — the same rule in
+//! The recorder as a consumer: joins the five data streams by tick before they reach a
+//! [`RecordSink`] (the run's `crate::record::Recorder`), filling the ticks that have no sample of their own — the same rule in
 //! `rcdpr simulate` and in `rcdpr launch`'s recorder:
 //!
 //! - a tick with no estimate of its own (between estimator ticks by the schedule,
@@ -14,18 +14,34 @@
 //! `timing` figures: 0 in lockstep, where nothing is lost).
 
 use anyhow::{Result, anyhow};
-use rcdpr_bridge::{Estimate, Measurement, Message, Truth};
+use rcdpr_bridge::{Command, Estimate, Measurement, Message, Plan, Truth};
 use serde_json::{Value, json};
 
 use super::schedule::Schedule;
 use super::stage::{EstimatorStage, Initial, Sample};
-use crate::record::Recorder;
 use crate::scenario::Scenario;
 
+/// Where the joined streams go: every sample, tick by tick (a tick's truth, measurement and
+/// estimate each exactly once, fills included), and the rows that are complete.
+pub trait RecordSink {
+    /// A truth sample.
+    fn truth(&mut self, s: &Truth) -> Result<()>;
+    /// A measurement.
+    fn measurement(&mut self, s: &Measurement) -> Result<()>;
+    /// An estimate.
+    fn estimate(&mut self, s: &Estimate) -> Result<()>;
+    /// A command.
+    fn command(&mut self, s: &Command) -> Result<()>;
+    /// A plan.
+    fn plan(&mut self, s: &Plan) -> Result<()>;
+    /// Every tick up to `upto` (inclusive) is complete: its commands and plans are known.
+    fn flush(&mut self, upto: u64) -> Result<()>;
+}
+
 /// Joins and fills the streams by tick (module docs).
-pub struct Joiner {
+pub struct Joiner<R: RecordSink> {
     sched: Schedule,
-    rec: Recorder,
+    rec: R,
     last_truth: Option<Truth>,
     last_meas: Option<Measurement>,
     last_est: Estimate,
@@ -38,17 +54,17 @@ pub struct Joiner {
     filled_est: u64,
 }
 
-/// What the join hands back at the end: the recorder, ready to `finish`, and its figures.
-pub struct Recording {
-    /// Every sample fed; call [`Recorder::finish`] with the merged timing.
-    pub recorder: Recorder,
+/// What the join hands back at the end: the sink, ready to finish, and its figures.
+pub struct Recording<R> {
+    /// Every sample fed (a `Recorder`: call its `finish` with the merged timing).
+    pub recorder: R,
     /// The join's figures (samples, ticks filled in), for `timing.recorder`.
     pub timing: Value,
 }
 
-impl Joiner {
+impl<R: RecordSink> Joiner<R> {
     /// Feeding `rec`.
-    pub fn new(s: &Scenario, sched: Schedule, rec: Recorder) -> Result<Self> {
+    pub fn new(s: &Scenario, sched: Schedule, rec: R) -> Result<Self> {
         let prior = EstimatorStage::new(s, sched, &Initial::of(s)?)?.prior();
         Ok(Self {
             sched,
@@ -111,7 +127,7 @@ impl Joiner {
 
     /// `prev` re-stamped at each tick strictly between it and `next` (none before the first
     /// sample of a stream): the fill of lost realtime samples.
-    fn gap<T: Message>(&self, prev: Option<T>, next: &T) -> impl Iterator<Item = T> + use<T> {
+    fn gap<T: Message>(&self, prev: Option<T>, next: &T) -> impl Iterator<Item = T> + use<T, R> {
         let sched = self.sched;
         let ticks = match prev {
             Some(p) => sched.tick_of(p.header().t_sim_ns) + 1..sched.tick_of(next.header().t_sim_ns),
@@ -153,7 +169,7 @@ impl Joiner {
 
     /// Completes every stream up to the final tick and hands the recorder back; an error
     /// if the plant's streams stop short of it.
-    pub fn end(mut self) -> Result<Recording> {
+    pub fn end(mut self) -> Result<Recording<R>> {
         let n = self.sched.last_tick();
         let last = self.last_truth.map(|t| self.sched.tick_of(t.header.t_sim_ns));
         let last_meas = self.last_meas.map(|m| self.sched.tick_of(m.header.t_sim_ns));

@@ -21,7 +21,7 @@ pub mod schedule;
 pub mod stage;
 
 pub use driver::{Pacing, Runner};
-pub use join::{Joiner, Recording};
+pub use join::{Joiner, RecordSink, Recording};
 pub use ports::{Inbox, MemBus, MemInbox, Outbox};
 pub use schedule::{Event, Need, Rates, STAGE_ORDER, Schedule, ScheduleError};
 pub use stage::{
