@@ -4,23 +4,37 @@
 //! - [`Clock::Lockstep`]: no wall clock at all. The stage loop advances sim time itself and
 //!   blocks only on data (`Subscriber::wait_for`), so a run is as fast as the slowest stage
 //!   allows and deterministic.
-//! - [`Clock::Realtime`]: sim time `t` is due at wall time `t0_wall + t / speed`, with
-//!   `t0_wall` shared by all processes of the run (the launcher passes it, ns since the UNIX
-//!   epoch). `std::time::Instant` cannot cross processes, so the shared scale is
-//!   `SystemTime` (`CLOCK_REALTIME`); a step of the system clock (NTP slew is fine) during a
-//!   run shifts every process alike.
+//! - [`Clock::Realtime`]: sim time `t` is due at `t0_mono + t / speed` on `CLOCK_MONOTONIC`,
+//!   with `t0_mono` shared by all processes of the run (the launcher's `Running` status
+//!   carries it, [`crate::Status::t0_mono_ns`]). On Linux `CLOCK_MONOTONIC` is one clock for
+//!   every process of the machine (`std::time::Instant` is the same clock, but cannot be
+//!   sent). Each tick sleeps to an absolute deadline (`clock_nanosleep(CLOCK_MONOTONIC,
+//!   TIMER_ABSTIME)`), so sleeping never accumulates drift, and a step of the system clock
+//!   (`CLOCK_REALTIME`, set by hand or by NTP) neither stalls nor bursts a run.
 //!
-//! [`LoopStats`] collects period jitter, lateness, deadline misses and sample ages in fixed
-//! histograms (no allocation per tick).
+//! Wall stamps (`t_wall_send_ns`, [`wall_now_ns`]) stay on `CLOCK_REALTIME`: they are for
+//! latency statistics only. [`LoopStats`] collects period jitter and lateness (monotonic
+//! ns, from [`Tick`]), deadline misses and sample ages in fixed histograms (no allocation
+//! per tick).
 
-use core::time::Duration;
 use std::time::{SystemTime, UNIX_EPOCH};
+
+use rustix::time::{ClockId, Timespec};
 
 use crate::BridgeError;
 
 /// Wall-clock now, ns since the UNIX epoch (`CLOCK_REALTIME`, shared by all processes).
+/// For send stamps and latency statistics; never for pacing.
 pub fn wall_now_ns() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// Monotonic now, ns (`CLOCK_MONOTONIC`: since an arbitrary point, typically boot; one
+/// clock for every process of a Linux machine, never stepped). Realtime pacing and loop
+/// statistics use it.
+pub fn mono_now_ns() -> u64 {
+    let t = rustix::time::clock_gettime(ClockId::Monotonic);
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
 }
 
 /// Seconds → integer nanoseconds, rounded to nearest (sim-time stamps).
@@ -38,37 +52,37 @@ pub fn ns_to_secs(t_ns: u64) -> f64 {
 pub enum Clock {
     /// Sim time advanced by the stage loop; never sleeps.
     Lockstep,
-    /// Wall-clock paced at `speed` × real time from the shared start `t0_wall_ns`.
+    /// Paced at `speed` × real time from the shared start `t0_mono_ns` (`CLOCK_MONOTONIC`).
     Realtime(RealtimeClock),
 }
 
-/// One tick's timing, as returned by [`Clock::pace`].
+/// One tick's timing, as returned by [`Clock::pace`]; `CLOCK_MONOTONIC` ns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Tick {
-    /// When the tick was due, wall ns since the epoch (lockstep: = `actual_wall_ns`).
-    pub scheduled_wall_ns: u64,
-    /// When the loop actually got there.
-    pub actual_wall_ns: u64,
+    /// When the tick was due, monotonic ns (lockstep: = `actual_mono_ns`).
+    pub scheduled_mono_ns: u64,
+    /// When the loop actually got there, monotonic ns.
+    pub actual_mono_ns: u64,
 }
 
 impl Tick {
     /// How late the tick started, ns (0 if early or on time).
     pub fn lateness_ns(&self) -> u64 {
-        self.actual_wall_ns.saturating_sub(self.scheduled_wall_ns)
+        self.actual_mono_ns.saturating_sub(self.scheduled_mono_ns)
     }
 }
 
 impl Clock {
-    /// A realtime clock (validated).
-    pub fn realtime(t0_wall_ns: u64, speed: f64) -> Result<Clock, BridgeError> {
-        RealtimeClock::new(t0_wall_ns, speed).map(Clock::Realtime)
+    /// A realtime clock (validated) starting at `t0_mono_ns` (`CLOCK_MONOTONIC`).
+    pub fn realtime(t0_mono_ns: u64, speed: f64) -> Result<Clock, BridgeError> {
+        RealtimeClock::new(t0_mono_ns, speed).map(Clock::Realtime)
     }
     /// Waits until sim time `t_sim_ns` is due (realtime) or returns at once (lockstep).
     pub fn pace(&self, t_sim_ns: u64) -> Tick {
         match self {
             Clock::Lockstep => {
-                let now = wall_now_ns();
-                Tick { scheduled_wall_ns: now, actual_wall_ns: now }
+                let now = mono_now_ns();
+                Tick { scheduled_mono_ns: now, actual_mono_ns: now }
             }
             Clock::Realtime(c) => c.sleep_until(t_sim_ns),
         }
@@ -79,46 +93,56 @@ impl Clock {
     }
 }
 
-/// Maps sim time to wall time: `t_wall = t0_wall + t_sim / speed`.
+/// Maps sim time to monotonic time: `t_mono = t0_mono + t_sim / speed` (`CLOCK_MONOTONIC` ns).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RealtimeClock {
-    t0_wall_ns: u64,
+    t0_mono_ns: u64,
     speed: f64,
 }
 
 impl RealtimeClock {
-    /// `speed` must be finite and > 0 (1 = real time, 5 = five times faster).
-    pub fn new(t0_wall_ns: u64, speed: f64) -> Result<RealtimeClock, BridgeError> {
+    /// Sim time 0 is due at `t0_mono_ns` ([`mono_now_ns`] scale); `speed` must be finite
+    /// and > 0 (1 = real time, 5 = five times faster).
+    pub fn new(t0_mono_ns: u64, speed: f64) -> Result<RealtimeClock, BridgeError> {
         if !(speed.is_finite() && speed > 0.0) {
             return Err(BridgeError::InvalidClock(format!("speed must be finite and > 0, got {speed}")));
         }
-        Ok(RealtimeClock { t0_wall_ns, speed })
+        Ok(RealtimeClock { t0_mono_ns, speed })
     }
-    /// The shared start, wall ns since the epoch.
-    pub fn t0_wall_ns(&self) -> u64 {
-        self.t0_wall_ns
+    /// The shared start, `CLOCK_MONOTONIC` ns.
+    pub fn t0_mono_ns(&self) -> u64 {
+        self.t0_mono_ns
     }
     /// The speed factor.
     pub fn speed(&self) -> f64 {
         self.speed
     }
-    /// The wall time at which sim time `t_sim_ns` is due.
-    pub fn wall_at(&self, t_sim_ns: u64) -> u64 {
-        self.t0_wall_ns + (t_sim_ns as f64 / self.speed).round() as u64
+    /// The monotonic time at which sim time `t_sim_ns` is due.
+    pub fn mono_at(&self, t_sim_ns: u64) -> u64 {
+        self.t0_mono_ns + (t_sim_ns as f64 / self.speed).round() as u64
     }
-    /// The sim time due at wall time `t_wall_ns` (0 before the start).
-    pub fn sim_at(&self, t_wall_ns: u64) -> u64 {
-        (t_wall_ns.saturating_sub(self.t0_wall_ns) as f64 * self.speed).round() as u64
+    /// The sim time due at monotonic time `t_mono_ns` (0 before the start).
+    pub fn sim_at(&self, t_mono_ns: u64) -> u64 {
+        (t_mono_ns.saturating_sub(self.t0_mono_ns) as f64 * self.speed).round() as u64
     }
-    /// Sleeps (no spinning) until `t_sim_ns` is due; returns at once if it already is.
+    /// Sleeps (no spinning) until `t_sim_ns` is due, to an absolute `CLOCK_MONOTONIC`
+    /// deadline; returns at once if it already is. A signal does not cut the sleep short.
     pub fn sleep_until(&self, t_sim_ns: u64) -> Tick {
-        let scheduled = self.wall_at(t_sim_ns);
-        let mut now = wall_now_ns();
+        let scheduled = self.mono_at(t_sim_ns);
+        let deadline =
+            Timespec { tv_sec: (scheduled / 1_000_000_000) as i64, tv_nsec: (scheduled % 1_000_000_000) as _ };
+        let mut now = mono_now_ns();
         while now < scheduled {
-            std::thread::sleep(Duration::from_nanos(scheduled - now));
-            now = wall_now_ns();
+            // EINTR: sleep again to the same deadline; other errors cannot happen with a
+            // valid clock and timespec, but would only end the sleep early.
+            if let Err(e) = rustix::thread::clock_nanosleep_absolute(ClockId::Monotonic, &deadline)
+                && e != rustix::io::Errno::INTR
+            {
+                break;
+            }
+            now = mono_now_ns();
         }
-        Tick { scheduled_wall_ns: scheduled, actual_wall_ns: now }
+        Tick { scheduled_mono_ns: scheduled, actual_mono_ns: now }
     }
 }
 
@@ -283,7 +307,8 @@ impl LoopStats {
             latency: Histogram::default(),
         }
     }
-    /// Records a tick that was due at `scheduled_ns` and started at `actual_ns` (wall ns).
+    /// Records a tick that was due at `scheduled_ns` and started at `actual_ns`
+    /// (`CLOCK_MONOTONIC` ns, as in [`Tick`]).
     /// Jitter is measured from the second tick on, against the scheduled spacing.
     pub fn record_tick(&mut self, scheduled_ns: u64, actual_ns: u64) {
         let late = actual_ns.saturating_sub(scheduled_ns);
@@ -301,14 +326,15 @@ impl LoopStats {
     }
     /// [`LoopStats::record_tick`] from a [`Tick`].
     pub fn record(&mut self, tick: Tick) {
-        self.record_tick(tick.scheduled_wall_ns, tick.actual_wall_ns);
+        self.record_tick(tick.scheduled_mono_ns, tick.actual_mono_ns);
     }
     /// Records the age of a sample used at a tick (e.g. tick sim time − sample `t_sim_ns`,
-    /// converted to wall ns by the speed; the caller decides and documents).
+    /// converted to real ns by the speed; the caller decides and documents).
     pub fn record_age(&mut self, age_ns: u64) {
         self.age.record(age_ns);
     }
-    /// Records a transport latency (receive wall ns − `t_wall_send_ns`).
+    /// Records a transport latency (receive [`wall_now_ns`] − `t_wall_send_ns`: both
+    /// `CLOCK_REALTIME`, the only clock the header carries).
     pub fn record_latency(&mut self, latency_ns: u64) {
         self.latency.record(latency_ns);
     }

@@ -158,11 +158,19 @@ impl StatusReporter {
         r.send()?;
         Ok(r)
     }
-    /// Changes the state (and error code, 0 unless `Failed`) and sends at once.
+    /// Changes the state (and error code, 0 unless `Failed`) and sends at once
+    /// (`t0_mono_ns` unchanged: 0 unless [`StatusReporter::set_running`] set it).
     pub fn set(&mut self, state: RunState, error: u32) -> Result<(), BridgeError> {
         self.status.state = state.code();
         self.status.error = error;
         self.send()
+    }
+    /// The launcher's start of the run: `Running` carrying the shared realtime start
+    /// `t0_mono_ns` (`CLOCK_MONOTONIC` ns, [`crate::clock::mono_now_ns`] scale; 0 in a
+    /// lockstep run), sent at once. Every later status of this reporter carries it too.
+    pub fn set_running(&mut self, t0_mono_ns: u64) -> Result<(), BridgeError> {
+        self.status.t0_mono_ns = t0_mono_ns;
+        self.set(RunState::Running, 0)
     }
     /// Notes that the tick stamped `t_sim_ns` is complete; sends a heartbeat if one is due.
     pub fn tick(&mut self, t_sim_ns: u64) -> Result<(), BridgeError> {

@@ -24,7 +24,7 @@ pub mod termination;
 pub mod transport;
 pub mod wire;
 
-pub use clock::{Clock, LoopStats, RealtimeClock, Tick, TimingSummary};
+pub use clock::{Clock, LoopStats, RealtimeClock, Tick, TimingSummary, mono_now_ns, wall_now_ns};
 pub use control::{Handshake, PeerMonitor, StatusReporter, check_hello};
 pub use error::BridgeError;
 pub use record::{McapWriter, RecordOptions};
@@ -40,4 +40,7 @@ pub use wire::Message;
 /// service name or QoS, or the handshake; the non-frozen type names end in `::v<version>`
 /// (a test checks), so processes of different versions cannot exchange data samples, and
 /// the hello check refuses them by name.
-pub const PROTOCOL_VERSION: u32 = 1;
+///
+/// Version 2: `Status` gained `t0_mono_ns` (the realtime start on `CLOCK_MONOTONIC`,
+/// 56 → 64 bytes); realtime pacing moved from `CLOCK_REALTIME` to `CLOCK_MONOTONIC`.
+pub const PROTOCOL_VERSION: u32 = 2;

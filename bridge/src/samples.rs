@@ -11,7 +11,7 @@
 //!   `k · 1_000_000` ns, the 50 Hz tick n is `n · 20_000_000` ns.
 //! - `t_wall_send_ns`: wall-clock time of sending, ns since the UNIX epoch (`CLOCK_REALTIME`,
 //!   shared by all processes of the machine); used for latency statistics only, never for
-//!   control decisions.
+//!   control decisions (realtime pacing runs on `CLOCK_MONOTONIC`, see [`Status::t0_mono_ns`]).
 //!
 //! Vectors follow the plant crate's conventions: end-effector state `[x, y, φ, ẋ, ẏ, φ̇]`
 //! (m, rad, m/s, rad/s), joints `q = [l_s(A,B,C,D), l_c(A,B,C,D)]` (m), cables in the order
@@ -112,7 +112,7 @@ impl core::fmt::Display for Role {
 /// Plant → estimator, every plant tick (1 kHz): what the sensors report (§3.3).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::plant::Measurement::v1")]
+#[type_name("rcdpr::plant::Measurement::v2")]
 pub struct Measurement {
     /// Header; `t_sim_ns` = the plant tick the measurement is taken at.
     pub header: Header,
@@ -125,7 +125,7 @@ pub struct Measurement {
 /// Plant → recorder, every plant tick (1 kHz): ground truth, never seen by the loop.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::plant::Truth::v1")]
+#[type_name("rcdpr::plant::Truth::v2")]
 pub struct Truth {
     /// Header; `t_sim_ns` = the plant tick.
     pub header: Header,
@@ -146,7 +146,7 @@ pub struct Truth {
 /// Estimator → controller, every estimator tick (1 kHz): the IMM output.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::estimator::Estimate::v1")]
+#[type_name("rcdpr::estimator::Estimate::v2")]
 pub struct Estimate {
     /// Header; `t_sim_ns` = the tick of the measurement this estimate has incorporated.
     pub header: Header,
@@ -181,7 +181,7 @@ impl Default for Estimate {
 /// Controller → plant, every LQR tick (50 Hz): the joint command and its diagnostics.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::controller::Command::v1")]
+#[type_name("rcdpr::controller::Command::v2")]
 pub struct Command {
     /// Header; `t_sim_ns` = the LQR tick the command was computed for (from the estimate
     /// stamped at that tick); valid from that tick until the next command.
@@ -201,7 +201,7 @@ pub struct Command {
 /// Controller → recorder, every feedforward tick (2 Hz): the per-mode operating points.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::controller::Plan::v1")]
+#[type_name("rcdpr::controller::Plan::v2")]
 pub struct Plan {
     /// Header; `t_sim_ns` = the feedforward tick.
     pub header: Header,
@@ -308,7 +308,7 @@ pub mod error_code {
 /// the launcher, e.g. 100 ms wall): the handshake and hung-peer detection.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::control::Status::v1")]
+#[type_name("rcdpr::control::Status::v2")]
 pub struct Status {
     /// Header; `t_sim_ns` = the last tick the process completed.
     pub header: Header,
@@ -322,6 +322,11 @@ pub struct Status {
     pub state: u32,
     /// An [`error_code`], 0 unless `state` is `Failed`.
     pub error: u32,
+    /// The shared start of a realtime run: sim time 0 is due at this `CLOCK_MONOTONIC`
+    /// time, ns (Linux shares that clock across processes). Set by the launcher from its
+    /// `Running` status on; 0 in lockstep runs, before `Running`, and in every other role's
+    /// status. Added in protocol version 2.
+    pub t0_mono_ns: u64,
 }
 
 impl Status {
@@ -359,7 +364,7 @@ impl Header {
 }
 
 impl Message for Measurement {
-    const TYPE_NAME: &'static str = "rcdpr::plant::Measurement::v1";
+    const TYPE_NAME: &'static str = "rcdpr::plant::Measurement::v2";
     const DOC: &'static str = "Plant to estimator, 1 kHz: measured pose and joints.";
     fn header(&self) -> &Header {
         &self.header
@@ -375,7 +380,7 @@ impl Message for Measurement {
 }
 
 impl Message for Truth {
-    const TYPE_NAME: &'static str = "rcdpr::plant::Truth::v1";
+    const TYPE_NAME: &'static str = "rcdpr::plant::Truth::v2";
     const DOC: &'static str = "Plant to recorder, 1 kHz: ground truth.";
     fn header(&self) -> &Header {
         &self.header
@@ -395,7 +400,7 @@ impl Message for Truth {
 }
 
 impl Message for Estimate {
-    const TYPE_NAME: &'static str = "rcdpr::estimator::Estimate::v1";
+    const TYPE_NAME: &'static str = "rcdpr::estimator::Estimate::v2";
     const DOC: &'static str = "Estimator to controller, 1 kHz: IMM state, covariance and mode probabilities.";
     fn header(&self) -> &Header {
         &self.header
@@ -415,7 +420,7 @@ impl Message for Estimate {
 }
 
 impl Message for Command {
-    const TYPE_NAME: &'static str = "rcdpr::controller::Command::v1";
+    const TYPE_NAME: &'static str = "rcdpr::controller::Command::v2";
     const DOC: &'static str = "Controller to plant, 50 Hz: mixed joint command and diagnostics.";
     fn header(&self) -> &Header {
         &self.header
@@ -434,7 +439,7 @@ impl Message for Command {
 }
 
 impl Message for Plan {
-    const TYPE_NAME: &'static str = "rcdpr::controller::Plan::v1";
+    const TYPE_NAME: &'static str = "rcdpr::controller::Plan::v2";
     const DOC: &'static str = "Controller to recorder, 2 Hz: per-mode feedforward operating points.";
     fn header(&self) -> &Header {
         &self.header
@@ -471,7 +476,7 @@ impl Message for Hello {
 }
 
 impl Message for Status {
-    const TYPE_NAME: &'static str = "rcdpr::control::Status::v1";
+    const TYPE_NAME: &'static str = "rcdpr::control::Status::v2";
     const DOC: &'static str = "Any process, on state change and as heartbeat: life-cycle state.";
     fn header(&self) -> &Header {
         &self.header
@@ -486,5 +491,11 @@ impl Message for Status {
         f(&u32s("pid", SCALAR, "", core::slice::from_ref(&self.pid)));
         f(&u32s("state", SCALAR, "1 starting 2 ready 3 running 4 done 5 failed", core::slice::from_ref(&self.state)));
         f(&u32s("error", SCALAR, "error code", core::slice::from_ref(&self.error)));
+        f(&u64s(
+            "t0_mono_ns",
+            SCALAR,
+            "ns, CLOCK_MONOTONIC: realtime start (launcher, from Running), else 0",
+            core::slice::from_ref(&self.t0_mono_ns),
+        ));
     }
 }

@@ -116,7 +116,8 @@ fn offsets_and_sizes_match_repr_c() {
             role,
             pid,
             state,
-            error
+            error,
+            t0_mono_ns
         ]
     );
     // The sizes the README states.
@@ -125,7 +126,7 @@ fn offsets_and_sizes_match_repr_c() {
         [size_of::<Measurement>(), size_of::<Truth>(), size_of::<Estimate>(), size_of::<Command>()],
         [120, 272, 768, 136]
     );
-    assert_eq!([size_of::<Plan>(), size_of::<Hello>(), size_of::<Status>()], [960, 48, 56]);
+    assert_eq!([size_of::<Plan>(), size_of::<Hello>(), size_of::<Status>()], [960, 48, 64]);
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! resolution (exact below 128 ns and at min/max), jitter from the scheduled spacing,
 //! deadline misses, realtime clock mapping.
 
-use rcdpr_bridge::clock::{Histogram, secs_to_ns};
+use rcdpr_bridge::clock::{Histogram, mono_now_ns, secs_to_ns};
 use rcdpr_bridge::{BridgeError, Clock, LoopStats, RealtimeClock};
 
 #[test]
@@ -73,18 +73,46 @@ fn loop_stats_jitter_lateness_misses() {
 }
 
 #[test]
-fn realtime_clock_maps_sim_to_wall() {
+fn realtime_clock_maps_sim_to_monotonic_time() {
     let c = RealtimeClock::new(1_000_000_000, 5.0).unwrap();
-    assert_eq!(c.wall_at(0), 1_000_000_000);
-    assert_eq!(c.wall_at(secs_to_ns(10.0)), 1_000_000_000 + secs_to_ns(2.0));
+    assert_eq!(c.t0_mono_ns(), 1_000_000_000);
+    assert_eq!(c.mono_at(0), 1_000_000_000);
+    assert_eq!(c.mono_at(secs_to_ns(10.0)), 1_000_000_000 + secs_to_ns(2.0));
     assert_eq!(c.sim_at(1_000_000_000 + secs_to_ns(2.0)), secs_to_ns(10.0));
     assert_eq!(c.sim_at(0), 0);
     assert!(matches!(RealtimeClock::new(0, 0.0), Err(BridgeError::InvalidClock(_))));
     assert!(matches!(Clock::realtime(0, f64::NAN), Err(BridgeError::InvalidClock(_))));
-    // Long past: pacing returns at once, reporting the lateness.
+    // Long past (1 s after boot): pacing returns at once, reporting the lateness.
     let tick = Clock::Realtime(c).pace(0);
-    assert_eq!(tick.scheduled_wall_ns, 1_000_000_000);
+    assert_eq!(tick.scheduled_mono_ns, 1_000_000_000);
     assert!(tick.lateness_ns() > 0);
     let tick = Clock::Lockstep.pace(123);
     assert_eq!(tick.lateness_ns(), 0);
+}
+
+/// Pacing sleeps to absolute `CLOCK_MONOTONIC` deadlines: each tick starts at or after its
+/// deadline (never before), ticks do not drift apart however long each sleep was, and the
+/// monotonic clock is `Instant`'s.
+#[test]
+fn realtime_pacing_hits_absolute_monotonic_deadlines() {
+    let before = std::time::Instant::now();
+    let now = mono_now_ns();
+    let t0 = now + 20_000_000; // 20 ms from now
+    let clock = Clock::realtime(t0, 2.0).unwrap(); // twice real time: 10 ms sim = 5 ms
+    let mut stats = LoopStats::new(5_000_000);
+    for k in 0..10u64 {
+        let tick = clock.pace(k * 10_000_000);
+        assert_eq!(tick.scheduled_mono_ns, t0 + k * 5_000_000);
+        assert!(tick.actual_mono_ns >= tick.scheduled_mono_ns, "tick {k} started early: {tick:?}");
+        assert!(tick.actual_mono_ns <= mono_now_ns());
+        stats.record(tick);
+    }
+    let t = stats.summary();
+    assert_eq!(t.ticks, 10);
+    // Generous bounds for a loaded CI machine; what matters is that lateness does not add up.
+    assert!(t.lateness_max_s < 0.05, "lateness {t:?}");
+    // Instant runs on the same clock: what it measured brackets what mono_now_ns did.
+    let mono = mono_now_ns() - now;
+    let inst = before.elapsed().as_nanos() as u64;
+    assert!(mono <= inst && inst - mono < 5_000_000, "mono {mono} ns vs Instant {inst} ns");
 }

@@ -494,3 +494,23 @@ fn child_watches_and_listeners_on_reused_descriptors() {
         sender.join().unwrap();
     }
 }
+
+#[test]
+fn the_launchers_running_status_carries_the_monotonic_start() {
+    let run = run("t0");
+    let launcher = Node::new(&run, Role::Launcher, Delivery::LatestWins).unwrap();
+    let plant = Node::new(&run, Role::Plant, Delivery::LatestWins).unwrap();
+    let mut monitor = PeerMonitor::new(&plant, &[Role::Launcher]).unwrap();
+    let waiter = plant.waiter().unwrap();
+    let mut reporter = StatusReporter::new(&launcher, Duration::from_secs(3600)).unwrap();
+    monitor.wait_all(&waiter, RunState::Starting, Duration::from_secs(10)).unwrap();
+    assert_eq!(monitor.status(Role::Launcher).unwrap().t0_mono_ns, 0, "0 before Running");
+    let t0 = rcdpr_bridge::mono_now_ns() + 200_000_000;
+    reporter.set_running(t0).unwrap();
+    monitor.wait_all(&waiter, RunState::Running, Duration::from_secs(10)).unwrap();
+    let s = *monitor.status(Role::Launcher).unwrap();
+    assert_eq!((s.t0_mono_ns, s.header.protocol), (t0, PROTOCOL_VERSION));
+    reporter.set(RunState::Done, 0).unwrap();
+    monitor.wait_all(&waiter, RunState::Done, Duration::from_secs(10)).unwrap();
+    assert_eq!(monitor.status(Role::Launcher).unwrap().t0_mono_ns, t0, "kept in later statuses");
+}
