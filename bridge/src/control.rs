@@ -10,7 +10,7 @@
 use core::time::Duration;
 use std::time::Instant;
 
-use crate::clock::wall_now_ns;
+use crate::clock::{mono_now_ns, wall_now_ns};
 use crate::samples::{HELLO_MAGIC, Hello, Role, RunState, Status};
 use crate::services::{self, TopicKind};
 use crate::transport::{Node, Publisher, Subscriber, Waiter, WakeHandle, WakeReason, WakeSource};
@@ -135,7 +135,8 @@ impl WakeSource for Handshake {
 }
 
 /// Publishes this process's [`Status`] on `<role>/status`: immediately on every state
-/// change, and as a heartbeat at most every `heartbeat` of wall time from [`Self::tick`].
+/// change, and as a heartbeat when `heartbeat` (monotonic time) has passed since the last
+/// send, from [`Self::tick`] while stepping and [`Self::beat`] while waiting.
 #[derive(Debug)]
 pub struct StatusReporter {
     publisher: Publisher<Status>,
@@ -176,7 +177,28 @@ impl StatusReporter {
     pub fn tick(&mut self, t_sim_ns: u64) -> Result<(), BridgeError> {
         self.status.header.t_sim_ns = t_sim_ns;
         self.status.ticks += 1;
-        if wall_now_ns().saturating_sub(self.last_sent_ns) >= self.heartbeat_ns { self.send() } else { Ok(()) }
+        self.beat().map(|_| ())
+    }
+    /// Re-sends the current status (no tick counted) if a heartbeat period has passed since
+    /// the last send; returns whether it sent. Call it from every loop that waits rather
+    /// than ticks (a launcher, a role waiting for a peer or for `Running`), with a wait
+    /// timeout of at most [`StatusReporter::until_beat`], so the status goes out at least
+    /// every heartbeat period as the contract requires.
+    pub fn beat(&mut self) -> Result<bool, BridgeError> {
+        if self.until_beat().is_zero() {
+            self.send()?;
+            return Ok(true);
+        }
+        Ok(false)
+    }
+    /// Time until the next heartbeat is due (zero if it is).
+    pub fn until_beat(&self) -> Duration {
+        let next = self.last_sent_ns.saturating_add(self.heartbeat_ns);
+        Duration::from_nanos(next.saturating_sub(mono_now_ns()))
+    }
+    /// The heartbeat period.
+    pub fn heartbeat(&self) -> Duration {
+        Duration::from_nanos(self.heartbeat_ns)
     }
     /// The current status.
     pub fn status(&self) -> &Status {
@@ -185,7 +207,7 @@ impl StatusReporter {
     fn send(&mut self) -> Result<(), BridgeError> {
         let t = self.status.header.t_sim_ns;
         self.publisher.send(t, self.status)?;
-        self.last_sent_ns = wall_now_ns();
+        self.last_sent_ns = mono_now_ns();
         Ok(())
     }
 }

@@ -514,3 +514,29 @@ fn the_launchers_running_status_carries_the_monotonic_start() {
     monitor.wait_all(&waiter, RunState::Done, Duration::from_secs(10)).unwrap();
     assert_eq!(monitor.status(Role::Launcher).unwrap().t0_mono_ns, t0, "kept in later statuses");
 }
+
+#[test]
+fn a_heartbeat_goes_out_while_waiting_without_counting_a_tick() {
+    let run = run("beat");
+    let launcher = Node::new(&run, Role::Launcher, Delivery::Lossless).unwrap();
+    let est = Node::new(&run, Role::Estimator, Delivery::Lossless).unwrap();
+    let mut sub = launcher.subscriber(services::status(Role::Estimator), 16).unwrap();
+    let mut reporter = StatusReporter::new(&est, Duration::from_millis(40)).unwrap();
+    assert_eq!(reporter.heartbeat(), Duration::from_millis(40));
+    reporter.set(RunState::Ready, 0).unwrap();
+    reporter.tick(MS).unwrap(); // not due: nothing sent
+    assert!(!reporter.beat().unwrap(), "not due right after a send");
+    assert!(reporter.until_beat() > Duration::ZERO && reporter.until_beat() <= Duration::from_millis(40));
+    sub.poll().unwrap();
+    let before: Vec<u64> = sub.drain().map(|s| s.header.seq).collect();
+    std::thread::sleep(reporter.until_beat() + Duration::from_millis(5));
+    assert_eq!(reporter.until_beat(), Duration::ZERO);
+    assert!(reporter.beat().unwrap(), "due after a heartbeat period");
+    assert!(!reporter.beat().unwrap(), "and not again at once");
+    sub.poll().unwrap();
+    let beats: Vec<_> = sub.drain().collect();
+    assert_eq!(beats.len(), 1, "one heartbeat (before it: {before:?})");
+    let b = beats[0];
+    assert_eq!((b.run_state(), b.ticks, b.header.t_sim_ns), (Some(RunState::Ready), 1, MS), "no tick counted");
+    assert_eq!(b.header.seq, before.last().unwrap() + 1);
+}
