@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use crate::clock::{mono_now_ns, wall_now_ns};
 use crate::samples::{HELLO_MAGIC, Hello, Role, RunState, Status};
-use crate::services::{self, TopicKind};
+use crate::services;
 use crate::transport::{Node, Publisher, Subscriber, Waiter, WakeHandle, WakeReason, WakeSource};
 use crate::{BridgeError, PROTOCOL_VERSION};
 
@@ -307,14 +307,4 @@ impl PeerMonitor {
     pub fn sources(&self) -> Vec<&dyn WakeSource> {
         self.peers.iter().map(|p| &p.1 as &dyn WakeSource).collect()
     }
-}
-
-/// The topic kinds a recorder subscribes to, in MCAP channel order: the five data
-/// services, hello, and the status of every role.
-pub fn recorded_topics() -> Vec<TopicKind> {
-    let mut v =
-        vec![TopicKind::Measurement, TopicKind::Truth, TopicKind::Estimate, TopicKind::Command, TopicKind::Plan];
-    v.push(TopicKind::Hello);
-    v.extend(Role::ALL.iter().map(|&r| TopicKind::Status(r)));
-    v
 }

@@ -9,7 +9,8 @@
 //! - [`control`]: hello handshake with version check, status reporting, peer watching;
 //! - [`clock`]: lockstep and realtime pacing, loop statistics;
 //! - [`termination`]: the process-wide, sticky SIGINT/SIGTERM (or self-requested) stop flag;
-//! - [`record`]: MCAP writer (JSON messages with JSON Schemas).
+//! - [`mcap`]: MCAP writer (CDR messages with ROS 2 message definitions), every service of
+//!   the contract including hello and the status of every role.
 //!
 //! This crate knows nothing of the plant, estimator or controller: the root package
 //! converts between these samples and the math crates' types.
@@ -17,17 +18,17 @@
 pub mod clock;
 pub mod control;
 mod error;
-pub mod record;
+pub mod mcap;
 pub mod samples;
 pub mod services;
 pub mod termination;
 pub mod transport;
 pub mod wire;
 
+pub use crate::mcap::{McapWriter, RecordOptions};
 pub use clock::{Clock, LoopStats, RealtimeClock, Tick, TimingSummary, mono_now_ns, wall_now_ns};
 pub use control::{Handshake, PeerMonitor, StatusReporter, check_hello};
 pub use error::BridgeError;
-pub use record::{McapWriter, RecordOptions};
 pub use samples::{Command, Estimate, Header, Hello, Measurement, Plan, Role, RunState, Status, Truth};
 pub use services::{Delivery, RunId, Topic, TopicKind};
 pub use termination::{request_termination, termination_requested};

@@ -186,6 +186,18 @@ impl TopicKind {
             TopicKind::Status(role) => names::status(run, *role),
         }
     }
+    /// The contract type name of the service's payload ([`Message::TYPE_NAME`]).
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            TopicKind::Measurement => Measurement::TYPE_NAME,
+            TopicKind::Truth => Truth::TYPE_NAME,
+            TopicKind::Estimate => Estimate::TYPE_NAME,
+            TopicKind::Command => Command::TYPE_NAME,
+            TopicKind::Plan => Plan::TYPE_NAME,
+            TopicKind::Hello => Hello::TYPE_NAME,
+            TopicKind::Status(_) => Status::TYPE_NAME,
+        }
+    }
     /// The role that publishes on this service (`None` for hello: every role does).
     pub fn publisher(&self) -> Option<Role> {
         match self {

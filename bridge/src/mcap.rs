@@ -1,4 +1,9 @@
-//! MCAP recording of contract samples, readable by Foxglove and PlotJuggler.
+//! MCAP recording of contract samples, readable by Foxglove and PlotJuggler (the `mcap`
+//! crate underneath; this module was `record` before).
+//!
+//! Every service of the contract can be recorded: the five data streams, `control/hello`
+//! and the status of each role (a channel per `<role>/status`, all sharing the `Status`
+//! schema). Channels and schemas are created on first use.
 //!
 //! Encoding: one channel per service, topic `/<short name>` (e.g. `/plant/measurement`),
 //! `message_encoding = "cdr"`, one schema per sample type with `encoding = "ros2msg"`
@@ -34,7 +39,7 @@ pub struct RecordOptions {
 
 /// Writes contract samples to an MCAP file, one channel per service, created on first use.
 pub struct McapWriter<W: Write + Seek> {
-    writer: mcap::Writer<W>,
+    writer: ::mcap::Writer<W>,
     channels: HashMap<TopicKind, u16>,
     schemas: HashMap<&'static str, u16>,
     options: RecordOptions,
@@ -67,7 +72,7 @@ impl<W: Write + Seek> McapWriter<W> {
     /// Starts a recording on `w`; writes a metadata record `rcdpr` with the run id and the
     /// protocol version.
     pub fn new(w: W, options: RecordOptions) -> Result<Self, BridgeError> {
-        let mut writer = mcap::WriteOptions::new()
+        let mut writer = ::mcap::WriteOptions::new()
             .compression(None)
             .profile("")
             .create(w)
@@ -77,7 +82,7 @@ impl<W: Write + Seek> McapWriter<W> {
             ("protocol".to_string(), PROTOCOL_VERSION.to_string()),
         ]);
         writer
-            .write_metadata(&mcap::records::Metadata { name: "rcdpr".into(), metadata })
+            .write_metadata(&::mcap::records::Metadata { name: "rcdpr".into(), metadata })
             .map_err(rec_err("write the run metadata"))?;
         Ok(McapWriter {
             writer,
@@ -90,6 +95,12 @@ impl<W: Write + Seek> McapWriter<W> {
     }
 
     fn channel<T: Message>(&mut self, topic: TopicKind) -> Result<u16, BridgeError> {
+        if topic.type_name() != T::TYPE_NAME {
+            return Err(BridgeError::Record {
+                what: format!("write to /{}", topic.short_name()),
+                source: format!("a {} sample on a service of {}", T::TYPE_NAME, topic.type_name()).into(),
+            });
+        }
         if let Some(&id) = self.channels.get(&topic) {
             return Ok(id);
         }
@@ -117,7 +128,8 @@ impl<W: Write + Seek> McapWriter<W> {
         Ok(id)
     }
 
-    /// Writes one sample received on `topic`.
+    /// Writes one sample received on `topic` (any service of the contract: data, hello,
+    /// the status of any role). Errors if `T` is not the topic's payload type.
     pub fn write<T: Message>(&mut self, topic: TopicKind, sample: &T) -> Result<(), BridgeError> {
         let channel_id = self.channel::<T>(topic)?;
         let mut sample = *sample;
@@ -128,7 +140,7 @@ impl<W: Write + Seek> McapWriter<W> {
         let publish_time = if self.options.deterministic { h.t_sim_ns } else { h.t_wall_send_ns };
         sample.encode_cdr(&mut self.buf);
         let header =
-            mcap::records::MessageHeader { channel_id, sequence: h.seq as u32, log_time: h.t_sim_ns, publish_time };
+            ::mcap::records::MessageHeader { channel_id, sequence: h.seq as u32, log_time: h.t_sim_ns, publish_time };
         self.writer.write_to_known_channel(&header, &self.buf).map_err(rec_err("write a message"))?;
         self.messages += 1;
         Ok(())

@@ -1,13 +1,15 @@
 //! MCAP recording: written with `McapWriter`, read back with the `mcap` crate's reader —
-//! channels per service, a ROS 2 message definition per type, CDR messages that are the
-//! samples' bytes,
-//! log/publish times from the header stamps; deterministic mode gives identical bytes.
+//! channels per service (hello and every role's status included), a ROS 2 message
+//! definition per type, CDR messages that are the samples' bytes, log/publish times from
+//! the header stamps; deterministic mode gives identical bytes.
 
 use core::mem::{offset_of, size_of};
 use std::io::Cursor;
 
+use rcdpr_bridge::samples::HELLO_MAGIC;
 use rcdpr_bridge::{
-    Command, Estimate, Header, McapWriter, Measurement, Message, RecordOptions, Role, RunId, Status, TopicKind,
+    BridgeError, Command, Estimate, Header, Hello, McapWriter, Measurement, Message, PROTOCOL_VERSION, RecordOptions,
+    Role, RunId, Status, TopicKind,
 };
 
 fn u64_at(bytes: &[u8], offset: usize) -> u64 {
@@ -91,4 +93,69 @@ fn deterministic_recordings_are_identical() {
         assert_eq!(msg.publish_time, msg.log_time);
         assert_eq!(u64_at(&msg.data[4..], offset_of!(Header, t_wall_send_ns)), 0);
     }
+}
+
+/// Hello and status samples are recorded like data: one `/control/hello` channel, one
+/// channel per role's status (created on first use, sharing one `Status` schema), the
+/// sample bytes intact. A sample of the wrong type for its topic is refused.
+#[test]
+fn hello_and_every_roles_status_are_recorded() {
+    let run = RunId::new("rec-ctl").unwrap();
+    let mut w = McapWriter::new(Cursor::new(Vec::new()), RecordOptions { run, deterministic: false }).unwrap();
+    for (i, role) in Role::ALL.into_iter().enumerate() {
+        let mut h = Hello { magic: HELLO_MAGIC, role: role.code(), pid: 100 + i as u32, ..Hello::default() };
+        h.header.seq = i as u64;
+        h.header.protocol = PROTOCOL_VERSION;
+        w.write(TopicKind::Hello, &h).unwrap();
+        for state in [1u32, 2, 3] {
+            let mut s = Status { role: role.code(), pid: 100 + i as u32, state, ticks: 7, ..Status::default() };
+            s.header.seq = u64::from(state);
+            s.header.t_sim_ns = u64::from(state) * 1_000_000;
+            if role == Role::Launcher && state == 3 {
+                s.t0_mono_ns = 123_456_789;
+            }
+            w.write(TopicKind::Status(role), &s).unwrap();
+        }
+    }
+    let err = w.write(TopicKind::Status(Role::Plant), &Measurement::default()).unwrap_err();
+    assert!(matches!(err, BridgeError::Record { .. }), "{err:?}");
+    assert_eq!(w.messages(), 20);
+    let bytes = w.finish().unwrap().into_inner();
+
+    let mut per_topic = std::collections::BTreeMap::<String, Vec<Vec<u8>>>::new();
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        let schema = msg.channel.schema.as_ref().unwrap();
+        let topic = msg.channel.topic.clone();
+        if topic == "/control/hello" {
+            assert_eq!(schema.name, "rcdpr/msg/Hello");
+            assert_eq!(msg.channel.metadata["type_name"], Hello::TYPE_NAME);
+            assert_eq!(msg.data.len(), 4 + size_of::<Hello>());
+        } else {
+            assert_eq!(schema.name, "rcdpr/msg/Status");
+            assert_eq!(msg.channel.metadata["type_name"], Status::TYPE_NAME);
+            assert_eq!(msg.data.len(), 4 + size_of::<Status>());
+        }
+        per_topic.entry(topic).or_default().push(msg.data[4..].to_vec());
+    }
+    let mut want: Vec<String> = Role::ALL.iter().map(|r| format!("/{r}/status")).collect();
+    want.push("/control/hello".into());
+    want.sort();
+    assert_eq!(per_topic.keys().cloned().collect::<Vec<_>>(), want);
+    assert_eq!(per_topic["/control/hello"].len(), 5);
+    let hello_roles: Vec<u32> = per_topic["/control/hello"]
+        .iter()
+        .map(|b| u32::from_le_bytes(b[offset_of!(Hello, role)..][..4].try_into().unwrap()))
+        .collect();
+    assert_eq!(hello_roles, [1, 2, 3, 4, 5]);
+    for role in Role::ALL {
+        let statuses = &per_topic[&format!("/{role}/status")];
+        assert_eq!(statuses.len(), 3);
+        let last = &statuses[2];
+        assert_eq!(u32::from_le_bytes(last[offset_of!(Status, role)..][..4].try_into().unwrap()), role.code());
+        let t0 = u64_at(last, offset_of!(Status, t0_mono_ns));
+        assert_eq!(t0, if role == Role::Launcher { 123_456_789 } else { 0 });
+    }
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert_eq!((summary.channels.len(), summary.schemas.len()), (6, 2), "a channel per status role, two schemas");
 }
