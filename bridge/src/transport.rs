@@ -726,15 +726,12 @@ impl Waiter {
     /// [`ChildWatch`]), `timeout` passes, or termination is requested (a signal, or
     /// [`crate::termination::request_termination`] from any thread). Pending notifications
     /// count: a sample published before the call wakes it at once; so does a child that has
-    /// already exited. With no sources it just sleeps for `timeout`. The timeout is rounded up to
-    /// whole milliseconds (`epoll_pwait`; `epoll_pwait2` needs Linux 5.11).
+    /// already exited. With no sources it sleeps for `timeout` (still ended by a termination
+    /// request). The timeout is rounded up to whole milliseconds (`epoll_pwait`;
+    /// `epoll_pwait2` needs Linux 5.11).
     pub fn wait(&self, sources: &[&dyn WakeSource], timeout: Duration) -> Result<WakeReason, BridgeError> {
         if self.termination_requested() {
             return Ok(WakeReason::Terminated);
-        }
-        if sources.is_empty() {
-            std::thread::sleep(timeout);
-            return Ok(WakeReason::Timeout);
         }
         // Take pending notifications before blocking. iceoryx2's event skips the system
         // call for a listener whose state says "notified"; a notification that lands while

@@ -540,3 +540,13 @@ fn a_heartbeat_goes_out_while_waiting_without_counting_a_tick() {
     assert_eq!((b.run_state(), b.ticks, b.header.t_sim_ns), (Some(RunState::Ready), 1, MS), "no tick counted");
     assert_eq!(b.header.seq, before.last().unwrap() + 1);
 }
+
+#[test]
+fn a_wait_on_no_sources_sleeps_for_the_timeout() {
+    let run = run("nosrc");
+    let node = Node::new(&run, Role::Recorder, Delivery::LatestWins).unwrap();
+    let waiter = node.waiter().unwrap();
+    let t = std::time::Instant::now();
+    assert_eq!(waiter.wait(&[], Duration::from_millis(30)).unwrap(), WakeReason::Timeout);
+    assert!(t.elapsed() >= Duration::from_millis(30), "{:?}", t.elapsed());
+}
