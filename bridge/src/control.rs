@@ -10,7 +10,7 @@
 use core::time::Duration;
 use std::time::Instant;
 
-use crate::clock::{mono_now_ns, wall_now_ns};
+use crate::clock::mono_now_ns;
 use crate::samples::{HELLO_MAGIC, Hello, Role, RunState, Status};
 use crate::services;
 use crate::transport::{Node, Publisher, Subscriber, Waiter, WakeHandle, WakeReason, WakeSource};
@@ -218,7 +218,8 @@ pub struct PeerMonitor {
     peers: Vec<Peer>,
 }
 
-/// One watched role: its status subscriber and its last status with the wall time it came.
+/// One watched role: its status subscriber and its last status with the time it came
+/// (`CLOCK_MONOTONIC` ns, so a step of the system clock fakes no silence).
 type Peer = (Role, Subscriber<Status>, Option<(Status, u64)>);
 
 impl PeerMonitor {
@@ -233,7 +234,7 @@ impl PeerMonitor {
     }
     /// Takes the received statuses.
     pub fn poll(&mut self) -> Result<(), BridgeError> {
-        let now = wall_now_ns();
+        let now = mono_now_ns();
         for (_, sub, last) in &mut self.peers {
             sub.poll()?;
             if let Some(s) = sub.drain().next_back() {
@@ -254,7 +255,7 @@ impl PeerMonitor {
     /// reported before and not being `Done`, has been silent longer than `max_silence`
     /// ([`BridgeError::PeerSilent`]).
     pub fn check(&self, max_silence: Duration) -> Result<(), BridgeError> {
-        let now = wall_now_ns();
+        let now = mono_now_ns();
         for (role, _, last) in &self.peers {
             if let Some((s, at)) = last {
                 match s.run_state() {

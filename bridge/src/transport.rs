@@ -689,6 +689,7 @@ fn listener_fd(listener: &Listener<ipc::Service>) -> BorrowedFd<'_> {
         BorrowedFd::borrow_raw(listener.file_descriptor().native_handle())
     }
 }
+
 impl Waiter {
     fn new(signals: Signals) -> Result<Waiter, BridgeError> {
         let epoll = epoll::create(epoll::CreateFlags::CLOEXEC)
@@ -715,7 +716,7 @@ impl Waiter {
             epoll::add(&self.epoll, fd, epoll::EventData::new_u64(reg.fd as u64), flags)
                 .map_err(|e| BridgeError::ipc("register a wake source with epoll", "waiter", e))?;
             match known {
-                Some(i) => regs[i] = reg, // the number of a closed listener, reused
+                Some(i) => regs[i] = reg, // the number of a closed source, reused
                 None => regs.push(reg),
             }
         }
