@@ -74,8 +74,8 @@ impl Tick {
 
 impl Clock {
     /// A realtime clock (validated) starting at `t0_mono_ns` (`CLOCK_MONOTONIC`).
-    pub fn realtime(t0_mono_ns: u64, speed: f64) -> Result<Clock, BridgeError> {
-        RealtimeClock::new(t0_mono_ns, speed).map(Clock::Realtime)
+    pub fn realtime_from_mono(t0_mono_ns: u64, speed: f64) -> Result<Clock, BridgeError> {
+        RealtimeClock::from_mono(t0_mono_ns, speed).map(Clock::Realtime)
     }
     /// Waits until sim time `t_sim_ns` is due (realtime) or returns at once (lockstep).
     pub fn pace(&self, t_sim_ns: u64) -> Tick {
@@ -103,7 +103,11 @@ pub struct RealtimeClock {
 impl RealtimeClock {
     /// Sim time 0 is due at `t0_mono_ns` ([`mono_now_ns`] scale); `speed` must be finite
     /// and > 0 (1 = real time, 5 = five times faster).
-    pub fn new(t0_mono_ns: u64, speed: f64) -> Result<RealtimeClock, BridgeError> {
+    ///
+    /// (Up to protocol 1 this was `new(t0_wall_ns, speed)` on `CLOCK_REALTIME`; the new
+    /// name makes a caller still passing a wall time fail to compile instead of sleeping
+    /// for decades.)
+    pub fn from_mono(t0_mono_ns: u64, speed: f64) -> Result<RealtimeClock, BridgeError> {
         if !(speed.is_finite() && speed > 0.0) {
             return Err(BridgeError::InvalidClock(format!("speed must be finite and > 0, got {speed}")));
         }

@@ -74,14 +74,14 @@ fn loop_stats_jitter_lateness_misses() {
 
 #[test]
 fn realtime_clock_maps_sim_to_monotonic_time() {
-    let c = RealtimeClock::new(1_000_000_000, 5.0).unwrap();
+    let c = RealtimeClock::from_mono(1_000_000_000, 5.0).unwrap();
     assert_eq!(c.t0_mono_ns(), 1_000_000_000);
     assert_eq!(c.mono_at(0), 1_000_000_000);
     assert_eq!(c.mono_at(secs_to_ns(10.0)), 1_000_000_000 + secs_to_ns(2.0));
     assert_eq!(c.sim_at(1_000_000_000 + secs_to_ns(2.0)), secs_to_ns(10.0));
     assert_eq!(c.sim_at(0), 0);
-    assert!(matches!(RealtimeClock::new(0, 0.0), Err(BridgeError::InvalidClock(_))));
-    assert!(matches!(Clock::realtime(0, f64::NAN), Err(BridgeError::InvalidClock(_))));
+    assert!(matches!(RealtimeClock::from_mono(0, 0.0), Err(BridgeError::InvalidClock(_))));
+    assert!(matches!(Clock::realtime_from_mono(0, f64::NAN), Err(BridgeError::InvalidClock(_))));
     // Long past (1 s after boot): pacing returns at once, reporting the lateness.
     let tick = Clock::Realtime(c).pace(0);
     assert_eq!(tick.scheduled_mono_ns, 1_000_000_000);
@@ -98,7 +98,7 @@ fn realtime_pacing_hits_absolute_monotonic_deadlines() {
     let before = std::time::Instant::now();
     let now = mono_now_ns();
     let t0 = now + 20_000_000; // 20 ms from now
-    let clock = Clock::realtime(t0, 2.0).unwrap(); // twice real time: 10 ms sim = 5 ms
+    let clock = Clock::realtime_from_mono(t0, 2.0).unwrap(); // twice real time: 10 ms sim = 5 ms
     let mut stats = LoopStats::new(5_000_000);
     for k in 0..10u64 {
         let tick = clock.pace(k * 10_000_000);
