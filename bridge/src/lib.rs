@@ -2,8 +2,9 @@
 //!
 //! - [`samples`]: every sample type that crosses a process boundary (`#[repr(C)]`,
 //!   `ZeroCopySend`, versioned type names) and [`PROTOCOL_VERSION`];
-//! - [`wire`]: one field list per type, and from it the byte encoding, JSON, JSON Schema
-//!   and the layout tables of `bridge/README.md`;
+//! - [`wire`]: one field list per type, and from it the byte encoding, the ROS 2 message
+//!   definitions and CDR messages of the recording, and the layout tables of
+//!   `bridge/README.md`;
 //! - [`services`]: run ids, service names `rcdpr/<run>/…`, quality of service;
 //! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`], [`ChildWatch`];
 //! - [`control`]: hello handshake with version check, status reporting, peer watching;
