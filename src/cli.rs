@@ -117,10 +117,9 @@ pub struct RoleArgs {
     /// Clock and speed.
     #[command(flatten)]
     pub clock: ClockArgs,
-    /// Realtime start, wall ns since the UNIX epoch (default: derived from the launcher's
-    /// `Running` status).
+    /// Realtime start, `CLOCK_MONOTONIC` ns (default: the launcher's `Running` status says).
     #[arg(long)]
-    pub t0_wall_ns: Option<u64>,
+    pub t0_mono_ns: Option<u64>,
     /// Write the loop statistics (JSON) here before reporting `Done`.
     #[arg(long, hide = true)]
     pub timing_file: Option<PathBuf>,
@@ -281,7 +280,7 @@ fn run_role(role: Role, a: &RoleArgs, out: Option<&std::path::Path>) -> Result<(
     let s = scenario::load(&a.scenario.scenario, &overrides)?;
     let run = RunId::new(&a.run_id).map_err(bad_input)?;
     let mut opts = crate::roles::RoleOptions::new(run);
-    opts.t0_wall_ns = a.t0_wall_ns;
+    opts.t0_mono_ns = a.t0_mono_ns;
     opts.timing_file = a.timing_file.clone();
     opts.timeouts.peer = seconds("--peer-timeout-s", a.peer_timeout_s).map_err(bad_input)?;
     match out {

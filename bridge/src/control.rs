@@ -10,9 +10,9 @@
 use core::time::Duration;
 use std::time::Instant;
 
-use crate::clock::wall_now_ns;
+use crate::clock::mono_now_ns;
 use crate::samples::{HELLO_MAGIC, Hello, Role, RunState, Status};
-use crate::services::{self, TopicKind};
+use crate::services;
 use crate::transport::{Node, Publisher, Subscriber, Waiter, WakeHandle, WakeReason, WakeSource};
 use crate::{BridgeError, PROTOCOL_VERSION};
 
@@ -135,7 +135,8 @@ impl WakeSource for Handshake {
 }
 
 /// Publishes this process's [`Status`] on `<role>/status`: immediately on every state
-/// change, and as a heartbeat at most every `heartbeat` of wall time from [`Self::tick`].
+/// change, and as a heartbeat when `heartbeat` (monotonic time) has passed since the last
+/// send, from [`Self::tick`] while stepping and [`Self::beat`] while waiting.
 #[derive(Debug)]
 pub struct StatusReporter {
     publisher: Publisher<Status>,
@@ -158,17 +159,46 @@ impl StatusReporter {
         r.send()?;
         Ok(r)
     }
-    /// Changes the state (and error code, 0 unless `Failed`) and sends at once.
+    /// Changes the state (and error code, 0 unless `Failed`) and sends at once
+    /// (`t0_mono_ns` unchanged: 0 unless [`StatusReporter::set_running`] set it).
     pub fn set(&mut self, state: RunState, error: u32) -> Result<(), BridgeError> {
         self.status.state = state.code();
         self.status.error = error;
         self.send()
     }
+    /// The launcher's start of the run: `Running` carrying the shared realtime start
+    /// `t0_mono_ns` (`CLOCK_MONOTONIC` ns, [`crate::clock::mono_now_ns`] scale; 0 in a
+    /// lockstep run), sent at once. Every later status of this reporter carries it too.
+    pub fn set_running(&mut self, t0_mono_ns: u64) -> Result<(), BridgeError> {
+        self.status.t0_mono_ns = t0_mono_ns;
+        self.set(RunState::Running, 0)
+    }
     /// Notes that the tick stamped `t_sim_ns` is complete; sends a heartbeat if one is due.
     pub fn tick(&mut self, t_sim_ns: u64) -> Result<(), BridgeError> {
         self.status.header.t_sim_ns = t_sim_ns;
         self.status.ticks += 1;
-        if wall_now_ns().saturating_sub(self.last_sent_ns) >= self.heartbeat_ns { self.send() } else { Ok(()) }
+        self.beat().map(|_| ())
+    }
+    /// Re-sends the current status (no tick counted) if a heartbeat period has passed since
+    /// the last send; returns whether it sent. Call it from every loop that waits rather
+    /// than ticks (a launcher, a role waiting for a peer or for `Running`), with a wait
+    /// timeout of at most [`StatusReporter::until_beat`], so the status goes out at least
+    /// every heartbeat period as the contract requires.
+    pub fn beat(&mut self) -> Result<bool, BridgeError> {
+        if self.until_beat().is_zero() {
+            self.send()?;
+            return Ok(true);
+        }
+        Ok(false)
+    }
+    /// Time until the next heartbeat is due (zero if it is).
+    pub fn until_beat(&self) -> Duration {
+        let next = self.last_sent_ns.saturating_add(self.heartbeat_ns);
+        Duration::from_nanos(next.saturating_sub(mono_now_ns()))
+    }
+    /// The heartbeat period.
+    pub fn heartbeat(&self) -> Duration {
+        Duration::from_nanos(self.heartbeat_ns)
     }
     /// The current status.
     pub fn status(&self) -> &Status {
@@ -177,7 +207,7 @@ impl StatusReporter {
     fn send(&mut self) -> Result<(), BridgeError> {
         let t = self.status.header.t_sim_ns;
         self.publisher.send(t, self.status)?;
-        self.last_sent_ns = wall_now_ns();
+        self.last_sent_ns = mono_now_ns();
         Ok(())
     }
 }
@@ -188,7 +218,8 @@ pub struct PeerMonitor {
     peers: Vec<Peer>,
 }
 
-/// One watched role: its status subscriber and its last status with the wall time it came.
+/// One watched role: its status subscriber and its last status with the time it came
+/// (`CLOCK_MONOTONIC` ns, so a step of the system clock fakes no silence).
 type Peer = (Role, Subscriber<Status>, Option<(Status, u64)>);
 
 impl PeerMonitor {
@@ -203,7 +234,7 @@ impl PeerMonitor {
     }
     /// Takes the received statuses.
     pub fn poll(&mut self) -> Result<(), BridgeError> {
-        let now = wall_now_ns();
+        let now = mono_now_ns();
         for (_, sub, last) in &mut self.peers {
             sub.poll()?;
             if let Some(s) = sub.drain().next_back() {
@@ -224,7 +255,7 @@ impl PeerMonitor {
     /// reported before and not being `Done`, has been silent longer than `max_silence`
     /// ([`BridgeError::PeerSilent`]).
     pub fn check(&self, max_silence: Duration) -> Result<(), BridgeError> {
-        let now = wall_now_ns();
+        let now = mono_now_ns();
         for (role, _, last) in &self.peers {
             if let Some((s, at)) = last {
                 match s.run_state() {
@@ -277,14 +308,4 @@ impl PeerMonitor {
     pub fn sources(&self) -> Vec<&dyn WakeSource> {
         self.peers.iter().map(|p| &p.1 as &dyn WakeSource).collect()
     }
-}
-
-/// The topic kinds a recorder subscribes to, in MCAP channel order: the five data
-/// services, hello, and the status of every role.
-pub fn recorded_topics() -> Vec<TopicKind> {
-    let mut v =
-        vec![TopicKind::Measurement, TopicKind::Truth, TopicKind::Estimate, TopicKind::Command, TopicKind::Plan];
-    v.push(TopicKind::Hello);
-    v.extend(Role::ALL.iter().map(|&r| TopicKind::Status(r)));
-    v
 }

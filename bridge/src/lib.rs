@@ -2,14 +2,16 @@
 //!
 //! - [`samples`]: every sample type that crosses a process boundary (`#[repr(C)]`,
 //!   `ZeroCopySend`, versioned type names) and [`PROTOCOL_VERSION`];
-//! - [`wire`]: one field list per type, and from it the byte encoding, JSON, JSON Schema
-//!   and the layout tables of `bridge/README.md`;
+//! - [`wire`]: one field list per type, and from it the byte encoding, the ROS 2 message
+//!   definitions and CDR messages of the recording, and the layout tables of
+//!   `bridge/README.md`;
 //! - [`services`]: run ids, service names `rcdpr/<run>/…`, quality of service;
 //! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`], [`ChildWatch`];
 //! - [`control`]: hello handshake with version check, status reporting, peer watching;
 //! - [`clock`]: lockstep and realtime pacing, loop statistics;
 //! - [`termination`]: the process-wide, sticky SIGINT/SIGTERM (or self-requested) stop flag;
-//! - [`record`]: MCAP writer (JSON messages with JSON Schemas).
+//! - [`mcap`]: MCAP writer (CDR messages with ROS 2 message definitions), every service of
+//!   the contract including hello and the status of every role.
 //!
 //! This crate knows nothing of the plant, estimator or controller: the root package
 //! converts between these samples and the math crates' types.
@@ -17,17 +19,17 @@
 pub mod clock;
 pub mod control;
 mod error;
-pub mod record;
+pub mod mcap;
 pub mod samples;
 pub mod services;
 pub mod termination;
 pub mod transport;
 pub mod wire;
 
-pub use clock::{Clock, LoopStats, RealtimeClock, Tick, TimingSummary};
+pub use crate::mcap::{McapWriter, RecordOptions};
+pub use clock::{Clock, LoopStats, RealtimeClock, Tick, TimingSummary, mono_now_ns, wall_now_ns};
 pub use control::{Handshake, PeerMonitor, StatusReporter, check_hello};
 pub use error::BridgeError;
-pub use record::{McapWriter, RecordOptions};
 pub use samples::{Command, Estimate, Header, Hello, Measurement, Plan, Role, RunState, Status, Truth};
 pub use services::{Delivery, RunId, Topic, TopicKind};
 pub use termination::{request_termination, termination_requested};
@@ -40,4 +42,7 @@ pub use wire::Message;
 /// service name or QoS, or the handshake; the non-frozen type names end in `::v<version>`
 /// (a test checks), so processes of different versions cannot exchange data samples, and
 /// the hello check refuses them by name.
-pub const PROTOCOL_VERSION: u32 = 1;
+///
+/// Version 2: `Status` gained `t0_mono_ns` (the realtime start on `CLOCK_MONOTONIC`,
+/// 56 → 64 bytes); realtime pacing moved from `CLOCK_REALTIME` to `CLOCK_MONOTONIC`.
+pub const PROTOCOL_VERSION: u32 = 2;

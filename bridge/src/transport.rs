@@ -689,6 +689,7 @@ fn listener_fd(listener: &Listener<ipc::Service>) -> BorrowedFd<'_> {
         BorrowedFd::borrow_raw(listener.file_descriptor().native_handle())
     }
 }
+
 impl Waiter {
     fn new(signals: Signals) -> Result<Waiter, BridgeError> {
         let epoll = epoll::create(epoll::CreateFlags::CLOEXEC)
@@ -715,7 +716,7 @@ impl Waiter {
             epoll::add(&self.epoll, fd, epoll::EventData::new_u64(reg.fd as u64), flags)
                 .map_err(|e| BridgeError::ipc("register a wake source with epoll", "waiter", e))?;
             match known {
-                Some(i) => regs[i] = reg, // the number of a closed listener, reused
+                Some(i) => regs[i] = reg, // the number of a closed source, reused
                 None => regs.push(reg),
             }
         }
@@ -726,15 +727,12 @@ impl Waiter {
     /// [`ChildWatch`]), `timeout` passes, or termination is requested (a signal, or
     /// [`crate::termination::request_termination`] from any thread). Pending notifications
     /// count: a sample published before the call wakes it at once; so does a child that has
-    /// already exited. With no sources it just sleeps for `timeout`. The timeout is rounded up to
-    /// whole milliseconds (`epoll_pwait`; `epoll_pwait2` needs Linux 5.11).
+    /// already exited. With no sources it sleeps for `timeout` (still ended by a termination
+    /// request). The timeout is rounded up to whole milliseconds (`epoll_pwait`;
+    /// `epoll_pwait2` needs Linux 5.11).
     pub fn wait(&self, sources: &[&dyn WakeSource], timeout: Duration) -> Result<WakeReason, BridgeError> {
         if self.termination_requested() {
             return Ok(WakeReason::Terminated);
-        }
-        if sources.is_empty() {
-            std::thread::sleep(timeout);
-            return Ok(WakeReason::Timeout);
         }
         // Take pending notifications before blocking. iceoryx2's event skips the system
         // call for a listener whose state says "notified"; a notification that lands while

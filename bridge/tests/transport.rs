@@ -494,3 +494,59 @@ fn child_watches_and_listeners_on_reused_descriptors() {
         sender.join().unwrap();
     }
 }
+
+#[test]
+fn the_launchers_running_status_carries_the_monotonic_start() {
+    let run = run("t0");
+    let launcher = Node::new(&run, Role::Launcher, Delivery::LatestWins).unwrap();
+    let plant = Node::new(&run, Role::Plant, Delivery::LatestWins).unwrap();
+    let mut monitor = PeerMonitor::new(&plant, &[Role::Launcher]).unwrap();
+    let waiter = plant.waiter().unwrap();
+    let mut reporter = StatusReporter::new(&launcher, Duration::from_secs(3600)).unwrap();
+    monitor.wait_all(&waiter, RunState::Starting, Duration::from_secs(10)).unwrap();
+    assert_eq!(monitor.status(Role::Launcher).unwrap().t0_mono_ns, 0, "0 before Running");
+    let t0 = rcdpr_bridge::mono_now_ns() + 200_000_000;
+    reporter.set_running(t0).unwrap();
+    monitor.wait_all(&waiter, RunState::Running, Duration::from_secs(10)).unwrap();
+    let s = *monitor.status(Role::Launcher).unwrap();
+    assert_eq!((s.t0_mono_ns, s.header.protocol), (t0, PROTOCOL_VERSION));
+    reporter.set(RunState::Done, 0).unwrap();
+    monitor.wait_all(&waiter, RunState::Done, Duration::from_secs(10)).unwrap();
+    assert_eq!(monitor.status(Role::Launcher).unwrap().t0_mono_ns, t0, "kept in later statuses");
+}
+
+#[test]
+fn a_heartbeat_goes_out_while_waiting_without_counting_a_tick() {
+    let run = run("beat");
+    let launcher = Node::new(&run, Role::Launcher, Delivery::Lossless).unwrap();
+    let est = Node::new(&run, Role::Estimator, Delivery::Lossless).unwrap();
+    let mut sub = launcher.subscriber(services::status(Role::Estimator), 16).unwrap();
+    let mut reporter = StatusReporter::new(&est, Duration::from_millis(40)).unwrap();
+    assert_eq!(reporter.heartbeat(), Duration::from_millis(40));
+    reporter.set(RunState::Ready, 0).unwrap();
+    reporter.tick(MS).unwrap(); // not due: nothing sent
+    assert!(!reporter.beat().unwrap(), "not due right after a send");
+    assert!(reporter.until_beat() > Duration::ZERO && reporter.until_beat() <= Duration::from_millis(40));
+    sub.poll().unwrap();
+    let before: Vec<u64> = sub.drain().map(|s| s.header.seq).collect();
+    std::thread::sleep(reporter.until_beat() + Duration::from_millis(5));
+    assert_eq!(reporter.until_beat(), Duration::ZERO);
+    assert!(reporter.beat().unwrap(), "due after a heartbeat period");
+    assert!(!reporter.beat().unwrap(), "and not again at once");
+    sub.poll().unwrap();
+    let beats: Vec<_> = sub.drain().collect();
+    assert_eq!(beats.len(), 1, "one heartbeat (before it: {before:?})");
+    let b = beats[0];
+    assert_eq!((b.run_state(), b.ticks, b.header.t_sim_ns), (Some(RunState::Ready), 1, MS), "no tick counted");
+    assert_eq!(b.header.seq, before.last().unwrap() + 1);
+}
+
+#[test]
+fn a_wait_on_no_sources_sleeps_for_the_timeout() {
+    let run = run("nosrc");
+    let node = Node::new(&run, Role::Recorder, Delivery::LatestWins).unwrap();
+    let waiter = node.waiter().unwrap();
+    let t = std::time::Instant::now();
+    assert_eq!(waiter.wait(&[], Duration::from_millis(30)).unwrap(), WakeReason::Timeout);
+    assert!(t.elapsed() >= Duration::from_millis(30), "{:?}", t.elapsed());
+}

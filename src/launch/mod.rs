@@ -9,7 +9,8 @@
 //!    versions) and `Ready`. A role given with `--external` is not started: the launcher
 //!    prints how to start it and waits up to `--external-timeout-s` for any process that
 //!    follows the contract (`bridge/README.md`) to announce it.
-//! 4. `Running` (sent once: in realtime runs its wall send stamp is the shared `t0` base).
+//! 4. `Running`, sent once; in realtime runs it carries the shared start `t0_mono_ns`
+//!    ([`Timeouts::start_lead`] from now, on `CLOCK_MONOTONIC`).
 //! 5. Watch, in one event-driven wait ([`supervise`]): child exits (each child's pidfd
 //!    wakes the wait the moment it exits; it is then reaped, so iceoryx2 sees it dead too),
 //!    `Failed` statuses, silence, SIGINT/SIGTERM. On any failure: `Failed`, SIGTERM
@@ -52,7 +53,7 @@ use crate::exit::{ExitCode, ExitError};
 use crate::record::Metrics;
 use crate::roles::{self, delivery_of};
 use crate::runtime::Initial;
-use crate::scenario::Scenario;
+use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
 
 /// The stage roles, in start order.
@@ -175,7 +176,6 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
         recorder: Some(recorder),
         stop,
         placement,
-        last_beat: Instant::now(),
     };
     let result = run_launch(&mut l, s, wall);
     if result.is_err() {
@@ -226,7 +226,11 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
     }
     l.startup()?;
     let startup_s = wall.elapsed().as_secs_f64();
-    l.status.set(RunState::Running, 0)?;
+    let t0 = match s.file.run.clock {
+        ClockKind::Realtime => rcdpr_bridge::mono_now_ns() + l.opts.timeouts.start_lead.as_nanos() as u64,
+        ClockKind::Lockstep => 0,
+    };
+    l.status.set_running(t0)?;
     let run_start = Instant::now();
     let recording = l.watch(s)?;
     let run_wall = run_start.elapsed();

@@ -32,8 +32,6 @@ pub(super) struct Launch<'a> {
     pub(super) recorder: Option<JoinHandle<anyhow::Result<Recording<Recorder>>>>,
     pub(super) stop: Arc<AtomicBool>,
     pub(super) placement: Option<Placement>,
-    /// When the launcher's status was last sent.
-    pub(super) last_beat: Instant,
 }
 
 impl Launch<'_> {
@@ -129,12 +127,7 @@ impl Launch<'_> {
     /// Re-publishes the launcher's status when a heartbeat period has passed since the
     /// last send, so that it, too, is never silent longer than that.
     fn beat(&mut self) -> Result<(), ExitError> {
-        if self.last_beat.elapsed() >= self.opts.timeouts.heartbeat {
-            let st = *self.status.status();
-            let state = st.run_state().unwrap_or(RunState::Starting);
-            self.status.set(state, st.error)?;
-            self.last_beat = Instant::now();
-        }
+        self.status.beat()?;
         Ok(())
     }
 
@@ -189,7 +182,7 @@ impl Launch<'_> {
             }
             // Re-sent every heartbeat: a role that subscribed after our first status gets it.
             self.beat()?;
-            self.wait_for_events(self.opts.timeouts.heartbeat)?;
+            self.wait_for_events(self.status.until_beat())?;
         }
     }
 
@@ -235,7 +228,7 @@ impl Launch<'_> {
                 }
             }
             self.beat()?;
-            self.wait_for_events(self.opts.timeouts.heartbeat)?;
+            self.wait_for_events(self.status.until_beat())?;
         };
         pb.finish_and_clear();
         result

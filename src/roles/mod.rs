@@ -8,9 +8,10 @@
 //! - [`recorder`]: the recorder role (a thread of the launcher, or `rcdpr recorder`).
 //!
 //! Lockstep and realtime differ only in the runner's pacing ([`crate::runtime::driver`]);
-//! in realtime `t0` is the wall send stamp of the launcher's (single) `Running` status plus
-//! [`Timeouts::start_lead`], so every process derives the same `t0` from the same sample
-//! (`--t0-wall-ns` overrides it).
+//! in realtime `t0` (on `CLOCK_MONOTONIC`, which every process of the machine shares) is
+//! the `t0_mono_ns` of the launcher's (single) `Running` status — [`Timeouts::start_lead`]
+//! after it was sent — so every process paces from the same sample (`--t0-mono-ns`
+//! overrides it).
 //!
 //! # Timing hand-off
 //!
@@ -51,8 +52,8 @@ use crate::timeouts::Timeouts;
 pub struct RoleOptions {
     /// The run.
     pub run: RunId,
-    /// Realtime start, wall ns since the epoch (default: from the launcher's `Running`).
-    pub t0_wall_ns: Option<u64>,
+    /// Realtime start, `CLOCK_MONOTONIC` ns (default: from the launcher's `Running`).
+    pub t0_mono_ns: Option<u64>,
     /// Where to write the loop summary (JSON) before reporting `Done`.
     pub timing_file: Option<PathBuf>,
     /// Timeouts (the peer timeout bounds lockstep waits and the wait for the start).
@@ -62,7 +63,7 @@ pub struct RoleOptions {
 impl RoleOptions {
     /// Defaults for `run`: no fixed `t0`, no timing file, default timeouts.
     pub fn new(run: RunId) -> Self {
-        Self { run, t0_wall_ns: None, timing_file: None, timeouts: Timeouts::default() }
+        Self { run, t0_mono_ns: None, timing_file: None, timeouts: Timeouts::default() }
     }
 }
 

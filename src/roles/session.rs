@@ -11,7 +11,6 @@
 use std::time::Instant;
 
 use anyhow::anyhow;
-use rcdpr_bridge::clock::wall_now_ns;
 use rcdpr_bridge::services;
 use rcdpr_bridge::transport::WakeSource;
 use rcdpr_bridge::{
@@ -29,6 +28,7 @@ pub struct Session {
     status: StatusReporter,
     launcher: Subscriber<Status>,
     launcher_state: Option<RunState>,
+    /// The launcher's `Running` has arrived, with its realtime start (`t0_mono_ns`).
     running_stamp: Option<u64>,
     timeouts: Timeouts,
 }
@@ -53,7 +53,7 @@ impl Session {
         for s in self.launcher.drain() {
             let state = s.run_state();
             if state == Some(RunState::Running) && self.running_stamp.is_none() {
-                self.running_stamp = Some(s.header.t_wall_send_ns);
+                self.running_stamp = Some(s.t0_mono_ns);
             }
             self.launcher_state = state;
         }
@@ -71,7 +71,6 @@ impl Session {
         self.hello.poll()?;
         self.status.set(RunState::Ready, 0)?;
         let start = Instant::now();
-        let mut last_beat = Instant::now();
         loop {
             self.hello.poll()?;
             self.poll_launcher()?;
@@ -90,13 +89,10 @@ impl Session {
                 }
                 .into());
             }
-            if last_beat.elapsed() >= self.timeouts.heartbeat {
-                // Re-sent so that a launcher or monitor that subscribed late gets our state.
-                self.status.set(RunState::Ready, 0)?;
-                last_beat = Instant::now();
-            }
+            // Re-sent every heartbeat: a launcher or monitor that subscribed late gets it.
+            self.status.beat()?;
             let sources: [&dyn WakeSource; 2] = [&self.hello, &self.launcher];
-            if waiter.wait(&sources, self.timeouts.heartbeat)? == WakeReason::Terminated {
+            if waiter.wait(&sources, self.status.until_beat())? == WakeReason::Terminated {
                 return Err(BridgeError::Terminated.into());
             }
         }
@@ -106,9 +102,17 @@ impl Session {
             ClockKind::Realtime => {
                 // The default 50 µs timer slack is a quarter of a 1 kHz period at speed 5.
                 let _ = rustix::thread::set_current_timer_slack(core::num::NonZeroU64::new(1));
-                let lead = self.timeouts.start_lead.as_nanos() as u64;
-                let t0 = opts.t0_wall_ns.unwrap_or(self.running_stamp.unwrap_or_else(wall_now_ns) + lead);
-                Ok(Some(RealtimeClock::new(t0, s.file.run.speed)?))
+                let t0 = match (opts.t0_mono_ns, self.running_stamp) {
+                    (Some(t0), _) => t0,
+                    (None, Some(t0)) if t0 > 0 => t0,
+                    _ => {
+                        return Err(anyhow!(
+                            "the launcher's Running status carries no realtime start (t0_mono_ns = 0); \
+                             give one with --t0-mono-ns"
+                        ));
+                    }
+                };
+                Ok(Some(RealtimeClock::from_mono(t0, s.file.run.speed)?))
             }
         }
     }
@@ -122,8 +126,9 @@ impl Session {
             if matches!(self.launcher_state, Some(RunState::Done | RunState::Failed)) {
                 break;
             }
+            self.status.beat()?;
             let sources: [&dyn WakeSource; 1] = [&self.launcher];
-            if waiter.wait(&sources, self.timeouts.heartbeat)? == WakeReason::Terminated {
+            if waiter.wait(&sources, self.status.until_beat())? == WakeReason::Terminated {
                 break;
             }
         }
