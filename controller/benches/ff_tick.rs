@@ -19,7 +19,7 @@ fn bank_after(ticks: usize) -> (FeedforwardBank, [f64; 6]) {
     let cfg = FeedforwardConfig::default();
     let path = Path::from_polyline(&[[0.33, 0.33], [0.53, 0.33], [0.53, 0.53], [0.33, 0.53]], 0.01).expect("path");
     let (pose, q) = initial_configuration(&robot, &cfg, path.start()).expect("initial configuration");
-    let mut bank = FeedforwardBank::new(robot, cfg, path, V_REF, pose, q);
+    let mut bank = FeedforwardBank::new(robot, cfg, path, V_REF, pose, q).expect("feedforward bank");
     let mut x = bank.targets()[0].x0;
     for k in 1..=ticks {
         x = bank.tick(DT_FF * k as f64, DT_FF, &x)[0].x0;

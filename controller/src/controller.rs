@@ -41,7 +41,7 @@
 use rcdpr_plant::{Joints, Mode, N_MODES, ParamError, Robot};
 
 use crate::config::{ControllerConfig, Reference};
-use crate::feedforward::{FeedforwardBank, ModeTarget};
+use crate::feedforward::{FeedforwardBank, ModeInitError, ModeTarget};
 use crate::lqr::{GainUpdate, LqrBank, LqrError};
 use crate::mixing::{JointLimits, MixError, mix, normalise_weights};
 use crate::path::{Guidance, Path};
@@ -58,6 +58,9 @@ pub enum ControllerError {
     /// The initial pose or joints hold NaN/∞.
     #[error("initial pose or joints not finite")]
     InitialState,
+    /// A mode's feedforward has no rest configuration at the initial pose.
+    #[error(transparent)]
+    ModeInit(#[from] ModeInitError),
 }
 
 fn list(errs: &[ParamError]) -> String {
@@ -133,7 +136,8 @@ impl Controller {
     /// A controller following `path` at `v_ref` (m/s), starting at rest at `initial_pose`
     /// with `initial` joints (normally both from [`crate::initial_configuration`]). Builds
     /// the feedforward bank (which plans once at `t = 0`) and designs every mode's LQR at
-    /// its first operating point.
+    /// its first operating point. A mode whose feedforward has no rest configuration at
+    /// `initial_pose` is an error ([`ControllerError::ModeInit`]).
     pub fn new(
         robot: Robot,
         cfg: ControllerConfig,
@@ -155,7 +159,7 @@ impl Controller {
         }
         let limits = JointLimits::new(&cfg.limits, &robot.geometry);
         let lqr = LqrBank::new(robot.clone(), cfg.weights.clone(), cfg.confirmed_weights.clone(), cfg.lqr_period_s);
-        let ff = FeedforwardBank::new(robot, cfg.feedforward.clone(), path, v_ref, *initial_pose, *initial);
+        let ff = FeedforwardBank::new(robot, cfg.feedforward.clone(), path, v_ref, *initial_pose, *initial)?;
         let mut mode1 = [0.0; N_MODES];
         mode1[0] = 1.0;
         let last = CommandReport {

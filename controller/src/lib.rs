@@ -15,8 +15,8 @@ pub mod tension;
 pub use config::{ConfirmedWeightSet, ControllerConfig, JointLimitsConfig, LqrWeightSet, LqrWeights, Reference};
 pub use controller::{CommandReport, Controller, ControllerError, PlanReport};
 pub use feedforward::{
-    CarrotAnchor, FeedforwardBank, FeedforwardConfig, FeedforwardError, ModeFeedforward, ModeTarget, PerMotionModel,
-    SliderOrigin, WinchModel, initial_configuration, mode_initial_configuration,
+    CarrotAnchor, FeedforwardBank, FeedforwardConfig, FeedforwardError, ModeFeedforward, ModeInitError, ModeTarget,
+    PerMotionModel, SliderOrigin, WinchModel, initial_configuration, mode_initial_configuration,
 };
 pub use fk::{FkError, FkOptions, FkSolution, forward_kinematics};
 pub use indices::{Indices, manipulability, wrench_quality};

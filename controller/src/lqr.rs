@@ -309,12 +309,13 @@ fn design_discrete(
     let n = mode.number();
     let inputs = LqrInputs::of(mode);
     let cols = inputs.columns();
+    // `LqrInputs::of`: four cables → four winches, three → three winches, two → two
+    // sliders and two winches; so a working mode has three or four inputs, never another
+    // number (the match over `usize` still needs its catch-all).
     let res = match cols.len() {
-        2 => design_m::<2>(&a, &b, cols, q, weights, period),
         3 => design_m::<3>(&a, &b, cols, q, weights, period),
         4 => design_m::<4>(&a, &b, cols, q, weights, period),
-        // Modes have 2..=4 healthy cables; two-cable modes use 2 sliders + 2 winches.
-        _ => unreachable!("a working mode has 3 or 4 LQR inputs"),
+        n => unreachable!("a working mode has 3 or 4 LQR inputs, not {n}"),
     };
     let Solved { x, k, k_i, iterations, rho } = res.map_err(|source| LqrError::Riccati { mode: n, source })?;
     // NaN-safe: a non-finite radius is rejected too.

@@ -191,7 +191,8 @@ fn at_the_operating_point_the_command_is_the_feedforward() {
     assert!(ctl.last_command().feedback);
     // Bad weights: the last valid ones are used and the error recorded.
     let before = ctl.last_command().weights;
-    let _ = ctl.command(0.04, &x, &[f64::NAN; N_MODES]);
+    // The command itself is the previous one; what is checked is the report.
+    ctl.command(0.04, &x, &[f64::NAN; N_MODES]);
     assert!(matches!(ctl.last_command().mix_error, Some(MixError::NonFiniteWeight { index: 0, .. })));
     assert_eq!(ctl.last_command().weights, before);
     // A non-finite estimate: feedforward only for that tick, and no plan.

@@ -6,12 +6,14 @@
 //! - every three-cable mode gives a valid target (QP feasible, FK converged, `x0` at the
 //!   target) at central-workspace points;
 //! - an infeasible target keeps the previous operating point, marked invalid, no panic;
+//! - a bank whose mode has no rest configuration at the start is an error (issue 17: it
+//!   used to start that mode from mode 1's joints without a word);
 //! - the slider state moves at most `v_s,max Δt` per tick (eq. 20);
 //! - the configuration validates and rejects unknown keys.
 
 use rcdpr_controller::{
-    CarrotAnchor, FeedforwardBank, FeedforwardConfig, ModeFeedforward, Path, initial_configuration,
-    mode_initial_configuration,
+    CarrotAnchor, Controller, ControllerConfig, ControllerError, FeedforwardBank, FeedforwardConfig, FeedforwardError,
+    ModeFeedforward, Path, initial_configuration, mode_initial_configuration,
 };
 use rcdpr_plant::{Mode, N_MODES, Robot, f};
 
@@ -40,13 +42,36 @@ fn initial_configuration_is_a_rest_point_at_the_start() {
     }
 }
 
+/// Issue 17: near a corner no anchor line through the start reaches both rails of an
+/// opposite pair, so the two-cable modes have no rest configuration there; the bank and the
+/// controller say so instead of starting those modes from mode 1's joints.
+#[test]
+fn a_mode_without_an_initial_configuration_is_an_error() {
+    let robot = Robot::default();
+    let cfg = FeedforwardConfig::default();
+    let path = Path::from_polyline(&[[0.05, 0.05], [0.2, 0.05]], 0.01).unwrap();
+    let pose = [0.05, 0.05, 0.5];
+    let q = rcdpr_plant::Joints { ls: [0.28; 4], lc: [0.3; 4] };
+    let e = FeedforwardBank::new(robot.clone(), cfg, path.clone(), V_REF, pose, q).expect_err("no two-cable line");
+    assert!((2..=7).contains(&e.mode), "{e}");
+    // At this corner the three-cable modes may fail too; the two-cable ones certainly do.
+    for n in [6, 7] {
+        let mode = Mode::new(n).expect("mode");
+        let r = mode_initial_configuration(&robot, &FeedforwardConfig::default(), mode, [0.05, 0.05], 0.5, &q.ls);
+        assert_eq!(r.unwrap_err(), FeedforwardError::NoTwoCableLine, "mode {n}");
+    }
+    let c = Controller::new(robot, ControllerConfig::default(), path, V_REF, &pose, &q);
+    assert!(matches!(c, Err(ControllerError::ModeInit(ref m)) if m == &e), "{:?}", c.err());
+}
+
 #[test]
 fn perfect_kinematic_loop_moves_at_v_ref_and_completes_the_path() {
     let robot = Robot::default();
     let cfg = FeedforwardConfig::default();
     let path = square_path();
     let (pose, q) = initial_configuration(&robot, &cfg, path.start()).unwrap();
-    let mut bank = FeedforwardBank::new(robot.clone(), cfg.clone(), path.clone(), V_REF, pose, q);
+    let mut bank =
+        FeedforwardBank::new(robot.clone(), cfg.clone(), path.clone(), V_REF, pose, q).expect("feedforward bank");
     assert!(bank.targets().iter().all(|t| t.valid), "all seven modes valid at the start");
     let mut x = bank.targets()[0].x0;
     let expected_ticks = (path.length() / (V_REF * DT_FF)).ceil() as usize;
@@ -215,7 +240,8 @@ fn carrot_anchor_and_tracking_lag() {
     for anchor in [CarrotAnchor::Estimate, CarrotAnchor::PreviousTarget] {
         let cfg = FeedforwardConfig { carrot_anchor: anchor, ..FeedforwardConfig::default() };
         let (pose, q) = initial_configuration(&robot, &cfg, path.start()).unwrap();
-        let mut bank = FeedforwardBank::new(robot.clone(), cfg.clone(), path.clone(), V_REF, pose, q);
+        let mut bank =
+            FeedforwardBank::new(robot.clone(), cfg.clone(), path.clone(), V_REF, pose, q).expect("feedforward bank");
         let mut x = bank.targets()[0].x0;
         let n = 40;
         for k in 1..=n {
@@ -249,7 +275,7 @@ fn a_two_cable_target_keeps_closing_in_while_the_robot_swings_below_the_path() {
     let cfg = FeedforwardConfig::default();
     let path = Path::from_polyline(&[[0.40, 0.34], [0.60, 0.34]], 0.01).unwrap();
     let (pose, q) = initial_configuration(&robot, &cfg, path.start()).unwrap();
-    let mut bank = FeedforwardBank::new(robot, cfg, path.clone(), V_REF, pose, q);
+    let mut bank = FeedforwardBank::new(robot, cfg, path.clone(), V_REF, pose, q).expect("feedforward bank");
     let m6 = Mode::new(6).unwrap();
     let mut last = path.distance([bank.targets()[m6.index()].x0[0], bank.targets()[m6.index()].x0[1]]);
     for k in 1..=8 {

@@ -4,11 +4,23 @@
 
 use nalgebra::Matrix3;
 use rcdpr_plant::{CableSet, Joints, Mode, MotionModel, N_CABLES, Robot};
+use thiserror::Error;
 
 use super::consistency::settle;
 use super::two_cable::{base_pair_tension, settle_two_cables};
 use super::{FeedforwardConfig, FeedforwardError};
 use crate::redundancy::{optimal_sliders, two_cable_sliders};
+
+/// Why a [`super::FeedforwardBank`] could not be built: a mode has no rest configuration
+/// at the start pose.
+#[derive(Clone, Debug, PartialEq, Error)]
+#[error("feedforward of mode {mode}: no initial configuration at the start pose: {source}")]
+pub struct ModeInitError {
+    /// Mode number 2..=7 (mode 1 starts from the caller's joints).
+    pub mode: u8,
+    /// Why [`mode_initial_configuration`] failed.
+    pub source: FeedforwardError,
+}
 
 /// A mode's own optimal configuration at rest at `start`: sliders maximising κ·λ (a cold
 /// search: grid then compass, from `ls_init` too), winches by the consistency loop, and

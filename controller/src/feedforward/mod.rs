@@ -48,7 +48,9 @@
 //!
 //! **Initial state.** Mode 1 starts from the caller's joints (see
 //! [`initial_configuration`]); modes 2–7, whose sliders the real robot never constrained,
-//! start at their own optimum at the start pose, as if each had been the only mode.
+//! start at their own optimum at the start pose, as if each had been the only mode; a mode
+//! without one there is an error ([`ModeInitError`]), not a silent start from mode 1's
+//! joints.
 //!
 //! **Layout.** This module holds the bank and the carrot part of the tick (step 1, shared
 //! by the seven modes); the rest is split by concept:
@@ -70,7 +72,7 @@ mod two_cable;
 use rcdpr_plant::{Joints, Mode, MotionModel, N_CABLES, N_MODES, Robot};
 
 pub use config::{CarrotAnchor, FeedforwardConfig, PerMotionModel, SliderOrigin, WinchModel};
-pub use initial::{initial_configuration, mode_initial_configuration};
+pub use initial::{ModeInitError, initial_configuration, mode_initial_configuration};
 pub use step::{FeedforwardError, ModeFeedforward, ModeTarget};
 
 use crate::indices::wrench_quality;
@@ -93,8 +95,12 @@ pub struct FeedforwardBank {
 
 impl FeedforwardBank {
     /// A bank at rest at `initial_pose` with mode 1 at `initial_joints` (normally from
-    /// [`initial_configuration`]), modes 2–7 at their own optimum there, following `path`
-    /// at `v_ref_mps`. Runs one zero-length tick so every target is computed.
+    /// [`initial_configuration`]), modes 2–7 at their own optimum there
+    /// ([`mode_initial_configuration`]), following `path` at `v_ref_mps`. Runs one
+    /// zero-length tick so every target is computed.
+    ///
+    /// A mode 2–7 with no rest configuration at the start pose is an error: the bank does
+    /// not start such a mode from mode 1's joints, which belong to another cable set.
     pub fn new(
         robot: Robot,
         cfg: FeedforwardConfig,
@@ -102,25 +108,23 @@ impl FeedforwardBank {
         v_ref_mps: f64,
         initial_pose: [f64; 3],
         initial_joints: Joints,
-    ) -> Self {
+    ) -> Result<Self, ModeInitError> {
         let follower = CarrotFollower::new(&path, cfg.reach_threshold_m, cfg.far_threshold_m).with_rejoin(cfg.rejoin);
-        let modes = core::array::from_fn(|i| {
-            let mode = Mode::from_index(i).expect("seven modes");
-            if i == 0 {
-                return ModeFeedforward::new(mode, initial_pose, initial_joints);
-            }
-            let start = [initial_pose[0], initial_pose[1]];
-            match mode_initial_configuration(&robot, &cfg, mode, start, initial_pose[2], &initial_joints.ls) {
-                Ok((pose, joints)) => ModeFeedforward::new(mode, pose, joints),
-                Err(_) => ModeFeedforward::new(mode, initial_pose, initial_joints),
-            }
-        });
+        let mut modes = Mode::ALL.map(|mode| ModeFeedforward::new(mode, initial_pose, initial_joints));
+        let start = [initial_pose[0], initial_pose[1]];
+        for m in modes.iter_mut().skip(1) {
+            let mode = m.mode;
+            let (pose, joints) =
+                mode_initial_configuration(&robot, &cfg, mode, start, initial_pose[2], &initial_joints.ls)
+                    .map_err(|source| ModeInitError { mode: mode.number(), source })?;
+            *m = ModeFeedforward::new(mode, pose, joints);
+        }
         let targets = core::array::from_fn(|i: usize| *modes[i].target());
         let mut bank =
             Self { robot, cfg, path, follower, v_ref: v_ref_mps, modes, targets, guidance: None, applied: None };
         let x_hat = [initial_pose[0], initial_pose[1], initial_pose[2], 0.0, 0.0, 0.0];
         bank.tick(0.0, 0.0, &x_hat);
-        bank
+        Ok(bank)
     }
 
     /// Before a tick over `dt_ff`: the pair tension of each two-cable mode rises toward
@@ -201,7 +205,11 @@ impl FeedforwardBank {
             if let (SliderOrigin::Applied, Some(a)) = (self.cfg.slider_origin, self.applied.as_ref()) {
                 m.rebase_sliders(a);
             }
-            let _ = m.step(&self.robot, &self.cfg, t, p_star, max_step);
+            // A failed step is not the bank's error: the mode keeps its previous target,
+            // marked invalid, and the reason in `ModeFeedforward::last_error` (module docs,
+            // "Infeasible modes"); the LQR bank then keeps that mode's gain.
+            let stepped = m.step(&self.robot, &self.cfg, t, p_star, max_step).is_ok();
+            debug_assert_eq!(stepped, m.target().valid);
             self.targets[i] = *m.target();
         }
         // Failed cables of modes 2–7 carry mode 1's joints (module docs).
