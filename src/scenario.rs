@@ -18,7 +18,7 @@ use std::path::Path;
 use rcdpr_controller::ControllerConfig;
 use rcdpr_estimator::EstimatorConfig;
 use rcdpr_plant::{
-    Body, Cable, CableSet, Failure, Geometry, Mode, NoiseParams, ParamError, PlantParams, Robot, SliderParams,
+    Body, Cable, CableFailure, CableSet, Geometry, Mode, NoiseParams, ParamError, PlantParams, Robot, SliderParams,
     WinchParams,
 };
 use serde::{Deserialize, Serialize};
@@ -222,7 +222,7 @@ pub struct Scenario {
     /// The resolved file, with defaults filled in.
     pub file: ScenarioFile,
     /// Failures in onset order, cables parsed.
-    pub failures: Vec<Failure>,
+    pub failures: Vec<CableFailure>,
 }
 
 impl Scenario {
@@ -384,7 +384,7 @@ fn apply_overrides(text: &str, origin: &str, overrides: &[String]) -> Result<Str
 }
 
 /// Cross-section checks plus every crate's own range checks.
-fn validate(file: &ScenarioFile) -> (Vec<Failure>, Vec<ParamError>) {
+fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
     let mut errs = Vec::new();
     let run = &file.run;
     ParamError::positive(&mut errs, "run", "duration_s", run.duration_s);
@@ -498,7 +498,7 @@ fn validate(file: &ScenarioFile) -> (Vec<Failure>, Vec<ParamError>) {
             ));
         }
         failed = failed.with(cable);
-        failures.push(Failure { cable, at_s: f.at_s, ramp_s: ramp });
+        failures.push(CableFailure { cable, at_s: f.at_s, ramp_s: ramp });
     }
     if Mode::from_failed(failed).is_none() {
         errs.push(ParamError::new(

@@ -5,7 +5,7 @@
 use rcdpr_controller::controller::{CONFIRM_WEIGHT, RELEASE_WEIGHT};
 use rcdpr_controller::mixing::{JointLimits, MixError, mix, normalise_weights};
 use rcdpr_controller::{Controller, ControllerConfig, ControllerError, Path, Reference, initial_configuration};
-use rcdpr_plant::{Cable, Failure, Joints, Mode, N_MODES, Plant, PlantParams, PlantState, Robot};
+use rcdpr_plant::{Cable, CableFailure, Joints, Mode, N_MODES, Plant, PlantParams, PlantState, Robot};
 
 fn joints(v: f64) -> Joints {
     Joints { ls: [v, v + 0.01, v + 0.02, v + 0.03], lc: [v + 0.1, v + 0.11, v + 0.12, v + 0.13] }
@@ -317,7 +317,7 @@ fn after_a_failure_the_lqr_damps_what_feedforward_alone_does_not() {
     let run = |lqr: bool| -> f64 {
         let (mut ctl, plant, pose) = setup(lqr);
         let mut params = plant.params().clone();
-        params.failures = vec![Failure { cable: Cable::A, at_s: 1.0, ramp_s: 0.1 }];
+        params.failures = vec![CableFailure { cable: Cable::A, at_s: 1.0, ramp_s: 0.1 }];
         let q = plant.state().joints;
         let mut plant = Plant::new(Robot::default(), params, PlantState::at_rest(pose, q), 0);
         let (dt, mut t) = (1e-3, 0.0);

@@ -11,7 +11,7 @@ use nalgebra::{SMatrix, SVector};
 use rcdpr_controller::lqr::{self, GainUpdate, InputMatrix, LqrBank, LqrError, LqrInputs, StateMatrix};
 use rcdpr_controller::riccati::{discrete_gain, spectral_radius};
 use rcdpr_controller::{ControllerConfig, LqrWeights};
-use rcdpr_plant::{Failure, Joints, Mode, Plant, PlantParams, PlantState, Robot, f};
+use rcdpr_plant::{CableFailure, Joints, Mode, Plant, PlantParams, PlantState, Robot, f};
 
 const T: f64 = 0.02;
 
@@ -161,7 +161,7 @@ fn discrete_gain_stabilises_the_linearised_robot_in_every_mode() {
 fn kicked_run(robot: &Robot, mode: Mode, closed: bool, t0: f64, t1: f64) -> (f64, f64) {
     let (x0, q0) = operating_point(robot, mode);
     let d = lqr::design(robot, mode, &x0, &q0, &weights(mode), T).expect("design");
-    let failures = mode.failed().iter().map(|cable| Failure { cable, at_s: -1.0, ramp_s: 0.0 }).collect();
+    let failures = mode.failed().iter().map(|cable| CableFailure { cable, at_s: -1.0, ramp_s: 0.0 }).collect();
     let params = PlantParams { noise_scale: 0.0, failures, ..Default::default() };
     let mut init = PlantState::at_rest([x0[0], x0[1], x0[2]], q0);
     init.x[3] = 0.02;

@@ -19,6 +19,6 @@ pub use dynamics::{
 pub use error::ParamError;
 pub use kinematics::{CableGeometry, cable_geometry, wrench_matrix, wrench_matrix_of};
 pub use model::{Body, Cable, CableSet, Geometry, Mode, MotionModel, N_CABLES, N_MODES, Robot};
-pub use params::{Failure, NoiseParams, PlantParams, SliderParams, WinchParams};
-pub use plant::{JointCommand, Measurement, Plant, PlantState, Truth};
+pub use params::{CableFailure, NoiseParams, PlantParams, SliderParams, WinchParams};
+pub use plant::{JointCommand, Plant, PlantMeasurement, PlantState, PlantTruth};
 pub use scalar::{Dual, Scalar};

@@ -71,9 +71,9 @@ impl Default for NoiseParams {
     }
 }
 
-/// One scheduled cable failure.
+/// One scheduled cable failure (a `[[failure]]` entry of the scenario, validated).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Failure {
+pub struct CableFailure {
     /// Which cable snaps.
     pub cable: Cable,
     /// Onset, s of sim time.
@@ -82,7 +82,7 @@ pub struct Failure {
     pub ramp_s: f64,
 }
 
-impl Failure {
+impl CableFailure {
     /// Stiffness factor at time `t`: 1 before onset, linear to 0 over `ramp_s`, then 0.
     pub fn factor(&self, t: f64) -> f64 {
         if t <= self.at_s {
@@ -107,7 +107,7 @@ pub struct PlantParams {
     /// Multiplies every noise standard deviation: 0 = no noise, 1 = Table 1.
     pub noise_scale: f64,
     /// Scheduled failures.
-    pub failures: Vec<Failure>,
+    pub failures: Vec<CableFailure>,
 }
 
 impl SliderParams {

@@ -37,9 +37,11 @@ impl PlantState {
 /// The command to the joint controllers: desired `q = [l_s, l_c]`.
 pub type JointCommand = Joints;
 
-/// What the plant's sensors report (§3.3): noisy pose and noisy realized joints.
+/// What the plant's sensors report (§3.3): noisy pose and noisy realized joints. (The wire
+/// sample the plant process publishes is `rcdpr_bridge::Measurement`, converted from this
+/// at the edge, in the root package.)
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Measurement {
+pub struct PlantMeasurement {
     /// Sim time the measurement is valid for, s.
     pub t: f64,
     /// Measured pose `ỹ = x_e + v`.
@@ -49,8 +51,9 @@ pub struct Measurement {
 }
 
 /// Ground truth, for recording and judging a run (never seen by estimator or controller).
+/// (Its wire sample is `rcdpr_bridge::Truth`.)
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Truth {
+pub struct PlantTruth {
     /// Sim time, s.
     pub t: f64,
     /// True state.
@@ -127,14 +130,14 @@ impl Plant {
     }
 
     /// Truth at time `t` for the current state.
-    pub fn truth(&self, t: f64) -> Truth {
+    pub fn truth(&self, t: f64) -> PlantTruth {
         let health = self.health(t);
         let e = dynamics::eval(&self.robot, &self.state.x, &self.state.joints, &health);
-        Truth { t, state: self.state, tension: e.tau, stiffness: e.k, health }
+        PlantTruth { t, state: self.state, tension: e.tau, stiffness: e.k, health }
     }
 
     /// A measurement of the current state, stamped `t` (draws measurement noise).
-    pub fn measure(&mut self, t: f64) -> Measurement {
+    pub fn measure(&mut self, t: f64) -> PlantMeasurement {
         let mut pose = [self.state.x[0], self.state.x[1], self.state.x[2]];
         for (p, s) in pose.iter_mut().zip(self.pose_sigma) {
             *p += s * self.normal();
@@ -143,7 +146,7 @@ impl Plant {
         for v in joints.ls.iter_mut().chain(joints.lc.iter_mut()) {
             *v += self.joint_sigma * self.normal();
         }
-        Measurement { t, pose, joints }
+        PlantMeasurement { t, pose, joints }
     }
 
     #[inline]
@@ -169,7 +172,7 @@ impl Plant {
 
     /// Advance from `t` to `t + dt` holding `cmd`; returns the measurement and truth at
     /// `t + dt`.
-    pub fn step(&mut self, t: f64, dt: f64, cmd: &JointCommand) -> (Measurement, Truth) {
+    pub fn step(&mut self, t: f64, dt: f64, cmd: &JointCommand) -> (PlantMeasurement, PlantTruth) {
         self.integrate(t, dt, cmd);
         let t1 = t + dt;
         let m = self.measure(t1);

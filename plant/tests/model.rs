@@ -135,7 +135,7 @@ fn balanced_configuration() -> ([f64; 3], Joints, [f64; 4]) {
     }
 }
 
-fn quiet(failures: Vec<Failure>) -> PlantParams {
+fn quiet(failures: Vec<CableFailure>) -> PlantParams {
     PlantParams { noise_scale: 0.0, failures, ..Default::default() }
 }
 
@@ -171,7 +171,7 @@ fn slack_cable_has_exactly_zero_tension() {
 #[test]
 fn failing_cable_stiffness_reaches_zero_after_exactly_the_ramp() {
     let (pose, joints, _) = balanced_configuration();
-    let fail = Failure { cable: Cable::B, at_s: 0.5, ramp_s: 0.1 };
+    let fail = CableFailure { cable: Cable::B, at_s: 0.5, ramp_s: 0.1 };
     let mut plant = Plant::new(Robot::default(), quiet(vec![fail]), PlantState::at_rest(pose, joints), 0);
     let dt = 1e-3;
     let k_healthy = plant.truth(0.0).stiffness[1];
@@ -190,7 +190,7 @@ fn failing_cable_stiffness_reaches_zero_after_exactly_the_ramp() {
         }
     }
     // Halfway through the ramp the factor is one half.
-    assert!((Failure { cable: Cable::B, at_s: 0.5, ramp_s: 0.1 }.factor(0.55) - 0.5).abs() < 1e-12);
+    assert!((CableFailure { cable: Cable::B, at_s: 0.5, ramp_s: 0.1 }.factor(0.55) - 0.5).abs() < 1e-12);
 }
 
 #[test]

@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 
 use nalgebra::SMatrix;
 use rcdpr_estimator::{EstimatorConfig, RobotImm};
-use rcdpr_plant::{Cable, CableSet, Failure, Joints, Mode, Plant, PlantParams, PlantState, Robot};
+use rcdpr_plant::{Cable, CableFailure, CableSet, Joints, Mode, Plant, PlantParams, PlantState, Robot};
 
 /// Estimator and plant period, s (§6.1: 1 kHz).
 pub const DT: f64 = 1e-3;
@@ -90,7 +90,7 @@ pub fn run(seed: u64, failures: &[(Cable, f64)], t_end_s: f64, cfg: &EstimatorCo
 /// [`run`], optionally recording the weights and log-likelihoods of every step.
 pub fn run_traced(seed: u64, failures: &[(Cable, f64)], t_end_s: f64, cfg: &EstimatorConfig, traced: bool) -> Run {
     let q = joints();
-    let failures = failures.iter().map(|&(cable, at_s)| Failure { cable, at_s, ramp_s: 0.1 }).collect();
+    let failures = failures.iter().map(|&(cable, at_s)| CableFailure { cable, at_s, ramp_s: 0.1 }).collect();
     let params = PlantParams { noise_scale: 1.0, failures, ..Default::default() };
     let mut plant = Plant::new(Robot::default(), params, rest(), seed);
     let m0 = plant.measure(0.0);
