@@ -55,29 +55,20 @@ impl LqrWeights {
 /// ẋ, ẏ weights dominate (§5.4), `φ̇` gets a little so the rotation the controller does not
 /// steer is damped too. With four or three cables `R = 10⁴ I`: the translational poles keep
 /// their open-loop frequency (7–14 rad/s) and move to ζ ≈ 0.6–0.9, with gains of a few
-/// millimetres of winch per 20 mm/s of velocity, far below what the 10 ms winch lag the
-/// LQR ignores could destabilise. With two cables `R = 2000 I`: the slow sideways mode
-/// (2.8 rad/s, moved by the sliders) goes from ζ 0.35 to ≈ 0.8; and the ẋ, ẏ weights
-/// are 300, not 1000. Across its cable line a two-cable robot is moved by the sliders,
-/// and at 1000 the velocity feedback passed the estimate's 8 mm/s of noise on to them:
-/// ≈ 0.4 m of slider per m/s, 3 mm per 20 ms tick, more than the sliders' 50 mm/s follow.
-/// Seeds 1–10 at 300 (with the confirmed weights alike): the recovery after the second
-/// failure within 10 s in 8 of them (7 at 1000), the smoothed cross-track maximum ≤ 2 mm
-/// in all (9); at 100 the second failure was detected after 0.55 s in one.
+/// millimetres of winch per 20 mm/s of velocity, far below what the 10 ms winch lag the LQR
+/// ignores could destabilise. With two cables `R = 2000 I`: the slow sideways mode
+/// (2.8 rad/s, moved by the sliders) goes from ζ 0.35 to ≈ 0.8; and the ẋ, ẏ weights are
+/// 300, not 1000: across its cable line a two-cable robot is moved by the sliders, and a
+/// stronger velocity feedback passes the estimate's noise on to them faster than they can
+/// follow.
 ///
 /// Integral action (ours) with four and three cables, `q_integral = 10⁶`: under Table-1
-/// noise the position error is mostly slow wander the cables' own stiffness cannot hold
-/// (the 1-s smoothed cross-track maximum of the four-cable stretch reached 3.6 mm, seeds
-/// 1–3); fed back, its integral cut that to 1.75–1.9 mm and the speed error there from
-/// 1.8–1.9 to 1.5 mm/s. Larger position weights in `Q` did as much with perfect state
-/// knowledge but passed the estimation noise on (and stronger loops — lower `R` — were
-/// worse, ζ of the slow modes aside). With two cables `q_integral = 10⁴`, together with
-/// the pair tension raised once the mode is confirmed
-/// ([`crate::FeedforwardConfig::two_cable_confirmed_tension_n`]): seeds 1–10, the
-/// two-cable stretch's smoothed cross-track maximum fell from 3.3–6.9 to 1.9–2.9 mm and the
-/// recovery after the second failure from 13–37 to 7–26 s (at the old 0.75 N pair tension
-/// the integral alone did not help: 10³–10⁵ lengthened that recovery; 10⁵ with the taut pair
-/// did too).
+/// noise the position error is mostly slow wander the cables' own stiffness cannot hold,
+/// and its integral fed back holds it; larger position weights in `Q` did as much with
+/// perfect state knowledge but passed the estimation noise on. With two cables
+/// `q_integral = 10⁴`, together with the pair tension raised once the mode is confirmed
+/// ([`crate::FeedforwardConfig::two_cable_confirmed_tension_n`]): the integral alone, at
+/// the soft pair tension, did not help. Measurements for all of these: `TUNING.md`.
 ///
 /// A mode uses these until it is confirmed, then [`ConfirmedWeightSet`].
 ///
@@ -148,8 +139,8 @@ impl From<PartialWeightSet> for LqrWeightSet {
     }
 }
 
-/// The LQR weights a mode's LQR tracks with once the mode is *confirmed*: it has held
-/// IMM weight ≥ [`crate::controller::CONFIRM_WEIGHT`] for
+/// The LQR weights a mode's LQR tracks with once the mode is *confirmed*: it has held IMM
+/// weight ≥ [`crate::controller::CONFIRM_WEIGHT`] for
 /// [`crate::FeedforwardConfig::two_cable_confirm_s`] with the robot back within
 /// [`crate::FeedforwardConfig::confirm_radius_m`] of the path. Before that, during a
 /// failure and most of its recovery, and again the moment the weight drops below, the
@@ -158,30 +149,18 @@ impl From<PartialWeightSet> for LqrWeightSet {
 /// Defaults (ours), against [`LqrWeightSet::default`]:
 ///
 /// - four and three cables: `R = 10³` instead of 10⁴, i.e. ten times the gain on
-///   everything. On one axis (the cable-held mass under Table-1 noise, the steady-state
-///   Kalman filter of Table 1 at 1 kHz, this LQR at 50 Hz) the position gain goes from
-///   ≈ 65 to ≈ 205 s⁻² and the damping from 14 to 32 s⁻¹, the speed error from 1.7 to
-///   1.3 mm/s, and the corrective force it takes from 0.05 to 0.09 N RMS, which the
-///   tension margin ([`crate::FeedforwardConfig::tension_margin_n`]) leaves room for.
+///   everything: tighter tracking for a corrective force the tension margin
+///   ([`crate::FeedforwardConfig::tension_margin_n`]) leaves room for (the one-axis figures
+///   of `controller/examples/one_axis_bound.rs`: `TUNING.md`).
 /// - three cables also leave `φ` and `φ̇` unweighted. The end-effector hangs turned by
-///   ≈ 0.7 rad on three cables and its rotation is soft: the Table-1 noise on `φ̇` swings it
-///   by ≈ 45 mrad, and an LQR that holds `φ` to the feedforward's pose pays for it in
-///   translation (perfect state knowledge, seed 1, three-cable stretch: speed error
-///   1.0 mm/s, 0.49 with `φ`, `φ̇` unweighted).
-/// - two cables: `q_integral = 3·10⁴` instead of 10⁴. With the taut confirmed pair
-///   ([`crate::FeedforwardConfig::two_cable_confirmed_tension_n`], 3.5 N), seeds 1–10:
-///   the smoothed cross-track maximum ≤ 2 mm in 10 of them (9 at 10⁴, 10 at 10⁵, 1 at 0);
-///   with the estimate 10 ms late (a stress) 7 of issue 5's checks unmet (6 at 10⁴, 19 at
-///   10⁵): more integral action holds the two-cable line tighter but tolerates less delay.
+///   ≈ 0.7 rad on three cables and its rotation is soft, and an LQR that holds `φ` to the
+///   feedforward's pose under the Table-1 noise on `φ̇` pays for it in translation.
+/// - two cables: `q_integral = 3·10⁴` instead of 10⁴: more integral action holds the
+///   two-cable line tighter but tolerates less delay.
 ///
 /// Used from the start of a failure, the same weights make violent corrections while the
-/// mode is still being identified (three cables: cable D at 28 N, C slack, the second
-/// failure detected after 0.44 s), hence the switch.
-///
-/// Seeds 1–10 of the paper scenario, against the same run with these set to the weights:
-/// speed error 1.27–1.35 mm/s (1.59–1.78), cross-track RMS 0.85–0.96 mm (1.02–1.15), the
-/// 1-s smoothed maximum ≤ 2 mm in 10 of 10 (5), every detection within 0.18 s either way;
-/// the lowest healthy tension 0.42 N (0.54 N).
+/// mode is still being identified (a cable slack, the second failure detected late), hence
+/// the switch. Measured against the same run with these set to the weights: `TUNING.md`.
 ///
 /// A partial table keeps these defaults for the keys it does not give.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

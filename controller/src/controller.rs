@@ -27,8 +27,7 @@
 //!   last command, `Σ w_n l_s0,n`, not from the command itself
 //!   ([`crate::SliderOrigin::Applied`]): with two cables the LQR moves the sliders too, and
 //!   taking its correction as the next plan's origin closed a loop that ran the sliders to
-//!   the ends of their rails during a recovery (seed 3: the end-effector 0.2 m off the
-//!   path, recovered after 26 s instead of 9).
+//!   the ends of their rails during a recovery (`TUNING.md`).
 //!
 //! With `lqr = false` (§6.3) there is no feedback: `q_n = q0_n`, and the caller plans at
 //! the LQR rate (`ff_period()` then equals `lqr_period()`).
@@ -125,9 +124,9 @@ pub struct Controller {
 pub const CONFIRM_WEIGHT: f64 = 0.99;
 
 /// A mode's hold on the weight ends when its weight falls below this. Between the two the
-/// hold goes on: under Table-1 noise a confirmed two-cable mode's weight dips to 0.987 for
-/// a few milliseconds now and then, and releasing it there dropped the pair from 5 to
-/// 0.9 N and threw the end-effector 3 mm off the path (seed 2, 101 s). After a failure the
+/// hold goes on: under Table-1 noise a confirmed two-cable mode's weight dips just below
+/// [`CONFIRM_WEIGHT`] for a few milliseconds now and then, and releasing it there drops the
+/// taut pair and throws the end-effector off the path (`TUNING.md`). After a failure the
 /// weight of the mode it ends falls from 1 to 0 within tens of milliseconds, so the release
 /// comes as promptly.
 pub const RELEASE_WEIGHT: f64 = 0.5;
@@ -221,8 +220,8 @@ impl Controller {
     /// Per mode: confirmed at `t`, i.e. it has held weight ≥ [`CONFIRM_WEIGHT`] for
     /// `two_cable_confirm_s` and at the last plan the robot was within `confirm_radius_m`
     /// of the path (of the return point while far; for most of a recovery the pair stays
-    /// soft: noise off, a taut pair for the whole return moved the rejoin point 3 mm
-    /// further along the path).
+    /// soft: a taut pair for the whole return moves the rejoin point further along the
+    /// path, `TUNING.md`).
     fn confirmed_at(&self, t: f64) -> [bool; N_MODES] {
         let ff = &self.cfg.feedforward;
         let (confirm, radius) = (ff.two_cable_confirm_s, ff.confirm_radius_m);

@@ -20,14 +20,13 @@
 //!
 //! **Rejoin hold (ours, [`RejoinConfig`]).** With `v_d = e + v_ref p̂` a robot coming back
 //! from far away keeps moving along the path as it closes in, and the carrot moves on at
-//! `v_ref` the moment it is within the far threshold, still settling. After cable C
-//! (seeds 1–10) it came back 5–12 mm past the break point and moved on up to 30 mm more
-//! before it had settled, so it rejoined the path up to 39 mm from where it left it. With
-//! the hold, once the robot has been beyond the far threshold the carrot heads for the
-//! return point itself (`v_d = k_e e`, eq. (19)'s speed, the step ending there) and stays
-//! there until the estimate has been within `radius_m` of the path at every update for
-//! `settle_s` (at most `max_hold_s` after it came back within the far threshold); no
-//! waypoint is dropped meanwhile. Only then does the carrot move on along the path.
+//! `v_ref` the moment it is within the far threshold, still settling, so it rejoins the
+//! path centimetres from where it left it (`TUNING.md`). With the hold, once the robot
+//! has been beyond the far threshold the carrot heads for the return point itself
+//! (`v_d = k_e e`, eq. (19)'s speed, the step ending there) and stays there until the
+//! estimate has been within `radius_m` of the path at every update for `settle_s` (at
+//! most `max_hold_s` after it came back within the far threshold); no waypoint is dropped
+//! meanwhile. Only then does the carrot move on along the path.
 
 use rcdpr_plant::ParamError;
 use serde::{Deserialize, Serialize};
@@ -263,24 +262,16 @@ impl Guidance {
 
 /// The rejoin hold after a far excursion (`[controller.feedforward.rejoin]`, module docs).
 ///
-/// Measured on the paper scenario, seeds 1–60, against the same code without the hold:
-/// the rejoin offset after C within 20 mm in 55 of 60 (12 of 60), after A at most 12 mm
-/// (19 mm); the recovery after C within 10 s in 52 (50); noise off, both rejoin offsets
-/// 0.0 mm (11 and 15 mm). The hold costs a little elsewhere: it ends by the controller's own
-/// test, not the metric's centred average, so it can outlast the recovery window while
-/// `v_ref` runs on (speed error RMS 1.23–1.47 mm/s against 1.23–1.44); and the robot
-/// reaches the second failure a few millimetres further back along the path, where in
-/// seed 8 the IMM took 1.0 s to settle on mode 6 (the 59 others ≤ 0.19 s): falling toward
-/// rail A after C snaps, the end-effector leaves cable A slack in mode 4's model too, so
-/// modes 4 and 6 predict the same motion until it climbs back. (Since the estimator's
-/// default Markov matrix stopped letting a failed cable heal, which takes mode 4 out of
-/// that race, seed 8's C is identified after 0.13 s: `rcdpr_estimator::EstimatorConfig`.)
+/// It brings the robot back onto the path at the break point instead of centimetres further
+/// on. It costs a little elsewhere: it ends by the controller's own test, not the metric's
+/// centred average, so it can outlast the recovery window while `v_ref` runs on; and the
+/// robot reaches the second failure a little further back along the path. Measured with and
+/// without it: `TUNING.md`.
 ///
-/// Defaults: `radius_m` = 2 mm, about twice the raw cross-track RMS under Table-1 noise
-/// (0.9–1.0 mm), so that a settled robot is seldom found outside it; `settle_s` = 1 s, the
-/// recovery window's own "stayed below for 1 s"; `max_hold_s` = 3 s. Seeds 1–60 with
-/// 1.5 or 3 mm, a 1.5 s settle or a 2 s cap: 73–79 of 780 requirement checks unmet, against
-/// 78 with the defaults and 121 without the hold.
+/// Defaults: `radius_m` = 2 mm, about twice the raw cross-track RMS under Table-1 noise, so
+/// that a settled robot is seldom found outside it; `settle_s` = 1 s, the recovery window's
+/// own "stayed below for 1 s"; `max_hold_s` = 3 s (neighbouring values measured:
+/// `TUNING.md`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RejoinConfig {

@@ -1,8 +1,9 @@
 //! The `[estimator]` section of a scenario: Markov matrix, initial covariance, filter
-//! noise and the probability floor, with their defaults, where they come from, and how
-//! they were tuned.
+//! noise and the probability floor, with their defaults and where they come from. The
+//! sweeps and seeds they were tuned on are in `TUNING.md` (measured with
+//! `tests/detection.rs`, Table-1 plant noise, 1 kHz).
 //!
-//! # Tuning (measured with `tests/detection.rs`, Table-1 plant noise, 1 kHz)
+//! # Why the defaults are what they are
 //!
 //! - **Q** is the filter's process-noise *intensity* on `[x, y, φ, ẋ, ẏ, φ̇]`: the
 //!   per-step covariance of eq. (11) is `Q Δt`, exactly how the plant injects its noise
@@ -17,15 +18,10 @@
 //!   keeps its own history, and the per-step log-likelihood ratio between two models is a
 //!   Gaussian shift whose mean (`b²/2R`) equals half its variance: a wrong mode's weight
 //!   makes excursions of `D` nats above its floor with probability ≈ `e^{−D}`. The depth
-//!   `D` is set by the Markov inflow `a_ij` a wrong mode receives every step. Measured with
-//!   a uniform matrix (`stay` on the diagonal, `(1 − stay)/6` elsewhere; sweep in
-//!   `examples/tune_detection.rs`): stay 0.97 → a wrong mode most probable ≈1.5 % of the
-//!   healthy time, detections beyond 1 s; 0.999 → a few false steps per 10 s, slow second
-//!   detections in the pairs (near the two-cable equilibrium the modes differ mainly in
-//!   stiffness); 0.9999 → a few false steps in 2 of 20 seeds, one 0.46 s detection;
-//!   0.99999 → clean over 20 seeds, detection 0.06–0.19 s; 0.999999 → likewise. A real
-//!   failure gives ≈1 nat per step once the wrong model's bias has built up (≈1/ω ≈ 60 ms,
-//!   the filter bandwidth), so the deeper well costs little delay.
+//!   `D` is set by the Markov inflow `a_ij` a wrong mode receives every step, so the
+//!   diagonal must be very close to 1 ([`DEFAULT_MARKOV_STAY`]; the sweep that chose it is
+//!   in `TUNING.md`). A real failure gives ≈1 nat per step once the wrong model's bias has
+//!   built up (≈1/ω ≈ 60 ms, the filter bandwidth), so the deeper well costs little delay.
 //!
 //!   The default ([`EstimatorConfig::no_heal_markov`]) keeps that inflow,
 //!   `(1 − 0.99999)/6`, for every switch a robot can make — one or more cables more
@@ -35,19 +31,16 @@
 //!   the wells of impossible switches are 4.6 nats deeper. Why: after A has failed, the
 //!   motion after C snaps is the same in mode 6 (A, C failed) as in mode 4 (C alone) for
 //!   as long as cable A would be slack in mode 4's model, and with equal inflow the two
-//!   split the weight; on the paper scenario C was identified after 1.01 s in seed 8 of
-//!   1–10 (0.56 s with a symmetric matrix that only damps switches between modes two
-//!   cables apart). With this default, seeds 1–40: every C detection ≤ 0.16 s (was up to
-//!   1.01), every A detection ≤ 0.18 s (unchanged worst case, faster in 17 seeds), nothing
-//!   else moved. The paper calls its tuned matrix symmetric (§4.2); this one is not, on
-//!   purpose. A wrongly chosen mode is still abandoned (§7; `tests/api.rs`): the healing
-//!   switch it needs is rarer, not forbidden, and its floor still lets every mode back.
+//!   split the weight, which delayed the detection of C by up to a second (`TUNING.md`).
+//!   The paper calls its tuned matrix symmetric (§4.2); this one is not, on purpose. A
+//!   wrongly chosen mode is still abandoned (§7; `tests/api.rs`): the healing switch it
+//!   needs is rarer, not forbidden, and its floor still lets every mode back.
 //! - **Probability floor** ([`DEFAULT_PROB_FLOOR`] = 1e-8): every weight is kept ≥ the
 //!   floor, then renormalised. It lies below the inflow (1.7e-6 per step), so with the
 //!   default matrix it only binds when a likelihood crushes a mode; it guarantees that a
 //!   user matrix with zero entries still lets every mode come back. A floor above the
-//!   inflow makes the well shallower (at stay 0.99999, floor 1e-4 gave a false step
-//!   in 8 × 10 s) and keeps wrong modes' own (biased) history alive.
+//!   inflow makes the well shallower (more false steps) and keeps wrong modes' own
+//!   (biased) history alive.
 //! - **Initial covariance**: the measurement variance on the pose, `(15 mm/s)²` on the
 //!   velocities: the filter starts from the first measured pose at zero velocity.
 
@@ -57,7 +50,7 @@ use rcdpr_plant::{Mode, N_MODES, ParamError};
 
 /// Default probability of staying in mode 1 (no failure) for one 1 ms step; the rest is
 /// split evenly over the six other modes, and `(1 − stay)/6` is every mode's probability of
-/// a switch to a mode with more cables failed. Tuned (module docs; `tests/detection.rs`).
+/// a switch to a mode with more cables failed. Tuned (module docs; `TUNING.md`).
 pub const DEFAULT_MARKOV_STAY: f64 = 0.99999;
 
 /// Default share of the switch probability `(1 − stay)/6` given to a switch that would

@@ -71,50 +71,38 @@ pub struct FeedforwardConfig {
     /// Tension of each cable in a two-cable mode, N (at least `tension_min_n`). With two
     /// cables the only stiffness across their line is the geometric one, `τ / l` per cable,
     /// so this tension sets how far the process noise pushes the end-effector off the line.
-    /// Default 0.75 N = 1.5 `τ_min` (ours; MODEL.md's "fixed `τ_min`" is 0.5): with
-    /// Table-1 noise the LQR's corrections swing the pair tension by about ±0.1 N, so at
-    /// exactly `τ_min` the healthy cables dipped to 0.395 N (seeds 1, 3, 7 of 1–10) and the
-    /// two-cable stretch carried 3 mm RMS cross-track error; at 0.75 N the minimum over the
-    /// ten seeds is 0.431 N, the whole-run cross-track RMS 1.45–1.85 mm (was 1.42–2.19), and
-    /// noise off every requirement still holds. Higher values stiffen further but slow the
-    /// detection of the second failure (0.145 s at 1 N, 1.0 s at 2 N, seed 1), so this is
-    /// the tension until the mode is confirmed; then `two_cable_confirmed_tension_n`.
+    /// Default 0.75 N = 1.5 `τ_min` (ours; MODEL.md's "fixed `τ_min`" is 0.5): the LQR's
+    /// corrections swing the pair tension by about ±0.1 N under Table-1 noise, so at
+    /// `τ_min` the healthy cables dip below it. Higher values stiffen further but slow the
+    /// detection of the second failure, so this is the tension until the mode is confirmed;
+    /// then `two_cable_confirmed_tension_n`. Measurements: `TUNING.md`.
     pub two_cable_tension_n: f64,
     /// The pair tension once the two-cable mode is confirmed, N (ours: 3.5 N, planned with
     /// eq. (22)'s stiffness approximation, so the plant realises 11.7 N: the set-point
-    /// `l_c = l_p (1 − τ/k0)` gives the plant's `τ' = τ / (1 − τ/k0)`, which is 0.88 N for
-    /// the base 0.75 N and 11.7 N for 3.5 N; lowered where a winch would pay out less than
-    /// `two_cable_min_payout_m`). Seeds 1–10 with the confirmed LQR weights: the recovery
-    /// after C within 10 s in 10 of them at 3.5 N (longest 8.4 s), in 10 at 4 N (7.1 s), in
-    /// 8 at 3 N (11.2 s); with the estimate 10 ms late (a stress, not a requirement) 7, 18
-    /// and 11 of issue 5's checks were unmet, so the tauter 4 N was not taken. The
-    /// stiffness across the cable line is `τ (1/l₁ + 1/l₂)`, so a taut pair holds the path
-    /// far better under noise, but planned before the second failure is identified it
-    /// slowed the detection (C: 1.7–2.0 s at 2.5 N, seeds 1–2): a mode-6 command mixed in
-    /// early reels B and D in, the end-effector follows, and cable C of mode 2's model goes
-    /// slack too. So the pair stays at
-    /// `two_cable_tension_n` until the controller has seen the mode hold weight ≥ 0.99 for
-    /// `two_cable_confirm_s` and the robot is back within `confirm_radius_m` of the path,
-    /// then rises at `two_cable_tension_rate_n_per_s`; it drops back at once when the
-    /// mode's weight falls below [`crate::controller::RELEASE_WEIGHT`].
+    /// `l_c = l_p (1 − τ/k0)` gives the plant's `τ' = τ / (1 − τ/k0)`; lowered where a
+    /// winch would pay out less than `two_cable_min_payout_m`). The stiffness across the
+    /// cable line is `τ (1/l₁ + 1/l₂)`, so a taut pair holds the path far better under
+    /// noise; 3.5 N rather than a tauter pair because it tolerates a late estimate better.
+    ///
+    /// Planned before the second failure is identified, a taut pair slows the detection: a
+    /// mode-6 command mixed in early reels B and D in, the end-effector follows, and cable
+    /// C of mode 2's model goes slack too. So the pair stays at `two_cable_tension_n` until
+    /// the controller has seen the mode hold weight ≥ 0.99 for `two_cable_confirm_s` and
+    /// the robot is back within `confirm_radius_m` of the path, then rises at
+    /// `two_cable_tension_rate_n_per_s`; it drops back at once when the mode's weight falls
+    /// below [`crate::controller::RELEASE_WEIGHT`]. Measurements: `TUNING.md`.
     pub two_cable_confirmed_tension_n: f64,
     /// How long a mode must hold weight ≥ 0.99, with the robot within `confirm_radius_m`,
     /// before it counts as confirmed, s (ours: 1 s): a two-cable mode's pair tension then
     /// rises, and every mode's LQR switches to the confirmed weights
     /// ([`crate::ConfirmedWeightSet`]).
     pub two_cable_confirm_s: f64,
-    /// A mode is confirmed only once the robot is within this distance of the path (of
-    /// the return point while far from it), m (ours: 5 cm). Seeds 1–40 against the far
-    /// threshold (7 mm) used before: the recovery after C median 6.39 s (was 7.65), 90th
-    /// percentile 7.89 (10.50), over 10 s in 3 of 40 (6); its rejoin offset median 2.1 mm
-    /// (4.7), 90th percentile 10.0 (18.5), over 20 mm in 3 (3); the recovery after A
-    /// median 4.24 s (4.33). The taut pair and the confirmed gains then come in over the
-    /// last centimetres of the return instead of after it, so the robot settles on the
-    /// path sooner. Noise off: both rejoin offsets ≤ 0.04 mm, C recovered in 6.02 s (6.07).
-    /// With 3 cm: 7 unmet checks on seeds 11–40 against 5 at 5 cm; with no radius at all
-    /// (confirmed anywhere) the rejoin after C exceeded 20 mm in 5 of 40. With the estimate
-    /// 10 ms late (a stress, not a requirement) seeds 1–10 meet as many checks at 5 cm as
-    /// at 7 mm. (Measured with the 3 N confirmed pair of earlier versions.)
+    /// A mode is confirmed only once the robot is within this distance of the path (of the
+    /// return point while far from it), m (ours: 5 cm). The taut pair and the confirmed
+    /// gains then come in over the last centimetres of the return instead of after it, so
+    /// the robot settles on the path sooner; confirmed anywhere, they come in during the
+    /// return and move the rejoin point. Measured against 3 cm, 7 mm and no radius:
+    /// `TUNING.md`.
     pub confirm_radius_m: f64,
     /// A two-cable pair's tension is lowered where its planned payout would fall below
     /// this, m (ours: 6 cm, 1 cm above the winches' shortest payout,
@@ -123,10 +111,8 @@ pub struct FeedforwardConfig {
     /// the end-effector on the line.
     pub two_cable_min_payout_m: f64,
     /// How fast a confirmed pair's tension rises, N/s (ours: 4 N/s, the rise from 0.75 to
-    /// 3.5 N over two 2 Hz ticks, each ramped over its 0.5 s by the LQR's reference; seeds
-    /// 1–10 with the 3 N pair of earlier versions: the recovery after C ended within 10 s
-    /// in 4 of them at 4 N/s, in 2 at 1 N/s, and nothing else moved; at 3.5 N, 6 N/s — one
-    /// tick — met the same checks, C recovered in a median 6.17 s against 6.35).
+    /// 3.5 N over two 2 Hz ticks, each ramped over its 0.5 s by the LQR's reference; other
+    /// rates measured: `TUNING.md`).
     pub two_cable_tension_rate_n_per_s: f64,
     /// Slider speed threshold `v_s,max` of eq. (20), m/s, per motion model. Default: the
     /// 2022 setup drove 5 mm/s with four cables up to 50 mm/s with two; 25 mm/s for three.
@@ -134,16 +120,14 @@ pub struct FeedforwardConfig {
     /// A waypoint is reached within this distance, m (ours: 3 mm, at least one carrot
     /// step `v_ref Δt_ff` = 2.5 mm at 5 mm/s and 2 Hz, so a straight pass always reaches it).
     pub reach_threshold_m: f64,
-    /// Eq. (19) applies when the cross-track error exceeds this, m (ours: 7 mm). Nearer
-    /// the path the carrot moves at `v_ref`, and the last millimetres of a return at
-    /// 5 mm/s, split between closing in and moving on, are slow: seeds 1–10, the rejoin
-    /// after C within 20 mm in 4 of them at 7 mm (2 at 1 cm), A recovered in 4.1–6.3 s
-    /// (4.7–7.6 s); noise off, A in 4.2 s instead of 6.1. At 5 mm the recovery after C
-    /// ended later in one seed.
+    /// Eq. (19) applies when the cross-track error exceeds this, m (ours: 7 mm). Nearer the
+    /// path the carrot moves at `v_ref`, and the last millimetres of a return at 5 mm/s,
+    /// split between closing in and moving on, are slow; a low threshold keeps the faster
+    /// return of eq. (19) for longer (measured against 5 mm and 1 cm: `TUNING.md`).
     pub far_threshold_m: f64,
     /// `v_max` of eq. (19), m/s. Ours: 8 cm/s, so that away from the path the sliders
     /// (5 cm/s at most) and not the carrot limit the return (§6.2: during recovery the
-    /// robot moves "as fast as dynamically feasible"); tuned on the paper scenario.
+    /// robot moves "as fast as dynamically feasible").
     pub far_speed_mps: f64,
     /// After a far excursion, hold at the return point until the robot has settled there
     /// (ours, on by default; [`RejoinConfig`]).
@@ -172,20 +156,16 @@ pub struct FeedforwardConfig {
     pub slider_origin: SliderOrigin,
     /// A 3/4-cable target whose wrench quality κ at the mode's sliders is below this is
     /// moved to the nearest point where it is not (ours: 0.4). Only ever binds while the
-    /// sliders are still travelling after a failure. Tuned on the paper scenario: with 0.1
-    /// the first target after cable A snaps asks for 7 N in B and D, which turns the
-    /// end-effector until C goes slack, and the IMM briefly takes the motion for mode 6;
-    /// 0.3 was enough with the weaker LQR of earlier versions; with the integral action
-    /// and the tension margin C still went slack after A in 1 of seeds 1–10 (detection
-    /// 0.38 s), at 0.4 in none (0.18 s at most).
+    /// sliders are still travelling after a failure: a target of low κ asks for large
+    /// tensions in the cables that remain, which turn the end-effector until another cable
+    /// goes slack and the IMM briefly takes the motion for a double failure. Lower values
+    /// measured: `TUNING.md`.
     pub feasible_kappa_min: f64,
-    /// With three or four cables eq. (21) is solved with `τ ≥ τ_min + tension_margin_n`,
-    /// N (ours: 0.15). The LQR's corrections swing the tensions by about ±0.1–0.3 N under
-    /// Table-1 noise; planning exactly at `τ_min` let healthy cables dip to 0.34 N (seeds
-    /// 1–10 with the integral action). With the confirmed modes' tighter tracking
-    /// ([`crate::ConfirmedWeightSet`]) the lowest is 0.42 N at 0.15 (0.36 N at 0.1, below
-    /// 0.4 in half the seeds); 0.25 N let cable C sag to 0.17 N while A's failure was being
-    /// identified (seed 5: detected after 0.38 s).
+    /// With three or four cables eq. (21) is solved with `τ ≥ τ_min + tension_margin_n`, N
+    /// (ours: 0.15). The LQR's corrections swing the tensions by about ±0.1–0.3 N under
+    /// Table-1 noise, so planning exactly at `τ_min` lets healthy cables dip well below it;
+    /// a larger margin lets a cable sag while a failure is being identified. Measurements:
+    /// `TUNING.md`.
     pub tension_margin_n: f64,
 }
 
@@ -196,8 +176,8 @@ pub struct FeedforwardConfig {
 /// there. For a mode that has had no weight so far they are not: its sliders sit where
 /// *it* would have driven them, up to tens of centimetres from the real ones. When the IMM
 /// hands such a mode the weight, its winch payouts belong to a slider configuration the
-/// robot does not have, and the cables go slack (measured on the paper scenario: every
-/// cable slack 0.5 s after cable A snaps, 20 cm of drift). `Applied` starts every mode's
+/// robot does not have, and the cables go slack (on the paper scenario, every cable soon
+/// after cable A snaps: `TUNING.md`). `Applied` starts every mode's
 /// step from the sliders last commanded to the robot, less the LQR's correction (the
 /// controller passes the mixed feedforward sliders, see [`crate::Controller`]), so its
 /// winch payouts always match sliders at most one thresholded step away from the real ones.

@@ -7,10 +7,10 @@
 //!    gives the velocity `v` (`v_ref` on the path; eq. 19's `v_max √κ` when far, κ of this
 //!    mode at `x̂`); the target is `p* = p̂ + v Δt_ff` ([`CarrotAnchor::Estimate`], §5.1),
 //!    or, by default, from the mode's previous target while `x̂` is near it
-//!    ([`CarrotAnchor::PreviousTarget`]: a tracking lag then does not slow the robot, measured
-//!    4.6 instead of 5 mm/s on the paper path). The step never passes the waypoint
-//!    the follower moves toward (our guard; with the default reach threshold ≥ one
-//!    step it never binds on the path). After completion `p*` is the path end.
+//!    ([`CarrotAnchor::PreviousTarget`]: a tracking lag then does not slow the robot;
+//!    `TUNING.md`). The step never passes the waypoint the follower moves toward (our
+//!    guard; with the default reach threshold ≥ one step it never binds on the path).
+//!    After completion `p*` is the path end.
 //! 2. **Sliders** (eq. 20): `l*_s = argmax κ·λ` at `(p*, φ)` by compass search warm-started
 //!    from `l_s,0`, then `l_s,0 ← l_s,0 + clamp(l*_s − l_s,0, ±v_s,max Δt_ff)` with the
 //!    motion model's `v_s,max` ([`crate::redundancy`]).
@@ -278,10 +278,9 @@ impl FeedforwardBank {
 /// estimate `p_hat` ([`CarrotAnchor::PreviousTarget`]): while `prev` is within
 /// `max_lead_m` of `p_hat`; and, for a two-cable mode away from the path (`gd` at
 /// `p_hat` far), while `prev` is nearer the path than `p_hat`. A two-cable robot
-/// swings across its cable line after the second failure (±6 cm, noise off): stepping
-/// from the estimate, the target followed the swing back down, and from the bottom of
-/// the fall no line through it reached both rails, so the return took 5 s instead of
-/// the sliders' 3.2 s.
+/// swings across its cable line after the second failure: stepping from the estimate, the
+/// target follows the swing back down, and from the bottom of the fall no line through it
+/// reaches both rails, so the return is slower than the sliders allow (`TUNING.md`).
 fn keeps_lead(
     cfg: &FeedforwardConfig,
     follower: &CarrotFollower,
