@@ -27,8 +27,7 @@
 //!   last command, `Σ w_n l_s0,n`, not from the command itself
 //!   ([`crate::SliderOrigin::Applied`]): with two cables the LQR moves the sliders too, and
 //!   taking its correction as the next plan's origin closed a loop that ran the sliders to
-//!   the ends of their rails during a recovery (seed 3: the end-effector 0.2 m off the
-//!   path, recovered after 26 s instead of 9).
+//!   the ends of their rails during a recovery (`TUNING.md`).
 //!
 //! With `lqr = false` (§6.3) there is no feedback: `q_n = q0_n`, and the caller plans at
 //! the LQR rate (`ff_period()` then equals `lqr_period()`).
@@ -41,7 +40,7 @@
 use rcdpr_plant::{Joints, Mode, N_MODES, ParamError, Robot};
 
 use crate::config::{ControllerConfig, Reference};
-use crate::feedforward::{FeedforwardBank, ModeTarget};
+use crate::feedforward::{FeedforwardBank, ModeInitError, ModeTarget};
 use crate::lqr::{GainUpdate, LqrBank, LqrError};
 use crate::mixing::{JointLimits, MixError, mix, normalise_weights};
 use crate::path::{Guidance, Path};
@@ -58,6 +57,9 @@ pub enum ControllerError {
     /// The initial pose or joints hold NaN/∞.
     #[error("initial pose or joints not finite")]
     InitialState,
+    /// A mode's feedforward has no rest configuration at the initial pose.
+    #[error(transparent)]
+    ModeInit(#[from] ModeInitError),
 }
 
 fn list(errs: &[ParamError]) -> String {
@@ -122,9 +124,9 @@ pub struct Controller {
 pub const CONFIRM_WEIGHT: f64 = 0.99;
 
 /// A mode's hold on the weight ends when its weight falls below this. Between the two the
-/// hold goes on: under Table-1 noise a confirmed two-cable mode's weight dips to 0.987 for
-/// a few milliseconds now and then, and releasing it there dropped the pair from 5 to
-/// 0.9 N and threw the end-effector 3 mm off the path (seed 2, 101 s). After a failure the
+/// hold goes on: under Table-1 noise a confirmed two-cable mode's weight dips just below
+/// [`CONFIRM_WEIGHT`] for a few milliseconds now and then, and releasing it there drops the
+/// taut pair and throws the end-effector off the path (`TUNING.md`). After a failure the
 /// weight of the mode it ends falls from 1 to 0 within tens of milliseconds, so the release
 /// comes as promptly.
 pub const RELEASE_WEIGHT: f64 = 0.5;
@@ -133,7 +135,8 @@ impl Controller {
     /// A controller following `path` at `v_ref` (m/s), starting at rest at `initial_pose`
     /// with `initial` joints (normally both from [`crate::initial_configuration`]). Builds
     /// the feedforward bank (which plans once at `t = 0`) and designs every mode's LQR at
-    /// its first operating point.
+    /// its first operating point. A mode whose feedforward has no rest configuration at
+    /// `initial_pose` is an error ([`ControllerError::ModeInit`]).
     pub fn new(
         robot: Robot,
         cfg: ControllerConfig,
@@ -155,7 +158,7 @@ impl Controller {
         }
         let limits = JointLimits::new(&cfg.limits, &robot.geometry);
         let lqr = LqrBank::new(robot.clone(), cfg.weights.clone(), cfg.confirmed_weights.clone(), cfg.lqr_period_s);
-        let ff = FeedforwardBank::new(robot, cfg.feedforward.clone(), path, v_ref, *initial_pose, *initial);
+        let ff = FeedforwardBank::new(robot, cfg.feedforward.clone(), path, v_ref, *initial_pose, *initial)?;
         let mut mode1 = [0.0; N_MODES];
         mode1[0] = 1.0;
         let last = CommandReport {
@@ -217,8 +220,8 @@ impl Controller {
     /// Per mode: confirmed at `t`, i.e. it has held weight ≥ [`CONFIRM_WEIGHT`] for
     /// `two_cable_confirm_s` and at the last plan the robot was within `confirm_radius_m`
     /// of the path (of the return point while far; for most of a recovery the pair stays
-    /// soft: noise off, a taut pair for the whole return moved the rejoin point 3 mm
-    /// further along the path).
+    /// soft: a taut pair for the whole return moves the rejoin point further along the
+    /// path, `TUNING.md`).
     fn confirmed_at(&self, t: f64) -> [bool; N_MODES] {
         let ff = &self.cfg.feedforward;
         let (confirm, radius) = (ff.two_cable_confirm_s, ff.confirm_radius_m);
