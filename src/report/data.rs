@@ -1,0 +1,221 @@
+//! A run's files as the report reads them: `timeseries.csv` by column name (with the check
+//! that every column the figures need is there) and what the figures share about the run —
+//! time axis, failures, recovery windows — from the recording, `metrics.json` and the
+//! scenario.
+
+use anyhow::{Context, bail};
+use rcdpr_plant::Cable;
+use serde_json::Value;
+
+use crate::scenario::Scenario;
+
+/// The columns of `timeseries.csv` the report reads.
+const REQUIRED: &[&str] = &[
+    "t_s",
+    "x_m",
+    "y_m",
+    "phi_rad",
+    "vx_mps",
+    "vy_mps",
+    "est_x_m",
+    "est_y_m",
+    "est_phi_rad",
+    "w1",
+    "w2",
+    "w3",
+    "w4",
+    "w5",
+    "w6",
+    "w7",
+    "cmd_ls_A_m",
+    "cmd_ls_B_m",
+    "cmd_ls_C_m",
+    "cmd_ls_D_m",
+    "cmd_lc_A_m",
+    "cmd_lc_B_m",
+    "cmd_lc_C_m",
+    "cmd_lc_D_m",
+    "ls_A_m",
+    "ls_B_m",
+    "ls_C_m",
+    "ls_D_m",
+    "lc_A_m",
+    "lc_B_m",
+    "lc_C_m",
+    "lc_D_m",
+    "meas_ls_A_m",
+    "meas_ls_B_m",
+    "meas_ls_C_m",
+    "meas_ls_D_m",
+    "tension_A_N",
+    "tension_B_N",
+    "tension_C_N",
+    "tension_D_N",
+    "kappa",
+    "lambda",
+    "cross_track_m",
+    "path_s_m",
+    "vdes_x_mps",
+    "vdes_y_mps",
+];
+
+/// `timeseries.csv` by column, values as f64 (`NaN` for NaN, 1/0 for true/false).
+pub(super) struct Columns {
+    names: Vec<String>,
+    data: Vec<Vec<f64>>,
+    rows: usize,
+}
+
+impl Columns {
+    /// Parse `timeseries.csv` and check it has every column the report reads and at least
+    /// two rows.
+    pub(super) fn read(csv: &str) -> anyhow::Result<Self> {
+        let ts = Self::parse(csv)?;
+        let missing: Vec<&str> = REQUIRED.iter().copied().filter(|c| ts.index(c).is_none()).collect();
+        if !missing.is_empty() {
+            bail!("timeseries.csv: missing column{} {}", if missing.len() > 1 { "s" } else { "" }, missing.join(", "));
+        }
+        if ts.rows < 2 {
+            bail!("timeseries.csv: {} data row(s), the report needs at least 2", ts.rows);
+        }
+        Ok(ts)
+    }
+
+    fn parse(csv: &str) -> anyhow::Result<Self> {
+        let mut lines = csv.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let Some((_, header)) = lines.next() else { bail!("timeseries.csv is empty (no header line)") };
+        let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+        let mut data = vec![Vec::new(); names.len()];
+        let mut rows = 0;
+        for (ln, line) in lines {
+            let mut n = 0;
+            for (i, field) in line.split(',').enumerate() {
+                let Some(col) = data.get_mut(i) else {
+                    bail!("timeseries.csv line {}: more fields than the {} columns of the header", ln + 1, names.len())
+                };
+                col.push(parse_value(field).with_context(|| {
+                    format!(
+                        "timeseries.csv line {}, column `{}`: cannot read `{}` as a number",
+                        ln + 1,
+                        names[i],
+                        field.trim()
+                    )
+                })?);
+                n += 1;
+            }
+            if n != names.len() {
+                bail!("timeseries.csv line {}: {n} fields, the header has {}", ln + 1, names.len());
+            }
+            rows += 1;
+        }
+        Ok(Self { names, data, rows })
+    }
+
+    fn index(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| n == name)
+    }
+
+    /// A column checked present by [`Columns::read`] (an empty one otherwise).
+    fn col(&self, name: &str) -> &[f64] {
+        self.index(name).map_or(&[], |i| &self.data[i])
+    }
+}
+
+fn parse_value(s: &str) -> anyhow::Result<f64> {
+    let s = s.trim();
+    Ok(match s {
+        "" | "NaN" | "nan" => f64::NAN,
+        "true" => 1.0,
+        "false" => 0.0,
+        _ => s.parse::<f64>()?,
+    })
+}
+
+/// What the figures share.
+pub(super) struct RunData<'a> {
+    pub(super) ts: &'a Columns,
+    pub(super) scenario: &'a Scenario,
+    pub(super) t: &'a [f64],
+    pub(super) t_range: (f64, f64),
+    /// Failures from the scenario: (cable, onset).
+    pub(super) failures: Vec<(Cable, f64)>,
+    /// Recovery windows from metrics.json: (cable letter, start, end).
+    pub(super) recovery: Vec<(String, f64, f64)>,
+    /// Ends of the recovery windows that end: (cable letter, time).
+    pub(super) rejoin: Vec<(String, f64)>,
+    /// metrics.json failures by onset: post-failure max cross-track, m.
+    pub(super) post_max: Vec<Option<f64>>,
+    pub(super) completion: Option<f64>,
+    pub(super) estimation_rms: Option<f64>,
+    pub(super) min_tension: Option<f64>,
+}
+
+impl<'a> RunData<'a> {
+    pub(super) fn new(ts: &'a Columns, metrics: &Value, scenario: &'a Scenario) -> Self {
+        let t = ts.col("t_s");
+        let t_range = (t[0], t[t.len() - 1]);
+        let failures: Vec<(Cable, f64)> = scenario.failures.iter().map(|f| (f.cable, f.at_s)).collect();
+        let mf = metrics.get("failures").and_then(Value::as_array).cloned().unwrap_or_default();
+        let recovery = mf
+            .iter()
+            .filter_map(|f| {
+                let at = f.get("at_s")?.as_f64()?;
+                let end = f.get("recovery_time_s").and_then(Value::as_f64).map_or(t_range.1, |r| at + r);
+                let cable = f.get("cable").and_then(Value::as_str).unwrap_or("?").to_string();
+                Some((cable, at, end))
+            })
+            .collect();
+        let rejoin = mf
+            .iter()
+            .filter_map(|f| {
+                let at = f.get("at_s")?.as_f64()? + f.get("recovery_time_s")?.as_f64()?;
+                Some((f.get("cable").and_then(Value::as_str).unwrap_or("?").to_string(), at))
+            })
+            .collect();
+        let post_max = failures
+            .iter()
+            .map(|(c, at)| {
+                mf.iter()
+                    .find(|f| {
+                        f.get("cable").and_then(Value::as_str) == Some(&c.letter().to_string())
+                            && f.get("at_s").and_then(Value::as_f64).is_some_and(|a| (a - at).abs() < 1e-6)
+                    })
+                    .and_then(|f| f.get("post_failure_max_cross_track_m")?.as_f64())
+            })
+            .collect();
+        let num = |k: &str| metrics.get(k).and_then(Value::as_f64);
+        Self {
+            ts,
+            scenario,
+            t,
+            t_range,
+            failures,
+            recovery,
+            rejoin,
+            post_max,
+            completion: num("completion_time_s"),
+            estimation_rms: num("estimation_rms_m"),
+            min_tension: num("min_tension_healthy_n"),
+        }
+    }
+
+    /// A column of the recording.
+    pub(super) fn col(&self, name: &str) -> &[f64] {
+        self.ts.col(name)
+    }
+
+    /// Linear interpolation of a column at time `t`.
+    pub(super) fn at(&self, name: &str, t: f64) -> f64 {
+        let y = self.col(name);
+        let i = self.t.partition_point(|&ti| ti < t);
+        if i == 0 {
+            return y[0];
+        }
+        if i >= self.t.len() {
+            return y[y.len() - 1];
+        }
+        let (t0, t1) = (self.t[i - 1], self.t[i]);
+        let u = if t1 > t0 { (t - t0) / (t1 - t0) } else { 1.0 };
+        y[i - 1] + u * (y[i] - y[i - 1])
+    }
+}
