@@ -101,9 +101,10 @@ impl Polyline {
     }
 }
 
-/// One tick of a run as the metrics see it.
+/// What the metrics sample of one plant tick: the recorder's joined truth, estimate and
+/// command at that tick (not a clock tick, `rcdpr_bridge::Tick`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Tick {
+pub struct TickSample {
     /// Sim time, s.
     pub t: f64,
     /// True position, m.
@@ -261,7 +262,14 @@ pub fn moving_average(x: &[f64], dt: f64, window: f64) -> Vec<f64> {
 }
 
 /// Judge a run. `ticks` are uniformly spaced at `dt`.
-pub fn judge(ticks: &[Tick], dt: f64, path: &Polyline, onsets: &[Onset], v_ref: f64, threshold: f64) -> Judgement {
+pub fn judge(
+    ticks: &[TickSample],
+    dt: f64,
+    path: &Polyline,
+    onsets: &[Onset],
+    v_ref: f64,
+    threshold: f64,
+) -> Judgement {
     let n = ticks.len();
     let mut hint = 0;
     let proj: Vec<(f64, f64)> = ticks
@@ -421,12 +429,20 @@ mod tests {
         Polyline::new(&[[0.2, 0.4], [0.6, 0.4]])
     }
 
-    fn ticks(n: usize, dt: f64, f: impl Fn(f64) -> Tick) -> Vec<Tick> {
+    fn ticks(n: usize, dt: f64, f: impl Fn(f64) -> TickSample) -> Vec<TickSample> {
         (0..n).map(|i| f(i as f64 * dt)).collect()
     }
 
-    fn base(t: f64, x: f64, y: f64) -> Tick {
-        Tick { t, pos: [x, y], est: [x, y], most_probable: 1, true_mode: 1, tension: [1.0; 4], ..Default::default() }
+    fn base(t: f64, x: f64, y: f64) -> TickSample {
+        TickSample {
+            t,
+            pos: [x, y],
+            est: [x, y],
+            most_probable: 1,
+            true_mode: 1,
+            tension: [1.0; 4],
+            ..Default::default()
+        }
     }
 
     /// The projection as it was before the search was pruned: every segment, in order.

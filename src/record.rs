@@ -15,7 +15,7 @@ use anyhow::{Context, Result};
 use rcdpr_bridge::{Command, Estimate, McapWriter, Measurement, Plan, RecordOptions, RunId, TopicKind, Truth};
 use serde::Serialize;
 
-use crate::metrics::{Judgement, Onset, Polyline, Tick, judge};
+use crate::metrics::{Judgement, Onset, Polyline, TickSample, judge};
 use crate::scenario::Scenario;
 use crate::stages::{tick_ns, tick_of};
 
@@ -134,7 +134,7 @@ pub struct Recorder {
     pending: VecDeque<Slot>,
     commands: Vec<Command>,
     plans: Vec<Plan>,
-    ticks: Vec<Tick>,
+    ticks: Vec<TickSample>,
     next: u64,
     line: String,
 }
@@ -268,7 +268,7 @@ impl Recorder {
         let failed: [bool; 4] =
             core::array::from_fn(|c| self.scenario.failures.iter().any(|f| f.cable.index() == c && f.at_s <= t));
         let path_done = cmd.is_some_and(|c| c.path_done != 0);
-        self.ticks.push(Tick {
+        self.ticks.push(TickSample {
             t,
             pos,
             est: [e.x[0], e.x[1]],
