@@ -4,6 +4,7 @@
 //! closed-loop stages, the recorder, metrics and reports.
 
 pub mod cli;
+pub mod columns;
 pub mod launch;
 pub mod metrics;
 pub mod record;

@@ -4,7 +4,8 @@
 //! it the same samples, so they write the same files.
 //!
 //! `timeseries.csv` has one row per 10 ms (every `plant_hz / 100`-th plant tick; every
-//! tick if the plant runs at ≤ 100 Hz); the metrics use every tick.
+//! tick if the plant runs at ≤ 100 Hz), its columns those of [`crate::columns`]; the metrics
+//! use every tick.
 
 use std::collections::VecDeque;
 use std::fs::File;
@@ -15,75 +16,10 @@ use anyhow::{Context, Result};
 use rcdpr_bridge::{Command, Estimate, McapWriter, Measurement, Plan, RecordOptions, RunId, TopicKind, Truth};
 use serde::Serialize;
 
+use crate::columns::{self, Column};
 use crate::metrics::{Judgement, Onset, Polyline, TickSample, judge};
 use crate::scenario::Scenario;
 use crate::stages::{tick_ns, tick_of};
-
-/// The CSV columns, in order (units in the names).
-pub const COLUMNS: &[&str] = &[
-    "t_s",
-    "x_m",
-    "y_m",
-    "phi_rad",
-    "vx_mps",
-    "vy_mps",
-    "est_x_m",
-    "est_y_m",
-    "est_phi_rad",
-    "meas_x_m",
-    "meas_y_m",
-    "meas_phi_rad",
-    "w1",
-    "w2",
-    "w3",
-    "w4",
-    "w5",
-    "w6",
-    "w7",
-    "mode_est",
-    "mode_true",
-    "cmd_ls_A_m",
-    "cmd_ls_B_m",
-    "cmd_ls_C_m",
-    "cmd_ls_D_m",
-    "cmd_lc_A_m",
-    "cmd_lc_B_m",
-    "cmd_lc_C_m",
-    "cmd_lc_D_m",
-    "ls_A_m",
-    "ls_B_m",
-    "ls_C_m",
-    "ls_D_m",
-    "lc_A_m",
-    "lc_B_m",
-    "lc_C_m",
-    "lc_D_m",
-    "meas_ls_A_m",
-    "meas_ls_B_m",
-    "meas_ls_C_m",
-    "meas_ls_D_m",
-    "meas_lc_A_m",
-    "meas_lc_B_m",
-    "meas_lc_C_m",
-    "meas_lc_D_m",
-    "tension_A_N",
-    "tension_B_N",
-    "tension_C_N",
-    "tension_D_N",
-    "health_A",
-    "health_B",
-    "health_C",
-    "health_D",
-    "kappa",
-    "lambda",
-    "cross_track_m",
-    "path_s_m",
-    "carrot_x_m",
-    "carrot_y_m",
-    "vdes_x_mps",
-    "vdes_y_mps",
-    "path_done",
-];
 
 /// `metrics.json`.
 #[derive(Clone, Debug, Serialize)]
@@ -147,7 +83,7 @@ impl Recorder {
         let csv_path = dir.join("timeseries.csv");
         let mut csv =
             BufWriter::new(File::create(&csv_path).with_context(|| format!("create {}", csv_path.display()))?);
-        writeln!(csv, "{}", COLUMNS.join(","))?;
+        writeln!(csv, "{}", columns::header())?;
         // Lockstep runs leave the wall stamps out so reruns give the same bytes; realtime
         // runs keep them (publish_time = send time: the latency a user came to measure).
         let deterministic = scenario.file.run.clock == crate::scenario::ClockKind::Lockstep;
@@ -287,52 +223,40 @@ impl Recorder {
         let q = cmd.map_or([f64::NAN; 8], |c| c.q);
         let carrot = cmd.map_or([f64::NAN; 2], |c| c.carrot);
         let vdes = cmd.map_or([f64::NAN; 2], |c| c.v_des);
+        let value = |c: Column| -> f64 {
+            match c {
+                Column::Time => t,
+                // state = [x, y, φ, vx, vy, …]
+                Column::TruePose(a) => tr.state[a.index()],
+                Column::TrueVelocity(a) => tr.state[3 + a.index()],
+                Column::EstPose(a) => e.x[a.index()],
+                Column::MeasPose(a) => m.pose[a.index()],
+                Column::Weight(mode) => e.weights[mode.index()],
+                Column::ModeEst => e.most_probable as f64,
+                Column::ModeTrue => true_mode as f64,
+                Column::CmdJoint(j, c) => q[j.index(c)],
+                Column::TrueJoint(j, c) => tr.joints[j.index(c)],
+                Column::MeasJoint(j, c) => m.joints[j.index(c)],
+                Column::Tension(c) => tr.tension[c.index()],
+                Column::Health(c) => tr.health[c.index()],
+                Column::Kappa => kappa,
+                Column::Lambda => lambda,
+                Column::CrossTrack => ct,
+                Column::PathS => s,
+                Column::Carrot(a) => carrot[a.index()],
+                Column::VDes(a) => vdes[a.index()],
+                Column::PathDone => f64::from(u8::from(path_done)),
+            }
+        };
         let l = &mut self.line;
         l.clear();
-        // Byte for byte what `write!(l, "{v},")` writes, without `core::fmt`'s cost.
-        let mut put = |v: f64| {
-            rcdpr_bridge::wire::push_f64_display(l, v);
-            l.push(',');
-        };
-        put(t);
-        for v in &tr.state[..5] {
-            put(*v);
+        // Byte for byte what `write!(l, "{v}")` writes, without `core::fmt`'s cost.
+        for (i, c) in Column::ALL.into_iter().enumerate() {
+            if i > 0 {
+                l.push(',');
+            }
+            rcdpr_bridge::wire::push_f64_display(l, value(c));
         }
-        for v in &e.x[..3] {
-            put(*v);
-        }
-        for v in m.pose {
-            put(v);
-        }
-        for v in e.weights {
-            put(v);
-        }
-        put(e.most_probable as f64);
-        put(true_mode as f64);
-        for v in q {
-            put(v);
-        }
-        for v in tr.joints {
-            put(v);
-        }
-        for v in m.joints {
-            put(v);
-        }
-        for v in tr.tension {
-            put(v);
-        }
-        for v in tr.health {
-            put(v);
-        }
-        put(kappa);
-        put(lambda);
-        put(ct);
-        put(s);
-        put(carrot[0]);
-        put(carrot[1]);
-        put(vdes[0]);
-        put(vdes[1]);
-        l.push(if path_done { '1' } else { '0' });
         l.push('\n');
         self.csv.write_all(self.line.as_bytes())?;
         Ok(())

@@ -10,9 +10,9 @@ use rcdpr::report::{FIGURE_TITLES, render_report, write_report};
 
 const PAPER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper.toml");
 
-/// The `timeseries.csv` columns in the recorder's order: the recorder's own list, so the
+/// The `timeseries.csv` columns in the recorder's order: the recorder's own table, so the
 /// report is tested against what is really written.
-use rcdpr::record::COLUMNS;
+use rcdpr::columns::{Column, header};
 
 const METRICS: &str = r#"{
   "scenario": "paper",
@@ -65,7 +65,7 @@ fn synthetic_csv(rows: usize, dt: f64) -> String {
         }
         pts[pts.len() - 1]
     };
-    let mut out = COLUMNS.join(",") + "\n";
+    let mut out = header() + "\n";
     for k in 0..rows {
         let t = k as f64 * dt;
         let s = 0.005 * t;
@@ -103,7 +103,7 @@ fn synthetic_csv(rows: usize, dt: f64) -> String {
         v.extend((0..4).map(|i| if failed[i] { 0.0 } else { 1.0 }));
         v.extend([if k == 0 { f64::NAN } else { 0.6 + 0.1 * (0.02 * t).sin() }, 0.4]);
         v.extend([off, s.min(path.length()), x + 0.01, y, 0.005, 0.0, if t > 113.5 { 1.0 } else { 0.0 }]);
-        assert_eq!(v.len(), COLUMNS.len());
+        assert_eq!(v.len(), Column::ALL.len());
         let line: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
         out += &line.join(",");
         out.push('\n');

@@ -1,5 +1,5 @@
-//! A run's files as the report reads them: `timeseries.csv` by column name (with the check
-//! that every column the figures need is there) and what the figures share about the run —
+//! A run's files as the report reads them: `timeseries.csv` by column name, looked up by
+//! [`Column`] (with the check that every column the figures need is there) and what the figures share about the run —
 //! time axis, failures, recovery windows — from the recording, `metrics.json` and the
 //! scenario.
 
@@ -7,57 +7,23 @@ use anyhow::{Context, bail};
 use rcdpr_plant::Cable;
 use serde_json::Value;
 
+use crate::columns::{Column, Joint};
 use crate::scenario::Scenario;
 
-/// The columns of `timeseries.csv` the report reads.
-const REQUIRED: &[&str] = &[
-    "t_s",
-    "x_m",
-    "y_m",
-    "phi_rad",
-    "vx_mps",
-    "vy_mps",
-    "est_x_m",
-    "est_y_m",
-    "est_phi_rad",
-    "w1",
-    "w2",
-    "w3",
-    "w4",
-    "w5",
-    "w6",
-    "w7",
-    "cmd_ls_A_m",
-    "cmd_ls_B_m",
-    "cmd_ls_C_m",
-    "cmd_ls_D_m",
-    "cmd_lc_A_m",
-    "cmd_lc_B_m",
-    "cmd_lc_C_m",
-    "cmd_lc_D_m",
-    "ls_A_m",
-    "ls_B_m",
-    "ls_C_m",
-    "ls_D_m",
-    "lc_A_m",
-    "lc_B_m",
-    "lc_C_m",
-    "lc_D_m",
-    "meas_ls_A_m",
-    "meas_ls_B_m",
-    "meas_ls_C_m",
-    "meas_ls_D_m",
-    "tension_A_N",
-    "tension_B_N",
-    "tension_C_N",
-    "tension_D_N",
-    "kappa",
-    "lambda",
-    "cross_track_m",
-    "path_s_m",
-    "vdes_x_mps",
-    "vdes_y_mps",
-];
+/// Whether the report reads column `c`: a recording without one of these is refused,
+/// naming it; the others may be missing.
+fn read_by_report(c: Column) -> bool {
+    !matches!(
+        c,
+        Column::MeasPose(_)
+            | Column::ModeEst
+            | Column::ModeTrue
+            | Column::MeasJoint(Joint::Winch, _)
+            | Column::Health(_)
+            | Column::Carrot(_)
+            | Column::PathDone
+    )
+}
 
 /// `timeseries.csv` by column, values as f64 (`NaN` for NaN, 1/0 for true/false).
 pub(super) struct Columns {
@@ -71,7 +37,11 @@ impl Columns {
     /// two rows.
     pub(super) fn read(csv: &str) -> anyhow::Result<Self> {
         let ts = Self::parse(csv)?;
-        let missing: Vec<&str> = REQUIRED.iter().copied().filter(|c| ts.index(c).is_none()).collect();
+        let missing: Vec<String> = Column::ALL
+            .into_iter()
+            .filter(|c| read_by_report(*c) && ts.index(*c).is_none())
+            .map(Column::name)
+            .collect();
         if !missing.is_empty() {
             bail!("timeseries.csv: missing column{} {}", if missing.len() > 1 { "s" } else { "" }, missing.join(", "));
         }
@@ -111,13 +81,15 @@ impl Columns {
         Ok(Self { names, data, rows })
     }
 
-    fn index(&self, name: &str) -> Option<usize> {
-        self.names.iter().position(|n| n == name)
+    fn index(&self, c: Column) -> Option<usize> {
+        let name = c.name();
+        self.names.iter().position(|n| *n == name)
     }
 
     /// A column checked present by [`Columns::read`] (an empty one otherwise).
-    fn col(&self, name: &str) -> &[f64] {
-        self.index(name).map_or(&[], |i| &self.data[i])
+    fn col(&self, c: Column) -> &[f64] {
+        debug_assert!(read_by_report(c), "the report reads column {c} without checking it is there");
+        self.index(c).map_or(&[], |i| &self.data[i])
     }
 }
 
@@ -152,7 +124,7 @@ pub(super) struct RunData<'a> {
 
 impl<'a> RunData<'a> {
     pub(super) fn new(ts: &'a Columns, metrics: &Value, scenario: &'a Scenario) -> Self {
-        let t = ts.col("t_s");
+        let t = ts.col(Column::Time);
         let t_range = (t[0], t[t.len() - 1]);
         let failures: Vec<(Cable, f64)> = scenario.failures.iter().map(|f| (f.cable, f.at_s)).collect();
         let mf = metrics.get("failures").and_then(Value::as_array).cloned().unwrap_or_default();
@@ -200,13 +172,13 @@ impl<'a> RunData<'a> {
     }
 
     /// A column of the recording.
-    pub(super) fn col(&self, name: &str) -> &[f64] {
-        self.ts.col(name)
+    pub(super) fn col(&self, c: Column) -> &[f64] {
+        self.ts.col(c)
     }
 
     /// Linear interpolation of a column at time `t`.
-    pub(super) fn at(&self, name: &str, t: f64) -> f64 {
-        let y = self.col(name);
+    pub(super) fn at(&self, c: Column, t: f64) -> f64 {
+        let y = self.col(c);
         let i = self.t.partition_point(|&ti| ti < t);
         if i == 0 {
             return y[0];

@@ -7,6 +7,7 @@ use rcdpr_plant::{Cable, Mode};
 use super::data::RunData;
 use super::svg::{Band, Marker, Panel, Rule, Series, figure, finite_range, union};
 use super::text::fmt_num;
+use crate::columns::{Axis as A, Column as C, Joint, PoseAxis as P};
 use crate::metrics::{Polyline, moving_average};
 
 /// Cable colours A..D (also used for their failed intervals).
@@ -22,8 +23,8 @@ pub(super) fn all(run: &RunData) -> [(String, String); 9] {
         fig_estimation(run),
         fig_speed(run),
         fig_cross_track(run),
-        fig_joints(run, "ls", true),
-        fig_joints(run, "lc", false),
+        fig_joints(run, Joint::Slider, true),
+        fig_joints(run, Joint::Winch, false),
         fig_tension(run),
         fig_indices(run),
     ]
@@ -119,13 +120,14 @@ fn scaled(x: &[f64], k: f64) -> Vec<f64> {
 fn fig_path(r: &RunData) -> (String, String) {
     let pathsec = &r.scenario.file.path;
     let wps = waypoints(&pathsec.points, pathsec.spacing_m);
-    let (x, y, ex, ey) = (r.col("x_m"), r.col("y_m"), r.col("est_x_m"), r.col("est_y_m"));
+    let (x, y, ex, ey) =
+        (r.col(C::TruePose(P::X)), r.col(C::TruePose(P::Y)), r.col(C::EstPose(P::X)), r.col(C::EstPose(P::Y)));
     let poly_x: Vec<f64> = pathsec.points.iter().map(|p| p[0]).collect();
     let poly_y: Vec<f64> = pathsec.points.iter().map(|p| p[1]).collect();
     let wp_x: Vec<f64> = wps.iter().map(|p| p[0]).collect();
     let wp_y: Vec<f64> = wps.iter().map(|p| p[1]).collect();
     let fail_pts: Vec<(Cable, [f64; 2])> =
-        r.failures.iter().map(|(c, at)| (*c, [r.at("x_m", *at), r.at("y_m", *at)])).collect();
+        r.failures.iter().map(|(c, at)| (*c, [r.at(C::TruePose(P::X), *at), r.at(C::TruePose(P::Y), *at)])).collect();
 
     // `window`: the failed cable, the centre and half-width of a zoom.
     let build = |title: &str, window: Option<(Cable, [f64; 2], f64)>| {
@@ -154,7 +156,12 @@ fn fig_path(r: &RunData) -> (String, String) {
             for (_, t) in r.rejoin.iter().filter(|(l, _)| l.starts_with(cable.letter())) {
                 let cable = cable.letter();
                 let label = format!("{cable} rejoined");
-                p.markers.push(Marker { x: r.at("x_m", *t), y: r.at("y_m", *t), label, hollow: true });
+                p.markers.push(Marker {
+                    x: r.at(C::TruePose(P::X), *t),
+                    y: r.at(C::TruePose(P::Y), *t),
+                    label,
+                    hollow: true,
+                });
             }
             p.xlim = Some((c[0] - h, c[0] + h));
             p.ylim = Some((c[1] - h, c[1] + h));
@@ -177,7 +184,7 @@ fn fig_path(r: &RunData) -> (String, String) {
         let mut h = r.post_max[k].map_or(0.006, |m| (2.5 * m).clamp(0.004, 0.05));
         // Wide enough to show where this failure's recovery ended.
         for (_, t) in r.rejoin.iter().filter(|(l, _)| l.starts_with(c.letter())) {
-            let d = (r.at("x_m", *t) - q[0]).abs().max((r.at("y_m", *t) - q[1]).abs());
+            let d = (r.at(C::TruePose(P::X), *t) - q[0]).abs().max((r.at(C::TruePose(P::Y), *t) - q[1]).abs());
             h = h.max((1.4 * d).min(0.05));
         }
         let at = r.failures[k].1;
@@ -218,7 +225,7 @@ fn fig_weights(r: &RunData) -> (String, String) {
         let failed: Vec<String> = mode.failed().iter().map(|c| c.letter().to_string()).collect();
         let what = if failed.is_empty() { "none failed".to_string() } else { format!("{} failed", failed.join("+")) };
         let name = format!("w{} ({what})", mode.number());
-        p.series.push(Series::line(&name, MODE_COLOR[i], r.t.to_vec(), r.col(&format!("w{}", i + 1)).to_vec()));
+        p.series.push(Series::line(&name, MODE_COLOR[i], r.t.to_vec(), r.col(C::Weight(*mode)).to_vec()));
     }
     let caption = "The IMM weight of each working mode (w1 = all four cables; w2..w5 = cable A..D failed; \
                    w6 = A+C, w7 = B+D failed). Vertical lines mark the failure onsets: the weight of the true \
@@ -227,9 +234,10 @@ fn fig_weights(r: &RunData) -> (String, String) {
 }
 
 fn fig_estimation(r: &RunData) -> (String, String) {
-    let (x, y, ex, ey) = (r.col("x_m"), r.col("y_m"), r.col("est_x_m"), r.col("est_y_m"));
+    let (x, y, ex, ey) =
+        (r.col(C::TruePose(P::X)), r.col(C::TruePose(P::Y)), r.col(C::EstPose(P::X)), r.col(C::EstPose(P::Y)));
     let pos: Vec<f64> = (0..r.t.len()).map(|i| 1e3 * (ex[i] - x[i]).hypot(ey[i] - y[i])).collect();
-    let (phi, ephi) = (r.col("phi_rad"), r.col("est_phi_rad"));
+    let (phi, ephi) = (r.col(C::TruePose(P::Phi)), r.col(C::EstPose(P::Phi)));
     let ang: Vec<f64> =
         (0..r.t.len()).map(|i| 1e3 * (ephi[i] - phi[i]).sin().atan2((ephi[i] - phi[i]).cos()).abs()).collect();
     let mut a = r.time_panel("position", "|est − true| (mm)");
@@ -251,13 +259,13 @@ fn fig_estimation(r: &RunData) -> (String, String) {
 }
 
 fn fig_speed(r: &RunData) -> (String, String) {
-    let progress = scaled(&centred_rate(r.t, r.col("path_s_m"), 0.5), 1e3);
-    let (vx, vy) = (r.col("vx_mps"), r.col("vy_mps"));
+    let progress = scaled(&centred_rate(r.t, r.col(C::PathS), 0.5), 1e3);
+    let (vx, vy) = (r.col(C::TrueVelocity(A::X)), r.col(C::TrueVelocity(A::Y)));
     let vabs: Vec<f64> = vx.iter().zip(vy).map(|(a, b)| 1e3 * a.hypot(*b)).collect();
     let dt = (r.t_range.1 - r.t_range.0) / (r.t.len() - 1) as f64;
     let (mx, my) = (moving_average(vx, dt, 1.0), moving_average(vy, dt, 1.0));
     let vmean: Vec<f64> = mx.iter().zip(&my).map(|(a, b)| 1e3 * a.hypot(*b)).collect();
-    let (dx, dy) = (r.col("vdes_x_mps"), r.col("vdes_y_mps"));
+    let (dx, dy) = (r.col(C::VDes(A::X)), r.col(C::VDes(A::Y)));
     let vdes: Vec<f64> = dx.iter().zip(dy).map(|(a, b)| 1e3 * a.hypot(*b)).collect();
     let mut p = r.time_panel("speed", "speed (mm/s)");
     r.recovery_bands(&mut p);
@@ -277,7 +285,7 @@ fn fig_speed(r: &RunData) -> (String, String) {
 }
 
 fn fig_cross_track(r: &RunData) -> (String, String) {
-    let ct = r.col("cross_track_m");
+    let ct = r.col(C::CrossTrack);
     let n = r.t.len();
     let dt = (r.t_range.1 - r.t_range.0) / (n - 1) as f64;
     let smooth = moving_average(ct, dt, 1.0);
@@ -301,35 +309,33 @@ fn fig_cross_track(r: &RunData) -> (String, String) {
 }
 
 /// Sliders (`ls`, with measurements) or winches (`lc`): one panel per cable.
-fn fig_joints(r: &RunData, q: &str, measured: bool) -> (String, String) {
+fn fig_joints(r: &RunData, joint: Joint, measured: bool) -> (String, String) {
+    let q = joint.symbol();
     let mut placed = Vec::new();
     for c in Cable::ALL {
         let l = c.letter();
-        let what = if q == "ls" { "slider" } else { "winch payout" };
+        let what = if joint == Joint::Slider { "slider" } else { "winch payout" };
         let mut p = r.time_panel(&format!("{what} {l}"), &format!("{q},{l} (m)"));
         p.rules.retain(|x| x.label.starts_with(l));
         r.failed_bands(&mut p, Some(c));
         if measured {
             p.series.push(
-                Series::line("measured", "#f5b971", r.t.to_vec(), r.col(&format!("meas_{q}_{l}_m")).to_vec())
-                    .width(1.0),
+                Series::line("measured", "#f5b971", r.t.to_vec(), r.col(C::MeasJoint(joint, c)).to_vec()).width(1.0),
             );
         }
         p.series.push(Series::line(
             "true",
             CABLE_COLOR[c.index()],
             r.t.to_vec(),
-            r.col(&format!("{q}_{l}_m")).to_vec(),
+            r.col(C::TrueJoint(joint, c)).to_vec(),
         ));
         p.series.push(
-            Series::line("commanded", "#000", r.t.to_vec(), r.col(&format!("cmd_{q}_{l}_m")).to_vec())
-                .width(1.0)
-                .dash(),
+            Series::line("commanded", "#000", r.t.to_vec(), r.col(C::CmdJoint(joint, c)).to_vec()).width(1.0).dash(),
         );
         let i = c.index();
         placed.push((p, [(i % 2) as f64 * 550.0, (i / 2) as f64 * 270.0, 550.0, 270.0]));
     }
-    let caption = if q == "ls" {
+    let caption = if joint == Joint::Slider {
         "Slider positions l_s (m along each rail): commanded (the mixed LQR input, black dashed), true \
          (colour) and measured (light orange, 0.1 mm noise). Shaded: the cable has failed — its slider keeps \
          moving with the mixed input but no longer acts on the end-effector. Cf. paper Figs. 15 and 16."
@@ -337,14 +343,14 @@ fn fig_joints(r: &RunData, q: &str, measured: bool) -> (String, String) {
         "Winch positions (cable payouts l_c, m): commanded (black dashed) and true (colour). Shaded: the cable \
          has failed. Cf. paper Fig. 17."
     };
-    (figure(if q == "ls" { "f6" } else { "f7" }, 1100.0, 540.0, &placed), caption.into())
+    (figure(if joint == Joint::Slider { "f6" } else { "f7" }, 1100.0, 540.0, &placed), caption.into())
 }
 
 fn fig_tension(r: &RunData) -> (String, String) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for c in Cable::ALL {
-        for v in r.col(&format!("tension_{}_N", c.letter())).iter().filter(|v| v.is_finite()) {
+        for v in r.col(C::Tension(c)).iter().filter(|v| v.is_finite()) {
             lo = lo.min(*v);
             hi = hi.max(*v);
         }
@@ -371,7 +377,7 @@ fn fig_tension(r: &RunData) -> (String, String) {
             "true tension",
             CABLE_COLOR[c.index()],
             r.t.to_vec(),
-            r.col(&format!("tension_{l}_N")).to_vec(),
+            r.col(C::Tension(c)).to_vec(),
         ));
         let i = c.index();
         placed.push((p, [(i % 2) as f64 * 550.0, (i / 2) as f64 * 270.0, 550.0, 270.0]));
@@ -384,9 +390,9 @@ fn fig_tension(r: &RunData) -> (String, String) {
 
 fn fig_indices(r: &RunData) -> (String, String) {
     let mut a = r.time_panel("wrench quality κ (eq. 18)", "κ");
-    a.series.push(Series::line("κ", "#1f77b4", r.t.to_vec(), r.col("kappa").to_vec()));
+    a.series.push(Series::line("κ", "#1f77b4", r.t.to_vec(), r.col(C::Kappa).to_vec()));
     let mut b = r.time_panel("manipulability λ = σ_min/σ_max (eq. 17)", "λ");
-    b.series.push(Series::line("λ", "#ff7f0e", r.t.to_vec(), r.col("lambda").to_vec()));
+    b.series.push(Series::line("λ", "#ff7f0e", r.t.to_vec(), r.col(C::Lambda).to_vec()));
     let caption = "Wrench quality κ and manipulability λ of the most probable mode's planned configuration \
                    (the slider redundancy resolution maximises both, eq. 20). Cf. paper Fig. 19.";
     (figure("f9", 1100.0, 520.0, &[(a, [0.0, 0.0, 1100.0, 260.0]), (b, [0.0, 260.0, 1100.0, 260.0])]), caption.into())
