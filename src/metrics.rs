@@ -21,7 +21,7 @@
 //!   Each stretch's own figures are in `stretches` too (ours): where in the run, and with
 //!   how many cables, an error comes from.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 
 /// A polyline path with arc-length projection.
 #[derive(Clone, Debug)]
@@ -129,6 +129,7 @@ pub struct FailureMetrics {
     /// Cable letter.
     pub cable: String,
     /// Onset, s.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub at_s: f64,
     /// The working mode after this failure.
     pub mode: u8,
@@ -141,6 +142,7 @@ pub struct FailureMetrics {
     /// See the module docs, m.
     pub rejoin_offset_m: Option<f64>,
     /// Largest raw cross-track error in the 5 s after onset, m.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub post_failure_max_cross_track_m: f64,
 }
 
@@ -150,18 +152,25 @@ pub struct Judgement {
     /// Per failure.
     pub failures: Vec<FailureMetrics>,
     /// See the module docs.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub wrong_mode_fraction: f64,
     /// RMS raw cross-track error (outside recovery windows), m.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub cross_track_rms_m: f64,
     /// Max raw cross-track error (outside recovery windows), m.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub cross_track_max_m: f64,
     /// Max smoothed cross-track error (outside recovery windows), m.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub cross_track_smoothed_max_m: f64,
     /// RMS of (speed − v_ref) (outside recovery windows), m/s.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub speed_rms_error_mps: f64,
     /// Least tension of a cable not failed (outside recovery windows), N.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub min_tension_healthy_n: f64,
     /// RMS of |estimated − true position| over the run, m.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub estimation_rms_m: f64,
     /// Last waypoint reached before the end.
     pub path_completed: bool,
@@ -177,20 +186,27 @@ pub struct Judgement {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StretchMetrics {
     /// First tick, s.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub from_s: f64,
     /// Last tick, s.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub to_s: f64,
     /// The true working mode (1..=7).
     pub true_mode: u8,
     /// RMS raw cross-track error, m.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub cross_track_rms_m: f64,
     /// Max raw cross-track error, m.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub cross_track_max_m: f64,
     /// Max smoothed cross-track error, m.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub cross_track_smoothed_max_m: f64,
     /// RMS of (speed − v_ref), m/s.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub speed_rms_error_mps: f64,
     /// Least tension of a cable not failed, N.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub min_tension_healthy_n: f64,
 }
 
@@ -242,6 +258,13 @@ pub struct Onset {
     pub at_s: f64,
     /// Working mode after it.
     pub mode: u8,
+}
+
+/// Read an `f64` that `serde_json` wrote as `null` (as it writes NaN and ±∞) back as NaN:
+/// the inverse of what serialising does, so that the `metrics.json` of a run whose
+/// position went non-finite reads back (`#[serde(deserialize_with = "f64_or_nan")]`).
+pub fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// Centred moving average over `window` seconds of a uniformly sampled series.

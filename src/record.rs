@@ -14,15 +14,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use rcdpr_bridge::{Command, Estimate, McapWriter, Measurement, Plan, RecordOptions, RunId, TopicKind, Truth};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::columns::{self, Column};
-use crate::metrics::{Judgement, Onset, Polyline, TickSample, judge};
+use crate::metrics::{Judgement, Onset, Polyline, TickSample, f64_or_nan, judge};
 use crate::scenario::Scenario;
 use crate::stages::{tick_ns, tick_of};
 
-/// `metrics.json`.
-#[derive(Clone, Debug, Serialize)]
+/// `metrics.json` (what [`Recorder::finish`] writes, and the report reads back).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Metrics {
     /// Scenario name.
     pub scenario: String,
@@ -31,18 +31,22 @@ pub struct Metrics {
     /// "lockstep" | "realtime".
     pub clock: String,
     /// Noise scale.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub noise_scale: f64,
     /// Simulated time, s.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub sim_time_s: f64,
     /// Wall time of the run, s.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub wall_time_s: f64,
     /// `sim_time_s / wall_time_s`.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub realtime_factor: f64,
     /// The judged numbers.
     #[serde(flatten)]
     pub judgement: Judgement,
     /// Loop statistics per process (realtime runs).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timing: Option<serde_json::Value>,
 }
 
@@ -336,6 +340,32 @@ mod tests {
         assert_eq!(rec.ticks_done(), 2);
         drop(rec);
         let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn metrics_json_reads_back_as_written() {
+        let judgement = crate::metrics::judge(&[], 1e-3, &Polyline::new(&[[0.0, 0.0], [1.0, 0.0]]), &[], 0.005, 0.001);
+        let m = Metrics {
+            scenario: "paper".into(),
+            seed: 3,
+            clock: "lockstep".into(),
+            noise_scale: 1.0,
+            sim_time_s: 150.0,
+            // A run whose position went non-finite: serde_json writes NaN and ∞ as null.
+            wall_time_s: f64::NAN,
+            realtime_factor: f64::INFINITY,
+            judgement: crate::metrics::Judgement {
+                cross_track_rms_m: f64::NAN,
+                completion_time_s: Some(12.5),
+                ..judgement
+            },
+            timing: Some(serde_json::json!({ "controller": { "mean_us": 41.5 } })),
+        };
+        let json = serde_json::to_string(&m).unwrap();
+        let back: Metrics = serde_json::from_str(&json).unwrap();
+        assert_eq!(serde_json::to_string(&back).unwrap(), json);
+        assert!(back.wall_time_s.is_nan() && back.judgement.cross_track_rms_m.is_nan());
+        assert_eq!((back.seed, back.judgement.completion_time_s), (3, Some(12.5)));
     }
 
     #[test]

@@ -1,13 +1,14 @@
 //! A run's files as the report reads them: `timeseries.csv` by column name, looked up by
-//! [`Column`] (with the check that every column the figures need is there) and what the figures share about the run —
-//! time axis, failures, recovery windows — from the recording, `metrics.json` and the
-//! scenario.
+//! [`Column`] (with the check that every column the figures need is there), `metrics.json`
+//! as the typed [`Metrics`] (and the fields it does not know, for the tables), and what
+//! the figures share about the run — time axis, failures, recovery windows.
 
 use anyhow::{Context, bail};
 use rcdpr_plant::Cable;
-use serde_json::Value;
+use serde_json::{Map, Value};
 
 use crate::columns::{Column, Joint};
+use crate::record::Metrics;
 use crate::scenario::Scenario;
 
 /// Whether the report reads column `c`: a recording without one of these is refused,
@@ -103,6 +104,37 @@ fn parse_value(s: &str) -> anyhow::Result<f64> {
     })
 }
 
+/// A metric if it is a number: `metrics.json` has `null` for NaN (read back as NaN), which
+/// the figures leave out.
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// `metrics.json`: the typed [`Metrics`] and the fields it does not know (written by
+/// another version, or added by hand), which the tables show as they are.
+pub(super) struct MetricsFile {
+    /// The metrics.
+    pub(super) metrics: Metrics,
+    /// Every field: those of `metrics` as it serialises, and the unknown ones.
+    pub(super) fields: Map<String, Value>,
+}
+
+impl MetricsFile {
+    /// Parse `metrics.json`.
+    pub(super) fn read(json: &str) -> anyhow::Result<Self> {
+        let raw: Value = serde_json::from_str(json).context("metrics.json is not valid JSON")?;
+        let Value::Object(raw) = raw else { bail!("metrics.json: expected a JSON object") };
+        let metrics: Metrics = serde_json::from_value(Value::Object(raw.clone())).context("metrics.json")?;
+        let Value::Object(mut fields) = serde_json::to_value(&metrics)? else {
+            bail!("metrics serialise to an object")
+        };
+        for (k, v) in raw {
+            fields.entry(k).or_insert(v);
+        }
+        Ok(Self { metrics, fields })
+    }
+}
+
 /// What the figures share.
 pub(super) struct RunData<'a> {
     pub(super) ts: &'a Columns,
@@ -123,39 +155,26 @@ pub(super) struct RunData<'a> {
 }
 
 impl<'a> RunData<'a> {
-    pub(super) fn new(ts: &'a Columns, metrics: &Value, scenario: &'a Scenario) -> Self {
+    pub(super) fn new(ts: &'a Columns, metrics: &Metrics, scenario: &'a Scenario) -> Self {
         let t = ts.col(Column::Time);
         let t_range = (t[0], t[t.len() - 1]);
         let failures: Vec<(Cable, f64)> = scenario.failures.iter().map(|f| (f.cable, f.at_s)).collect();
-        let mf = metrics.get("failures").and_then(Value::as_array).cloned().unwrap_or_default();
-        let recovery = mf
+        let j = &metrics.judgement;
+        let recovery = j
+            .failures
             .iter()
-            .filter_map(|f| {
-                let at = f.get("at_s")?.as_f64()?;
-                let end = f.get("recovery_time_s").and_then(Value::as_f64).map_or(t_range.1, |r| at + r);
-                let cable = f.get("cable").and_then(Value::as_str).unwrap_or("?").to_string();
-                Some((cable, at, end))
-            })
+            .map(|f| (f.cable.clone(), f.at_s, f.recovery_time_s.map_or(t_range.1, |r| f.at_s + r)))
             .collect();
-        let rejoin = mf
-            .iter()
-            .filter_map(|f| {
-                let at = f.get("at_s")?.as_f64()? + f.get("recovery_time_s")?.as_f64()?;
-                Some((f.get("cable").and_then(Value::as_str).unwrap_or("?").to_string(), at))
-            })
-            .collect();
+        let rejoin = j.failures.iter().filter_map(|f| Some((f.cable.clone(), f.at_s + f.recovery_time_s?))).collect();
         let post_max = failures
             .iter()
             .map(|(c, at)| {
-                mf.iter()
-                    .find(|f| {
-                        f.get("cable").and_then(Value::as_str) == Some(&c.letter().to_string())
-                            && f.get("at_s").and_then(Value::as_f64).is_some_and(|a| (a - at).abs() < 1e-6)
-                    })
-                    .and_then(|f| f.get("post_failure_max_cross_track_m")?.as_f64())
+                j.failures
+                    .iter()
+                    .find(|f| f.cable == c.letter().to_string() && (f.at_s - at).abs() < 1e-6)
+                    .and_then(|f| finite(f.post_failure_max_cross_track_m))
             })
             .collect();
-        let num = |k: &str| metrics.get(k).and_then(Value::as_f64);
         Self {
             ts,
             scenario,
@@ -165,9 +184,9 @@ impl<'a> RunData<'a> {
             recovery,
             rejoin,
             post_max,
-            completion: num("completion_time_s"),
-            estimation_rms: num("estimation_rms_m"),
-            min_tension: num("min_tension_healthy_n"),
+            completion: j.completion_time_s,
+            estimation_rms: finite(j.estimation_rms_m),
+            min_tension: finite(j.min_tension_healthy_n),
         }
     }
 

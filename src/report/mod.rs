@@ -7,7 +7,8 @@
 //! error, speed, cross-track error, sliders, winches, tensions, κ and λ.
 //!
 //! The CSV is read by column *name*, so columns added later do not break the report; a
-//! missing column the report needs is an error naming it. `metrics.json` is rendered
+//! missing column the report needs is an error naming it. `metrics.json` is read as the
+//! typed [`Metrics`] the recorder writes (the figures use its fields) and rendered
 //! generically: known fields get labels and units, unknown ones (e.g. `timing`) their own
 //! rows or sub-tables. Every series is thinned to at most [`MAX_POINTS`] points before
 //! drawing (min/max per bucket for time series, every n-th point for trajectories), which
@@ -27,11 +28,11 @@ mod text;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
-use serde_json::Value;
+use anyhow::Context;
 
+use crate::record::Metrics;
 use crate::scenario::Scenario;
-use data::{Columns, RunData};
+use data::{Columns, MetricsFile, RunData};
 use tables::{metrics_tables, scenario_table};
 use text::{esc, fmt_num};
 
@@ -68,14 +69,11 @@ pub fn write_report(dir: &Path) -> anyhow::Result<PathBuf> {
 /// The report page for a recorded run (pure: text in, HTML out).
 pub fn render_report(csv: &str, metrics_json: &str, scenario: &Scenario) -> anyhow::Result<String> {
     let ts = Columns::read(csv)?;
-    let metrics: Value = serde_json::from_str(metrics_json).context("metrics.json is not valid JSON")?;
-    if !metrics.is_object() {
-        bail!("metrics.json: expected a JSON object");
-    }
-    let run = RunData::new(&ts, &metrics, scenario);
+    let m = MetricsFile::read(metrics_json)?;
+    let run = RunData::new(&ts, &m.metrics, scenario);
     let mut html = String::with_capacity(1 << 20);
-    page_head(&mut html, &metrics, scenario);
-    metrics_tables(&mut html, &metrics);
+    page_head(&mut html, &m.metrics, scenario);
+    metrics_tables(&mut html, &m.fields);
     scenario_table(&mut html, scenario, &run);
     html.push_str("<h2>Figures</h2>\n");
     for (i, (svg, caption)) in figures::all(&run).iter().enumerate() {
@@ -90,11 +88,8 @@ pub fn render_report(csv: &str, metrics_json: &str, scenario: &Scenario) -> anyh
     Ok(html)
 }
 
-fn page_head(html: &mut String, m: &Value, sc: &Scenario) {
-    let name = m.get("scenario").and_then(Value::as_str).unwrap_or(&sc.name).to_string();
-    let seed = m.get("seed").map_or_else(|| sc.file.run.seed.to_string(), |v| v.to_string());
-    let clock = m.get("clock").and_then(Value::as_str).map_or_else(|| sc.file.run.clock.to_string(), str::to_string);
-    let noise = m.get("noise_scale").and_then(Value::as_f64).unwrap_or(sc.file.model.noise_scale);
+fn page_head(html: &mut String, m: &Metrics, sc: &Scenario) {
+    let (name, seed, clock, noise) = (&m.scenario, m.seed.to_string(), &m.clock, m.noise_scale);
     let _ = write!(
         html,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
@@ -102,9 +97,9 @@ fn page_head(html: &mut String, m: &Value, sc: &Scenario) {
          <h1>rcdpr run report: <span class=\"name\">{n}</span></h1>\n\
          <p class=\"sub\">seed <b>{seed}</b> · clock <b>{c}</b> · noise scale <b>{ns}</b> (× Table 1) · \
          {d} s simulated</p>\n",
-        n = esc(&name),
+        n = esc(name),
         seed = esc(&seed),
-        c = esc(&clock),
+        c = esc(clock),
         ns = fmt_num(noise),
         d = fmt_num(sc.file.run.duration_s),
     );

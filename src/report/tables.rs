@@ -5,7 +5,7 @@
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
 
-use serde_json::Value;
+use serde_json::{Map, Value};
 
 use super::data::RunData;
 use super::text::{esc, fmt_num};
@@ -135,9 +135,8 @@ fn kv_row(html: &mut String, key: &str, v: &Value) {
     );
 }
 
-/// The metrics tables (`metrics.json` as a JSON object).
-pub(super) fn metrics_tables(html: &mut String, m: &Value) {
-    let Some(obj) = m.as_object() else { return };
+/// The metrics tables, from every field of `metrics.json` (see [`super::data::MetricsFile`]).
+pub(super) fn metrics_tables(html: &mut String, obj: &Map<String, Value>) {
     html.push_str("<h2>Metrics</h2>\n<div class=\"tables\">\n");
     for (title, keys) in [("Run", &RUN_KEYS[..]), ("Tracking and estimation", &JUDGED_KEYS[..])] {
         let _ = writeln!(html, "<table class=\"kv\"><caption>{title}</caption>");
