@@ -6,7 +6,8 @@
 //!   for ≥ 0.5 s without interruption (`None` if never);
 //! - *wrong_mode_fraction*: share of ticks whose most probable mode is not the true one,
 //!   leaving out the first second after each onset;
-//! - *cross-track error*: distance of the true position from the path polyline;
+//! - *cross-track error*: distance of the true position from the path polyline (the
+//!   controller's [`Path`], projected on by [`Path::nearest_arc_from`]);
 //! - *recovery window*: from an onset until the smoothed cross-track error has stayed below
 //!   the threshold for 1 s (the window ends when that second is complete);
 //! - *rejoin offset*: path arc length between the points nearest the end-effector at onset
@@ -21,85 +22,8 @@
 //!   Each stretch's own figures are in `stretches` too (ours): where in the run, and with
 //!   how many cables, an error comes from.
 
+use rcdpr_controller::Path;
 use serde::{Deserialize, Deserializer, Serialize};
-
-/// A polyline path with arc-length projection.
-#[derive(Clone, Debug)]
-pub struct Polyline {
-    points: Vec<[f64; 2]>,
-    /// Arc length at each vertex.
-    cumulative: Vec<f64>,
-    /// Each segment's midpoint and half length: every point of segment `i` lies within
-    /// `half[i]` of `mid[i]`, which bounds its distance from below (see [`Polyline::project`]).
-    mid: Vec<[f64; 2]>,
-    half: Vec<f64>,
-}
-
-impl Polyline {
-    /// From vertices (at least two, consecutive ones distinct: the scenario checks it).
-    pub fn new(points: &[[f64; 2]]) -> Self {
-        let mut cumulative = vec![0.0];
-        for w in points.windows(2) {
-            let d = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
-            cumulative.push(cumulative.last().copied().unwrap_or(0.0) + d);
-        }
-        let mid = points.windows(2).map(|w| [0.5 * (w[0][0] + w[1][0]), 0.5 * (w[0][1] + w[1][1])]).collect();
-        let half = cumulative.windows(2).map(|c| 0.5 * (c[1] - c[0])).collect();
-        Self { points: points.to_vec(), cumulative, mid, half }
-    }
-
-    /// Total length, m.
-    pub fn length(&self) -> f64 {
-        self.cumulative.last().copied().unwrap_or(0.0)
-    }
-
-    /// The vertices.
-    pub fn points(&self) -> &[[f64; 2]] {
-        &self.points
-    }
-
-    /// Nearest point: `(arc length s, distance)`.
-    pub fn project(&self, p: [f64; 2]) -> (f64, f64) {
-        let (s, d, _) = self.project_from(p, 0);
-        (s, d)
-    }
-
-    /// [`Polyline::project`], starting the search at segment `hint` (e.g. the previous
-    /// tick's, the third value returned), which makes it cheap without changing the
-    /// answer. The answer is that of scanning every segment in order and keeping the first
-    /// strictly nearer one; a segment is skipped only when its distance is certainly larger
-    /// than one already found (`|p − mid| − half` bounds it from below; the margin covers
-    /// rounding), and such a segment could not be that answer.
-    pub fn project_from(&self, p: [f64; 2], hint: usize) -> (f64, f64, usize) {
-        let n = self.mid.len();
-        let mut bound = if hint < n { self.segment(hint, p).1 } else { f64::INFINITY };
-        let mut best = (0.0, f64::INFINITY, 0);
-        for i in 0..n {
-            let (m, h) = (self.mid[i], self.half[i]);
-            let dm2 = (p[0] - m[0]) * (p[0] - m[0]) + (p[1] - m[1]) * (p[1] - m[1]);
-            let reach = bound + h;
-            if dm2 > reach * reach * (1.0 + 1e-9) {
-                continue;
-            }
-            let (s, dist) = self.segment(i, p);
-            if dist < best.1 {
-                best = (s, dist, i);
-                bound = bound.min(dist);
-            }
-        }
-        best
-    }
-
-    /// Nearest point of segment `i`: `(arc length s, distance)`.
-    fn segment(&self, i: usize, p: [f64; 2]) -> (f64, f64) {
-        let (a, b) = (self.points[i], self.points[i + 1]);
-        let d = [b[0] - a[0], b[1] - a[1]];
-        let len2 = d[0] * d[0] + d[1] * d[1];
-        let u = (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
-        let c = [a[0] + u * d[0], a[1] + u * d[1]];
-        (self.cumulative[i] + u * len2.sqrt(), (p[0] - c[0]).hypot(p[1] - c[1]))
-    }
-}
 
 /// What the metrics sample of one plant tick: the recorder's joined truth, estimate and
 /// command at that tick (not a clock tick, `rcdpr_bridge::Tick`).
@@ -285,20 +209,13 @@ pub fn moving_average(x: &[f64], dt: f64, window: f64) -> Vec<f64> {
 }
 
 /// Judge a run. `ticks` are uniformly spaced at `dt`.
-pub fn judge(
-    ticks: &[TickSample],
-    dt: f64,
-    path: &Polyline,
-    onsets: &[Onset],
-    v_ref: f64,
-    threshold: f64,
-) -> Judgement {
+pub fn judge(ticks: &[TickSample], dt: f64, path: &Path, onsets: &[Onset], v_ref: f64, threshold: f64) -> Judgement {
     let n = ticks.len();
     let mut hint = 0;
     let proj: Vec<(f64, f64)> = ticks
         .iter()
         .map(|k| {
-            let (s, d, seg) = path.project_from(k.pos, hint);
+            let (s, d, seg) = path.nearest_arc_from(k.pos, hint);
             hint = seg;
             (s, d)
         })
@@ -448,8 +365,13 @@ pub fn judge(
 mod tests {
     use super::*;
 
-    fn straight() -> Polyline {
-        Polyline::new(&[[0.2, 0.4], [0.6, 0.4]])
+    /// A path through `points`, waypoints every 10 mm (which the metrics do not use).
+    fn path(points: &[[f64; 2]]) -> Path {
+        Path::from_polyline(points, 0.01).expect("a valid path")
+    }
+
+    fn straight() -> Path {
+        path(&[[0.2, 0.4], [0.6, 0.4]])
     }
 
     fn ticks(n: usize, dt: f64, f: impl Fn(f64) -> TickSample) -> Vec<TickSample> {
@@ -469,9 +391,9 @@ mod tests {
     }
 
     /// The projection as it was before the search was pruned: every segment, in order.
-    fn project_every_segment(path: &Polyline, p: [f64; 2]) -> (f64, f64) {
+    fn project_every_segment(path: &Path, p: [f64; 2]) -> (f64, f64) {
         let mut best = (0.0, f64::INFINITY);
-        for (i, w) in path.points().windows(2).enumerate() {
+        for (i, w) in path.vertices().windows(2).enumerate() {
             let (a, b) = (w[0], w[1]);
             let d = [b[0] - a[0], b[1] - a[1]];
             let len2 = d[0] * d[0] + d[1] * d[1];
@@ -479,7 +401,7 @@ mod tests {
             let c = [a[0] + u * d[0], a[1] + u * d[1]];
             let dist = (p[0] - c[0]).hypot(p[1] - c[1]);
             if dist < best.1 {
-                best = (path.cumulative[i] + u * len2.sqrt(), dist);
+                best = (path.vertex_arc_lengths()[i] + u * len2.sqrt(), dist);
             }
         }
         best
@@ -511,7 +433,7 @@ mod tests {
             paths.push(p);
         }
         for pts in &paths {
-            let path = Polyline::new(pts);
+            let path = path(pts);
             let n = pts.len() - 1;
             let mut hint = 0;
             for k in 0..2000 {
@@ -525,8 +447,10 @@ mod tests {
                     }
                 };
                 let (s0, d0) = project_every_segment(&path, q);
+                // The controller's projection finds the same distance, up to rounding.
+                assert!((path.project(q).1 - d0).abs() < 1e-12, "point {q:?}");
                 for h in [hint, 0, n - 1, n + 5] {
-                    let (s, d, seg) = path.project_from(q, h);
+                    let (s, d, seg) = path.nearest_arc_from(q, h);
                     assert_eq!((s.to_bits(), d.to_bits()), (s0.to_bits(), d0.to_bits()), "point {q:?}, hint {h}");
                     hint = seg;
                 }
@@ -536,14 +460,14 @@ mod tests {
 
     #[test]
     fn projection_on_and_off_the_polyline() {
-        let p = Polyline::new(&[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]);
+        let p = path(&[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]);
         assert_eq!(p.length(), 2.0);
-        let (s, d) = p.project([0.5, 0.1]);
+        let (s, d) = p.nearest_arc([0.5, 0.1]);
         assert!((s - 0.5).abs() < 1e-15 && (d - 0.1).abs() < 1e-15);
-        let (s, d) = p.project([1.2, 0.5]);
+        let (s, d) = p.nearest_arc([1.2, 0.5]);
         assert!((s - 1.5).abs() < 1e-15 && (d - 0.2).abs() < 1e-15);
         // Beyond the start the nearest point is the end point.
-        let (s, d) = p.project([-0.3, -0.4]);
+        let (s, d) = p.nearest_arc([-0.3, -0.4]);
         assert!(s.abs() < 1e-15 && (d - 0.5).abs() < 1e-15);
     }
 

@@ -17,7 +17,7 @@ use rcdpr_bridge::{Command, Estimate, McapWriter, Measurement, Plan, RecordOptio
 use serde::{Deserialize, Serialize};
 
 use crate::columns::{self, Column};
-use crate::metrics::{Judgement, Onset, Polyline, TickSample, f64_or_nan, judge};
+use crate::metrics::{Judgement, Onset, TickSample, f64_or_nan, judge};
 use crate::scenario::Scenario;
 use crate::stages::{tick_ns, tick_of};
 
@@ -65,7 +65,7 @@ struct Slot {
 pub struct Recorder {
     scenario: Scenario,
     dir: PathBuf,
-    path: Polyline,
+    path: rcdpr_controller::Path,
     onsets: Vec<Onset>,
     csv: BufWriter<File>,
     mcap: McapWriter<BufWriter<File>>,
@@ -98,12 +98,14 @@ impl Recorder {
             .iter()
             .map(|f| Onset { cable: f.cable.letter(), at_s: f.at_s, mode: scenario.true_mode(f.at_s).number() })
             .collect();
+        let path = rcdpr_controller::Path::from_polyline(&scenario.file.path.points, scenario.file.path.spacing_m)
+            .context("the scenario's path")?;
         let r = &scenario.file.rates;
         let decimate = ((r.plant_hz / 100.0).round() as u64).max(1);
         Ok(Self {
             scenario: scenario.clone(),
             dir: dir.to_path_buf(),
-            path: Polyline::new(&scenario.file.path.points),
+            path,
             onsets,
             csv,
             mcap,
@@ -221,7 +223,7 @@ impl Recorder {
         if !k.is_multiple_of(self.decimate) {
             return Ok(());
         }
-        let (s, ct) = self.path.project(pos);
+        let (s, ct) = self.path.nearest_arc(pos);
         let mp = (e.most_probable as usize).clamp(1, 7) - 1;
         let (kappa, lambda) = plan.map_or((f64::NAN, f64::NAN), |p| (p.kappa[mp], p.lambda[mp]));
         let q = cmd.map_or([f64::NAN; 8], |c| c.q);
@@ -344,7 +346,14 @@ mod tests {
 
     #[test]
     fn metrics_json_reads_back_as_written() {
-        let judgement = crate::metrics::judge(&[], 1e-3, &Polyline::new(&[[0.0, 0.0], [1.0, 0.0]]), &[], 0.005, 0.001);
+        let judgement = crate::metrics::judge(
+            &[],
+            1e-3,
+            &rcdpr_controller::Path::from_polyline(&[[0.0, 0.0], [1.0, 0.0]], 0.1).unwrap(),
+            &[],
+            0.005,
+            0.001,
+        );
         let m = Metrics {
             scenario: "paper".into(),
             seed: 3,

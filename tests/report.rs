@@ -51,7 +51,7 @@ const METRICS: &str = r#"{
 /// by each failure and comes back; the weights follow the true mode; failed cables go slack.
 fn synthetic_csv(rows: usize, dt: f64) -> String {
     let sc = rcdpr::scenario::load(Path::new(PAPER), &[]).unwrap();
-    let path = rcdpr::metrics::Polyline::new(&sc.file.path.points);
+    let path = rcdpr_controller::Path::from_polyline(&sc.file.path.points, sc.file.path.spacing_m).unwrap();
     let pts = &sc.file.path.points;
     let along = |s: f64| {
         let mut rest = s.min(path.length());

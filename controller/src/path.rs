@@ -2,6 +2,14 @@
 //! length (eq. 16), arc-length utilities for metrics, and the constant-velocity carrot
 //! follower of Fig. 7.
 //!
+//! **Two projections on the polyline.** [`Path::project`] measures along each segment's
+//! unit direction; [`Path::nearest_arc_from`] by the fraction along the segment, with a
+//! pruned search: it is the run's judgement's and `timeseries.csv`'s (`cross_track_m`,
+//! `path_s_m`), whose bytes the golden test pins. They find the same nearest point up to
+//! rounding, not bit for bit (on the paper run's recorded positions they differ in the last
+//! bit of `s` or the distance in about 4 % of rows, by at most 1.2e-16 m), so the metrics'
+//! arithmetic is kept as it is.
+//!
 //! **Carrot follower, as written in §5.1.** The follower holds the remaining waypoints
 //! `W_1, W_2, …`; the segment tracked is `W_1 → W_2` and the robot always moves toward
 //! `W_2`. With `o_W = W_1 − O` (from the robot origin `O` to `W_1`), `p̂` the unit segment
@@ -68,6 +76,11 @@ pub struct Path {
     /// Arc length of each waypoint.
     waypoint_s: Vec<f64>,
     spacing_m: f64,
+    /// Each segment's midpoint and half length: every point of segment `i` lies within
+    /// `segment_half[i]` of `segment_mid[i]`, which bounds its distance from below (see
+    /// [`Path::nearest_arc_from`]).
+    segment_mid: Vec<[f64; 2]>,
+    segment_half: Vec<f64>,
 }
 
 /// Remainders shorter than this (m) are merged into the last waypoint.
@@ -99,7 +112,17 @@ impl Path {
             vertex_s[i] = vertex_s[i - 1] + dist(vertices[i - 1], vertices[i]);
         }
         let total = vertex_s[vertices.len() - 1];
-        let mut path = Path { vertices, vertex_s, waypoints: Vec::new(), waypoint_s: Vec::new(), spacing_m };
+        let segment_mid = vertices.windows(2).map(|w| [0.5 * (w[0][0] + w[1][0]), 0.5 * (w[0][1] + w[1][1])]).collect();
+        let segment_half = vertex_s.windows(2).map(|c| 0.5 * (c[1] - c[0])).collect();
+        let mut path = Path {
+            vertices,
+            vertex_s,
+            waypoints: Vec::new(),
+            waypoint_s: Vec::new(),
+            spacing_m,
+            segment_mid,
+            segment_half,
+        };
         let mut k = 0usize;
         loop {
             let s = k as f64 * spacing_m;
@@ -179,6 +202,57 @@ impl Path {
     /// Distance from `p` to the polyline, m.
     pub fn distance(&self, p: [f64; 2]) -> f64 {
         self.project(p).1
+    }
+
+    /// Arc length at each vertex, m.
+    pub fn vertex_arc_lengths(&self) -> &[f64] {
+        &self.vertex_s
+    }
+
+    /// Nearest point of the polyline to `p` as the run's judgement measures it:
+    /// `(arc length s, distance)`; see [`Path::nearest_arc_from`].
+    pub fn nearest_arc(&self, p: [f64; 2]) -> (f64, f64) {
+        let (s, d, _) = self.nearest_arc_from(p, 0);
+        (s, d)
+    }
+
+    /// [`Path::nearest_arc`], starting the search at segment `hint` (e.g. the previous
+    /// tick's, the third value returned), which makes it cheap without changing the
+    /// answer. The answer is that of scanning every segment in order and keeping the first
+    /// strictly nearer one, each segment `a → b` parametrised by the fraction
+    /// `u = ((p − a)·(b − a) / |b − a|²)` clamped to `[0, 1]`; a segment is skipped only
+    /// when its distance is certainly larger than one already found (`|p − mid| − half`
+    /// bounds it from below; the margin covers rounding), and such a segment could not be
+    /// that answer. (The same point as [`Path::project`] up to rounding: module docs.)
+    pub fn nearest_arc_from(&self, p: [f64; 2], hint: usize) -> (f64, f64, usize) {
+        let n = self.segment_mid.len();
+        let mut bound = if hint < n { self.nearest_on_segment(hint, p).1 } else { f64::INFINITY };
+        let mut best = (0.0, f64::INFINITY, 0);
+        for i in 0..n {
+            let (m, h) = (self.segment_mid[i], self.segment_half[i]);
+            let dm2 = (p[0] - m[0]) * (p[0] - m[0]) + (p[1] - m[1]) * (p[1] - m[1]);
+            let reach = bound + h;
+            if dm2 > reach * reach * (1.0 + 1e-9) {
+                continue;
+            }
+            let (s, dist) = self.nearest_on_segment(i, p);
+            if dist < best.1 {
+                best = (s, dist, i);
+                bound = bound.min(dist);
+            }
+        }
+        best
+    }
+
+    /// Nearest point of segment `i` to `p` by the fraction along it: `(arc length s,
+    /// distance)`.
+    fn nearest_on_segment(&self, i: usize, p: [f64; 2]) -> (f64, f64) {
+        let (a, b) = (self.vertices[i], self.vertices[i + 1]);
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let len2 = d[0] * d[0] + d[1] * d[1];
+        let u = (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
+        let c = [a[0] + u * d[0], a[1] + u * d[1]];
+        (self.vertex_s[i] + u * len2.sqrt(), (p[0] - c[0]).hypot(p[1] - c[1]))
     }
 }
 

@@ -4,6 +4,7 @@
 //! the figures share about the run — time axis, failures, recovery windows.
 
 use anyhow::{Context, bail};
+use rcdpr_controller::Path;
 use rcdpr_plant::Cable;
 use serde_json::{Map, Value};
 
@@ -149,13 +150,15 @@ pub(super) struct RunData<'a> {
     pub(super) rejoin: Vec<(String, f64)>,
     /// metrics.json failures by onset: post-failure max cross-track, m.
     pub(super) post_max: Vec<Option<f64>>,
+    /// The scenario's path, as the controller and the metrics see it.
+    pub(super) path: Path,
     pub(super) completion: Option<f64>,
     pub(super) estimation_rms: Option<f64>,
     pub(super) min_tension: Option<f64>,
 }
 
 impl<'a> RunData<'a> {
-    pub(super) fn new(ts: &'a Columns, metrics: &Metrics, scenario: &'a Scenario) -> Self {
+    pub(super) fn new(ts: &'a Columns, metrics: &Metrics, scenario: &'a Scenario, path: Path) -> Self {
         let t = ts.col(Column::Time);
         let t_range = (t[0], t[t.len() - 1]);
         let failures: Vec<(Cable, f64)> = scenario.failures.iter().map(|f| (f.cable, f.at_s)).collect();
@@ -184,6 +187,7 @@ impl<'a> RunData<'a> {
             recovery,
             rejoin,
             post_max,
+            path,
             completion: j.completion_time_s,
             estimation_rms: finite(j.estimation_rms_m),
             min_tension: finite(j.min_tension_healthy_n),

@@ -1,6 +1,6 @@
 //! The nine figures of the report, each an SVG and its caption, in the spirit of the
-//! paper's §6 (Figs. 10–19), and the series they derive from the recording (waypoints,
-//! progress speed, zoom windows).
+//! paper's §6 (Figs. 10–19), and the series they derive from the recording (progress
+//! speed, zoom windows); the waypoints drawn are the controller's own.
 
 use rcdpr_plant::{Cable, Mode};
 
@@ -8,7 +8,7 @@ use super::data::RunData;
 use super::svg::{Band, Marker, Panel, Rule, Series, figure, finite_range, union};
 use super::text::fmt_num;
 use crate::columns::{Axis as A, Column as C, Joint, PoseAxis as P};
-use crate::metrics::{Polyline, moving_average};
+use crate::metrics::moving_average;
 
 /// Cable colours A..D (also used for their failed intervals).
 const CABLE_COLOR: [&str; 4] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728"];
@@ -63,37 +63,6 @@ impl RunData<'_> {
     }
 }
 
-/// Waypoints of a polyline at constant arc-length `spacing` (eq. 16), the controller's
-/// rule: `s = k·spacing` while short of the end by more than 1 nm, then the end point.
-fn waypoints(points: &[[f64; 2]], spacing: f64) -> Vec<[f64; 2]> {
-    let poly = Polyline::new(points);
-    let total = poly.length();
-    let mut out = Vec::new();
-    if spacing > 0.0 && points.len() >= 2 {
-        let mut k = 0usize;
-        while (k as f64) * spacing < total - 1e-9 {
-            out.push(point_at(points, k as f64 * spacing));
-            k += 1;
-        }
-    }
-    out.extend(points.last().copied());
-    out
-}
-
-/// The point at arc length `s` along a polyline (clamped to its ends).
-fn point_at(points: &[[f64; 2]], s: f64) -> [f64; 2] {
-    let mut rest = s.max(0.0);
-    for w in points.windows(2) {
-        let d = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
-        if rest <= d && d > 0.0 {
-            let u = rest / d;
-            return [w[0][0] + u * (w[1][0] - w[0][0]), w[0][1] + u * (w[1][1] - w[0][1])];
-        }
-        rest -= d;
-    }
-    points.last().copied().unwrap_or([0.0, 0.0])
-}
-
 /// Centred difference `(s(t+h) − s(t−h)) / (2h)` on a sampled series, truncated at the ends.
 fn centred_rate(t: &[f64], s: &[f64], h: f64) -> Vec<f64> {
     let n = t.len();
@@ -119,7 +88,7 @@ fn scaled(x: &[f64], k: f64) -> Vec<f64> {
 
 fn fig_path(r: &RunData) -> (String, String) {
     let pathsec = &r.scenario.file.path;
-    let wps = waypoints(&pathsec.points, pathsec.spacing_m);
+    let wps = r.path.waypoints();
     let (x, y, ex, ey) =
         (r.col(C::TruePose(P::X)), r.col(C::TruePose(P::Y)), r.col(C::EstPose(P::X)), r.col(C::EstPose(P::Y)));
     let poly_x: Vec<f64> = pathsec.points.iter().map(|p| p[0]).collect();
@@ -401,18 +370,6 @@ fn fig_indices(r: &RunData) -> (String, String) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn waypoints_follow_the_controller_rule() {
-        // An L of length 0.25 m at 0.1 m spacing: s = 0, 0.1, 0.2 and the end.
-        let w = waypoints(&[[0.0, 0.0], [0.15, 0.0], [0.15, 0.1]], 0.1);
-        assert_eq!(w.len(), 4);
-        assert!((w[1][0] - 0.1).abs() < 1e-12 && w[1][1] == 0.0);
-        assert!((w[2][0] - 0.15).abs() < 1e-12 && (w[2][1] - 0.05).abs() < 1e-12);
-        assert_eq!(w[3], [0.15, 0.1]);
-        // An exact multiple does not duplicate the end.
-        assert_eq!(waypoints(&[[0.0, 0.0], [0.3, 0.0]], 0.1).len(), 4);
-    }
 
     #[test]
     fn progress_speed_of_a_uniform_motion() {

@@ -70,7 +70,9 @@ pub fn write_report(dir: &Path) -> anyhow::Result<PathBuf> {
 pub fn render_report(csv: &str, metrics_json: &str, scenario: &Scenario) -> anyhow::Result<String> {
     let ts = Columns::read(csv)?;
     let m = MetricsFile::read(metrics_json)?;
-    let run = RunData::new(&ts, &m.metrics, scenario);
+    let path = rcdpr_controller::Path::from_polyline(&scenario.file.path.points, scenario.file.path.spacing_m)
+        .context("scenario path")?;
+    let run = RunData::new(&ts, &m.metrics, scenario, path);
     let mut html = String::with_capacity(1 << 20);
     page_head(&mut html, &m.metrics, scenario);
     metrics_tables(&mut html, &m.fields);

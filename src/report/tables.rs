@@ -9,7 +9,6 @@ use serde_json::{Map, Value};
 
 use super::data::RunData;
 use super::text::{esc, fmt_num};
-use crate::metrics::Polyline;
 use crate::scenario::Scenario;
 
 const RUN_KEYS: [&str; 7] =
@@ -265,7 +264,7 @@ fn matrix<'v>(html: &mut String, cols: &[String], rows: impl Iterator<Item = (Op
 /// The scenario summary line under the tables.
 pub(super) fn scenario_table(html: &mut String, sc: &Scenario, r: &RunData) {
     let f = &sc.file;
-    let len = Polyline::new(&f.path.points).length();
+    let len = r.path.length();
     let fails: Vec<String> = sc
         .failures
         .iter()
