@@ -7,11 +7,12 @@
 //! - [`simulate`]: the core over in-memory ports in one thread;
 //! - [`roles`]: the core over iceoryx2, one process per role, and the recorder role;
 //! - [`launch`]: the launcher that starts, supervises and tears down a multi-process run;
-//! - [`record`], [`metrics`], [`report`]: the outputs;
+//! - [`record`], [`columns`], [`metrics`], [`report`]: the outputs;
 //! - [`exit`], [`timeouts`], [`summary`]: leaves every command uses;
 //! - [`cli`]: the command line, which uses everything and is used by nothing but `main`.
 
 pub mod cli;
+pub mod columns;
 pub mod exit;
 pub mod launch;
 pub mod metrics;

@@ -4,7 +4,8 @@
 //! it the same samples, so they write the same files.
 //!
 //! `timeseries.csv` has one row per 10 ms (every `plant_hz / 100`-th plant tick; every
-//! tick if the plant runs at ≤ 100 Hz); the metrics use every tick.
+//! tick if the plant runs at ≤ 100 Hz), its columns those of [`crate::columns`]; the metrics
+//! use every tick.
 
 use std::collections::VecDeque;
 use std::fs::File;
@@ -13,102 +14,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use rcdpr_bridge::{Command, Estimate, McapWriter, Measurement, Plan, RecordOptions, RunId, TopicKind, Truth};
-use serde::Serialize;
 
-use crate::metrics::{Judgement, Onset, Polyline, Tick, judge};
+use crate::columns::{self, Column};
+use crate::metrics::{Onset, TickSample, judge};
 use crate::runtime::{RecordSink, Schedule};
 use crate::scenario::Scenario;
 
-/// The CSV columns, in order (units in the names).
-pub const COLUMNS: &[&str] = &[
-    "t_s",
-    "x_m",
-    "y_m",
-    "phi_rad",
-    "vx_mps",
-    "vy_mps",
-    "est_x_m",
-    "est_y_m",
-    "est_phi_rad",
-    "meas_x_m",
-    "meas_y_m",
-    "meas_phi_rad",
-    "w1",
-    "w2",
-    "w3",
-    "w4",
-    "w5",
-    "w6",
-    "w7",
-    "mode_est",
-    "mode_true",
-    "cmd_ls_A_m",
-    "cmd_ls_B_m",
-    "cmd_ls_C_m",
-    "cmd_ls_D_m",
-    "cmd_lc_A_m",
-    "cmd_lc_B_m",
-    "cmd_lc_C_m",
-    "cmd_lc_D_m",
-    "ls_A_m",
-    "ls_B_m",
-    "ls_C_m",
-    "ls_D_m",
-    "lc_A_m",
-    "lc_B_m",
-    "lc_C_m",
-    "lc_D_m",
-    "meas_ls_A_m",
-    "meas_ls_B_m",
-    "meas_ls_C_m",
-    "meas_ls_D_m",
-    "meas_lc_A_m",
-    "meas_lc_B_m",
-    "meas_lc_C_m",
-    "meas_lc_D_m",
-    "tension_A_N",
-    "tension_B_N",
-    "tension_C_N",
-    "tension_D_N",
-    "health_A",
-    "health_B",
-    "health_C",
-    "health_D",
-    "kappa",
-    "lambda",
-    "cross_track_m",
-    "path_s_m",
-    "carrot_x_m",
-    "carrot_y_m",
-    "vdes_x_mps",
-    "vdes_y_mps",
-    "path_done",
-];
-
-/// `metrics.json`.
-#[derive(Clone, Debug, Serialize)]
-pub struct Metrics {
-    /// Scenario name.
-    pub scenario: String,
-    /// Seed.
-    pub seed: u64,
-    /// "lockstep" | "realtime".
-    pub clock: String,
-    /// Noise scale.
-    pub noise_scale: f64,
-    /// Simulated time, s.
-    pub sim_time_s: f64,
-    /// Wall time of the run, s.
-    pub wall_time_s: f64,
-    /// `sim_time_s / wall_time_s`.
-    pub realtime_factor: f64,
-    /// The judged numbers.
-    #[serde(flatten)]
-    pub judgement: Judgement,
-    /// Loop statistics per process (realtime runs).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub timing: Option<serde_json::Value>,
-}
+pub use crate::metrics::Metrics;
 
 /// How many ticks the recorder holds while waiting for a tick's last sample (65.5 s at
 /// 1 kHz, about 80 MB).
@@ -126,7 +38,7 @@ pub struct Recorder {
     scenario: Scenario,
     sched: Schedule,
     dir: PathBuf,
-    path: Polyline,
+    path: rcdpr_controller::Path,
     onsets: Vec<Onset>,
     csv: BufWriter<File>,
     mcap: McapWriter<BufWriter<File>>,
@@ -135,7 +47,7 @@ pub struct Recorder {
     pending: VecDeque<Slot>,
     commands: Vec<Command>,
     plans: Vec<Plan>,
-    ticks: Vec<Tick>,
+    ticks: Vec<TickSample>,
     next: u64,
     line: String,
 }
@@ -148,7 +60,7 @@ impl Recorder {
         let csv_path = dir.join("timeseries.csv");
         let mut csv =
             BufWriter::new(File::create(&csv_path).with_context(|| format!("create {}", csv_path.display()))?);
-        writeln!(csv, "{}", COLUMNS.join(","))?;
+        writeln!(csv, "{}", columns::header())?;
         // Lockstep runs leave the wall stamps out so reruns give the same bytes; realtime
         // runs keep them (publish_time = send time: the latency a user came to measure).
         let deterministic = scenario.file.run.clock == crate::scenario::ClockKind::Lockstep;
@@ -159,13 +71,15 @@ impl Recorder {
             .iter()
             .map(|f| Onset { cable: f.cable.letter(), at_s: f.at_s, mode: scenario.true_mode(f.at_s).number() })
             .collect();
+        let path = rcdpr_controller::Path::from_polyline(&scenario.file.path.points, scenario.file.path.spacing_m)
+            .context("the scenario's path")?;
         let r = &scenario.file.rates;
         let decimate = ((r.plant_hz / 100.0).round() as u64).max(1);
         Ok(Self {
             scenario: scenario.clone(),
             sched: Schedule::of(scenario)?,
             dir: dir.to_path_buf(),
-            path: Polyline::new(&scenario.file.path.points),
+            path,
             onsets,
             csv,
             mcap,
@@ -270,7 +184,7 @@ impl Recorder {
         let failed: [bool; 4] =
             core::array::from_fn(|c| self.scenario.failures.iter().any(|f| f.cable.index() == c && f.at_s <= t));
         let path_done = cmd.is_some_and(|c| c.path_done != 0);
-        self.ticks.push(Tick {
+        self.ticks.push(TickSample {
             t,
             pos,
             est: [e.x[0], e.x[1]],
@@ -283,58 +197,46 @@ impl Recorder {
         if !k.is_multiple_of(self.decimate) {
             return Ok(());
         }
-        let (s, ct) = self.path.project(pos);
+        let (s, ct) = self.path.nearest_arc(pos);
         let mp = (e.most_probable as usize).clamp(1, 7) - 1;
         let (kappa, lambda) = plan.map_or((f64::NAN, f64::NAN), |p| (p.kappa[mp], p.lambda[mp]));
         let q = cmd.map_or([f64::NAN; 8], |c| c.q);
         let carrot = cmd.map_or([f64::NAN; 2], |c| c.carrot);
         let vdes = cmd.map_or([f64::NAN; 2], |c| c.v_des);
+        let value = |c: Column| -> f64 {
+            match c {
+                Column::Time => t,
+                // state = [x, y, φ, vx, vy, …]
+                Column::TruePose(a) => tr.state[a.index()],
+                Column::TrueVelocity(a) => tr.state[3 + a.index()],
+                Column::EstPose(a) => e.x[a.index()],
+                Column::MeasPose(a) => m.pose[a.index()],
+                Column::Weight(mode) => e.weights[mode.index()],
+                Column::ModeEst => e.most_probable as f64,
+                Column::ModeTrue => true_mode as f64,
+                Column::CmdJoint(j, c) => q[j.index(c)],
+                Column::TrueJoint(j, c) => tr.joints[j.index(c)],
+                Column::MeasJoint(j, c) => m.joints[j.index(c)],
+                Column::Tension(c) => tr.tension[c.index()],
+                Column::Health(c) => tr.health[c.index()],
+                Column::Kappa => kappa,
+                Column::Lambda => lambda,
+                Column::CrossTrack => ct,
+                Column::PathS => s,
+                Column::Carrot(a) => carrot[a.index()],
+                Column::VDes(a) => vdes[a.index()],
+                Column::PathDone => f64::from(u8::from(path_done)),
+            }
+        };
         let l = &mut self.line;
         l.clear();
-        // Byte for byte what `write!(l, "{v},")` writes, without `core::fmt`'s cost.
-        let mut put = |v: f64| {
-            rcdpr_bridge::wire::push_f64_display(l, v);
-            l.push(',');
-        };
-        put(t);
-        for v in &tr.state[..5] {
-            put(*v);
+        // Byte for byte what `write!(l, "{v}")` writes, without `core::fmt`'s cost.
+        for (i, c) in Column::ALL.into_iter().enumerate() {
+            if i > 0 {
+                l.push(',');
+            }
+            rcdpr_bridge::wire::push_f64_display(l, value(c));
         }
-        for v in &e.x[..3] {
-            put(*v);
-        }
-        for v in m.pose {
-            put(v);
-        }
-        for v in e.weights {
-            put(v);
-        }
-        put(e.most_probable as f64);
-        put(true_mode as f64);
-        for v in q {
-            put(v);
-        }
-        for v in tr.joints {
-            put(v);
-        }
-        for v in m.joints {
-            put(v);
-        }
-        for v in tr.tension {
-            put(v);
-        }
-        for v in tr.health {
-            put(v);
-        }
-        put(kappa);
-        put(lambda);
-        put(ct);
-        put(s);
-        put(carrot[0]);
-        put(carrot[1]);
-        put(vdes[0]);
-        put(vdes[1]);
-        l.push(if path_done { '1' } else { '0' });
         l.push('\n');
         self.csv.write_all(self.line.as_bytes())?;
         Ok(())
@@ -435,6 +337,39 @@ mod tests {
         assert_eq!(rec.ticks_done(), 2);
         drop(rec);
         let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn metrics_json_reads_back_as_written() {
+        let judgement = crate::metrics::judge(
+            &[],
+            1e-3,
+            &rcdpr_controller::Path::from_polyline(&[[0.0, 0.0], [1.0, 0.0]], 0.1).unwrap(),
+            &[],
+            0.005,
+            0.001,
+        );
+        let m = Metrics {
+            scenario: "paper".into(),
+            seed: 3,
+            clock: "lockstep".into(),
+            noise_scale: 1.0,
+            sim_time_s: 150.0,
+            // A run whose position went non-finite: serde_json writes NaN and ∞ as null.
+            wall_time_s: f64::NAN,
+            realtime_factor: f64::INFINITY,
+            judgement: crate::metrics::Judgement {
+                cross_track_rms_m: f64::NAN,
+                completion_time_s: Some(12.5),
+                ..judgement
+            },
+            timing: Some(serde_json::json!({ "controller": { "mean_us": 41.5 } })),
+        };
+        let json = serde_json::to_string(&m).unwrap();
+        let back: Metrics = serde_json::from_str(&json).unwrap();
+        assert_eq!(serde_json::to_string(&back).unwrap(), json);
+        assert!(back.wall_time_s.is_nan() && back.judgement.cross_track_rms_m.is_nan());
+        assert_eq!((back.seed, back.judgement.completion_time_s), (3, Some(12.5)));
     }
 
     #[test]
