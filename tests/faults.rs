@@ -8,17 +8,19 @@
 //! Every case runs the launcher under a watchdog and asserts what the user sees: the exit
 //! code, the role named with how it failed, the role's own message, the outputs.
 
-use std::io::Read;
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitStatus, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
+
+use common::{Output, WATCHDOG};
 
 use rcdpr::roles::{RoleHooks, RoleOptions};
 use rcdpr_bridge::{Header, Hello, Node, Role, RunId, Signals, services};
 
 const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
 const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");
-const WATCHDOG: Duration = Duration::from_secs(120);
 /// The fault the role processes of a case inject: `<role>:<tick>` (error),
 /// `<role>:<tick>:abort` (SIGABRT), `<role>:start` (error at start-up), `<role>:protocol:<v>`
 /// (announce protocol version `v` and nothing else).
@@ -123,18 +125,6 @@ fn impersonate(role: Role, run: &RunId, version: u32) -> std::process::ExitCode 
 // ---------------------------------------------------------------------------------------
 // The cases.
 
-struct Output {
-    status: ExitStatus,
-    stdout: String,
-    stderr: String,
-}
-
-impl Output {
-    fn describe(&self) -> String {
-        format!("status {:?}\n--- stdout\n{}\n--- stderr\n{}", self.status, self.stdout, self.stderr)
-    }
-}
-
 fn scratch(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("faults-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -145,41 +135,13 @@ fn scratch(name: &str) -> PathBuf {
 fn launch_with_fault(name: &str, role: Role, fault: &str) -> (Output, PathBuf) {
     let dir = scratch(name);
     let me = std::env::current_exe().expect("this test binary");
-    let mut child = Command::new(BIN)
-        .args(["launch", SHORT, "--out", dir.to_str().expect("utf-8")])
+    let mut cmd = Command::new(BIN);
+    cmd.args(["launch", SHORT, "--out", dir.to_str().expect("utf-8")])
         .args(["--run-id", &format!("f{}-{name}", std::process::id())])
         .arg("--role-exec")
         .arg(format!("{}={}", role.name(), me.display()))
-        .env(FAULT, fault)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start rcdpr launch");
-    let (mut so, mut se) = (child.stdout.take().expect("stdout"), child.stderr.take().expect("stderr"));
-    let out = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = so.read_to_string(&mut s);
-        s
-    });
-    let err = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = se.read_to_string(&mut s);
-        s
-    });
-    let t = Instant::now();
-    let status = loop {
-        if let Some(st) = child.try_wait().expect("try_wait") {
-            break st;
-        }
-        if t.elapsed() > WATCHDOG {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("watchdog: the launch with {fault} did not finish within {WATCHDOG:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    (Output { status, stdout: out.join().unwrap_or_default(), stderr: err.join().unwrap_or_default() }, dir)
+        .env(FAULT, fault);
+    (common::spawn(cmd, format!("rcdpr launch with {fault}")).finish(), dir)
 }
 
 type Case = (&'static str, fn() -> Result<(), String>);

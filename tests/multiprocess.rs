@@ -7,19 +7,19 @@
 //! and asserts nothing about wall-clock time. The realtime test takes an exclusive lock so
 //! the lockstep tests do not compete with it for the two cores.
 
+mod common;
+
 use std::collections::HashMap;
-use std::io::Read;
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::Command;
 use std::sync::{Mutex, OnceLock, RwLock};
 use std::time::{Duration, Instant};
 
+use common::{Output, Running, WATCHDOG};
+
 const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
 const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");
-/// Far above any normal run (a 20 s lockstep launch takes a few seconds even in the test
-/// profile on a loaded machine); only a hang reaches it.
-const WATCHDOG: Duration = Duration::from_secs(120);
 
 /// Lockstep tests share the machine; the realtime test wants it alone.
 static MACHINE: RwLock<()> = RwLock::new(());
@@ -34,67 +34,13 @@ fn run_id(name: &str) -> String {
     format!("t{}-{name}", std::process::id())
 }
 
-/// A finished process: how it ended and what it printed.
-struct Output {
-    status: ExitStatus,
-    stdout: String,
-    stderr: String,
-}
-
-impl Output {
-    fn describe(&self) -> String {
-        format!("status {:?}\n--- stdout\n{}\n--- stderr\n{}", self.status, self.stdout, self.stderr)
-    }
-}
-
-/// A started process with its output collected in the background.
-struct Running {
-    child: Child,
-    out: std::thread::JoinHandle<String>,
-    err: std::thread::JoinHandle<String>,
-    what: String,
-}
-
 fn start(args: &[&str], env: &[(&str, &str)]) -> Running {
     let mut cmd = Command::new(BIN);
-    cmd.args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    cmd.args(args);
     for (k, v) in env {
         cmd.env(k, v);
     }
-    let mut child = cmd.spawn().expect("start rcdpr");
-    let mut so = child.stdout.take().expect("stdout");
-    let mut se = child.stderr.take().expect("stderr");
-    let out = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = so.read_to_string(&mut s);
-        s
-    });
-    let err = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = se.read_to_string(&mut s);
-        s
-    });
-    Running { child, out, err, what: format!("rcdpr {}", args.join(" ")) }
-}
-
-impl Running {
-    /// Waits for the end under the watchdog; a hang kills the process and fails the test.
-    fn finish(mut self) -> Output {
-        let t = Instant::now();
-        let status = loop {
-            if let Some(st) = self.child.try_wait().expect("try_wait") {
-                break st;
-            }
-            if t.elapsed() > WATCHDOG {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
-                let stderr = self.err.join().unwrap_or_default();
-                panic!("watchdog: `{}` did not finish within {WATCHDOG:?}\n{stderr}", self.what);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        Output { status, stdout: self.out.join().unwrap_or_default(), stderr: self.err.join().unwrap_or_default() }
-    }
+    common::spawn(cmd, format!("rcdpr {}", args.join(" ")))
 }
 
 fn run(args: &[&str], env: &[(&str, &str)]) -> Output {

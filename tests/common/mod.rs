@@ -1,0 +1,76 @@
+//! Running `rcdpr` processes from a test: output collected in the background, a watchdog
+//! that turns a hang into a failure (never a hung test), the process's output in every
+//! failure message.
+
+use std::io::Read;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// Far above any normal run (a 20 s lockstep launch takes a few seconds even in the test
+/// profile on a loaded machine); only a hang reaches it.
+pub const WATCHDOG: Duration = Duration::from_secs(120);
+
+/// A finished process: how it ended and what it printed.
+pub struct Output {
+    /// How it ended.
+    pub status: ExitStatus,
+    /// What it printed on stdout.
+    pub stdout: String,
+    /// What it printed on stderr.
+    pub stderr: String,
+}
+
+impl Output {
+    /// Everything about it, for a failure message.
+    pub fn describe(&self) -> String {
+        format!("status {:?}\n--- stdout\n{}\n--- stderr\n{}", self.status, self.stdout, self.stderr)
+    }
+}
+
+/// A started process with its output collected in the background.
+pub struct Running {
+    /// The process.
+    pub child: Child,
+    out: std::thread::JoinHandle<String>,
+    err: std::thread::JoinHandle<String>,
+    what: String,
+}
+
+/// Starts `cmd` (stdin closed, stdout and stderr collected); `what` names it in messages.
+pub fn spawn(mut cmd: Command, what: String) -> Running {
+    cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    let mut child = cmd.spawn().unwrap_or_else(|e| panic!("start {what}: {e}"));
+    let mut so = child.stdout.take().expect("stdout");
+    let mut se = child.stderr.take().expect("stderr");
+    let out = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = so.read_to_string(&mut s);
+        s
+    });
+    let err = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = se.read_to_string(&mut s);
+        s
+    });
+    Running { child, out, err, what }
+}
+
+impl Running {
+    /// Waits for the end under the watchdog; a hang kills the process and fails the test.
+    pub fn finish(mut self) -> Output {
+        let t = Instant::now();
+        let status = loop {
+            if let Some(st) = self.child.try_wait().expect("try_wait") {
+                break st;
+            }
+            if t.elapsed() > WATCHDOG {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                let stderr = self.err.join().unwrap_or_default();
+                panic!("watchdog: `{}` did not finish within {WATCHDOG:?}\n{stderr}", self.what);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        Output { status, stdout: self.out.join().unwrap_or_default(), stderr: self.err.join().unwrap_or_default() }
+    }
+}
