@@ -301,16 +301,36 @@ pub struct LocatedError {
     pub error: ParamError,
     /// 1-based line of the key, if the key appears in the file.
     pub line: Option<usize>,
+    /// The key is not written in the file: the value checked is its default. False when
+    /// the line could not be looked up (text `toml` reads but `toml_edit` cannot, e.g. an
+    /// integer beyond `i64`).
+    pub default: bool,
 }
 
 impl fmt::Display for LocatedError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.line {
             Some(l) => write!(f, "line {l}: {}", self.error),
-            None => write!(f, "{} (default value)", self.error),
+            None if self.default => write!(f, "{} (default value)", self.error),
+            None => write!(f, "{}", self.error),
         }
     }
 }
+
+/// The longest run, s (about 11.6 days of sim time): sim time is counted in ns in a `u64`,
+/// and a realtime run at the slowest speed must still end within that count.
+pub const MAX_DURATION_S: f64 = 1e6;
+
+/// The accepted real-time factors `run.speed` (`--speed`): from a thousandth to a thousand
+/// times real time.
+pub const SPEED_RANGE: (f64, f64) = (1e-3, 1e3);
+
+/// The most plant ticks in one period of a stage (and LQR periods in a feedforward period).
+pub const MAX_TICKS_PER_PERIOD: f64 = 1e9;
+
+/// The finest waypoint spacing `path.spacing_m`, m: 0.1 mm, the joint noise σ (Table 1).
+/// Finer spacings only multiply the waypoints (a spacing near 0 would never finish).
+pub const MIN_SPACING_M: f64 = 1e-4;
 
 /// Load, override and validate a scenario file.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
@@ -332,7 +352,7 @@ pub fn parse(text: &str, origin: &str, name: &str, overrides: &[String]) -> Resu
             .into_iter()
             .map(|error| {
                 let line = doc.as_ref().and_then(|d| line_of(d, &text, &error.key));
-                LocatedError { error, line }
+                LocatedError { line, default: line.is_none() && doc.is_some(), error }
             })
             .collect();
         return Err(ScenarioError::Invalid { path: origin.to_string(), errors });
@@ -387,34 +407,65 @@ fn apply_overrides(text: &str, origin: &str, overrides: &[String]) -> Result<Str
 fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
     let mut errs = Vec::new();
     let run = &file.run;
-    ParamError::positive(&mut errs, "run", "duration_s", run.duration_s);
-    ParamError::positive(&mut errs, "run", "speed", run.speed);
-
     let r = &file.rates;
+    if !(run.duration_s.is_finite() && run.duration_s > 0.0 && run.duration_s <= MAX_DURATION_S) {
+        errs.push(ParamError::new(
+            "run.duration_s".into(),
+            run.duration_s,
+            format!("a finite number > 0 and at most {MAX_DURATION_S:e} s"),
+        ));
+    } else if r.plant_hz.is_finite() && r.plant_hz > 0.0 && run.duration_s * r.plant_hz < 1.0 - 1e-9 {
+        errs.push(ParamError::new(
+            "run.duration_s".into(),
+            run.duration_s,
+            format!("at least one plant period, 1 / plant_hz = {} s", 1.0 / r.plant_hz),
+        ));
+    }
+    if i64::try_from(run.seed).is_err() {
+        // TOML integers are i64: a larger seed would not print into the resolved scenario
+        // every launched role reads.
+        errs.push(ParamError::new("run.seed".into(), run.seed, format!("an integer from 0 to {}", i64::MAX)));
+    }
+    if !(run.speed.is_finite() && (SPEED_RANGE.0..=SPEED_RANGE.1).contains(&run.speed)) {
+        errs.push(ParamError::new(
+            "run.speed".into(),
+            run.speed,
+            format!("a real-time factor from {} to {}", SPEED_RANGE.0, SPEED_RANGE.1),
+        ));
+    }
+
     ParamError::positive(&mut errs, "rates", "plant_hz", r.plant_hz);
-    if r.plant_hz > 0.0 && ((1e9 / r.plant_hz) - (1e9 / r.plant_hz).round()).abs() > 1e-6 {
+    let period_ns = 1e9 / r.plant_hz;
+    if r.plant_hz.is_finite() && r.plant_hz > 0.0 && ((period_ns - period_ns.round()).abs() > 1e-6 || period_ns < 1.0) {
         errs.push(ParamError::new(
             "rates.plant_hz".into(),
             r.plant_hz,
-            "a rate whose period is a whole number of nanoseconds (sim time is counted in ns)".into(),
+            "a rate whose period is a whole number of nanoseconds, at most 1e9 Hz (sim time is counted in ns)".into(),
         ));
     }
-    for (name, hz) in [("estimator_hz", r.estimator_hz), ("lqr_hz", r.lqr_hz), ("ff_hz", r.ff_hz)] {
+    // Each stage runs every whole number of ticks of the stage it is paced by (the feedforward
+    // by the LQR, §5.4), and no more than MAX_TICKS_PER_PERIOD of them: past that the ratio
+    // is no longer an exact integer in f64 and the schedule's tick counts overflow.
+    for (name, hz, of_name, of_hz) in [
+        ("estimator_hz", r.estimator_hz, "plant_hz", r.plant_hz),
+        ("lqr_hz", r.lqr_hz, "plant_hz", r.plant_hz),
+        ("ff_hz", r.ff_hz, "lqr_hz", r.lqr_hz),
+    ] {
         if !(hz.is_finite() && hz > 0.0) {
             errs.push(ParamError::new(format!("rates.{name}"), hz, "a rate > 0 Hz".into()));
-        } else if r.plant_hz > 0.0 {
-            let ratio = r.plant_hz / hz;
-            if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-9 {
+        } else if of_hz.is_finite() && of_hz > 0.0 {
+            let ratio = of_hz / hz;
+            if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-9 || ratio > MAX_TICKS_PER_PERIOD {
                 errs.push(ParamError::new(
                     format!("rates.{name}"),
                     hz,
-                    format!("a rate that divides plant_hz = {} (an integer number of plant ticks)", r.plant_hz),
+                    format!(
+                        "a rate that divides {of_name} = {of_hz} (an integer number of its periods, at most \
+                         {MAX_TICKS_PER_PERIOD:e})"
+                    ),
                 ));
             }
         }
-    }
-    if r.lqr_hz > 0.0 && r.ff_hz > r.lqr_hz {
-        errs.push(ParamError::new("rates.ff_hz".into(), r.ff_hz, format!("at most lqr_hz = {}", r.lqr_hz)));
     }
 
     let m = &file.model;
@@ -426,11 +477,27 @@ fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
     m.winch.validate("model.winch", &mut errs);
     m.noise.validate("model.noise", &mut errs);
     file.controller.validate("controller", &mut errs);
+    // The commanded sliders stay in [margin, l_b − margin]: an empty interval leaves no
+    // command to clamp to (and `f64::clamp` panics on it).
+    let margin = file.controller.limits.slider_margin_m;
+    if margin.is_finite() && m.geometry.rail_span_m.is_finite() && 2.0 * margin >= m.geometry.rail_span_m {
+        errs.push(ParamError::new(
+            "controller.limits.slider_margin_m".into(),
+            margin,
+            format!("less than half the rail span, model.geometry.rail_span_m / 2 = {}", m.geometry.rail_span_m / 2.0),
+        ));
+    }
     file.estimator.validate("estimator", &mut errs);
     ParamError::positive(&mut errs, "metrics", "recovery_threshold_m", file.metrics.recovery_threshold_m);
 
     let p = &file.path;
-    ParamError::positive(&mut errs, "path", "spacing_m", p.spacing_m);
+    if !(p.spacing_m.is_finite() && p.spacing_m >= MIN_SPACING_M) {
+        errs.push(ParamError::new(
+            "path.spacing_m".into(),
+            p.spacing_m,
+            format!("a finite number ≥ {MIN_SPACING_M} m (the path holds one waypoint per spacing)"),
+        ));
+    }
     ParamError::positive(&mut errs, "path", "speed_mps", p.speed_mps);
     if p.points.len() < 2 {
         errs.push(ParamError::new("path.points".into(), p.points.len(), "at least 2 points".into()));

@@ -141,3 +141,83 @@ fn validate_command_exit_codes() {
     let missing = Command::new(exe).args(["validate", "/nonexistent/x.toml"]).output().unwrap();
     assert_eq!(missing.status.code(), Some(2));
 }
+
+// Regression tests for what the property test (`tests/scenario_props.rs`) found: each input
+// was accepted and then panicked, overflowed or never finished while building the run.
+
+fn refused_with(overrides: &[&str]) -> String {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    match scenario::parse(PAPER, "test.toml", "test", &overrides) {
+        Ok(_) => panic!("accepted {overrides:?}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn a_waypoint_spacing_near_zero_is_refused_not_an_endless_path() {
+    // Was accepted (> 0), and `Path::from_polyline` then pushed waypoints until out of memory.
+    for v in ["1e-300", "5e-324", "1e-5"] {
+        let msg = refused_with(&[&format!("path.spacing_m={v}")]);
+        assert!(msg.contains("path.spacing_m") && msg.contains("line 63"), "{msg}");
+    }
+}
+
+#[test]
+fn a_rate_too_far_below_its_pacing_rate_is_refused_not_an_overflow() {
+    // 50 Hz / 3e-62 Hz is a whole number in f64: was accepted, and `Schedule::new` then
+    // overflowed multiplying the tick counts.
+    let msg = refused_with(&["rates.ff_hz=3.3e-62"]);
+    assert!(msg.contains("rates.ff_hz") && msg.contains("divides lqr_hz"), "{msg}");
+    let msg = refused_with(&["rates.lqr_hz=1e-300"]);
+    assert!(msg.contains("rates.lqr_hz") && msg.contains("divides plant_hz"), "{msg}");
+}
+
+#[test]
+fn the_feedforward_rate_must_divide_the_lqr_rate() {
+    // 40 Hz divides 1000 Hz but not 50 Hz: was accepted, and the run then failed to build
+    // its schedule, with no key or line.
+    let msg = refused_with(&["rates.ff_hz=40"]);
+    assert!(msg.contains("rates.ff_hz") && msg.contains("divides lqr_hz = 50") && msg.contains("line 19"), "{msg}");
+    let msg = refused_with(&["rates.ff_hz=100"]);
+    assert!(msg.contains("rates.ff_hz") && msg.contains("divides lqr_hz"), "{msg}");
+}
+
+#[test]
+fn an_absurd_duration_or_speed_is_refused_by_name() {
+    // Sim time is counted in ns in a u64: 1e308 s was accepted and its tick count saturated.
+    let msg = refused_with(&["run.duration_s=1e308"]);
+    assert!(msg.contains("run.duration_s") && msg.contains("line 10"), "{msg}");
+    // Shorter than one plant tick: a run of no step.
+    let msg = refused_with(&["run.duration_s=1e-9"]);
+    assert!(msg.contains("run.duration_s") && msg.contains("one plant period"), "{msg}");
+    // A realtime deadline is t / speed: 1e-308 made it infinite.
+    for v in ["1e-308", "1e308", "nan", "inf", "-1", "0"] {
+        let msg = refused_with(&[&format!("run.speed={v}")]);
+        assert!(msg.contains("run.speed") && msg.contains("real-time factor"), "{v}: {msg}");
+    }
+    // A plant rate above 1 GHz has a period under the 1 ns sim-time unit.
+    let msg = refused_with(&["rates.plant_hz=1e16"]);
+    assert!(msg.contains("rates.plant_hz") && msg.contains("at most 1e9 Hz"), "{msg}");
+}
+
+#[test]
+fn a_slider_margin_of_half_the_rail_or_more_is_refused_not_a_clamp_panic() {
+    // Was accepted, and `JointLimits::clamp` then panicked (`f64::clamp` with min > max)
+    // building the controller.
+    let msg = refused_with(&["controller.limits.slider_margin_m=1"]);
+    assert!(msg.contains("controller.limits.slider_margin_m") && msg.contains("rail_span_m / 2 = 0.28"), "{msg}");
+    assert!(scenario::parse(PAPER, "p", "p", &["controller.limits.slider_margin_m=0.1".into()]).is_ok());
+}
+
+#[test]
+fn a_seed_toml_cannot_print_is_refused() {
+    // u64::MAX was accepted, and the resolved scenario every launched role reads then read
+    // "# cannot print the configuration" (TOML integers are i64).
+    let msg = refused(&with("seed = 1 ", "seed = 18446744073709551615 "));
+    assert!(msg.contains("run.seed") && msg.contains("9223372036854775807"), "{msg}");
+    // `toml` reads the integer, `toml_edit` (the line lookup) does not: the message must not
+    // call the written value a default.
+    assert!(!msg.contains("default value"), "{msg}");
+    let s = scenario::parse(PAPER, "p", "p", &[format!("run.seed={}", i64::MAX)]).unwrap();
+    assert!(scenario::parse(&s.to_toml(), "resolved", "p", &[]).is_ok());
+}
