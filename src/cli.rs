@@ -10,7 +10,7 @@ use rcdpr_bridge::{Role, RunId};
 use crate::exit::{ExitCode, ExitError};
 use crate::scenario;
 use crate::summary::print_summary;
-use crate::timeouts::{Timeouts, parse_seconds, seconds};
+use crate::timeouts::{MAX_SECONDS, Timeouts, parse_seconds, seconds};
 
 /// Fault-tolerant control and co-simulation of a reconfigurable cable-driven parallel robot.
 #[derive(Debug, Parser)]
@@ -86,8 +86,8 @@ pub struct ClockArgs {
     /// Clock: deterministic `lockstep` or wall-clock paced `realtime` (default: the scenario's).
     #[arg(long, value_parser = ["lockstep", "realtime"])]
     pub clock: Option<String>,
-    /// Real-time factor for `--clock realtime` (default: the scenario's).
-    #[arg(long)]
+    /// Real-time factor for `--clock realtime`, from 0.001 to 1000 (default: the scenario's).
+    #[arg(long, value_parser = parse_speed)]
     pub speed: Option<f64>,
 }
 
@@ -103,6 +103,37 @@ impl ClockArgs {
         }
         v
     }
+}
+
+/// A clap value parser for `--speed`: a real-time factor in [`scenario::SPEED_RANGE`] (the
+/// range `run.speed` is validated against; NaN and infinity are refused here, not as a
+/// string the scenario then fails to read as a number).
+fn parse_speed(v: &str) -> Result<f64, String> {
+    let (lo, hi) = scenario::SPEED_RANGE;
+    match v.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && (lo..=hi).contains(&x) => Ok(x),
+        _ => Err(format!("{v} is not a real-time factor from {lo} to {hi}")),
+    }
+}
+
+/// The latest `--t0-mono-ns` accepted: a start more than [`MAX_SECONDS`] (one day) after
+/// now is a mistake, and near `u64::MAX` the deadlines `t0 + t / speed` overflow.
+fn check_t0(t0_mono_ns: Option<u64>) -> Result<Option<u64>, ExitError> {
+    let Some(t0) = t0_mono_ns else { return Ok(None) };
+    let now = rcdpr_bridge::mono_now_ns();
+    let latest = now.saturating_add((MAX_SECONDS * 1e9) as u64);
+    if t0 > latest {
+        return Err(ExitError::msg(
+            ExitCode::BadInput,
+            format!("--t0-mono-ns {t0}: expected a CLOCK_MONOTONIC time in ns at most one day from now (now: {now})"),
+        ));
+    }
+    Ok(Some(t0))
+}
+
+/// `--run-id`, validated, or an error naming the flag.
+fn run_id(id: &str) -> Result<RunId, ExitError> {
+    RunId::new(id).map_err(|e| ExitError::msg(ExitCode::BadInput, format!("--run-id: {e}")))
 }
 
 /// Arguments of a process role (`plant`, `estimator`, `controller`, `recorder`).
@@ -127,7 +158,7 @@ pub struct RoleArgs {
     #[arg(long, default_value_t = 20.0, value_parser = parse_seconds)]
     pub peer_timeout_s: f64,
     /// The launcher that started this process: the role dies with it (set by the launcher).
-    #[arg(long, hide = true)]
+    #[arg(long, hide = true, value_parser = clap::value_parser!(u32).range(1..))]
     pub launcher_pid: Option<u32>,
 }
 
@@ -220,7 +251,7 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             let overrides = a.clock.overrides(&a.scenario.overrides);
             let s = scenario::load(&a.scenario.scenario, &overrides)?;
             let run = match &a.run_id {
-                Some(id) => RunId::new(id).map_err(bad_input)?,
+                Some(id) => run_id(id)?,
                 None => RunId::fresh(),
             };
             let mut external: Vec<Role> = a.external.iter().filter_map(|r| Role::from_name(r)).collect();
@@ -278,9 +309,9 @@ fn run_role(role: Role, a: &RoleArgs, out: Option<&std::path::Path>) -> Result<(
     }
     let overrides = a.clock.overrides(&a.scenario.overrides);
     let s = scenario::load(&a.scenario.scenario, &overrides)?;
-    let run = RunId::new(&a.run_id).map_err(bad_input)?;
+    let run = run_id(&a.run_id)?;
     let mut opts = crate::roles::RoleOptions::new(run);
-    opts.t0_mono_ns = a.t0_mono_ns;
+    opts.t0_mono_ns = check_t0(a.t0_mono_ns)?;
     opts.timing_file = a.timing_file.clone();
     opts.timeouts.peer = seconds("--peer-timeout-s", a.peer_timeout_s).map_err(bad_input)?;
     match out {

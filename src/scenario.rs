@@ -343,8 +343,16 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError
 /// Parse, override and validate scenario text; `origin` names it in messages.
 pub fn parse(text: &str, origin: &str, name: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
     let text = apply_overrides(text, origin, overrides)?;
-    let file: ScenarioFile =
-        toml::from_str(&text).map_err(|e| ScenarioError::Parse { path: origin.to_string(), message: e.to_string() })?;
+    // The line and column are those of the file with the overrides written into it (in
+    // place, so the other lines keep their numbers): say which overrides those are, since
+    // the text shown may be one the user typed on the command line, not in the file.
+    let file: ScenarioFile = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+        path: match overrides {
+            [] => origin.to_string(),
+            o => format!("{origin} with --set {}", o.join(" --set ")),
+        },
+        message: e.to_string(),
+    })?;
     let (failures, errors) = validate(&file);
     if !errors.is_empty() {
         let doc = toml_edit::Document::parse(text.as_str()).ok();
