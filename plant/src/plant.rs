@@ -129,9 +129,25 @@ impl Plant {
         h
     }
 
+    /// Failure factor of each cable at time `t` when an outside source (an FMU's health
+    /// inputs) also scales the stiffness: the failure ramp times `health_in`.
+    pub fn health_with(&self, t: f64, health_in: &[f64; N_CABLES]) -> [f64; N_CABLES] {
+        let mut h = self.health(t);
+        for (h, s) in h.iter_mut().zip(health_in) {
+            *h *= s;
+        }
+        h
+    }
+
     /// Truth at time `t` for the current state.
     pub fn truth(&self, t: f64) -> PlantTruth {
-        let health = self.health(t);
+        self.truth_with_health(t, &[1.0; N_CABLES])
+    }
+
+    /// [`Plant::truth`] with the failure ramp scaled by `health_in` (see
+    /// [`Plant::integrate_with_health`]).
+    pub fn truth_with_health(&self, t: f64, health_in: &[f64; N_CABLES]) -> PlantTruth {
+        let health = self.health_with(t, health_in);
         let e = dynamics::eval(&self.robot, &self.state.x, &self.state.joints, &health);
         PlantTruth { t, state: self.state, tension: e.tau, stiffness: e.k, health }
     }
@@ -154,8 +170,16 @@ impl Plant {
         StandardNormal.sample(&mut self.rng)
     }
 
-    fn deriv(&self, t: f64, x: &[f64; 6], j: &Joints, vs: &[f64; 4], cmd: &JointCommand) -> Deriv {
-        let health = self.health(t);
+    fn deriv(
+        &self,
+        t: f64,
+        x: &[f64; 6],
+        j: &Joints,
+        vs: &[f64; 4],
+        cmd: &JointCommand,
+        health_in: &[f64; N_CABLES],
+    ) -> Deriv {
+        let health = self.health_with(t, health_in);
         let xd = dynamics::f(&self.robot, x, j, &health);
         let sp = &self.params.slider;
         let lb = self.robot.geometry.rail_span_m;
@@ -182,6 +206,15 @@ impl Plant {
     /// Advance the state from `t` to `t + dt` (RK4, limits, process noise) without
     /// measuring.
     pub fn integrate(&mut self, t: f64, dt: f64, cmd: &JointCommand) {
+        self.integrate_with_health(t, dt, cmd, &[1.0; N_CABLES]);
+    }
+
+    /// [`Plant::integrate`] with each cable's failure factor multiplied by `health_in`
+    /// (1 intact → 0 failed), held over the step like the command. For a host that drives
+    /// the cable health from outside (the FMU's health inputs) instead of, or on top of,
+    /// the scheduled [`crate::CableFailure`] ramps; `[1.0; 4]` is exactly
+    /// [`Plant::integrate`] (multiplying by one is exact).
+    pub fn integrate_with_health(&mut self, t: f64, dt: f64, cmd: &JointCommand, health_in: &[f64; N_CABLES]) {
         let s0 = self.state;
         let stage = |s: &PlantState, d: &Deriv, h: f64| -> PlantState {
             let mut o = *s;
@@ -195,13 +228,13 @@ impl Plant {
             }
             o
         };
-        let k1 = self.deriv(t, &s0.x, &s0.joints, &s0.slider_vel, cmd);
+        let k1 = self.deriv(t, &s0.x, &s0.joints, &s0.slider_vel, cmd, health_in);
         let s1 = stage(&s0, &k1, 0.5 * dt);
-        let k2 = self.deriv(t + 0.5 * dt, &s1.x, &s1.joints, &s1.slider_vel, cmd);
+        let k2 = self.deriv(t + 0.5 * dt, &s1.x, &s1.joints, &s1.slider_vel, cmd, health_in);
         let s2 = stage(&s0, &k2, 0.5 * dt);
-        let k3 = self.deriv(t + 0.5 * dt, &s2.x, &s2.joints, &s2.slider_vel, cmd);
+        let k3 = self.deriv(t + 0.5 * dt, &s2.x, &s2.joints, &s2.slider_vel, cmd, health_in);
         let s3 = stage(&s0, &k3, dt);
-        let k4 = self.deriv(t + dt, &s3.x, &s3.joints, &s3.slider_vel, cmd);
+        let k4 = self.deriv(t + dt, &s3.x, &s3.joints, &s3.slider_vel, cmd, health_in);
         let w = dt / 6.0;
         let mut n = s0;
         for i in 0..6 {
