@@ -1,7 +1,8 @@
 //! `rcdpr-fmu-export --fmi 2|3 --out <file.fmu> [--lib <librcdpr_fmu.so>]`: package the
 //! built shared library as an FMI 2.0 or 3.0 Co-Simulation FMU. The library defaults to
-//! `librcdpr_fmu.so` next to this executable, which `cargo build --release -p rcdpr-fmu`
-//! (or `cargo run` of this binary) puts there.
+//! `librcdpr_fmu.so` next to this executable, where `cargo build [--release] -p rcdpr-fmu`
+//! puts both (the library target must be built: `cargo run --bin` alone builds only the
+//! rlib).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
