@@ -1,0 +1,220 @@
+//! The FMI status and the host's one error type.
+
+use std::path::PathBuf;
+
+use crate::log::LogRecord;
+
+/// An FMI status (`fmi2Status`, `fmi3Status`: the same values; FMI 3 has no `Pending`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// `OK`.
+    Ok,
+    /// `Warning`: logged, the call succeeded.
+    Warning,
+    /// `Discard`: the call did not do its job (e.g. a step not completed); an error here.
+    Discard,
+    /// `Error`: the instance is unusable; an error.
+    Error,
+    /// `Fatal`: every instance of the FMU is unusable; an error.
+    Fatal,
+    /// FMI 2 `Pending` (asynchronous `doStep`, which the host never asks for); an error.
+    Pending,
+    /// A value outside the enumeration; an error.
+    Unknown(i32),
+}
+
+impl Status {
+    /// From the C enum value.
+    pub fn from_raw(v: i32) -> Status {
+        match v {
+            0 => Status::Ok,
+            1 => Status::Warning,
+            2 => Status::Discard,
+            3 => Status::Error,
+            4 => Status::Fatal,
+            5 => Status::Pending,
+            other => Status::Unknown(other),
+        }
+    }
+
+    /// Whether the call did its job (`OK` or `Warning`).
+    pub fn is_success(self) -> bool {
+        matches!(self, Status::Ok | Status::Warning)
+    }
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Status::Ok => f.write_str("OK"),
+            Status::Warning => f.write_str("Warning"),
+            Status::Discard => f.write_str("Discard"),
+            Status::Error => f.write_str("Error"),
+            Status::Fatal => f.write_str("Fatal"),
+            Status::Pending => f.write_str("Pending"),
+            Status::Unknown(v) => write!(f, "an unknown status ({v})"),
+        }
+    }
+}
+
+fn quoted(messages: &[LogRecord]) -> String {
+    if messages.is_empty() {
+        return "; the FMU logged nothing".to_owned();
+    }
+    let lines: Vec<String> = messages.iter().map(|m| m.to_string()).collect();
+    format!("; the FMU logged: {}", lines.join(" | "))
+}
+
+/// What can go wrong loading and running an FMU. Every variant names the FMU (its path or
+/// model name) so a message read in a log points at the right file.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The file cannot be read or unpacked.
+    #[error("FMU {path}: {what}: {source}")]
+    Io {
+        /// The `.fmu`.
+        path: PathBuf,
+        /// What the host was doing.
+        what: &'static str,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not a zip archive, or an entry cannot be extracted.
+    #[error("FMU {path}: not a readable zip archive: {source}")]
+    Zip {
+        /// The `.fmu`.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: zip::result::ZipError,
+    },
+    /// `modelDescription.xml` is missing or wrong.
+    #[error("FMU {path}: modelDescription.xml: {reason}")]
+    Description {
+        /// The `.fmu`.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The FMU has no binary for this platform.
+    #[error("FMU {path}: no binary for this platform: {expected} is not in the archive (it has: {available})")]
+    NoBinary {
+        /// The `.fmu`.
+        path: PathBuf,
+        /// The path inside the archive the host looked for.
+        expected: String,
+        /// The binaries it has.
+        available: String,
+    },
+    /// The binary cannot be loaded.
+    #[error("FMU {path}: cannot load {binary}: {source}")]
+    Load {
+        /// The `.fmu`.
+        path: PathBuf,
+        /// The binary inside the archive.
+        binary: String,
+        /// The cause (the dynamic loader's message).
+        #[source]
+        source: libloading::Error,
+    },
+    /// The binary lacks a function the host needs.
+    #[error("FMU {path}: {binary} does not export {function}")]
+    MissingFunction {
+        /// The `.fmu`.
+        path: PathBuf,
+        /// The binary inside the archive.
+        binary: String,
+        /// The function.
+        function: &'static str,
+    },
+    /// The binary's `GetVersion` disagrees with the model description.
+    #[error("FMU {path}: {binary} says it implements FMI {reported}, its modelDescription.xml says {described}")]
+    VersionMismatch {
+        /// The `.fmu`.
+        path: PathBuf,
+        /// The binary inside the archive.
+        binary: String,
+        /// What `fmi2GetVersion` / `fmi3GetVersion` returned.
+        reported: String,
+        /// What the description says.
+        described: String,
+    },
+    /// A variable named in the configuration does not exist.
+    #[error("FMU {fmu}: no variable named {name:?}")]
+    UnknownVariable {
+        /// The FMU's model name.
+        fmu: String,
+        /// The name asked for.
+        name: String,
+    },
+    /// A variable exists but cannot be used the way asked.
+    #[error("FMU {fmu}: variable {name:?} {reason}")]
+    BadVariable {
+        /// The FMU's model name.
+        fmu: String,
+        /// The variable.
+        name: String,
+        /// Why it cannot be used ("is Integer, not a real", "is an output, not settable", …).
+        reason: String,
+    },
+    /// An FMI function returned a status other than `OK` or `Warning`.
+    #[error("FMU {fmu}: {function} returned {status} at t = {time} s{}", quoted(.messages))]
+    Status {
+        /// The FMU's model name.
+        fmu: String,
+        /// The FMI function (`fmi2DoStep`, …).
+        function: &'static str,
+        /// What it returned.
+        status: Status,
+        /// The instance's time when it was called (s): the communication point of a step.
+        time: f64,
+        /// The FMU's log messages of that call (or, if it logged none then, its last one).
+        messages: Vec<LogRecord>,
+    },
+    /// `fmi2Instantiate` / `fmi3InstantiateCoSimulation` returned no instance.
+    #[error("FMU {fmu}: {function} returned no instance{}", quoted(.messages))]
+    Instantiate {
+        /// The FMU's model name.
+        fmu: String,
+        /// The FMI function.
+        function: &'static str,
+        /// The FMU's log messages.
+        messages: Vec<LogRecord>,
+    },
+    /// The FMU asked to end the simulation (FMI 3 `terminateSimulation` from `fmi3DoStep`).
+    #[error("FMU {fmu}: {function} asked to terminate the simulation at t = {time} s{}", quoted(.messages))]
+    Terminated {
+        /// The FMU's model name.
+        fmu: String,
+        /// The FMI function.
+        function: &'static str,
+        /// The communication point of the step (s).
+        time: f64,
+        /// The FMU's log messages.
+        messages: Vec<LogRecord>,
+    },
+    /// A call the instance's state does not allow (e.g. a step before initialisation ended,
+    /// or anything after an error).
+    #[error("FMU {fmu}: {function} called {reason}")]
+    State {
+        /// The FMU's model name.
+        fmu: String,
+        /// The host function called.
+        function: &'static str,
+        /// Why it cannot be called now.
+        reason: &'static str,
+    },
+    /// Value references and values of different lengths.
+    #[error("FMU {fmu}: {function} with {refs} value references and {values} values")]
+    Length {
+        /// The FMU's model name.
+        fmu: String,
+        /// The host function called.
+        function: &'static str,
+        /// Number of value references.
+        refs: usize,
+        /// Number of values.
+        values: usize,
+    },
+}

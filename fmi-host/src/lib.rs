@@ -1,0 +1,51 @@
+//! Hosts a third-party FMU (FMI 2.0 or FMI 3.0, Co-Simulation) in this process: unpack the
+//! `.fmu` into a temporary directory, read `modelDescription.xml`, load the binary for this
+//! platform, instantiate, set start values, initialise, `doStep`, read and write real
+//! variables by value reference, and terminate and free on every path. Every FMI status is
+//! checked; the FMU's log messages reach a sink and the errors that quote them.
+//!
+//! Pure of iceoryx2 and of the plant: the plant adapter of the root package builds on
+//! [`Fmu`], [`Instance`] and [`VariableMap`].
+//!
+//! ```no_run
+//! use rcdpr_fmi_host::{Fmu, Instance, VariableMap, VariableNames};
+//! # fn main() -> Result<(), rcdpr_fmi_host::Error> {
+//! let fmu = Fmu::load("plant.fmu")?;
+//! let map = VariableMap::resolve(&fmu, &VariableNames::default())?;
+//! let mut inst = Instance::new(&fmu, "plant", &[("mass", 2.0)])?;
+//! map.write_inputs(&mut inst, &[0.0; 8], None)?;
+//! inst.exit_initialization()?;
+//! let h = 1e-3;
+//! for k in 0..1000 {
+//!     inst.do_step(k as f64 * h, h)?;
+//! }
+//! println!("pose {:?}", map.read_outputs(&mut inst)?.pose);
+//! # Ok(()) }
+//! ```
+//!
+//! Choices:
+//! - No bindgen (the `fmi-sys` crate needs libclang): the few C signatures are written by
+//!   hand in `ffi.rs` from the standard's headers and resolved with `libloading`.
+//! - FMI 2's logger is variadic, which stable Rust cannot define: a ten-line C shim
+//!   (`fmi2_logger.c`, compiled by `cc` in `build.rs`) formats the message with `vsnprintf`
+//!   and calls a plain `extern "C"` Rust function. FMI 3's logger is not variadic.
+//! - Only real scalars are read and written: the plant's signals are all reals.
+
+// The crate's job is calling C through function pointers loaded at run time, which needs
+// `unsafe`; the workspace denies it everywhere else. Each block is small and says why it holds.
+#![allow(unsafe_code)]
+
+mod description;
+mod error;
+mod ffi;
+mod fmu;
+mod instance;
+mod log;
+mod variables;
+
+pub use description::{Causality, DefaultExperiment, FmiVersion, ModelDescription, VarType, Variability, Variable};
+pub use error::{Error, Status};
+pub use fmu::Fmu;
+pub use instance::{Instance, InstanceOptions, ValueRef};
+pub use log::{LogRecord, LogSink, Origin, stderr_sink};
+pub use variables::{Outputs, VariableMap, VariableNames};
