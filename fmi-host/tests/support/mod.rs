@@ -1,0 +1,196 @@
+//! Builds the test FMUs at test time: `tests/fmus/springs.c` compiled by the system C
+//! compiler (`$CC`, else `cc`) into a shared library, zipped with a `modelDescription.xml`
+//! written here into a `.fmu`, FMI 2.0 or FMI 3.0.
+
+#![allow(dead_code)] // each test binary uses part of it
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The FMI major version of a test FMU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum V {
+    /// FMI 2.0.
+    Two,
+    /// FMI 3.0.
+    Three,
+}
+
+impl V {
+    pub fn id(self) -> &'static str {
+        match self {
+            V::Two => "springs2",
+            V::Three => "springs3",
+        }
+    }
+    pub fn token(self) -> &'static str {
+        match self {
+            V::Two => "{springs-2}",
+            V::Three => "{springs-3}",
+        }
+    }
+    pub fn platform(self) -> &'static str {
+        match self {
+            V::Two => "linux64",
+            V::Three => "x86_64-linux",
+        }
+    }
+}
+
+/// `(name, value reference, causality, variability, start)` of every variable.
+pub fn variables() -> Vec<(String, u32, &'static str, &'static str, Option<f64>)> {
+    let mut v = Vec::new();
+    let params = [
+        ("m", 2.0),
+        ("k", 25.0),
+        ("c", 3.0),
+        ("x0", 0.0),
+        ("y0", 0.0),
+        ("phi0", 0.0),
+        ("k_phi", 4.0),
+        ("c_phi", 0.5),
+        ("J", 0.1),
+        ("fail_at_step", 0.0),
+        ("fail_status", 3.0),
+        ("warn_at_step", 0.0),
+        ("hang_at_step", 0.0),
+        ("crash_at_step", 0.0),
+    ];
+    for (i, (n, s)) in params.iter().enumerate() {
+        v.push((n.to_string(), i as u32, "parameter", "fixed", Some(*s)));
+    }
+    for i in 0..8 {
+        v.push((format!("q[{}]", i + 1), 20 + i, "input", "continuous", Some(0.0)));
+    }
+    for i in 0..4 {
+        v.push((format!("health[{}]", i + 1), 28 + i, "input", "continuous", Some(1.0)));
+    }
+    for (i, n) in ["x", "y", "phi", "vx", "vy", "omega"].iter().enumerate() {
+        v.push((n.to_string(), 40 + i as u32, "output", "continuous", None));
+    }
+    for i in 0..4 {
+        v.push((format!("tension[{}]", i + 1), 50 + i, "output", "continuous", None));
+    }
+    for i in 0..4 {
+        v.push((format!("stiffness[{}]", i + 1), 54 + i, "output", "continuous", None));
+    }
+    v
+}
+
+/// The model description of the test FMU.
+pub fn model_description(v: V) -> String {
+    let mut s = String::new();
+    let vars = variables();
+    match v {
+        V::Two => {
+            s.push_str(&format!(
+                "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription fmiVersion=\"2.0\" modelName=\"springs\" \
+                 guid=\"{}\" variableNamingConvention=\"structured\" numberOfEventIndicators=\"0\">\n  \
+                 <CoSimulation modelIdentifier=\"{}\" canHandleVariableCommunicationStepSize=\"true\"/>\n  \
+                 <DefaultExperiment startTime=\"0\" stopTime=\"2\" stepSize=\"0.001\"/>\n  <ModelVariables>\n",
+                v.token(),
+                v.id()
+            ));
+            let mut outputs = Vec::new();
+            for (i, (name, vr, causality, variability, start)) in vars.iter().enumerate() {
+                let initial = if *causality == "parameter" { " initial=\"exact\"" } else { "" };
+                let start = start.map(|x| format!(" start=\"{x}\"")).unwrap_or_default();
+                s.push_str(&format!(
+                    "    <ScalarVariable name=\"{name}\" valueReference=\"{vr}\" causality=\"{causality}\" \
+                     variability=\"{variability}\"{initial}><Real{start}/></ScalarVariable>\n"
+                ));
+                if *causality == "output" {
+                    outputs.push(i + 1);
+                }
+            }
+            s.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
+            for i in outputs {
+                s.push_str(&format!("      <Unknown index=\"{i}\"/>\n"));
+            }
+            s.push_str("    </Outputs>\n  </ModelStructure>\n</fmiModelDescription>\n");
+        }
+        V::Three => {
+            s.push_str(&format!(
+                "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription fmiVersion=\"3.0\" modelName=\"springs\" \
+                 instantiationToken=\"{}\" variableNamingConvention=\"structured\">\n  \
+                 <CoSimulation modelIdentifier=\"{}\" canHandleVariableCommunicationStepSize=\"true\"/>\n  \
+                 <DefaultExperiment startTime=\"0\" stopTime=\"2\" stepSize=\"0.001\"/>\n  <ModelVariables>\n    \
+                 <Float64 name=\"time\" valueReference=\"100\" causality=\"independent\" variability=\"continuous\"/>\n",
+                v.token(),
+                v.id()
+            ));
+            let mut outputs = Vec::new();
+            for (name, vr, causality, variability, start) in &vars {
+                let start = start.map(|x| format!(" start=\"{x}\"")).unwrap_or_default();
+                s.push_str(&format!(
+                    "    <Float64 name=\"{name}\" valueReference=\"{vr}\" causality=\"{causality}\" \
+                     variability=\"{variability}\"{start}/>\n"
+                ));
+                if *causality == "output" {
+                    outputs.push(*vr);
+                }
+            }
+            s.push_str("  </ModelVariables>\n  <ModelStructure>\n");
+            for vr in outputs {
+                s.push_str(&format!("    <Output valueReference=\"{vr}\"/>\n"));
+            }
+            s.push_str("  </ModelStructure>\n</fmiModelDescription>\n");
+        }
+    }
+    s
+}
+
+/// Compiles the test FMU's binary into `out`.
+pub fn compile(v: V, out: &Path) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fmus/springs.c");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_owned());
+    let major = match v {
+        V::Two => "-DFMI_MAJOR=2",
+        V::Three => "-DFMI_MAJOR=3",
+    };
+    let status = Command::new(&cc)
+        .args(["-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Werror"])
+        .arg("-fvisibility=hidden")
+        .arg(major)
+        .arg("-o")
+        .arg(out)
+        .arg(&src)
+        .arg("-lm")
+        .status()
+        .unwrap_or_else(|e| panic!("cannot run the C compiler {cc}: {e}"));
+    assert!(status.success(), "{cc} failed on {}", src.display());
+}
+
+/// Writes a zip archive at `out` with `entries` (path inside, contents), deflated.
+pub fn zip(out: &Path, entries: &[(String, Vec<u8>)]) {
+    let file = std::fs::File::create(out).unwrap();
+    let mut z = zip::ZipWriter::new(file);
+    let options = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    for (name, data) in entries {
+        z.start_file(name.as_str(), options).unwrap();
+        z.write_all(data).unwrap();
+    }
+    z.finish().unwrap();
+}
+
+/// Builds the test FMU in `dir`: `dir/<id>.fmu`. `edit` may change the model description.
+pub fn build_with(v: V, dir: &Path, edit: impl FnOnce(String) -> String) -> PathBuf {
+    let so = dir.join(format!("{}.so", v.id()));
+    compile(v, &so);
+    let fmu = dir.join(format!("{}.fmu", v.id()));
+    zip(
+        &fmu,
+        &[
+            ("modelDescription.xml".to_owned(), edit(model_description(v)).into_bytes()),
+            (format!("binaries/{}/{}.so", v.platform(), v.id()), std::fs::read(&so).unwrap()),
+            ("resources/readme.txt".to_owned(), b"test FMU\n".to_vec()),
+        ],
+    );
+    fmu
+}
+
+/// Builds the test FMU in `dir`.
+pub fn build(v: V, dir: &Path) -> PathBuf {
+    build_with(v, dir, |s| s)
+}
