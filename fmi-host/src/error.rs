@@ -108,12 +108,14 @@ pub enum Error {
         available: String,
     },
     /// The binary cannot be loaded.
-    #[error("FMU {path}: cannot load {binary}: {source}")]
+    #[error("FMU {path}: cannot load {binary}: {source}{hint}")]
     Load {
         /// The `.fmu`.
         path: PathBuf,
         /// The binary inside the archive.
         binary: String,
+        /// A hint for a known cause (empty if none).
+        hint: &'static str,
         /// The cause (the dynamic loader's message).
         #[source]
         source: libloading::Error,

@@ -107,10 +107,16 @@ impl Fmu {
         }
         // SAFETY: loading runs the library's initialisers; an FMU is code the user chose to
         // run, which is the whole point of hosting it.
-        let library = unsafe { Library::new(&lib_path) }.map_err(|source| Error::Load {
-            path: path.clone(),
-            binary: binary.clone(),
-            source,
+        let library = unsafe { Library::new(&lib_path) }.map_err(|source| {
+            // FMUs that embed Python (pythonfmu) do not link libpython: the host must.
+            let hint = if source.to_string().contains("undefined symbol: _Py")
+                || source.to_string().contains("undefined symbol: Py")
+            {
+                " (the FMU embeds Python without linking it: run the host with LD_PRELOAD=<path of libpython3.x.so>)"
+            } else {
+                ""
+            };
+            Error::Load { path: path.clone(), binary: binary.clone(), hint, source }
         })?;
         let api = match description.fmi_version {
             FmiVersion::V2 => Fmi2Api::resolve(&library).map(Api::V2),
