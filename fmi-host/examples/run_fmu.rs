@@ -1,0 +1,93 @@
+//! Runs an FMU in the host and prints its real variables as CSV, one row per communication
+//! point: the smallest end-to-end use of the crate, and what `.ci/oracles/fmu_pythonfmu.sh`
+//! runs on an FMU built by another tool.
+//!
+//! ```text
+//! cargo run -p rcdpr-fmi-host --example run_fmu -- FILE.fmu [--steps N] [--h H]
+//!     [--start NAME=VALUE]... [--input NAME=VALUE]... [--print NAME,NAME,...]
+//! ```
+//!
+//! `--start`: start values (parameters, set before initialisation); `--input`: inputs set
+//! in initialisation mode and held; `--print`: the columns after `t`. The FMU's log goes to
+//! standard error. Exit status 1 with the host's error message on any failure.
+
+use std::process::ExitCode;
+
+use rcdpr_fmi_host::{Error, Fmu, Instance, InstanceOptions, ValueRef};
+
+struct Args {
+    fmu: String,
+    steps: u64,
+    h: f64,
+    start: Vec<(String, f64)>,
+    input: Vec<(String, f64)>,
+    print: Vec<String>,
+}
+
+fn pair(s: &str) -> Result<(String, f64), String> {
+    let (n, v) = s.split_once('=').ok_or_else(|| format!("{s:?} is not NAME=VALUE"))?;
+    Ok((n.to_owned(), v.parse().map_err(|_| format!("{v:?} is not a number"))?))
+}
+
+fn parse() -> Result<Args, String> {
+    let mut it = std::env::args().skip(1);
+    let mut a = Args { fmu: String::new(), steps: 1000, h: 1e-3, start: vec![], input: vec![], print: vec![] };
+    while let Some(arg) = it.next() {
+        let mut value = || it.next().ok_or_else(|| format!("{arg} needs a value"));
+        match arg.as_str() {
+            "--steps" => a.steps = value()?.parse().map_err(|_| "--steps: not an integer")?,
+            "--h" => a.h = value()?.parse().map_err(|_| "--h: not a number")?,
+            "--start" => a.start.push(pair(&value()?)?),
+            "--input" => a.input.push(pair(&value()?)?),
+            "--print" => a.print.extend(value()?.split(',').map(str::to_owned)),
+            _ if a.fmu.is_empty() && !arg.starts_with("--") => a.fmu = arg,
+            _ => return Err(format!("unexpected argument {arg:?}")),
+        }
+    }
+    if a.fmu.is_empty() {
+        return Err("usage: run_fmu FILE.fmu [--steps N] [--h H] [--start N=V].. [--input N=V].. [--print A,B]".into());
+    }
+    Ok(a)
+}
+
+fn run(a: &Args) -> Result<(), Error> {
+    let fmu = Fmu::load(&a.fmu)?;
+    let starts: Vec<(&str, f64)> = a.start.iter().map(|(n, v)| (n.as_str(), *v)).collect();
+    let mut inst = Instance::with_options(&fmu, "run_fmu", &starts, &InstanceOptions::default())?;
+    let inputs: Vec<(ValueRef, f64)> =
+        a.input.iter().map(|(n, v)| Ok((fmu.real(n)?, *v))).collect::<Result<_, Error>>()?;
+    inst.set(&inputs)?;
+    inst.exit_initialization()?;
+    let cols: Vec<ValueRef> = a.print.iter().map(|n| fmu.real(n)).collect::<Result<_, _>>()?;
+    let row = |inst: &mut Instance, t: f64| -> Result<(), Error> {
+        let v = inst.get(&cols)?;
+        let cells: Vec<String> = std::iter::once(t).chain(v).map(|x| format!("{x:?}")).collect();
+        println!("{}", cells.join(","));
+        Ok(())
+    };
+    println!("t,{}", a.print.join(","));
+    row(&mut inst, 0.0)?;
+    for k in 0..a.steps {
+        let t = k as f64 * a.h;
+        inst.do_step(t, a.h)?;
+        row(&mut inst, t + a.h)?;
+    }
+    inst.terminate()
+}
+
+fn main() -> ExitCode {
+    let args = match parse() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("run_fmu: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("run_fmu: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
