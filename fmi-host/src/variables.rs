@@ -3,9 +3,11 @@
 //! [`VariableMap`] of value references, with the groups the FMU does not have absent.
 //!
 //! Inputs: the commanded joints `q` (8, required) and the cable health (4, optional).
-//! Outputs: the pose (3, required); velocity (3), joints (8), slider velocities (4),
-//! tensions (4), stiffness (4), health (4), each all there or absent. A group half present
-//! is an error: a map that silently drops half a signal is a configuration mistake.
+//! Outputs: the true pose (3, required); velocity (3), joints (8), slider velocities (4),
+//! tensions (4), stiffness (4), health (4), and the FMU's own measurement (pose 3, joints
+//! 8: an FMU with its own noise stream, like our exported plant), each all there or
+//! absent. A group half present is an error: a map that silently drops half a signal is a
+//! configuration mistake.
 //!
 //! Plain `f64` arrays, no plant types: the adapter in the root package converts.
 
@@ -14,9 +16,11 @@ use crate::error::Error;
 use crate::fmu::Fmu;
 use crate::instance::{Instance, ValueRef};
 
-/// FMU variable names of the plant's signals. [`Default`]: `q[1]` … `q[8]`, `health[1]` …
-/// (1-based, FMI's array-element style), `x`, `y`, `phi`, `vx`, `vy`, `omega`, `joints[1]` …,
-/// `slider_vel[1]` …, `tension[1]` …, `stiffness[1]` …, `health_out[1]` ….
+/// FMU variable names of the plant's signals. [`Default`]: the names of our own exported
+/// plant FMU (`fmu/`, `rcdpr-fmu`): per cable `_A`..`_D`, per pose coordinate
+/// `_x`/`_y`/`_phi` — inputs `q_ls_*`, `q_lc_*`, `health_in_*`; outputs `pose_*`, `vel_*`,
+/// `ls_*`, `lc_*`, `slider_vel_*`, `tension_*`, `stiffness_*`, `health_*`, `meas_pose_*`,
+/// `meas_ls_*`, `meas_lc_*`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VariableNames {
     /// Commanded joints `[l_s A..D, l_c A..D]` (inputs, m).
@@ -37,24 +41,43 @@ pub struct VariableNames {
     pub stiffness: [String; 4],
     /// Cable health as the FMU applies it (outputs).
     pub health_out: [String; 4],
+    /// The FMU's measured pose (outputs, with its own noise).
+    pub meas_pose: [String; 3],
+    /// The FMU's measured joints `[l_s A..D, l_c A..D]` (outputs, with its own noise).
+    pub meas_joints: [String; 8],
 }
 
-fn indexed<const N: usize>(base: &str) -> [String; N] {
-    std::array::from_fn(|i| format!("{base}[{}]", i + 1))
+const CABLES: [&str; 4] = ["A", "B", "C", "D"];
+const POSE: [&str; 3] = ["x", "y", "phi"];
+
+fn cables(base: &str) -> [String; 4] {
+    CABLES.map(|c| format!("{base}_{c}"))
+}
+
+fn pose(base: &str) -> [String; 3] {
+    POSE.map(|c| format!("{base}_{c}"))
+}
+
+/// Sliders then cable lengths: `[{ls}_A..D, {lc}_A..D]`.
+fn joints(ls: &str, lc: &str) -> [String; 8] {
+    let (s, c) = (cables(ls), cables(lc));
+    std::array::from_fn(|i| if i < 4 { s[i].clone() } else { c[i - 4].clone() })
 }
 
 impl Default for VariableNames {
     fn default() -> Self {
         VariableNames {
-            q: indexed("q"),
-            health: indexed("health"),
-            pose: ["x".into(), "y".into(), "phi".into()],
-            velocity: ["vx".into(), "vy".into(), "omega".into()],
-            joints: indexed("joints"),
-            slider_vel: indexed("slider_vel"),
-            tension: indexed("tension"),
-            stiffness: indexed("stiffness"),
-            health_out: indexed("health_out"),
+            q: joints("q_ls", "q_lc"),
+            health: cables("health_in"),
+            pose: pose("pose"),
+            velocity: pose("vel"),
+            joints: joints("ls", "lc"),
+            slider_vel: cables("slider_vel"),
+            tension: cables("tension"),
+            stiffness: cables("stiffness"),
+            health_out: cables("health"),
+            meas_pose: pose("meas_pose"),
+            meas_joints: joints("meas_ls", "meas_lc"),
         }
     }
 }
@@ -80,6 +103,10 @@ pub struct VariableMap {
     pub stiffness: Option<[ValueRef; 4]>,
     /// Health as applied.
     pub health_out: Option<[ValueRef; 4]>,
+    /// The FMU's measured pose.
+    pub meas_pose: Option<[ValueRef; 3]>,
+    /// The FMU's measured joints.
+    pub meas_joints: Option<[ValueRef; 8]>,
     /// Every output reference in the order of [`Outputs`], for one get call.
     all_outputs: Vec<ValueRef>,
 }
@@ -101,6 +128,10 @@ pub struct Outputs {
     pub stiffness: Option<[f64; 4]>,
     /// Health as applied.
     pub health: Option<[f64; 4]>,
+    /// The FMU's measured pose.
+    pub meas_pose: Option<[f64; 3]>,
+    /// The FMU's measured joints.
+    pub meas_joints: Option<[f64; 8]>,
 }
 
 fn group<const N: usize>(
@@ -165,6 +196,8 @@ impl VariableMap {
             tension: group(fmu, &names.tension, "tension", false)?,
             stiffness: group(fmu, &names.stiffness, "stiffness", false)?,
             health_out: group(fmu, &names.health_out, "health_out", false)?,
+            meas_pose: group(fmu, &names.meas_pose, "meas_pose", false)?,
+            meas_joints: group(fmu, &names.meas_joints, "meas_joints", false)?,
             all_outputs: Vec::new(),
         };
         let mut all = m.pose.to_vec();
@@ -175,6 +208,8 @@ impl VariableMap {
             m.tension.as_ref().map(|a| &a[..]),
             m.stiffness.as_ref().map(|a| &a[..]),
             m.health_out.as_ref().map(|a| &a[..]),
+            m.meas_pose.as_ref().map(|a| &a[..]),
+            m.meas_joints.as_ref().map(|a| &a[..]),
         ]
         .into_iter()
         .flatten()
@@ -205,7 +240,7 @@ impl VariableMap {
 
     /// Reads every output the FMU has, in one get call.
     pub fn read_outputs(&self, inst: &mut Instance) -> Result<Outputs, Error> {
-        let mut buf = [0.0; 3 + 3 + 8 + 4 + 4 + 4 + 4];
+        let mut buf = [0.0; 3 + 3 + 8 + 4 + 4 + 4 + 4 + 3 + 8];
         let vals = &mut buf[..self.all_outputs.len()];
         inst.get_into(&self.all_outputs, vals)?;
         let mut rest: &[f64] = vals;
@@ -223,6 +258,8 @@ impl VariableMap {
             tension: self.tension.map(|_| take::<4>(&mut rest)),
             stiffness: self.stiffness.map(|_| take::<4>(&mut rest)),
             health: self.health_out.map(|_| take::<4>(&mut rest)),
+            meas_pose: self.meas_pose.map(|_| take::<3>(&mut rest)),
+            meas_joints: self.meas_joints.map(|_| take::<8>(&mut rest)),
         })
     }
 }

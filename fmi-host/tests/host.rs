@@ -65,6 +65,7 @@ fn springs_match_the_analytic_solution(v: V) {
     let map = VariableMap::resolve(&fmu, &VariableNames::default()).unwrap();
     assert!(map.health.is_some() && map.velocity.is_some() && map.tension.is_some() && map.stiffness.is_some());
     assert!(map.joints.is_none() && map.slider_vel.is_none() && map.health_out.is_none(), "absent groups: {map:?}");
+    assert!(map.meas_pose.is_none() && map.meas_joints.is_none(), "absent groups: {map:?}");
 
     let (m, k, c) = (2.0, 25.0, 3.0);
     let (k_phi, c_phi, j) = (4.0, 0.5, 0.1);
@@ -324,16 +325,16 @@ fn variables_are_checked_by_name_and_kind() {
     let (options, _records) = collecting();
     let e = Instance::with_options(&fmu, "v", &[("mass", 1.0)], &options).unwrap_err();
     assert!(matches!(&e, Error::UnknownVariable { name, .. } if name == "mass"), "{e}");
-    let e = Instance::with_options(&fmu, "v", &[("x", 1.0)], &options).unwrap_err();
-    assert!(matches!(&e, Error::BadVariable { name, .. } if name == "x"), "{e}");
+    let e = Instance::with_options(&fmu, "v", &[("pose_x", 1.0)], &options).unwrap_err();
+    assert!(matches!(&e, Error::BadVariable { name, .. } if name == "pose_x"), "{e}");
 
     // A group half there is an error; an input mapped to an output too.
     let mut names = VariableNames::default();
-    names.tension[3] = "tension[9]".into();
+    names.tension[3] = "tension_E".into();
     let e = VariableMap::resolve(&fmu, &names).unwrap_err();
-    assert!(e.to_string().contains("tension[9]") && e.to_string().contains("3 of the 4"), "{e}");
+    assert!(e.to_string().contains("tension_E") && e.to_string().contains("3 of the 4"), "{e}");
     let mut names = VariableNames::default();
-    names.q[0] = "x".into();
+    names.q[0] = "pose_x".into();
     let e = VariableMap::resolve(&fmu, &names).unwrap_err();
     assert!(e.to_string().contains("not input"), "{e}");
     let mut names = VariableNames::default();

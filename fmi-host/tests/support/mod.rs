@@ -60,20 +60,19 @@ pub fn variables() -> Vec<(String, u32, &'static str, &'static str, Option<f64>)
     for (i, (n, s)) in params.iter().enumerate() {
         v.push((n.to_string(), i as u32, "parameter", "fixed", Some(*s)));
     }
-    for i in 0..8 {
-        v.push((format!("q[{}]", i + 1), 20 + i, "input", "continuous", Some(0.0)));
+    // The names of the host's default map (those of our exported plant FMU).
+    let cable = ["A", "B", "C", "D"];
+    for (i, c) in cable.iter().enumerate() {
+        v.push((format!("q_ls_{c}"), 20 + i as u32, "input", "continuous", Some(0.0)));
+        v.push((format!("q_lc_{c}"), 24 + i as u32, "input", "continuous", Some(0.0)));
+        v.push((format!("health_in_{c}"), 28 + i as u32, "input", "continuous", Some(1.0)));
     }
-    for i in 0..4 {
-        v.push((format!("health[{}]", i + 1), 28 + i, "input", "continuous", Some(1.0)));
-    }
-    for (i, n) in ["x", "y", "phi", "vx", "vy", "omega"].iter().enumerate() {
+    for (i, n) in ["pose_x", "pose_y", "pose_phi", "vel_x", "vel_y", "vel_phi"].iter().enumerate() {
         v.push((n.to_string(), 40 + i as u32, "output", "continuous", None));
     }
-    for i in 0..4 {
-        v.push((format!("tension[{}]", i + 1), 50 + i, "output", "continuous", None));
-    }
-    for i in 0..4 {
-        v.push((format!("stiffness[{}]", i + 1), 54 + i, "output", "continuous", None));
+    for (i, c) in cable.iter().enumerate() {
+        v.push((format!("tension_{c}"), 50 + i as u32, "output", "continuous", None));
+        v.push((format!("stiffness_{c}"), 54 + i as u32, "output", "continuous", None));
     }
     v
 }
