@@ -4,16 +4,7 @@
 //!
 //! Every FMI status is checked. `Warning` becomes a host log record; `Discard`, `Error`,
 //! `Fatal` (and FMI 2 `Pending`, never asked for) become [`Error::Status`] with the FMU's
-//! own log messages of that call. What may still be called afterwards follows the
-//! standard's state machines:
-//!
-//! | after | then, on [`Instance::terminate`] or drop |
-//! |---|---|
-//! | OK / Warning, stepping | `Terminate`, `FreeInstance` |
-//! | `Discard` (FMI 2 *stepFailed*), FMI 3 `terminateSimulation` | `Terminate`, `FreeInstance` |
-//! | `Error`, `Pending`, an unknown status | `FreeInstance` only (`Terminate` is not allowed in the error state) |
-//! | `Fatal` | nothing: the standard forbids any further call to any instance of the FMU |
-//! | before initialisation ended | `FreeInstance` only |
+//! own log messages of that call. What may still be called afterwards: see [`Instance`].
 
 use std::ffi::{CString, c_char, c_int, c_void};
 use std::panic::AssertUnwindSafe;
@@ -112,7 +103,18 @@ enum Phase {
     Freed,
 }
 
-/// A running Co-Simulation instance. Not `Send`: the FMU's functions are called from the
+/// A running Co-Simulation instance. What is still called after each status, following
+/// the standard's state machines:
+///
+/// | after | then, on [`Instance::terminate`] or drop |
+/// |---|---|
+/// | OK / Warning, stepping | `Terminate`, `FreeInstance` |
+/// | `Discard`, FMI 3 `terminateSimulation` | `Terminate`, `FreeInstance` |
+/// | `Error`, `Pending`, an unknown status | `FreeInstance` only (`Terminate` is not allowed in the error state) |
+/// | `Fatal` | nothing: the standard forbids any further call to any instance of the FMU |
+/// | before initialisation ended | `FreeInstance` only |
+///
+/// Not `Send`: the FMU's functions are called from the
 /// thread that created it. Dropping it terminates (where allowed) and frees it.
 pub struct Instance {
     fmu: Arc<Loaded>,

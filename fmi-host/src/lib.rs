@@ -26,10 +26,27 @@
 //! Choices:
 //! - No bindgen (the `fmi-sys` crate needs libclang): the few C signatures are written by
 //!   hand in `ffi.rs` from the standard's headers and resolved with `libloading`.
-//! - FMI 2's logger is variadic, which stable Rust cannot define: a ten-line C shim
+//! - FMI 2's logger is variadic, which stable Rust cannot define: a small C shim
 //!   (`fmi2_logger.c`, compiled by `cc` in `build.rs`) formats the message with `vsnprintf`
 //!   and calls a plain `extern "C"` Rust function. FMI 3's logger is not variadic.
 //! - Only real scalars are read and written: the plant's signals are all reals.
+//!
+//! The FMI functions it calls (all resolved when the FMU is loaded; a missing one is
+//! [`Error::MissingFunction`]):
+//!
+//! | FMI 2.0 | FMI 3.0 |
+//! |---|---|
+//! | `fmi2GetVersion` (checked against the description) | `fmi3GetVersion` (checked) |
+//! | `fmi2Instantiate` (`fmi2CoSimulation`, logger shim, `calloc`/`free`) | `fmi3InstantiateCoSimulation` (no event mode, no early return) |
+//! | `fmi2SetupExperiment` | — (start/stop/tolerance go to `fmi3EnterInitializationMode`) |
+//! | `fmi2EnterInitializationMode`, `fmi2ExitInitializationMode` | `fmi3EnterInitializationMode`, `fmi3ExitInitializationMode` |
+//! | `fmi2SetReal`, `fmi2GetReal` | `fmi3SetFloat64`, `fmi3GetFloat64` |
+//! | `fmi2DoStep` | `fmi3DoStep` (`terminateSimulation` → [`Error::Terminated`]) |
+//! | `fmi2Terminate`, `fmi2FreeInstance` | `fmi3Terminate`, `fmi3FreeInstance` |
+//!
+//! Statuses: `OK`; `Warning` (a host [`LogRecord`], the call succeeds); `Discard`, `Error`,
+//! `Fatal`, FMI 2 `Pending` and unknown values ([`Error::Status`]). What is still called
+//! after each: [`Instance`].
 
 // The crate's job is calling C through function pointers loaded at run time, which needs
 // `unsafe`; the workspace denies it everywhere else. Each block is small and says why it holds.
