@@ -177,17 +177,7 @@ impl Loaded {
 
     /// `resources/` as FMI 2 wants it: a `file://` URI.
     pub(crate) fn resource_uri(&self) -> String {
-        let p = self.dir.path().join("resources");
-        let mut uri = String::from("file://");
-        for b in p.to_string_lossy().bytes() {
-            if b.is_ascii_alphanumeric() || b"/-._~".contains(&b) {
-                uri.push(b as char);
-            } else {
-                uri.push_str(&format!("%{b:02X}"));
-            }
-        }
-        uri.push('/');
-        uri
+        file_uri(&self.dir.path().join("resources"))
     }
 
     /// `resources/` as FMI 3 wants it: an absolute path ending in the separator.
@@ -195,5 +185,30 @@ impl Loaded {
         let mut p = self.dir.path().join("resources").to_string_lossy().into_owned();
         p.push('/');
         p
+    }
+}
+
+/// A directory as a `file://` URI with a trailing slash, bytes outside the unreserved set
+/// percent-encoded (RFC 3986).
+fn file_uri(dir: &Path) -> String {
+    let mut uri = String::from("file://");
+    for b in dir.as_os_str().as_encoded_bytes() {
+        if b.is_ascii_alphanumeric() || b"/-._~".contains(b) {
+            uri.push(*b as char);
+        } else {
+            uri.push_str(&format!("%{b:02X}"));
+        }
+    }
+    uri.push('/');
+    uri
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resource_uri_is_percent_encoded() {
+        assert_eq!(file_uri(Path::new("/tmp/a b/ü/resources")), "file:///tmp/a%20b/%C3%BC/resources/");
     }
 }
