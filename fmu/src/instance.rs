@@ -297,6 +297,76 @@ impl Instance {
         Ok((robot, params, PlantState::at_rest([p0[0], p0[1], p0[2]], joints)))
     }
 
+    /// Set every parameter from a native plant configuration (the inverse of
+    /// [`Instance::plant_config`]): what a host does to make the FMU the scenario's plant,
+    /// e.g. from `Scenario::robot()`, `plant_params()`, the initial state and `run.seed`.
+    /// The FMU has one failure ramp for all cables and at most one failure per cable, so
+    /// failures with different ramps or a cable failing twice are refused.
+    pub fn configure(
+        &mut self,
+        robot: &Robot,
+        params: &PlantParams,
+        initial: &PlantState,
+        seed: u64,
+        dt: f64,
+    ) -> Result<(), FmuError> {
+        if !matches!(self.phase, Phase::Instantiated | Phase::Initialization) {
+            return Err(FmuError::WrongPhase { call: "configure", phase: self.phase });
+        }
+        let mut at = [-1.0; 4];
+        let mut ramp = None;
+        for f in &params.failures {
+            if at[f.cable.index()] >= 0.0 || ramp.is_some_and(|r| r != f.ramp_s) || f.at_s < 0.0 {
+                return Err(FmuError::BadParams(format!(
+                    "failures must be one per cable at t >= 0 with one common ramp (cable {} at {} s, ramp {} s)",
+                    f.cable.letter(),
+                    f.at_s,
+                    f.ramp_s
+                )));
+            }
+            at[f.cable.index()] = f.at_s;
+            ramp = Some(f.ramp_s);
+        }
+        let (g, b) = (&robot.geometry, &robot.body);
+        let (sl, w, n) = (&params.slider, &params.winch, &params.noise);
+        let x = &initial.x;
+        if x[3..6].iter().any(|v| *v != 0.0) || initial.slider_vel.iter().any(|v| *v != 0.0) {
+            return Err(FmuError::BadParams("the FMU starts at rest: initial velocities must be 0".into()));
+        }
+        let scalars = [
+            (G::FrameSide, g.frame_side_m),
+            (G::RailSpan, g.rail_span_m),
+            (G::EeWidth, g.ee_width_m),
+            (G::EeHeight, g.ee_height_m),
+            (G::Mass, b.mass_kg),
+            (G::K0, b.k0_n),
+            (G::SliderMass, sl.mass_kg),
+            (G::SliderDamping, sl.damping_ns_per_m),
+            (G::SliderGain, sl.gain_n_per_m),
+            (G::SliderMaxSpeed, sl.max_speed_mps),
+            (G::WinchSettling, w.settling_s),
+            (G::WinchMin, w.min_m),
+            (G::WinchMax, w.max_m),
+            (G::JointSigma, n.joint_sigma_m),
+            (G::NoiseScale, params.noise_scale),
+            (G::FailureRamp, ramp.unwrap_or(self.g1(G::FailureRamp))),
+            (G::Dt, dt),
+        ];
+        for (grp, v) in scalars {
+            self.put(grp, &[v]);
+        }
+        self.put(G::Damping, &b.damping);
+        self.put(G::ProcessVar, &n.process_var);
+        self.put(G::PoseVar, &n.pose_var);
+        self.put(G::FailureAt, &at);
+        self.put(G::Pose0, &x[0..3]);
+        self.put(G::Ls0, &initial.joints.ls);
+        self.put(G::Lc0, &initial.joints.lc);
+        self.seed = seed;
+        self.preview_stale = true;
+        Ok(())
+    }
+
     /// Build the plant from the parameters and take the outputs at the start time.
     fn build(&mut self) -> Result<(), FmuError> {
         let (robot, params, initial) = self.plant_config()?;
@@ -358,7 +428,8 @@ impl Instance {
         }
         let dt = self.g1(G::Dt);
         let now = self.time();
-        if (t - now).abs() > 1e-9 * dt {
+        let off = (t - now).abs();
+        if off.is_nan() || off > 1e-9 * dt {
             return Err(FmuError::TimeMismatch { t, now });
         }
         let n = (h / dt).round();

@@ -139,6 +139,8 @@ fn a_step_that_is_not_a_multiple_of_dt_is_refused() {
     assert!(matches!(inst.do_step(0.0, 0.0015), Err(FmuError::NotMultiple { .. })));
     assert!(matches!(inst.do_step(0.0, 0.0), Err(FmuError::NotMultiple { .. })));
     assert!(matches!(inst.do_step(0.5, 0.001), Err(FmuError::TimeMismatch { .. })));
+    assert!(matches!(inst.do_step(f64::NAN, 0.001), Err(FmuError::TimeMismatch { .. })));
+    assert!(matches!(inst.do_step(0.0, f64::NAN), Err(FmuError::NotMultiple { .. })));
     inst.do_step(0.0, 0.002).unwrap();
     assert_eq!(inst.time(), 0.002);
 }
@@ -175,4 +177,33 @@ fn outputs_in_initialization_mode_are_those_after_it() {
     let after: Vec<f64> = (0..variables().len() as u32).filter_map(|r| inst.get_f64(r).ok()).collect();
     assert_eq!(preview, after);
     assert_eq!(inst.get_f64(vr("pose_x")).unwrap(), 0.3);
+}
+
+#[test]
+fn configure_is_the_inverse_of_plant_config() {
+    let robot =
+        rcdpr_plant::Robot { body: rcdpr_plant::Body { mass_kg: 0.7, ..Default::default() }, ..Default::default() };
+    let params = rcdpr_plant::PlantParams {
+        noise_scale: 0.5,
+        failures: vec![
+            rcdpr_plant::CableFailure { cable: rcdpr_plant::Cable::A, at_s: 40.0, ramp_s: 0.2 },
+            rcdpr_plant::CableFailure { cable: rcdpr_plant::Cable::C, at_s: 80.0, ramp_s: 0.2 },
+        ],
+        ..Default::default()
+    };
+    let initial = rcdpr_plant::PlantState::at_rest([0.3, 0.4, 0.5], Joints::from_array(&[0.1; 8]));
+    let mut inst = Instance::new();
+    inst.configure(&robot, &params, &initial, 42, 0.002).unwrap();
+    assert_eq!(inst.plant_config().unwrap(), (robot.clone(), params, initial));
+    assert_eq!(inst.get_seed(vr("seed")).unwrap(), 42);
+    assert_eq!(inst.get_f64(vr("dt")).unwrap(), 0.002);
+
+    let twice = rcdpr_plant::PlantParams {
+        failures: vec![
+            rcdpr_plant::CableFailure { cable: rcdpr_plant::Cable::A, at_s: 1.0, ramp_s: 0.1 },
+            rcdpr_plant::CableFailure { cable: rcdpr_plant::Cable::C, at_s: 2.0, ramp_s: 0.3 },
+        ],
+        ..Default::default()
+    };
+    assert!(matches!(inst.configure(&robot, &twice, &initial, 1, 0.001), Err(FmuError::BadParams(_))));
 }
