@@ -10,7 +10,7 @@
 //! - [`variables`]: the one table of variables the XML and the code share;
 //! - [`instance`]: the instance behind both C APIs (what the tests drive);
 //! - [`xml`]: `modelDescription.xml` for each version and the instantiation token;
-//! - [`package`]: the `.fmu` archive;
+//! - [`package`](mod@package): the `.fmu` archive;
 //! - `fmi2`, `fmi3` (private): the exported C functions.
 //!
 //! Build and package (see the crate README):
