@@ -68,6 +68,9 @@ pub enum Command {
     Estimator(RoleArgs),
     /// The controller role of a launched run.
     Controller(RoleArgs),
+    /// Our plant as an FMU.
+    #[command(subcommand)]
+    Fmu(FmuCommand),
     /// A recorder process for a launched run (the launcher records in a thread of its own;
     /// this is for a second recording or a launcher of another implementation).
     Recorder {
@@ -77,6 +80,24 @@ pub enum Command {
         /// Output directory.
         #[arg(long, default_value = "out/recorder")]
         out: PathBuf,
+    },
+}
+
+/// `rcdpr fmu …`.
+#[derive(Debug, Subcommand)]
+pub enum FmuCommand {
+    /// Package the plant as an FMI 2.0 or 3.0 Co-Simulation FMU (the shared library is built
+    /// by `cargo build --release`, beside this executable).
+    Export {
+        /// FMI version.
+        #[arg(long, value_parser = ["2", "3"])]
+        fmi: String,
+        /// Output file, e.g. rcdpr_plant.fmu.
+        #[arg(long)]
+        out: PathBuf,
+        /// The shared library (default: librcdpr_fmu.so next to this executable).
+        #[arg(long)]
+        lib: Option<PathBuf>,
     },
 }
 
@@ -294,6 +315,25 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             let (m, report) = crate::launch::launch(&s, &opts)?;
             print_summary(&m);
             println!("report: {}", report.display());
+            Ok(())
+        }
+        Command::Fmu(FmuCommand::Export { fmi, out, lib }) => {
+            let v = if fmi == "2" { rcdpr_fmu::FmiVersion::V2 } else { rcdpr_fmu::FmiVersion::V3 };
+            let lib = match lib {
+                Some(l) => l,
+                None => std::env::current_exe().map_err(anyhow::Error::from)?.with_file_name("librcdpr_fmu.so"),
+            };
+            if !lib.is_file() {
+                return Err(ExitError::msg(
+                    ExitCode::BadInput,
+                    format!(
+                        "{}: no such shared library; build it with `cargo build --release -p rcdpr-fmu`",
+                        lib.display()
+                    ),
+                ));
+            }
+            rcdpr_fmu::package(v, &lib, &out).map_err(bad_input)?;
+            println!("fmu: {}", out.display());
             Ok(())
         }
         Command::Plant(a) => run_role(Role::Plant, &a, None),

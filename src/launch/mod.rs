@@ -11,7 +11,7 @@
 //!    follows the contract (`bridge/README.md`) to announce it.
 //! 4. `Running`, sent once; in realtime runs it carries the shared start `t0_mono_ns`
 //!    ([`Timeouts::start_lead`] from now, on `CLOCK_MONOTONIC`).
-//! 5. Watch, in one event-driven wait ([`supervise`]): child exits (each child's pidfd
+//! 5. Watch, in one event-driven wait (`supervise.rs`): child exits (each child's pidfd
 //!    wakes the wait the moment it exits; it is then reaped, so iceoryx2 sees it dead too),
 //!    `Failed` statuses, silence, SIGINT/SIGTERM. On any failure: `Failed`, SIGTERM
 //!    to the children, SIGKILL after a grace period, reap, exit non-zero naming the role
@@ -21,7 +21,7 @@
 //!    the children exit (they do on seeing `Done`), reap them, print the summary and the
 //!    report path.
 //!
-//! CPU placement (`--affinity`, [`Affinity`], [`placement`]): by default a lockstep run on a machine with
+//! CPU placement (`--affinity`, [`Affinity`], `placement.rs`): by default a lockstep run on a machine with
 //! two or more CPUs puts the three stage roles on one CPU and the recorder thread on the
 //! others. Lockstep is a chain — the estimate of a tick needs its measurement, the command
 //! that estimate, the next measurement that command — so the stages hardly ever run at the
