@@ -4,16 +4,18 @@
 //!
 //! ```text
 //! cargo run -p rcdpr-fmi-host --example run_fmu -- FILE.fmu [--steps N] [--h H]
-//!     [--start NAME=VALUE]... [--input NAME=VALUE]... [--print NAME,NAME,...]
+//!     [--start NAME=VALUE]... [--input NAME=VALUE]... [--print NAME,NAME,...] [--map]
 //! ```
 //!
 //! `--start`: start values (parameters, set before initialisation); `--input`: inputs set
 //! in initialisation mode and held; `--print`: the columns after `t`. The FMU's log goes to
-//! standard error. Exit status 1 with the host's error message on any failure.
+//! standard error. `--map`: print which of the plant's signals the FMU has under the
+//! default [`VariableNames`] (our exported plant's names) and stop. Exit status 1 with the
+//! host's error message on any failure.
 
 use std::process::ExitCode;
 
-use rcdpr_fmi_host::{Error, Fmu, Instance, InstanceOptions, ValueRef};
+use rcdpr_fmi_host::{Error, Fmu, Instance, InstanceOptions, ValueRef, VariableMap, VariableNames};
 
 struct Args {
     fmu: String,
@@ -22,6 +24,7 @@ struct Args {
     start: Vec<(String, f64)>,
     input: Vec<(String, f64)>,
     print: Vec<String>,
+    map: bool,
 }
 
 fn pair(s: &str) -> Result<(String, f64), String> {
@@ -31,7 +34,8 @@ fn pair(s: &str) -> Result<(String, f64), String> {
 
 fn parse() -> Result<Args, String> {
     let mut it = std::env::args().skip(1);
-    let mut a = Args { fmu: String::new(), steps: 1000, h: 1e-3, start: vec![], input: vec![], print: vec![] };
+    let mut a =
+        Args { fmu: String::new(), steps: 1000, h: 1e-3, start: vec![], input: vec![], print: vec![], map: false };
     while let Some(arg) = it.next() {
         let mut value = || it.next().ok_or_else(|| format!("{arg} needs a value"));
         match arg.as_str() {
@@ -40,6 +44,7 @@ fn parse() -> Result<Args, String> {
             "--start" => a.start.push(pair(&value()?)?),
             "--input" => a.input.push(pair(&value()?)?),
             "--print" => a.print.extend(value()?.split(',').map(str::to_owned)),
+            "--map" => a.map = true,
             _ if a.fmu.is_empty() && !arg.starts_with("--") => a.fmu = arg,
             _ => return Err(format!("unexpected argument {arg:?}")),
         }
@@ -52,6 +57,25 @@ fn parse() -> Result<Args, String> {
 
 fn run(a: &Args) -> Result<(), Error> {
     let fmu = Fmu::load(&a.fmu)?;
+    if a.map {
+        let m = VariableMap::resolve(&fmu, &VariableNames::default())?;
+        let has = |b: bool| if b { "present" } else { "absent" };
+        println!("{} ({}): q and pose present", fmu.name(), fmu.version());
+        for (group, present) in [
+            ("health inputs", m.health.is_some()),
+            ("velocity", m.velocity.is_some()),
+            ("joints", m.joints.is_some()),
+            ("slider velocities", m.slider_vel.is_some()),
+            ("tensions", m.tension.is_some()),
+            ("stiffness", m.stiffness.is_some()),
+            ("health outputs", m.health_out.is_some()),
+            ("measured pose", m.meas_pose.is_some()),
+            ("measured joints", m.meas_joints.is_some()),
+        ] {
+            println!("  {group}: {}", has(present));
+        }
+        return Ok(());
+    }
     let starts: Vec<(&str, f64)> = a.start.iter().map(|(n, v)| (n.as_str(), *v)).collect();
     let mut inst = Instance::with_options(&fmu, "run_fmu", &starts, &InstanceOptions::default())?;
     let inputs: Vec<(ValueRef, f64)> =
