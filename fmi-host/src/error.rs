@@ -220,3 +220,13 @@ pub enum Error {
         values: usize,
     },
 }
+
+#[cfg(test)]
+mod tests {
+    /// The root package turns it into `anyhow::Error`, which needs these bounds.
+    #[test]
+    fn error_is_send_sync_static() {
+        fn check<T: std::error::Error + Send + Sync + 'static>() {}
+        check::<super::Error>();
+    }
+}

@@ -149,7 +149,8 @@ pub fn compile(v: V, out: &Path) {
         V::Three => "-DFMI_MAJOR=3",
     };
     let status = Command::new(&cc)
-        .args(["-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Werror"])
+        // No -Werror: another compiler's new warnings must not fail the host's tests.
+        .args(["-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra"])
         .arg("-fvisibility=hidden")
         .arg(major)
         .arg("-o")
