@@ -12,11 +12,10 @@
  * Faults for the host's error paths (parameters, 0 = never): fail_at_step = N makes the
  * N-th doStep log an error and return fail_status (2 Discard, 3 Error, 4 Fatal);
  * warn_at_step = N makes it return Warning; hang_at_step = N loops forever in doStep;
- * crash_at_step = N raises SIGSEGV. Terminate and FreeInstance each log one line (category
- * "logEvents") so a test can count them.
+ * crash_at_step = N writes through NULL (SIGSEGV). Terminate and FreeInstance each log
+ * one line (category "logEvents") so a test can count them.
  */
 #include <math.h>
-#include <signal.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -173,7 +172,9 @@ static int step(Model *M, double t, double h) {
         for (;;) sleep(1);
     }
     if (M->crash_at > 0 && M->steps == (long)M->crash_at) {
-        raise(SIGSEGV);
+        /* A real invalid access, not raise(SIGSEGV): a host's SIGSEGV handler (Rust's
+         * stack-overflow guard is one) returns from a raised signal and the step goes on. */
+        *(volatile int *)NULL = 1;
     }
     if (M->fail_at > 0 && M->steps == (long)M->fail_at) {
         LOG(M, (int)M->fail_status, "logStatusError", "simulated failure: spring %d snapped at step %ld (t = %g s)", 2,
