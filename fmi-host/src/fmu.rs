@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use libloading::Library;
 use tempfile::TempDir;
@@ -41,6 +42,8 @@ pub(crate) struct Loaded {
     pub(crate) binary: String,
     _library: Library,
     pub(crate) dir: TempDir,
+    /// An instance returned `Fatal`: the standard then forbids any call to any instance.
+    pub(crate) fatal: AtomicBool,
 }
 
 /// An FMU ready to instantiate. Cheap to clone (a shared handle).
@@ -136,7 +139,15 @@ impl Fmu {
                 described: description.fmi_version.to_string(),
             });
         }
-        Ok(Fmu(Arc::new(Loaded { path, description, api, binary, _library: library, dir })))
+        Ok(Fmu(Arc::new(Loaded {
+            path,
+            description,
+            api,
+            binary,
+            _library: library,
+            dir,
+            fatal: AtomicBool::new(false),
+        })))
     }
 
     /// Its model description.

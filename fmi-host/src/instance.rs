@@ -9,6 +9,7 @@
 use std::ffi::{CString, c_char, c_int, c_void};
 use std::panic::AssertUnwindSafe;
 use std::sync::Arc;
+use std::sync::atomic::Ordering;
 
 use crate::description::{Causality, FmiVersion, VarType, Variability};
 use crate::error::{Error, Status};
@@ -111,7 +112,7 @@ enum Phase {
 /// | OK / Warning, stepping | `Terminate`, `FreeInstance` |
 /// | `Discard`, FMI 3 `terminateSimulation` | `Terminate`, `FreeInstance` |
 /// | `Error`, `Pending`, an unknown status | `FreeInstance` only (`Terminate` is not allowed in the error state) |
-/// | `Fatal` | nothing: the standard forbids any further call to any instance of the FMU |
+/// | `Fatal` (of this or another instance of the same FMU) | nothing: the standard forbids any further call to any instance of the FMU |
 /// | before initialisation ended | `FreeInstance` only |
 ///
 /// Not `Send`: the FMU's functions are called from the
@@ -127,6 +128,8 @@ pub struct Instance {
     /// The strings passed to instantiate, alive as long as the instance.
     _strings: [CString; 3],
 }
+
+const FATAL_ELSEWHERE: &str = "after an instance of the FMU returned Fatal (no call to any instance is allowed then)";
 
 fn text(p: *const c_char) -> String {
     if p.is_null() {
@@ -194,6 +197,9 @@ impl Instance {
         options: &InstanceOptions,
     ) -> Result<Instance, Error> {
         let loaded = fmu.0.clone();
+        if loaded.fatal.load(Ordering::SeqCst) {
+            return Err(Error::State { fmu: fmu.name().to_owned(), function: "new", reason: FATAL_ELSEWHERE });
+        }
         // Resolve the start values before anything is instantiated.
         let mut starts = Vec::with_capacity(start_values.len());
         for &(var, value) in start_values {
@@ -457,7 +463,11 @@ impl Instance {
         self.fmu.name()
     }
 
-    fn require(&self, allowed: &[Phase], function: &'static str, reason: &'static str) -> Result<(), Error> {
+    fn require(&mut self, allowed: &[Phase], function: &'static str, reason: &'static str) -> Result<(), Error> {
+        if self.fmu.fatal.load(Ordering::SeqCst) {
+            self.phase = Phase::Dead;
+            return Err(Error::State { fmu: self.fmu.name().to_owned(), function, reason: FATAL_ELSEWHERE });
+        }
         if allowed.contains(&self.phase) {
             Ok(())
         } else {
@@ -491,7 +501,10 @@ impl Instance {
             _ => {
                 self.phase = match status {
                     Status::Discard => Phase::Ended,
-                    Status::Fatal => Phase::Dead,
+                    Status::Fatal => {
+                        self.fmu.fatal.store(true, Ordering::SeqCst);
+                        Phase::Dead
+                    }
                     _ => Phase::Broken,
                 };
                 Err(Error::Status {
@@ -507,6 +520,9 @@ impl Instance {
 
     /// Terminate where the state allows it, then free where allowed; idempotent.
     fn shutdown(&mut self) -> Result<(), Error> {
+        if self.fmu.fatal.load(Ordering::SeqCst) && self.phase != Phase::Freed {
+            self.phase = Phase::Dead;
+        }
         let mut result = Ok(());
         if matches!(self.phase, Phase::Stepping | Phase::Ended) {
             let (function, f) = match &self.fmu.api {

@@ -224,6 +224,26 @@ fn fatal_is_an_error_and_nothing_is_called_after_it() {
 }
 
 #[test]
+fn fatal_in_one_instance_stops_every_instance_of_the_fmu() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fmu = Fmu::load(support::build(V::Two, tmp.path())).unwrap();
+    let (options, records) = collecting();
+    let mut healthy = Instance::start(&fmu, "healthy", &[], &options).unwrap();
+    let mut faulty = Instance::start(&fmu, "faulty", &[("fail_at_step", 1.0), ("fail_status", 4.0)], &options).unwrap();
+    healthy.do_step(0.0, H).unwrap();
+    assert!(matches!(faulty.do_step(0.0, H), Err(Error::Status { status: Status::Fatal, .. })));
+    let e = healthy.do_step(H, H).unwrap_err();
+    assert!(matches!(e, Error::State { .. }) && e.to_string().contains("Fatal"), "{e}");
+    assert!(Instance::start(&fmu, "third", &[], &options).is_err(), "no new instance either");
+    drop((healthy, faulty));
+    let records = records.lock().unwrap().clone();
+    assert!(
+        !records.iter().any(|r| r.message.contains("Terminate") || r.message.contains("FreeInstance")),
+        "{records:?}"
+    );
+}
+
+#[test]
 fn a_warning_is_logged_and_the_run_goes_on() {
     for v in [V::Two, V::Three] {
         let tmp = tempfile::tempdir().unwrap();
