@@ -127,7 +127,8 @@ fn value() -> impl Strategy<Value = String> {
         4 => proptest::sample::select(EVIL).prop_map(String::from),
         2 => any::<f64>().prop_map(toml_float),
         1 => any::<i64>().prop_map(|x| x.to_string()),
-        1 => (0.0..200.0f64).prop_map(|x| format!("{x}")),
+        3 => (0.0..200.0f64).prop_map(|x| format!("{x}")),
+        2 => (0.0..2.0f64).prop_map(|x| format!("{x}")),
         1 => "[ -~]{0,12}",
         1 => "\\PC{0,6}",
     ]
@@ -338,12 +339,40 @@ proptest! {
     #[test]
     fn random_rates_and_durations_never_panic(
         base in 0..BASES.len(),
-        plant in prop_oneof![Just(1000.0), Just(1e9), Just(1e-9), 0.0..1e4f64, any::<f64>()],
-        est in prop_oneof![Just(1000.0), Just(500.0), 0.0..2e3f64, any::<f64>()],
-        lqr in prop_oneof![Just(50.0), Just(1000.0), 0.0..2e3f64, any::<f64>()],
-        ff in prop_oneof![Just(2.0), Just(50.0), 0.0..100.0f64, any::<f64>()],
-        duration in prop_oneof![Just(150.0), Just(1e308), Just(1e-9), 0.0..1e4f64, any::<f64>()],
-        speed in prop_oneof![Just(1.0), Just(1e-308), Just(1e308), any::<f64>()],
+        // Mostly rates that divide each other (so that some cases are accepted and built),
+        // then edge values and any float.
+        plant in prop_oneof![
+            6 => proptest::sample::select(vec![1000.0, 2000.0, 500.0, 100.0]),
+            1 => proptest::sample::select(vec![1e9, 1e-9, 1e16, 3.0, 0.5]),
+            1 => 0.0..1e4f64,
+            1 => any::<f64>(),
+        ],
+        est in prop_oneof![
+            6 => proptest::sample::select(vec![1000.0, 500.0, 100.0, 250.0]),
+            1 => 0.0..2e3f64,
+            1 => any::<f64>(),
+        ],
+        lqr in prop_oneof![
+            6 => proptest::sample::select(vec![50.0, 100.0, 10.0, 1000.0]),
+            1 => 0.0..2e3f64,
+            1 => any::<f64>(),
+        ],
+        ff in prop_oneof![
+            6 => proptest::sample::select(vec![2.0, 1.0, 5.0, 10.0, 50.0]),
+            1 => 0.0..100.0f64,
+            1 => any::<f64>(),
+        ],
+        duration in prop_oneof![
+            6 => proptest::sample::select(vec![150.0, 100.0, 20.0]),
+            1 => proptest::sample::select(vec![1e308, 1e-9, 0.001, 1e6, 1.1e6]),
+            1 => 0.0..1e4f64,
+            1 => any::<f64>(),
+        ],
+        speed in prop_oneof![
+            6 => proptest::sample::select(vec![1.0, 5.0, 0.001, 1000.0]),
+            1 => proptest::sample::select(vec![1e-308, 1e308, 0.0, -1.0]),
+            1 => any::<f64>(),
+        ],
     ) {
         let overrides: Vec<String> = [
             ("rates.plant_hz", plant),
