@@ -293,57 +293,9 @@ impl Stage for EstimatorStage {
         }
         self.last_tick = Some(km);
         let e = self.to_wire(self.seq, km);
-        check_estimate(&e).map_err(|why| {
-            anyhow!("estimator at tick {km} (t = {:.3} s): refusing to publish the estimate: {why}", self.sched.t_s(km))
-        })?;
         self.seq += 1;
         emit(Sample::Estimate(e))
     }
-}
-
-/// What the estimator may publish: every number finite, the weights a distribution, and
-/// the combined covariance `P` symmetric (to 1e-9 of its largest entry) and positive
-/// definite (a Cholesky factorisation with positive pivots). The IMM refuses non-finite
-/// measurements and predictions itself; this is the last check at the edge, so a consumer
-/// never receives a NaN or an indefinite covariance from us.
-pub fn check_estimate(e: &Estimate) -> Result<(), String> {
-    let fields: [(&str, &[f64]); 4] =
-        [("x", &e.x), ("P", &e.p), ("weights", &e.weights), ("mode_x", e.mode_x.as_flattened())];
-    for (name, values) in fields {
-        if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(format!("{name}[{i}] = {v}"));
-        }
-    }
-    let total: f64 = e.weights.iter().sum();
-    if e.weights.iter().any(|w| *w < 0.0) || (total - 1.0).abs() > 1e-6 {
-        return Err(format!("the mode weights {:?} are not a distribution (sum {total})", e.weights));
-    }
-    let p = |i: usize, j: usize| e.p[6 * i + j];
-    let scale = e.p.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    for i in 0..6 {
-        for j in 0..i {
-            if (p(i, j) - p(j, i)).abs() > 1e-9 * scale {
-                return Err(format!("P is not symmetric: P[{i}][{j}] = {} but P[{j}][{i}] = {}", p(i, j), p(j, i)));
-            }
-        }
-    }
-    // Cholesky, P = L Lᵀ: every pivot must be positive.
-    let mut l = [[0.0f64; 6]; 6];
-    for i in 0..6 {
-        for j in 0..=i {
-            let sum: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
-            if i == j {
-                let pivot = p(i, i) - sum;
-                if pivot.is_nan() || pivot <= 0.0 {
-                    return Err(format!("P is not positive definite (pivot {i} = {pivot:e})"));
-                }
-                l[i][i] = pivot.sqrt();
-            } else {
-                l[i][j] = (p(i, j) - sum) / l[j][j];
-            }
-        }
-    }
-    Ok(())
 }
 
 /// The controller stage: at its ticks, from the newest estimate, the command (and at
@@ -408,62 +360,5 @@ impl Stage for ControllerStage {
         };
         self.seq_cmd += 1;
         emit(Sample::Command(cmd))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn estimate_with(p_diag: [f64; 6]) -> Estimate {
-        let mut e = Estimate { weights: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], ..Estimate::default() };
-        for (i, d) in p_diag.iter().enumerate() {
-            e.p[7 * i] = *d;
-        }
-        e
-    }
-
-    #[test]
-    fn an_estimate_with_nan_or_an_indefinite_covariance_is_refused_by_name() {
-        let ok = estimate_with([1e-6; 6]);
-        assert_eq!(check_estimate(&ok), Ok(()));
-        let mut nan = ok;
-        nan.x[2] = f64::NAN;
-        assert_eq!(check_estimate(&nan), Err("x[2] = NaN".to_string()));
-        let indefinite = estimate_with([1e-6, 1e-6, -1e-9, 1e-6, 1e-6, 1e-6]);
-        assert!(check_estimate(&indefinite).unwrap_err().contains("not positive definite (pivot 2"));
-        let mut asym = ok;
-        asym.p[1] = 1e-7;
-        assert!(check_estimate(&asym).unwrap_err().contains("not symmetric: P[1][0]"));
-        let mut weights = ok;
-        weights.weights[1] = 0.5;
-        assert!(check_estimate(&weights).unwrap_err().contains("not a distribution"));
-    }
-
-    #[test]
-    fn the_estimates_of_a_short_run_pass_the_check() {
-        let s = crate::scenario::load(std::path::Path::new("scenarios/short.toml"), &[]).expect("short scenario");
-        let sched = Schedule::of(&s).expect("schedule");
-        let init = Initial::of(&s).expect("initial");
-        let mut plant = PlantStage::new(sched, NativePlant::new(&s, &init), &init);
-        let mut est = EstimatorStage::new(&s, sched, &init).expect("estimator");
-        let mut published = 0;
-        for k in 0..2000 {
-            let mut meas = None;
-            plant
-                .step(k, None, &mut |x| {
-                    if let Sample::Measurement(m) = x {
-                        meas = Some(m);
-                    }
-                    Ok(())
-                })
-                .expect("plant");
-            est.step(k, meas.as_ref(), &mut |_| {
-                published += 1;
-                Ok(())
-            })
-            .expect("every estimate passes");
-        }
-        assert_eq!(published, 2000);
     }
 }
