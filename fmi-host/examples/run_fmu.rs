@@ -7,7 +7,8 @@
 //!     [--start NAME=VALUE]... [--input NAME=VALUE]... [--print NAME,NAME,...] [--map]
 //! ```
 //!
-//! `--start`: start values (parameters, set before initialisation); `--input`: inputs set
+//! `--start`: start values (parameters, set before initialisation; `true`/`false`, a whole
+//! number or a real, converted to the variable's declared type); `--input`: real inputs set
 //! in initialisation mode and held; `--print`: the columns after `t`. The FMU's log goes to
 //! standard error. `--map`: print which of the plant's signals the FMU has under the
 //! default [`VariableNames`] (our exported plant's names) and stop. Exit status 1 with the
@@ -15,13 +16,13 @@
 
 use std::process::ExitCode;
 
-use rcdpr_fmi_host::{Error, Fmu, Instance, InstanceOptions, ValueRef, VariableMap, VariableNames};
+use rcdpr_fmi_host::{Error, Fmu, Instance, InstanceOptions, StartValue, ValueRef, VariableMap, VariableNames};
 
 struct Args {
     fmu: String,
     steps: u64,
     h: f64,
-    start: Vec<(String, f64)>,
+    start: Vec<(String, StartValue)>,
     input: Vec<(String, f64)>,
     print: Vec<String>,
     map: bool,
@@ -30,6 +31,25 @@ struct Args {
 fn pair(s: &str) -> Result<(String, f64), String> {
     let (n, v) = s.split_once('=').ok_or_else(|| format!("{s:?} is not NAME=VALUE"))?;
     Ok((n.to_owned(), v.parse().map_err(|_| format!("{v:?} is not a number"))?))
+}
+
+/// `NAME=VALUE` with a typed value: `true`/`false`, a whole number, or a real.
+fn start_pair(s: &str) -> Result<(String, StartValue), String> {
+    let (n, v) = s.split_once('=').ok_or_else(|| format!("{s:?} is not NAME=VALUE"))?;
+    let value = match v {
+        "true" => StartValue::Boolean(true),
+        "false" => StartValue::Boolean(false),
+        _ => {
+            if let Ok(i) = v.parse::<i64>() {
+                StartValue::Integer(i)
+            } else if let Ok(u) = v.parse::<u64>() {
+                StartValue::UInt64(u)
+            } else {
+                StartValue::Real(v.parse().map_err(|_| format!("{v:?} is not a number, true or false"))?)
+            }
+        }
+    };
+    Ok((n.to_owned(), value))
 }
 
 fn parse() -> Result<Args, String> {
@@ -41,7 +61,7 @@ fn parse() -> Result<Args, String> {
         match arg.as_str() {
             "--steps" => a.steps = value()?.parse().map_err(|_| "--steps: not an integer")?,
             "--h" => a.h = value()?.parse().map_err(|_| "--h: not a number")?,
-            "--start" => a.start.push(pair(&value()?)?),
+            "--start" => a.start.push(start_pair(&value()?)?),
             "--input" => a.input.push(pair(&value()?)?),
             "--print" => a.print.extend(value()?.split(',').map(str::to_owned)),
             "--map" => a.map = true,
@@ -76,8 +96,8 @@ fn run(a: &Args) -> Result<(), Error> {
         }
         return Ok(());
     }
-    let starts: Vec<(&str, f64)> = a.start.iter().map(|(n, v)| (n.as_str(), *v)).collect();
-    let mut inst = Instance::with_options(&fmu, "run_fmu", &starts, &InstanceOptions::default())?;
+    let starts: Vec<(&str, StartValue)> = a.start.iter().map(|(n, v)| (n.as_str(), *v)).collect();
+    let mut inst = Instance::with_start_values(&fmu, "run_fmu", &starts, &InstanceOptions::default())?;
     let inputs: Vec<(ValueRef, f64)> =
         a.input.iter().map(|(n, v)| Ok((fmu.real(n)?, *v))).collect::<Result<_, Error>>()?;
     inst.set(&inputs)?;

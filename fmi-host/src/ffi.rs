@@ -82,6 +82,30 @@ pub(crate) struct Fmi2Api {
     pub get_real: unsafe extern "C" fn(*mut c_void, *const u32, usize, *mut f64) -> c_int,
     pub set_real: unsafe extern "C" fn(*mut c_void, *const u32, usize, *const f64) -> c_int,
     pub do_step: unsafe extern "C" fn(*mut c_void, f64, f64, c_int) -> c_int,
+    /// `fmi2SetInteger`, `fmi2SetBoolean` (`fmi2Boolean` is `int`): typed start values
+    /// only, so optional at load: a missing one is an error when first needed.
+    pub set_integer: Option<Fmi2SetInt>,
+    pub set_boolean: Option<Fmi2SetInt>,
+}
+
+/// `fmi2SetInteger` / `fmi2SetBoolean`: both take `int` values.
+pub(crate) type Fmi2SetInt = unsafe extern "C" fn(*mut c_void, *const u32, usize, *const c_int) -> c_int;
+
+/// `fmi3Set<Type>` of the scalar types (`fmi3SetInt8` … `fmi3SetUInt64`, `fmi3SetBoolean`).
+pub(crate) type Fmi3Set<T> = unsafe extern "C" fn(*mut c_void, *const u32, usize, *const T, usize) -> c_int;
+
+/// The FMI 3.0 integer and boolean setters, for typed start values: optional at load (a
+/// missing one is an error when first needed).
+pub(crate) struct Fmi3Setters {
+    pub int8: Option<Fmi3Set<i8>>,
+    pub int16: Option<Fmi3Set<i16>>,
+    pub int32: Option<Fmi3Set<i32>>,
+    pub int64: Option<Fmi3Set<i64>>,
+    pub uint8: Option<Fmi3Set<u8>>,
+    pub uint16: Option<Fmi3Set<u16>>,
+    pub uint32: Option<Fmi3Set<u32>>,
+    pub uint64: Option<Fmi3Set<u64>>,
+    pub boolean: Option<Fmi3Set<bool>>,
 }
 
 /// The FMI 3.0 functions the host calls.
@@ -110,6 +134,7 @@ pub(crate) struct Fmi3Api {
     pub set_float64: unsafe extern "C" fn(*mut c_void, *const u32, usize, *const f64, usize) -> c_int,
     #[allow(clippy::type_complexity)]
     pub do_step: unsafe extern "C" fn(*mut c_void, f64, f64, bool, *mut bool, *mut bool, *mut bool, *mut f64) -> c_int,
+    pub setters: Fmi3Setters,
 }
 
 /// One FMI version's function table.
@@ -128,6 +153,15 @@ unsafe fn sym<T: Copy>(lib: &Library, name: &'static str) -> Result<T, &'static 
     unsafe { lib.get::<T>(name.as_bytes()) }.map(|s| *s).map_err(|_| name)
 }
 
+/// [`sym`], `None` when the binary does not export it.
+///
+/// # Safety
+/// As [`sym`].
+unsafe fn optional<T: Copy>(lib: &Library, name: &'static str) -> Option<T> {
+    // SAFETY: the caller's guarantee, passed on.
+    unsafe { sym(lib, name) }.ok()
+}
+
 impl Fmi2Api {
     /// Resolves every function; the error is the first one missing.
     pub(crate) fn resolve(lib: &Library) -> Result<Fmi2Api, &'static str> {
@@ -144,6 +178,8 @@ impl Fmi2Api {
                 get_real: sym(lib, "fmi2GetReal")?,
                 set_real: sym(lib, "fmi2SetReal")?,
                 do_step: sym(lib, "fmi2DoStep")?,
+                set_integer: optional(lib, "fmi2SetInteger"),
+                set_boolean: optional(lib, "fmi2SetBoolean"),
             })
         }
     }
@@ -164,6 +200,17 @@ impl Fmi3Api {
                 get_float64: sym(lib, "fmi3GetFloat64")?,
                 set_float64: sym(lib, "fmi3SetFloat64")?,
                 do_step: sym(lib, "fmi3DoStep")?,
+                setters: Fmi3Setters {
+                    int8: optional(lib, "fmi3SetInt8"),
+                    int16: optional(lib, "fmi3SetInt16"),
+                    int32: optional(lib, "fmi3SetInt32"),
+                    int64: optional(lib, "fmi3SetInt64"),
+                    uint8: optional(lib, "fmi3SetUInt8"),
+                    uint16: optional(lib, "fmi3SetUInt16"),
+                    uint32: optional(lib, "fmi3SetUInt32"),
+                    uint64: optional(lib, "fmi3SetUInt64"),
+                    boolean: optional(lib, "fmi3SetBoolean"),
+                },
             })
         }
     }

@@ -11,10 +11,11 @@ use std::panic::AssertUnwindSafe;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use crate::description::{Causality, FmiVersion, VarType, Variability};
+use crate::description::{FmiVersion, VarType};
 use crate::error::{Error, Status};
-use crate::ffi::{self, Api, Fmi2CallbackFunctions, Fmi2ShimEnv};
+use crate::ffi::{self, Api, Fmi2CallbackFunctions, Fmi2ShimEnv, Fmi3Set};
 use crate::fmu::{Fmu, Loaded};
+use crate::start::{Kind, Resolved, Scalar, StartValue};
 use crate::log::{LogBuffer, LogRecord, LogSink, Origin, stderr_sink};
 
 /// A value reference of a real (FMI 2 `Real`, FMI 3 `Float64`) scalar variable.
@@ -172,6 +173,18 @@ extern "C" fn fmi3_log(env: *mut c_void, status: c_int, category: *const c_char,
     receive(env, status, category, message);
 }
 
+/// The integer start values, in the setter's C type. Cannot fail: `resolve_start` checked
+/// each value against its kind's range.
+fn ints<T: TryFrom<i128>>(of_kind: &[&Resolved]) -> Vec<T> {
+    of_kind
+        .iter()
+        .map(|r| match r.value {
+            Scalar::Int(v) => T::try_from(v).unwrap_or_else(|_| unreachable!("range checked by resolve_start")),
+            _ => unreachable!("an integer kind holds integers"),
+        })
+        .collect()
+}
+
 fn cstring(fmu: &Loaded, what: &'static str, s: &str) -> Result<CString, Error> {
     CString::new(s).map_err(|_| Error::BadVariable {
         fmu: fmu.name().to_owned(),
@@ -189,11 +202,26 @@ impl Instance {
     /// Instantiates `fmu` (Co-Simulation) as `name`, sets the start values given by
     /// variable name (real parameters or inputs), and enters initialisation mode (FMI 2:
     /// after `fmi2SetupExperiment`). Inputs may then be set; [`Instance::exit_initialization`]
-    /// ends initialisation.
+    /// ends initialisation. Start values of other types: [`Instance::with_start_values`].
     pub fn with_options(
         fmu: &Fmu,
         name: &str,
         start_values: &[(&str, f64)],
+        options: &InstanceOptions,
+    ) -> Result<Instance, Error> {
+        let typed: Vec<(&str, StartValue)> = start_values.iter().map(|&(n, v)| (n, StartValue::Real(v))).collect();
+        Instance::with_start_values(fmu, name, &typed, options)
+    }
+
+    /// [`Instance::with_options`] with typed start values: each is resolved by its
+    /// variable's declared type ([`Fmu::check_start_value`]) before anything is
+    /// instantiated, then set with that type's setter (FMI 2 `fmi2SetReal`,
+    /// `fmi2SetInteger`, `fmi2SetBoolean`; FMI 3 `fmi3SetFloat64`, `fmi3SetInt8` …
+    /// `fmi3SetUInt64`, `fmi3SetBoolean`), in the order given within each type.
+    pub fn with_start_values(
+        fmu: &Fmu,
+        name: &str,
+        start_values: &[(&str, StartValue)],
         options: &InstanceOptions,
     ) -> Result<Instance, Error> {
         let loaded = fmu.0.clone();
@@ -201,24 +229,8 @@ impl Instance {
             return Err(Error::State { fmu: fmu.name().to_owned(), function: "new", reason: FATAL_ELSEWHERE });
         }
         // Resolve the start values before anything is instantiated.
-        let mut starts = Vec::with_capacity(start_values.len());
-        for &(var, value) in start_values {
-            let vr = fmu.real(var)?;
-            let v = fmu.description().variable(var).expect("resolved above");
-            let settable = matches!(v.causality, Causality::Parameter | Causality::Input)
-                && v.variability != Variability::Constant;
-            if !settable {
-                return Err(Error::BadVariable {
-                    fmu: fmu.name().to_owned(),
-                    name: var.to_owned(),
-                    reason: format!(
-                        "is {:?} {:?}: only non-constant parameters and inputs take start values",
-                        v.variability, v.causality
-                    ),
-                });
-            }
-            starts.push((vr, value));
-        }
+        let starts: Vec<Resolved> =
+            start_values.iter().map(|&(var, value)| fmu.resolve_start(var, value)).collect::<Result<_, _>>()?;
         let strings = [
             cstring(&loaded, "instance name", name)?,
             cstring(&loaded, "guid / instantiation token", &loaded.description.token)?,
@@ -309,10 +321,7 @@ impl Instance {
             }
             Api::V3(_) => {}
         }
-        if !starts.is_empty() {
-            let (vrs, values): (Vec<ValueRef>, Vec<f64>) = starts.into_iter().unzip();
-            inst.set_values(&vrs, &values)?;
-        }
+        inst.set_resolved(&starts)?;
         match &inst.fmu.api {
             Api::V2(api) => {
                 let f = api.enter_initialization_mode;
@@ -340,6 +349,93 @@ impl Instance {
         let mut inst = Instance::with_options(fmu, name, start_values, options)?;
         inst.exit_initialization()?;
         Ok(inst)
+    }
+
+    /// [`Instance::with_start_values`] followed by [`Instance::exit_initialization`].
+    pub fn start_with_values(
+        fmu: &Fmu,
+        name: &str,
+        start_values: &[(&str, StartValue)],
+        options: &InstanceOptions,
+    ) -> Result<Instance, Error> {
+        let mut inst = Instance::with_start_values(fmu, name, start_values, options)?;
+        inst.exit_initialization()?;
+        Ok(inst)
+    }
+
+    /// Sets resolved start values, one setter call per type.
+    fn set_resolved(&mut self, starts: &[Resolved]) -> Result<(), Error> {
+        let mut kinds: Vec<Kind> = starts.iter().map(|r| r.kind).collect();
+        kinds.sort();
+        kinds.dedup();
+        for kind in kinds {
+            let of_kind: Vec<&Resolved> = starts.iter().filter(|r| r.kind == kind).collect();
+            let vrs: Vec<ValueRef> = of_kind.iter().map(|r| r.vr).collect();
+            let flag = |r: &&Resolved| match r.value {
+                Scalar::Bool(b) => b,
+                _ => unreachable!("a boolean kind holds flags"),
+            };
+            match (&self.fmu.api, kind) {
+                (_, Kind::Real) => {
+                    let values: Vec<f64> = of_kind
+                        .iter()
+                        .map(|r| match r.value {
+                            Scalar::Real(x) => x,
+                            _ => unreachable!("a real kind holds reals"),
+                        })
+                        .collect();
+                    self.set_values(&vrs, &values)?;
+                }
+                (Api::V2(api), Kind::Fmi2Integer | Kind::Fmi2Boolean) => {
+                    let (function, f, values): (_, _, Vec<c_int>) = if kind == Kind::Fmi2Integer {
+                        ("fmi2SetInteger", api.set_integer, ints(&of_kind))
+                    } else {
+                        ("fmi2SetBoolean", api.set_boolean, of_kind.iter().map(|r| flag(r) as c_int).collect())
+                    };
+                    let f = f.expect("resolve_start checked that it exists");
+                    let (p, n, v) = (vrs.as_ptr() as *const u32, vrs.len(), values.as_ptr());
+                    // SAFETY: `p` and `v` point to `n` elements; ValueRef is u32; a live instance.
+                    self.call(function, |c| unsafe { f(c, p, n, v) })?;
+                }
+                (Api::V3(api), _) => {
+                    let s = &api.setters;
+                    match kind {
+                        Kind::Int8 => self.set3("fmi3SetInt8", s.int8, &vrs, ints(&of_kind))?,
+                        Kind::Int16 => self.set3("fmi3SetInt16", s.int16, &vrs, ints(&of_kind))?,
+                        Kind::Int32 => self.set3("fmi3SetInt32", s.int32, &vrs, ints(&of_kind))?,
+                        Kind::Int64 => self.set3("fmi3SetInt64", s.int64, &vrs, ints(&of_kind))?,
+                        Kind::UInt8 => self.set3("fmi3SetUInt8", s.uint8, &vrs, ints(&of_kind))?,
+                        Kind::UInt16 => self.set3("fmi3SetUInt16", s.uint16, &vrs, ints(&of_kind))?,
+                        Kind::UInt32 => self.set3("fmi3SetUInt32", s.uint32, &vrs, ints(&of_kind))?,
+                        Kind::UInt64 => self.set3("fmi3SetUInt64", s.uint64, &vrs, ints(&of_kind))?,
+                        Kind::Fmi3Boolean => {
+                            self.set3("fmi3SetBoolean", s.boolean, &vrs, of_kind.iter().map(flag).collect())?
+                        }
+                        Kind::Real | Kind::Fmi2Integer | Kind::Fmi2Boolean => {
+                            unreachable!("FMI 2 kinds are not resolved for an FMI 3 FMU")
+                        }
+                    }
+                }
+                (Api::V2(_), _) => unreachable!("FMI 3 kinds are not resolved for an FMI 2 FMU"),
+            }
+        }
+        Ok(())
+    }
+
+    /// One FMI 3 scalar setter call (`values` of `vrs`).
+    fn set3<T>(
+        &mut self,
+        function: &'static str,
+        f: Option<Fmi3Set<T>>,
+        vrs: &[ValueRef],
+        values: Vec<T>,
+    ) -> Result<(), Error> {
+        let f = f.expect("resolve_start checked that it exists");
+        self.same_len(function, vrs.len(), values.len())?;
+        let (p, n, v) = (vrs.as_ptr() as *const u32, vrs.len(), values.as_ptr());
+        // SAFETY: `p` and `v` point to `n` elements (checked above); ValueRef is u32;
+        // scalars, so nValues = nValueReferences; a live instance.
+        self.call(function, |c| unsafe { f(c, p, n, v, n) })
     }
 
     /// Ends initialisation mode; the instance can then step.

@@ -58,6 +58,7 @@ mod ffi;
 mod fmu;
 mod instance;
 mod log;
+mod start;
 mod variables;
 
 pub use description::{Causality, DefaultExperiment, FmiVersion, ModelDescription, VarType, Variability, Variable};
@@ -65,4 +66,5 @@ pub use error::{Error, Status};
 pub use fmu::Fmu;
 pub use instance::{Instance, InstanceOptions, ValueRef};
 pub use log::{LogRecord, LogSink, Origin, stderr_sink};
+pub use start::StartValue;
 pub use variables::{Outputs, VariableMap, VariableNames};

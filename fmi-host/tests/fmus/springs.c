@@ -6,8 +6,10 @@
  * stiffness k_i = k * health[i]; viscous damping c. So m p'' = sum k_i (a_i - p) - c p', a
  * damped oscillator towards the stiffness-weighted centroid of the anchors. The angle obeys
  * J phi'' = -k_phi phi - c_phi phi'. Outputs: pose (x, y, phi), velocity (vx, vy, omega),
- * tension[i] = k_i |a_i - p|, stiffness[i] = k_i. Each doStep integrates with RK4 in ten
- * substeps.
+ * tension[i] = k_i |a_i - p|, stiffness[i] = k_i. Each doStep integrates with RK4 in
+ * `substeps` substeps (an FMI 2 Integer / FMI 3 UInt64 parameter, default 10; 0 makes doStep
+ * only advance the time: a near-empty step, for measuring a host's overhead). The Boolean
+ * parameter `lock_rotation` (default false) holds phi at phi0.
  *
  * Faults for the host's error paths (parameters, 0 = never): fail_at_step = N makes the
  * N-th doStep log an error and return fail_status (2 Discard, 3 Error, 4 Fatal);
@@ -17,6 +19,7 @@
  */
 #include <math.h>
 #include <stdbool.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -37,6 +40,8 @@ enum {
     VR_X = 40, VR_Y, VR_PHI, VR_VX, VR_VY, VR_OMEGA,
     VR_TENSION = 50,   /* 50..53 */
     VR_STIFFNESS = 54, /* 54..57 */
+    VR_SUBSTEPS = 60,  /* Integer / UInt64 */
+    VR_LOCK_ROTATION = 61, /* Boolean */
     VR_TIME = 100,
 };
 
@@ -44,6 +49,8 @@ typedef struct {
     double m, k, c, x0, y0, phi0, k_phi, c_phi, J;
     double fail_at, fail_status, warn_at, hang_at, crash_at;
     double q[8], health[4];
+    uint64_t substeps;
+    bool lock_rotation;
     double s[6]; /* x, y, phi, vx, vy, omega */
     double time;
     long steps;
@@ -69,6 +76,7 @@ static void deriv(const Model *M, const double s[6], double d[6]) {
     d[3] = (fx - M->c * s[3]) / M->m;
     d[4] = (fy - M->c * s[4]) / M->m;
     d[5] = (-M->k_phi * s[2] - M->c_phi * s[5]) / M->J;
+    if (M->lock_rotation) d[2] = d[5] = 0.0;
 }
 
 static void rk4(Model *M, double h) {
@@ -88,6 +96,7 @@ static void defaults(Model *M) {
     M->x0 = 0.0; M->y0 = 0.0; M->phi0 = 0.0;
     M->k_phi = 4.0; M->c_phi = 0.5; M->J = 0.1;
     M->fail_at = 0; M->fail_status = 3; M->warn_at = 0; M->hang_at = 0; M->crash_at = 0;
+    M->substeps = 10; M->lock_rotation = false;
     for (int i = 0; i < 8; i++) M->q[i] = 0.0;
     for (int i = 0; i < 4; i++) M->health[i] = 1.0;
 }
@@ -181,7 +190,7 @@ static int step(Model *M, double t, double h) {
             M->steps, t);
         return (int)M->fail_status;
     }
-    for (int i = 0; i < 10; i++) rk4(M, h / 10.0);
+    for (uint64_t i = 0; i < M->substeps; i++) rk4(M, h / (double)M->substeps);
     M->time = t + h;
     if (M->warn_at > 0 && M->steps == (long)M->warn_at) {
         LOG(M, 1, "logStatusWarning", "step %ld: spring stretched beyond its rating", M->steps);
@@ -263,6 +272,44 @@ EXPORT int fmi2SetReal(fmi2Component c, const unsigned vr[], size_t n, const dou
     }
     return 0;
 }
+EXPORT int fmi2SetInteger(fmi2Component c, const unsigned vr[], size_t n, const int v[]) {
+    Model *M = (Model *)c;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != VR_SUBSTEPS || v[i] < 0) {
+            LOG(M, 3, "logStatusError", "fmi2SetInteger: value reference %u, value %d", vr[i], v[i]);
+            return 3;
+        }
+        M->substeps = (uint64_t)v[i];
+    }
+    return 0;
+}
+EXPORT int fmi2GetInteger(fmi2Component c, const unsigned vr[], size_t n, int v[]) {
+    Model *M = (Model *)c;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != VR_SUBSTEPS) return 3;
+        v[i] = (int)M->substeps;
+    }
+    return 0;
+}
+EXPORT int fmi2SetBoolean(fmi2Component c, const unsigned vr[], size_t n, const int v[]) {
+    Model *M = (Model *)c;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != VR_LOCK_ROTATION) {
+            LOG(M, 3, "logStatusError", "fmi2SetBoolean: value reference %u", vr[i]);
+            return 3;
+        }
+        M->lock_rotation = v[i] != 0;
+    }
+    return 0;
+}
+EXPORT int fmi2GetBoolean(fmi2Component c, const unsigned vr[], size_t n, int v[]) {
+    Model *M = (Model *)c;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != VR_LOCK_ROTATION) return 3;
+        v[i] = M->lock_rotation;
+    }
+    return 0;
+}
 EXPORT int fmi2DoStep(fmi2Component c, double t, double h, int noPrior) {
     (void)noPrior;
     return step((Model *)c, t, h);
@@ -273,13 +320,13 @@ EXPORT int fmi2DoStep(fmi2Component c, double t, double h, int noPrior) {
  * definition; the caller cleans the stack). */
 #define STUB(name) EXPORT int name() { return 3; }
 STUB(fmi2CancelStep) STUB(fmi2CompletedIntegratorStep) STUB(fmi2DeSerializeFMUstate)
-STUB(fmi2EnterContinuousTimeMode) STUB(fmi2EnterEventMode) STUB(fmi2FreeFMUstate) STUB(fmi2GetBoolean)
+STUB(fmi2EnterContinuousTimeMode) STUB(fmi2EnterEventMode) STUB(fmi2FreeFMUstate)
 STUB(fmi2GetBooleanStatus) STUB(fmi2GetContinuousStates) STUB(fmi2GetDerivatives)
-STUB(fmi2GetDirectionalDerivative) STUB(fmi2GetEventIndicators) STUB(fmi2GetFMUstate) STUB(fmi2GetInteger)
+STUB(fmi2GetDirectionalDerivative) STUB(fmi2GetEventIndicators) STUB(fmi2GetFMUstate)
 STUB(fmi2GetIntegerStatus) STUB(fmi2GetNominalsOfContinuousStates) STUB(fmi2GetRealOutputDerivatives)
 STUB(fmi2GetRealStatus) STUB(fmi2GetStatus) STUB(fmi2GetString) STUB(fmi2GetStringStatus)
-STUB(fmi2NewDiscreteStates) STUB(fmi2SerializeFMUstate) STUB(fmi2SerializedFMUstateSize) STUB(fmi2SetBoolean)
-STUB(fmi2SetContinuousStates) STUB(fmi2SetFMUstate) STUB(fmi2SetInteger) STUB(fmi2SetRealInputDerivatives)
+STUB(fmi2NewDiscreteStates) STUB(fmi2SerializeFMUstate) STUB(fmi2SerializedFMUstateSize)
+STUB(fmi2SetContinuousStates) STUB(fmi2SetFMUstate) STUB(fmi2SetRealInputDerivatives)
 STUB(fmi2SetString) STUB(fmi2SetTime)
 #else
 /* ---- FMI 3.0 -------------------------------------------------------------------------- */
@@ -352,6 +399,48 @@ EXPORT int fmi3SetFloat64(fmi3Instance c, const unsigned vr[], size_t n, const d
     }
     return 0;
 }
+EXPORT int fmi3SetUInt64(fmi3Instance c, const unsigned vr[], size_t n, const uint64_t v[], size_t nv) {
+    Model *M = (Model *)c;
+    if (nv != n) return 3;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != VR_SUBSTEPS) {
+            LOG(M, 3, "logStatusError", "fmi3SetUInt64: value reference %u is not settable", vr[i]);
+            return 3;
+        }
+        M->substeps = v[i];
+    }
+    return 0;
+}
+EXPORT int fmi3GetUInt64(fmi3Instance c, const unsigned vr[], size_t n, uint64_t v[], size_t nv) {
+    Model *M = (Model *)c;
+    if (nv != n) return 3;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != VR_SUBSTEPS) return 3;
+        v[i] = M->substeps;
+    }
+    return 0;
+}
+EXPORT int fmi3SetBoolean(fmi3Instance c, const unsigned vr[], size_t n, const bool v[], size_t nv) {
+    Model *M = (Model *)c;
+    if (nv != n) return 3;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != VR_LOCK_ROTATION) {
+            LOG(M, 3, "logStatusError", "fmi3SetBoolean: value reference %u is not settable", vr[i]);
+            return 3;
+        }
+        M->lock_rotation = v[i];
+    }
+    return 0;
+}
+EXPORT int fmi3GetBoolean(fmi3Instance c, const unsigned vr[], size_t n, bool v[], size_t nv) {
+    Model *M = (Model *)c;
+    if (nv != n) return 3;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != VR_LOCK_ROTATION) return 3;
+        v[i] = M->lock_rotation;
+    }
+    return 0;
+}
 EXPORT int fmi3DoStep(fmi3Instance c, double t, double h, bool noPrior, bool *eventHandlingNeeded,
                       bool *terminateSimulation, bool *earlyReturn, double *lastSuccessfulTime) {
     Model *M = (Model *)c;
@@ -373,18 +462,18 @@ EXPORT void *fmi3InstantiateScheduledExecution() { return NULL; }
 STUB(fmi3ActivateModelPartition) STUB(fmi3CompletedIntegratorStep) STUB(fmi3DeserializeFMUState)
 STUB(fmi3EnterConfigurationMode) STUB(fmi3EnterContinuousTimeMode) STUB(fmi3EnterEventMode)
 STUB(fmi3EnterStepMode) STUB(fmi3EvaluateDiscreteStates) STUB(fmi3ExitConfigurationMode)
-STUB(fmi3FreeFMUState) STUB(fmi3GetAdjointDerivative) STUB(fmi3GetBinary) STUB(fmi3GetBoolean)
+STUB(fmi3FreeFMUState) STUB(fmi3GetAdjointDerivative) STUB(fmi3GetBinary)
 STUB(fmi3GetClock) STUB(fmi3GetContinuousStateDerivatives) STUB(fmi3GetContinuousStates)
 STUB(fmi3GetDirectionalDerivative) STUB(fmi3GetEventIndicators) STUB(fmi3GetFMUState) STUB(fmi3GetFloat32)
 STUB(fmi3GetInt16) STUB(fmi3GetInt32) STUB(fmi3GetInt64) STUB(fmi3GetInt8) STUB(fmi3GetIntervalDecimal)
 STUB(fmi3GetIntervalFraction) STUB(fmi3GetNominalsOfContinuousStates) STUB(fmi3GetNumberOfContinuousStates)
 STUB(fmi3GetNumberOfEventIndicators) STUB(fmi3GetNumberOfVariableDependencies) STUB(fmi3GetOutputDerivatives)
 STUB(fmi3GetShiftDecimal) STUB(fmi3GetShiftFraction) STUB(fmi3GetString) STUB(fmi3GetUInt16)
-STUB(fmi3GetUInt32) STUB(fmi3GetUInt64) STUB(fmi3GetUInt8) STUB(fmi3GetVariableDependencies) STUB(fmi3Reset)
-STUB(fmi3SerializeFMUState) STUB(fmi3SerializedFMUStateSize) STUB(fmi3SetBinary) STUB(fmi3SetBoolean)
+STUB(fmi3GetUInt32) STUB(fmi3GetUInt8) STUB(fmi3GetVariableDependencies) STUB(fmi3Reset)
+STUB(fmi3SerializeFMUState) STUB(fmi3SerializedFMUStateSize) STUB(fmi3SetBinary)
 STUB(fmi3SetClock) STUB(fmi3SetContinuousStates) STUB(fmi3SetDebugLogging) STUB(fmi3SetFMUState)
 STUB(fmi3SetFloat32) STUB(fmi3SetInt16) STUB(fmi3SetInt32) STUB(fmi3SetInt64) STUB(fmi3SetInt8)
 STUB(fmi3SetIntervalDecimal) STUB(fmi3SetIntervalFraction) STUB(fmi3SetShiftDecimal)
 STUB(fmi3SetShiftFraction) STUB(fmi3SetString) STUB(fmi3SetTime) STUB(fmi3SetUInt16) STUB(fmi3SetUInt32)
-STUB(fmi3SetUInt64) STUB(fmi3SetUInt8) STUB(fmi3UpdateDiscreteStates)
+STUB(fmi3SetUInt8) STUB(fmi3UpdateDiscreteStates)
 #endif

@@ -77,6 +77,12 @@ pub fn variables() -> Vec<(String, u32, &'static str, &'static str, Option<f64>)
     v
 }
 
+/// The typed parameters `(name, value reference, FMI 2 type, FMI 3 type, start)`: the
+/// substep count (`Integer` / `UInt64`) and the rotation lock (`Boolean`).
+pub fn typed_parameters() -> [(&'static str, u32, &'static str, &'static str, &'static str); 2] {
+    [("substeps", 60, "Integer", "UInt64", "10"), ("lock_rotation", 61, "Boolean", "Boolean", "false")]
+}
+
 /// The model description of the test FMU.
 pub fn model_description(v: V) -> String {
     let mut s = String::new();
@@ -102,6 +108,12 @@ pub fn model_description(v: V) -> String {
                 if *causality == "output" {
                     outputs.push(i + 1);
                 }
+            }
+            for (name, vr, t, _, start) in typed_parameters() {
+                s.push_str(&format!(
+                    "    <ScalarVariable name=\"{name}\" valueReference=\"{vr}\" causality=\"parameter\" \
+                     variability=\"fixed\" initial=\"exact\"><{t} start=\"{start}\"/></ScalarVariable>\n"
+                ));
             }
             s.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
             for i in outputs {
@@ -130,6 +142,12 @@ pub fn model_description(v: V) -> String {
                     outputs.push(*vr);
                 }
             }
+            for (name, vr, _, t, start) in typed_parameters() {
+                s.push_str(&format!(
+                    "    <{t} name=\"{name}\" valueReference=\"{vr}\" causality=\"parameter\" \
+                     variability=\"fixed\" start=\"{start}\"/>\n"
+                ));
+            }
             s.push_str("  </ModelVariables>\n  <ModelStructure>\n");
             for vr in outputs {
                 s.push_str(&format!("    <Output valueReference=\"{vr}\"/>\n"));
@@ -142,6 +160,11 @@ pub fn model_description(v: V) -> String {
 
 /// Compiles the test FMU's binary into `out`.
 pub fn compile(v: V, out: &Path) {
+    compile_with(v, out, &[]);
+}
+
+/// [`compile`] with extra compiler arguments (e.g. `-DfmiXxx=renamed` to leave a function out).
+pub fn compile_with(v: V, out: &Path, extra: &[&str]) {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fmus/springs.c");
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_owned());
     let major = match v {
@@ -153,6 +176,7 @@ pub fn compile(v: V, out: &Path) {
         .args(["-shared", "-fPIC", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra"])
         .arg("-fvisibility=hidden")
         .arg(major)
+        .args(extra)
         .arg("-o")
         .arg(out)
         .arg(&src)
@@ -176,8 +200,13 @@ pub fn zip(out: &Path, entries: &[(String, Vec<u8>)]) {
 
 /// Builds the test FMU in `dir`: `dir/<id>.fmu`. `edit` may change the model description.
 pub fn build_with(v: V, dir: &Path, edit: impl FnOnce(String) -> String) -> PathBuf {
+    build_full(v, dir, edit, &[])
+}
+
+/// [`build_with`], the binary compiled with extra compiler arguments.
+pub fn build_full(v: V, dir: &Path, edit: impl FnOnce(String) -> String, cflags: &[&str]) -> PathBuf {
     let so = dir.join(format!("{}.so", v.id()));
-    compile(v, &so);
+    compile_with(v, &so, cflags);
     let fmu = dir.join(format!("{}.fmu", v.id()));
     zip(
         &fmu,
