@@ -95,7 +95,8 @@ pub enum FmuCommand {
         /// Output file, e.g. rcdpr_plant.fmu.
         #[arg(long)]
         out: PathBuf,
-        /// The shared library (default: librcdpr_fmu.so next to this executable).
+        /// The shared library (default: librcdpr_fmu.so next to this executable, or in its
+        /// `deps/` directory, where cargo builds it with this binary).
         #[arg(long)]
         lib: Option<PathBuf>,
     },
@@ -233,7 +234,8 @@ pub fn main() -> std::process::ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::Done.into(),
         Err(f) => {
-            eprintln!("error: {:#}", f.error);
+            // One write: standard error is unbuffered, and the roles of a run share it.
+            let _ = std::io::Write::write_all(&mut std::io::stderr(), format!("error: {:#}\n", f.error).as_bytes());
             f.code.into()
         }
     }
@@ -253,6 +255,17 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
                 println!("{}", serde_json::to_string_pretty(&init.to_json()).map_err(anyhow::Error::from)?);
             } else {
                 print!("# {} — valid; resolved configuration:\n{}", a.scenario.display(), s.to_toml());
+            }
+            if s.file.plant.kind == scenario::PlantKind::Fmu {
+                // Open the FMU as the plant role will (unpack, map, instantiate, start values,
+                // initialise), so a bad FMU or map is found before any run.
+                let init = crate::runtime::Initial::of(&s)?;
+                let (_, summary) = crate::runtime::HostedPlant::new(&s, &init, None).map_err(bad_input)?;
+                if let Some(f) = summary {
+                    let j = serde_json::to_string_pretty(&f.to_json()).map_err(anyhow::Error::from)?;
+                    let text = j.lines().map(|l| format!("# {l}")).collect::<Vec<_>>().join("\n");
+                    println!("# plant FMU: opened, instantiated and initialised:\n{text}");
+                }
             }
             Ok(())
         }
@@ -321,7 +334,14 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             let v = if fmi == "2" { rcdpr_fmu::FmiVersion::V2 } else { rcdpr_fmu::FmiVersion::V3 };
             let lib = match lib {
                 Some(l) => l,
-                None => std::env::current_exe().map_err(anyhow::Error::from)?.with_file_name("librcdpr_fmu.so"),
+                None => {
+                    // Cargo builds the library with this binary (a dependency, in `deps/`);
+                    // `cargo build -p rcdpr-fmu` also puts it next to the binary.
+                    let exe = std::env::current_exe().map_err(anyhow::Error::from)?;
+                    let beside = exe.with_file_name("librcdpr_fmu.so");
+                    let in_deps = exe.with_file_name("deps").join("librcdpr_fmu.so");
+                    if beside.is_file() || !in_deps.is_file() { beside } else { in_deps }
+                }
             };
             if !lib.is_file() {
                 return Err(ExitError::msg(
@@ -354,6 +374,8 @@ fn run_role(role: Role, a: &RoleArgs, out: Option<&std::path::Path>) -> Result<(
     opts.t0_mono_ns = check_t0(a.t0_mono_ns)?;
     opts.timing_file = a.timing_file.clone();
     opts.timeouts.peer = seconds("--peer-timeout-s", a.peer_timeout_s).map_err(bad_input)?;
+    opts.scenario_dir =
+        a.scenario.scenario.parent().map(|p| if p.as_os_str().is_empty() { ".".into() } else { p.into() });
     match out {
         Some(dir) => crate::roles::recorder::run_recorder_role(&s, &opts, dir),
         None => crate::roles::run_stage_role(role, &s, &opts, &mut crate::roles::NoHooks),

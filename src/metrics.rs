@@ -144,11 +144,22 @@ struct Sums {
     speed_sum2: f64,
     speed_count: usize,
     min_tension: f64,
+    /// A judged tick had no tension (a plant that does not provide it): the least tension
+    /// is unknown, not the least of the others.
+    tension_missing: bool,
 }
 
 impl Sums {
-    const EMPTY: Self =
-        Self { sum2: 0.0, max: 0.0, smax: 0.0, count: 0, speed_sum2: 0.0, speed_count: 0, min_tension: f64::INFINITY };
+    const EMPTY: Self = Self {
+        sum2: 0.0,
+        max: 0.0,
+        smax: 0.0,
+        count: 0,
+        speed_sum2: 0.0,
+        speed_count: 0,
+        min_tension: f64::INFINITY,
+        tension_missing: false,
+    };
 
     fn add(&mut self, o: &Self) {
         self.sum2 += o.sum2;
@@ -158,6 +169,7 @@ impl Sums {
         self.speed_sum2 += o.speed_sum2;
         self.speed_count += o.speed_count;
         self.min_tension = self.min_tension.min(o.min_tension);
+        self.tension_missing |= o.tension_missing;
     }
 
     fn cross_track_rms(&self) -> f64 {
@@ -169,7 +181,13 @@ impl Sums {
     }
 
     fn min_tension(&self) -> f64 {
-        if self.min_tension.is_finite() { self.min_tension } else { 0.0 }
+        if self.tension_missing {
+            f64::NAN
+        } else if self.min_tension.is_finite() {
+            self.min_tension
+        } else {
+            0.0
+        }
     }
 }
 
@@ -329,6 +347,7 @@ pub fn judge(ticks: &[TickSample], dt: f64, path: &Path, onsets: &[Onset], v_ref
             for c in 0..4 {
                 if !k.failed[c] {
                     st.min_tension = st.min_tension.min(k.tension[c]);
+                    st.tension_missing |= k.tension[c].is_nan();
                 }
             }
         }
@@ -388,6 +407,10 @@ pub struct Metrics {
     /// Loop statistics per process (realtime runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timing: Option<serde_json::Value>,
+    /// Metrics that are `null` because the plant does not provide what they need (e.g. an
+    /// FMU without tension outputs): metric name → the reason.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub unavailable: std::collections::BTreeMap<String, String>,
 }
 
 #[cfg(test)]

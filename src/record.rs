@@ -265,6 +265,7 @@ impl Recorder {
             sim_time_s,
             wall_time_s,
             realtime_factor: if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 },
+            unavailable: unavailable(&judgement),
             judgement,
             timing,
         };
@@ -274,6 +275,20 @@ impl Recorder {
         let report = crate::report::write_report(&self.dir).context("write report.html")?;
         Ok((metrics, report))
     }
+}
+
+/// The metrics that are `null` because the plant's truth lacks what they need, with the
+/// reason.
+fn unavailable(j: &crate::metrics::Judgement) -> std::collections::BTreeMap<String, String> {
+    let mut u = std::collections::BTreeMap::new();
+    if j.min_tension_healthy_n.is_nan() {
+        u.insert(
+            "min_tension_healthy_n".to_owned(),
+            "the plant provides no cable tensions (plant/truth tension is NaN: an FMU without tension outputs)"
+                .to_owned(),
+        );
+    }
+    u
 }
 
 /// The recorder is where the run-time core's join ([`crate::runtime::Joiner`]) delivers.
@@ -364,6 +379,7 @@ mod tests {
                 ..judgement
             },
             timing: Some(serde_json::json!({ "controller": { "mean_us": 41.5 } })),
+            unavailable: [("min_tension_healthy_n".to_owned(), "no tensions".to_owned())].into(),
         };
         let json = serde_json::to_string(&m).unwrap();
         let back: Metrics = serde_json::from_str(&json).unwrap();

@@ -186,6 +186,151 @@ impl Default for MetricsSection {
     }
 }
 
+/// `[plant]`: which plant the run hosts. Default: the native plant (`rcdpr-plant`); with
+/// `kind = "fmu"` an FMI 2.0 / 3.0 Co-Simulation FMU hosted in the plant process
+/// ([`crate::runtime::FmuPlant`]).
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSection {
+    /// `"native"` or `"fmu"`.
+    #[serde(default)]
+    pub kind: PlantKind,
+    /// The `.fmu` file (`kind = "fmu"`). Written relative to the scenario file's directory;
+    /// resolved to an absolute path when the scenario is loaded from a file (so the resolved
+    /// scenario a launch writes names it absolutely).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fmu: Option<String>,
+    /// Where the FMU's parameters come from: `"scenario"` — the FMU is configured as this
+    /// scenario's plant through the parameter names of rcdpr's own plant FMU (geometry,
+    /// body, actuators, noise, `seed`, `dt`, the initial state, and the failure schedule as
+    /// `failure_at_*` / `failure_ramp`); `"none"` — only `[plant.start]` (the failure
+    /// schedule drives the FMU's cable-health inputs); `"auto"` (default) — `"scenario"` when
+    /// the FMU has every one of those parameters, else `"none"`.
+    #[serde(default)]
+    pub parameters: FmuParameters,
+    /// Where the measurement's noise comes from: `"fmu"` — the FMU's own measured outputs
+    /// (`meas_pose_*`, `meas_*` joints); `"host"` — the host adds the scenario's measurement
+    /// noise (`[model.noise]` × `noise_scale`, seeded by `run.seed`) to the FMU's true
+    /// outputs; `"auto"` (default) — `"fmu"` when the FMU has measured outputs, else `"host"`.
+    #[serde(default)]
+    pub noise: FmuNoise,
+    /// Start values by FMU variable name (parameters or inputs; numbers, integers or
+    /// booleans), set after those `parameters` implies, so they win.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub start: std::collections::BTreeMap<String, StartValue>,
+    /// FMU variable names of the plant's signals; defaults: the names of rcdpr's own FMU.
+    #[serde(default, skip_serializing_if = "FmuMap::is_empty")]
+    pub map: FmuMap,
+}
+
+impl PlantSection {
+    fn is_native_default(&self) -> bool {
+        *self == PlantSection::default()
+    }
+}
+
+/// `plant.kind`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlantKind {
+    /// `rcdpr-plant`, in the plant process.
+    #[default]
+    Native,
+    /// An FMU, hosted in the plant process.
+    Fmu,
+}
+
+/// `plant.parameters`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FmuParameters {
+    /// `scenario` if the FMU has all of rcdpr's plant parameters, else `none`.
+    #[default]
+    Auto,
+    /// From the scenario, by rcdpr's plant FMU parameter names.
+    Scenario,
+    /// Only `[plant.start]`.
+    None,
+}
+
+/// `plant.noise`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FmuNoise {
+    /// `fmu` if the FMU has measured outputs, else `host`.
+    #[default]
+    Auto,
+    /// The FMU's measured outputs.
+    Fmu,
+    /// The host's noise on the FMU's true outputs.
+    Host,
+}
+
+/// A start value of `[plant.start]`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum StartValue {
+    /// A boolean.
+    Bool(bool),
+    /// An integer (also accepted for a real variable).
+    Int(i64),
+    /// A real.
+    Real(f64),
+}
+
+/// `[plant.map]`: FMU variable names per plant signal (each, when given, with exactly its
+/// length; order as on the wire: cables A..D, joints sliders then cable lengths, pose x, y, φ).
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)] // each field is a signal of `rcdpr_fmi_host::VariableNames`, same name
+pub struct FmuMap {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub health: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slider_vel: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tension: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub health_out: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub meas_pose: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub meas_joints: Option<Vec<String>>,
+}
+
+impl FmuMap {
+    fn is_empty(&self) -> bool {
+        *self == FmuMap::default()
+    }
+
+    /// Each signal: its key, its length, and the names given.
+    pub fn entries(&self) -> [(&'static str, usize, Option<&Vec<String>>); 11] {
+        [
+            ("q", 8, self.q.as_ref()),
+            ("health", 4, self.health.as_ref()),
+            ("pose", 3, self.pose.as_ref()),
+            ("velocity", 3, self.velocity.as_ref()),
+            ("joints", 8, self.joints.as_ref()),
+            ("slider_vel", 4, self.slider_vel.as_ref()),
+            ("tension", 4, self.tension.as_ref()),
+            ("stiffness", 4, self.stiffness.as_ref()),
+            ("health_out", 4, self.health_out.as_ref()),
+            ("meas_pose", 3, self.meas_pose.as_ref()),
+            ("meas_joints", 8, self.meas_joints.as_ref()),
+        ]
+    }
+}
+
 /// The file as written (after overrides), before cross-checks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -212,6 +357,9 @@ pub struct ScenarioFile {
     /// `[metrics]`.
     #[serde(default)]
     pub metrics: MetricsSection,
+    /// `[plant]` (not written out when it is the default, the native plant).
+    #[serde(default, skip_serializing_if = "PlantSection::is_native_default")]
+    pub plant: PlantSection,
 }
 
 /// A validated scenario: everything a run needs, every value in range.
@@ -337,11 +485,24 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError
     let text = std::fs::read_to_string(path)
         .map_err(|source| ScenarioError::Io { path: path.display().to_string(), source })?;
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scenario".into());
-    parse(&text, &path.display().to_string(), &name, overrides)
+    let base = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    parse_in(&text, &path.display().to_string(), &name, overrides, base)
 }
 
-/// Parse, override and validate scenario text; `origin` names it in messages.
+/// Parse, override and validate scenario text; `origin` names it in messages. Relative
+/// paths in it (`plant.fmu`) are taken relative to the current directory.
 pub fn parse(text: &str, origin: &str, name: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    parse_in(text, origin, name, overrides, Path::new("."))
+}
+
+/// [`parse`] with relative paths taken relative to `base` (the scenario file's directory).
+fn parse_in(
+    text: &str,
+    origin: &str,
+    name: &str,
+    overrides: &[String],
+    base: &Path,
+) -> Result<Scenario, ScenarioError> {
     let text = apply_overrides(text, origin, overrides)?;
     // The line and column are those of the file with the overrides written into it (in
     // place, so the other lines keep their numbers): say which overrides those are, since
@@ -353,6 +514,14 @@ pub fn parse(text: &str, origin: &str, name: &str, overrides: &[String]) -> Resu
         },
         message: e.to_string(),
     })?;
+    let mut file = file;
+    if let Some(fmu) = &mut file.plant.fmu {
+        let p = Path::new(fmu.as_str());
+        if p.is_relative() && !fmu.is_empty() {
+            let joined = base.join(p);
+            *fmu = std::path::absolute(&joined).unwrap_or(joined).display().to_string();
+        }
+    }
     let (failures, errors) = validate(&file);
     if !errors.is_empty() {
         let doc = toml_edit::Document::parse(text.as_str()).ok();
@@ -409,6 +578,55 @@ fn apply_overrides(text: &str, origin: &str, overrides: &[String]) -> Result<Str
         table.insert(parts[parts.len() - 1], toml_edit::Item::Value(value));
     }
     Ok(doc.to_string())
+}
+
+/// `[plant]`: what can be checked without opening the FMU (its variables are checked when
+/// the plant is built: `rcdpr validate` and the launcher do that before a run starts).
+fn validate_plant(p: &PlantSection, errs: &mut Vec<ParamError>) {
+    match (p.kind, &p.fmu) {
+        (PlantKind::Fmu, None) => errs.push(ParamError::new(
+            "plant.fmu".into(),
+            "missing",
+            "the path of the .fmu file (plant.kind = \"fmu\")".into(),
+        )),
+        (PlantKind::Fmu, Some(f)) => {
+            if !Path::new(f).is_file() {
+                errs.push(ParamError::new(
+                    "plant.fmu".into(),
+                    format!("\"{f}\""),
+                    "an existing .fmu file (a relative path is taken from the scenario file's directory)".into(),
+                ));
+            }
+        }
+        (PlantKind::Native, _) => {
+            let native = PlantSection { kind: PlantKind::Native, ..PlantSection::default() };
+            if *p != native {
+                errs.push(ParamError::new(
+                    "plant.kind".into(),
+                    "\"native\"",
+                    "\"fmu\" when plant.fmu, plant.parameters, plant.noise, [plant.start] or [plant.map] are given"
+                        .into(),
+                ));
+            }
+        }
+    }
+    for (name, v) in &p.start {
+        if let StartValue::Real(x) = v
+            && !x.is_finite()
+        {
+            errs.push(ParamError::new(format!("plant.start.{name}"), x, "a finite number".into()));
+        }
+    }
+    for (key, len, names) in p.map.entries() {
+        let Some(names) = names else { continue };
+        if names.len() != len || names.iter().any(|n| n.is_empty()) {
+            errs.push(ParamError::new(
+                format!("plant.map.{key}"),
+                format!("{names:?}"),
+                format!("{len} non-empty FMU variable names"),
+            ));
+        }
+    }
 }
 
 /// Cross-section checks plus every crate's own range checks.
@@ -541,6 +759,8 @@ fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
             format!("at most the path length {length:.4} m"),
         ));
     }
+
+    validate_plant(&file.plant, &mut errs);
 
     let mut failures = Vec::new();
     let mut failed = CableSet::EMPTY;

@@ -7,12 +7,12 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use rcdpr_bridge::{Role, RunId};
 
 use crate::record::{Metrics, Recorder};
 use crate::runtime::{
-    ControllerStage, EstimatorStage, Initial, Joiner, MemBus, NativePlant, Outbox, Pacing, PlantStage, Runner, Sample,
+    ControllerStage, EstimatorStage, HostedPlant, Initial, Joiner, MemBus, Outbox, Pacing, PlantStage, Runner, Sample,
     Schedule,
 };
 use crate::scenario::Scenario;
@@ -47,8 +47,10 @@ pub fn simulate(s: &Scenario, out: &Path) -> Result<(Metrics, PathBuf)> {
     let mut plant_in = bus.command.subscribe();
     let mut est_in = bus.measurement.subscribe();
     let mut ctrl_in = bus.estimate.subscribe();
-    let mut plant =
-        Runner::new(PlantStage::new(sched, NativePlant::new(s, &init), &init), sched, Pacing::Lockstep, false);
+    // An FMU plant is unpacked in the output directory (removed when the plant is dropped).
+    std::fs::create_dir_all(out).with_context(|| format!("create {}", out.display()))?;
+    let (model, _) = HostedPlant::new(s, &init, Some(out))?;
+    let mut plant = Runner::new(PlantStage::new(sched, model, &init), sched, Pacing::Lockstep, false);
     let mut est = Runner::new(EstimatorStage::new(s, sched, &init)?, sched, Pacing::Lockstep, false);
     let mut ctrl = Runner::new(ControllerStage::new(s, sched, &init)?, sched, Pacing::Lockstep, false);
     let run = RunId::new(&format!("simulate-{}", s.name.replace(|c: char| !c.is_ascii_alphanumeric(), "-")))?;

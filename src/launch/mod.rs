@@ -176,6 +176,8 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
         recorder: Some(recorder),
         stop,
         placement,
+        plant_fmu: (s.file.plant.kind == crate::scenario::PlantKind::Fmu)
+            .then(|| s.file.plant.fmu.clone().unwrap_or_default()),
     };
     let result = run_launch(&mut l, s, wall);
     if result.is_err() {

@@ -32,9 +32,19 @@ pub(super) struct Launch<'a> {
     pub(super) recorder: Option<JoinHandle<anyhow::Result<Recording<Recorder>>>>,
     pub(super) stop: Arc<AtomicBool>,
     pub(super) placement: Option<Placement>,
+    /// The `.fmu` the plant hosts (`[plant] kind = "fmu"`), named with the plant in messages.
+    pub(super) plant_fmu: Option<String>,
 }
 
 impl Launch<'_> {
+    /// `role (pid P)`, and for a plant hosting an FMU `plant (pid P, hosting FMU F)`.
+    fn who(&self, role: Role, pid: u32) -> String {
+        match (&self.plant_fmu, role) {
+            (Some(f), Role::Plant) => format!("{role} (pid {pid}, hosting FMU {f})"),
+            _ => format!("{role} (pid {pid})"),
+        }
+    }
+
     fn child_of(&mut self, role: Role) -> Option<&mut ChildProc> {
         self.children.iter_mut().find(|c| c.role == role)
     }
@@ -98,7 +108,7 @@ impl Launch<'_> {
         }
         let how = format!("reported failure ({}, error code {})", status_error_name(s.error), s.error);
         let who = if self.opts.external.contains(&role) { "external " } else { "" };
-        failure(ExitCode::Failed, format!("the {who}{role} (pid {}) {how}", s.pid))
+        failure(ExitCode::Failed, format!("the {who}{} {how}", self.who(role, s.pid)))
     }
 
     fn child_failed(&mut self, role: Role, st: ExitStatus) -> ExitError {
@@ -113,7 +123,7 @@ impl Launch<'_> {
             .filter(|s| s.run_state() == Some(RunState::Failed))
             .map(|s| format!(" after reporting failure ({}, error code {})", status_error_name(s.error), s.error))
             .unwrap_or_default();
-        failure(ExitCode::Failed, format!("the {role} (pid {pid}) {}{reported}", describe_exit(st)))
+        failure(ExitCode::Failed, format!("the {} {}{reported}", self.who(role, pid), describe_exit(st)))
     }
 
     fn recorder_failed(&mut self) -> ExitError {
@@ -207,6 +217,24 @@ impl Launch<'_> {
                     break Err(failure(
                         ExitCode::Failed,
                         format!("the external {role} died (its iceoryx2 node is dead)"),
+                    ));
+                }
+                if let BridgeError::PeerSilent { role, silent_for } = &e {
+                    // Name the silent process, and what it last completed.
+                    let last = self.monitor.status(*role).copied();
+                    let pid = last.map_or(0, |st| st.pid);
+                    let done = last.map_or(String::new(), |st| {
+                        format!(
+                            "; its last status (heartbeat) reported sim time t = {:.3} s",
+                            st.header.t_sim_ns as f64 * 1e-9
+                        )
+                    });
+                    break Err(failure(
+                        ExitCode::Failed,
+                        format!(
+                            "the {} has been silent for {silent_for:.2?} (no status heartbeat){done}",
+                            self.who(*role, pid)
+                        ),
                     ));
                 }
                 break Err(ExitError::new(ExitCode::Failed, e));

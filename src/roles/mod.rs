@@ -42,7 +42,7 @@ use self::session::Session;
 use crate::exit::{ExitCode, ExitError};
 use crate::runtime::driver::phase_ns;
 use crate::runtime::{
-    ControllerStage, EstimatorStage, Initial, NativePlant, Pacing, PlantStage, Runner, Schedule, Stage,
+    ControllerStage, EstimatorStage, HostedPlant, Initial, Pacing, PlantStage, Runner, Schedule, Stage,
 };
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
@@ -58,12 +58,16 @@ pub struct RoleOptions {
     pub timing_file: Option<PathBuf>,
     /// Timeouts (the peer timeout bounds lockstep waits and the wait for the start).
     pub timeouts: Timeouts,
+    /// The directory of the scenario file the role read (a launched run's output
+    /// directory): where a plant FMU is unpacked.
+    pub scenario_dir: Option<PathBuf>,
 }
 
 impl RoleOptions {
-    /// Defaults for `run`: no fixed `t0`, no timing file, default timeouts.
+    /// Defaults for `run`: no fixed `t0`, no timing file, default timeouts, FMUs unpacked in
+    /// the system's temporary directory.
     pub fn new(run: RunId) -> Self {
-        Self { run, t0_mono_ns: None, timing_file: None, timeouts: Timeouts::default() }
+        Self { run, t0_mono_ns: None, timing_file: None, timeouts: Timeouts::default(), scenario_dir: None }
     }
 }
 
@@ -115,7 +119,14 @@ pub fn run_stage_role(
         let sess = &mut session;
         match role {
             Role::Plant => {
-                let stage = PlantStage::new(sched, NativePlant::new(s, &init), &init);
+                // An FMU is unpacked next to the resolved scenario (the run's output
+                // directory), where the launcher removes what a killed plant leaves.
+                let dir = opts.scenario_dir.as_deref();
+                let (model, summary) = HostedPlant::new(s, &init, dir)?;
+                if let Some(f) = summary {
+                    eprintln!("plant: hosting FMU {}", f.to_json());
+                }
+                let stage = PlantStage::new(sched, model, &init);
                 drive(stage, s, sched, &node, &waiter, sess, opts, hooks)
             }
             Role::Estimator => {

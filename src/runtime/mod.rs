@@ -4,6 +4,7 @@
 //!   publishes, what is notified, how the record fills a tick;
 //! - [`stage`]: the plant (generic over its [`stage::PlantModel`]), estimator and
 //!   controller behind one [`stage::Stage`] interface;
+//! - [`fmu_plant`]: an FMI Co-Simulation FMU as the plant model (`[plant] kind = "fmu"`);
 //! - [`ports`]: the send/receive interface with its in-memory implementation (the iceoryx2
 //!   one is `crate::roles::ipc`), and the place where channel impairments act;
 //! - [`driver`]: the [`driver::Runner`] that steps a stage through its ticks, paced in
@@ -15,12 +16,14 @@
 //! iceoryx2 ports. Same schedule, same stages, same join: the same bytes.
 
 pub mod driver;
+pub mod fmu_plant;
 pub mod join;
 pub mod ports;
 pub mod schedule;
 pub mod stage;
 
 pub use driver::{Pacing, Runner};
+pub use fmu_plant::{FmuPlant, FmuSummary, HostedPlant};
 pub use join::{Joiner, RecordSink, Recording};
 pub use ports::{Inbox, MemBus, MemInbox, Outbox};
 pub use schedule::{Event, Need, Rates, STAGE_ORDER, Schedule, ScheduleError};

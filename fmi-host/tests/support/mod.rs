@@ -165,7 +165,13 @@ pub fn compile(v: V, out: &Path) {
 
 /// [`compile`] with extra compiler arguments (e.g. `-DfmiXxx=renamed` to leave a function out).
 pub fn compile_with(v: V, out: &Path, extra: &[&str]) {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fmus/springs.c");
+    // This file is also included by the root package's tests (`#[path]`), whose manifest
+    // directory is the workspace root.
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = [here.join("tests/fmus/springs.c"), here.join("fmi-host/tests/fmus/springs.c")]
+        .into_iter()
+        .find(|p| p.is_file())
+        .expect("fmi-host/tests/fmus/springs.c");
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_owned());
     let major = match v {
         V::Two => "-DFMI_MAJOR=2",

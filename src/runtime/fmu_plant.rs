@@ -1,0 +1,399 @@
+//! The plant as an FMU: [`FmuPlant`], a [`PlantModel`] over an FMI 2.0 / 3.0
+//! Co-Simulation FMU hosted by `rcdpr-fmi-host` in this process (`[plant] kind = "fmu"`).
+//! The plant stage stays the same: each tick is "write the held command (and the cable
+//! health) as inputs, `doStep` over one plant period, read the outputs".
+//!
+//! What the scenario decides (`[plant]`, [`crate::scenario::PlantSection`]):
+//! - **parameters**: with `parameters = "scenario"` the FMU is configured as the scenario's
+//!   plant through the parameter names of rcdpr's own plant FMU (`rcdpr-fmu`): geometry,
+//!   body, actuators, noise, `seed`, `dt`, the initial state, and the failure schedule as
+//!   `failure_at_*` / `failure_ramp` (so our exported FMU is the native plant, bit for bit);
+//!   otherwise only `[plant.start]`, and the failure schedule reaches the FMU through its
+//!   cable-health inputs: each step holds health `h_i(t + dt/2)` of the scenario's ramp (1 →
+//!   0 over `ramp_s`), the value at the step's midpoint;
+//! - **noise**: the FMU's measured outputs (`meas_*`), or the host's noise on the FMU's true
+//!   outputs — the scenario's measurement noise (`[model.noise]` × `noise_scale`), drawn from
+//!   a ChaCha8 stream seeded by `run.seed` in the native plant's order (pose x, y, φ, then
+//!   the joints);
+//! - **map**: FMU variable names of the plant's signals (defaults: rcdpr's FMU).
+//!
+//! What the FMU does not provide is not invented: its `Truth` fields are NaN (the recorder
+//! and the metrics report them as absent, with the reason). The measured joints of an FMU
+//! without joint outputs are the commanded joints the host holds (the command the FMU
+//! realises; with host noise, plus the joint noise).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rcdpr_bridge::{Header, Measurement, Truth};
+use rcdpr_fmi_host::{Fmu, Instance, InstanceOptions, Outputs, StartValue, VariableMap, VariableNames};
+use rcdpr_plant::{CableFailure, PlantState};
+
+use super::stage::{Initial, NativePlant, PlantModel};
+use crate::scenario::{FmuMap, FmuNoise, FmuParameters, PlantKind, Scenario};
+
+/// An FMU as the plant (see the module docs).
+pub struct FmuPlant {
+    // Field order is drop order: the instance (terminate, free) before the FMU it came from.
+    inst: Instance,
+    map: VariableMap,
+    fmu: Fmu,
+    /// `Some`: the host draws the measurement noise.
+    noise: Option<HostNoise>,
+    /// `Some`: the failure schedule drives the FMU's health inputs.
+    failures: Option<Vec<CableFailure>>,
+    /// The health written for the step just taken (for `Truth` when the FMU has no health
+    /// outputs).
+    health: [f64; 4],
+    /// The commanded joints held over the last step.
+    q: [f64; 8],
+}
+
+/// What was resolved when the plant was built: `rcdpr validate` prints it, the plant role
+/// logs it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FmuSummary {
+    /// The `.fmu`.
+    pub path: PathBuf,
+    /// Its model name.
+    pub model: String,
+    /// `"2.0"` / `"3.0"`.
+    pub fmi_version: String,
+    /// Parameters from the scenario (true) or `[plant.start]` only.
+    pub scenario_parameters: bool,
+    /// The host draws the noise.
+    pub host_noise: bool,
+    /// The failure schedule drives health inputs.
+    pub health_inputs: bool,
+    /// Output groups the FMU has (besides the pose).
+    pub outputs: Vec<&'static str>,
+    /// Truth fields it lacks (NaN on the wire).
+    pub absent: Vec<&'static str>,
+}
+
+impl FmuSummary {
+    /// As JSON.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "fmu": self.path.display().to_string(),
+            "model": self.model,
+            "fmi_version": self.fmi_version,
+            "parameters": if self.scenario_parameters { "scenario" } else { "none" },
+            "noise": if self.host_noise { "host" } else { "fmu" },
+            "failures": if self.health_inputs { "health inputs" } else { "parameters" },
+            "outputs": self.outputs,
+            "absent_from_truth": self.absent,
+        })
+    }
+}
+
+/// The host's measurement noise.
+struct HostNoise {
+    rng: ChaCha8Rng,
+    pose_sigma: [f64; 3],
+    joint_sigma: f64,
+}
+
+impl HostNoise {
+    fn normal(&mut self) -> f64 {
+        StandardNormal.sample(&mut self.rng)
+    }
+}
+
+/// The FMU variable names the scenario's `[plant.map]` gives, over rcdpr's defaults.
+pub fn variable_names(map: &FmuMap) -> VariableNames {
+    fn set<const N: usize>(slot: &mut [String; N], names: &Option<Vec<String>>) {
+        if let Some(n) = names
+            && let Ok(a) = <[String; N]>::try_from(n.clone())
+        {
+            *slot = a;
+        }
+    }
+    let mut v = VariableNames::default();
+    set(&mut v.q, &map.q);
+    set(&mut v.health, &map.health);
+    set(&mut v.pose, &map.pose);
+    set(&mut v.velocity, &map.velocity);
+    set(&mut v.joints, &map.joints);
+    set(&mut v.slider_vel, &map.slider_vel);
+    set(&mut v.tension, &map.tension);
+    set(&mut v.stiffness, &map.stiffness);
+    set(&mut v.health_out, &map.health_out);
+    set(&mut v.meas_pose, &map.meas_pose);
+    set(&mut v.meas_joints, &map.meas_joints);
+    v
+}
+
+/// The start values that make an FMU with rcdpr's plant parameters the scenario's plant:
+/// every parameter of `rcdpr-fmu`'s table, computed by that crate's own `configure` (the
+/// one table, so the names and values cannot drift from the FMU's).
+fn scenario_parameters(s: &Scenario, init: &Initial) -> Result<Vec<(String, StartValue)>> {
+    use rcdpr_fmu::variables::{Causality, Type, variables};
+    let mut cfg = rcdpr_fmu::Instance::new();
+    cfg.configure(
+        &s.robot(),
+        &s.plant_params(),
+        &PlantState::at_rest(init.pose, init.joints),
+        s.file.run.seed,
+        s.file.rates.plant_dt(),
+    )
+    .map_err(|e| anyhow!("the scenario cannot be expressed in the FMU's parameters: {e}"))?;
+    let mut out = Vec::new();
+    for v in variables().iter().filter(|v| v.causality == Causality::Parameter) {
+        let value = match v.ty {
+            Type::Float64 => StartValue::Real(cfg.get_f64(v.vr).map_err(|e| anyhow!("{e}"))?),
+            Type::Seed => StartValue::UInt64(cfg.get_seed(v.vr).map_err(|e| anyhow!("{e}"))?),
+        };
+        out.push((v.name.clone(), value));
+    }
+    Ok(out)
+}
+
+/// Whether `fmu` has every parameter of rcdpr's plant FMU (so `parameters = "auto"` means
+/// `"scenario"`).
+fn has_rcdpr_parameters(fmu: &Fmu) -> bool {
+    use rcdpr_fmu::variables::{Causality, variables};
+    variables()
+        .iter()
+        .filter(|v| v.causality == Causality::Parameter)
+        .all(|v| fmu.description().variable(&v.name).is_some())
+}
+
+fn to_start(v: crate::scenario::StartValue) -> StartValue {
+    use crate::scenario::StartValue as S;
+    // The FMU's declared type decides which setter it goes to (and refuses what does not fit).
+    match v {
+        S::Bool(b) => StartValue::Boolean(b),
+        S::Int(i) => StartValue::Integer(i),
+        S::Real(x) => StartValue::Real(x),
+    }
+}
+
+impl FmuPlant {
+    /// Loads the scenario's FMU (unpacked in a temporary directory inside `unpack_in`, or
+    /// the system's; removed when the plant is dropped), resolves the variable map,
+    /// instantiates, sets the start values, writes the initial joints, initialises.
+    pub fn new(s: &Scenario, init: &Initial, unpack_in: Option<&Path>) -> Result<(FmuPlant, FmuSummary)> {
+        let p = &s.file.plant;
+        if p.kind != PlantKind::Fmu {
+            bail!("plant.kind is not \"fmu\"");
+        }
+        let path = PathBuf::from(p.fmu.as_deref().ok_or_else(|| anyhow!("plant.fmu is not set"))?);
+        let fmu = match unpack_in {
+            Some(dir) => Fmu::load_in(&path, dir),
+            None => Fmu::load(&path),
+        }
+        .with_context(|| format!("plant FMU {}", path.display()))?;
+        let what = || format!("plant FMU {} ({})", fmu.name(), path.display());
+        let map = VariableMap::resolve(&fmu, &variable_names(&p.map)).with_context(what)?;
+
+        let scenario_params = match p.parameters {
+            FmuParameters::Scenario => true,
+            FmuParameters::None => false,
+            FmuParameters::Auto => has_rcdpr_parameters(&fmu),
+        };
+        let mut starts: Vec<(String, StartValue)> = Vec::new();
+        if scenario_params {
+            if !has_rcdpr_parameters(&fmu) {
+                use rcdpr_fmu::variables::{Causality, variables};
+                let missing: Vec<&str> = variables()
+                    .iter()
+                    .filter(|v| v.causality == Causality::Parameter && fmu.description().variable(&v.name).is_none())
+                    .map(|v| v.name.as_str())
+                    .collect();
+                bail!(
+                    "{}: plant.parameters = \"scenario\" needs rcdpr's plant parameters, but the FMU lacks {}",
+                    what(),
+                    missing.join(", ")
+                );
+            }
+            starts = scenario_parameters(s, init).with_context(what)?;
+        }
+        for (name, v) in &p.start {
+            starts.retain(|(n, _)| n != name);
+            starts.push((name.clone(), to_start(*v)));
+        }
+
+        let failures = if scenario_params || s.failures.is_empty() {
+            None
+        } else if map.health.is_some() {
+            Some(s.failures.clone())
+        } else {
+            bail!(
+                "{}: the scenario has {} [[failure]] entries, but the FMU has no cable-health inputs (plant.map.health) \
+                 and its parameters are not rcdpr's (plant.parameters), so no failure would reach it",
+                what(),
+                s.failures.len()
+            );
+        };
+        let host_noise = match p.noise {
+            FmuNoise::Host => true,
+            FmuNoise::Fmu => {
+                if map.meas_pose.is_none() {
+                    bail!(
+                        "{}: plant.noise = \"fmu\" but the FMU has no measured pose outputs (plant.map.meas_pose)",
+                        what()
+                    );
+                }
+                false
+            }
+            FmuNoise::Auto => map.meas_pose.is_none(),
+        };
+        let noise = host_noise.then(|| {
+            let m = &s.file.model;
+            HostNoise {
+                rng: ChaCha8Rng::seed_from_u64(s.file.run.seed),
+                pose_sigma: m.noise.pose_var.map(|v| m.noise_scale * v.sqrt()),
+                joint_sigma: m.noise_scale * m.noise.joint_sigma_m,
+            }
+        });
+
+        let options =
+            InstanceOptions { start_time: 0.0, stop_time: Some(s.file.run.duration_s), ..InstanceOptions::default() };
+        let start_refs: Vec<(&str, StartValue)> = starts.iter().map(|(n, v)| (n.as_str(), *v)).collect();
+        let mut inst = Instance::with_start_values(&fmu, "plant", &start_refs, &options).with_context(what)?;
+        let q = init.joints.to_array();
+        let health = [1.0; 4];
+        map.write_inputs(&mut inst, &q, failures.as_ref().map(|_| &health)).with_context(what)?;
+        inst.exit_initialization().with_context(what)?;
+
+        let mut outputs = Vec::new();
+        let mut absent = Vec::new();
+        for (name, has) in [
+            ("velocity", map.velocity.is_some()),
+            ("joints", map.joints.is_some()),
+            ("slider_vel", map.slider_vel.is_some()),
+            ("tension", map.tension.is_some()),
+            ("stiffness", map.stiffness.is_some()),
+            ("health", map.health_out.is_some() || failures.is_some()),
+            ("meas_pose", map.meas_pose.is_some()),
+            ("meas_joints", map.meas_joints.is_some()),
+        ] {
+            if has {
+                outputs.push(name);
+            } else if !name.starts_with("meas_") {
+                absent.push(name);
+            }
+        }
+        let summary = FmuSummary {
+            path: path.clone(),
+            model: fmu.name().to_owned(),
+            fmi_version: fmu.version().to_string(),
+            scenario_parameters: scenario_params,
+            host_noise,
+            health_inputs: failures.is_some(),
+            outputs,
+            absent,
+        };
+        Ok((FmuPlant { inst, map, fmu, noise, failures, health, q }, summary))
+    }
+
+    /// The FMU's model name.
+    pub fn name(&self) -> &str {
+        self.fmu.name()
+    }
+
+    fn health_at(&self, t: f64) -> Option<[f64; 4]> {
+        self.failures.as_ref().map(|fs| {
+            let mut h = [1.0; 4];
+            for f in fs {
+                h[f.cable.index()] *= f.factor(t);
+            }
+            h
+        })
+    }
+}
+
+impl PlantModel for FmuPlant {
+    fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)> {
+        let o: Outputs = self.map.read_outputs(&mut self.inst).with_context(|| format!("at t = {t} s"))?;
+        let nan3 = [f64::NAN; 3];
+        let joints_true = o.joints;
+        let mut pose;
+        let mut joints;
+        match &mut self.noise {
+            None => {
+                pose = o.meas_pose.expect("noise = fmu needs meas_pose (checked when built)");
+                joints = o.meas_joints.or(joints_true).unwrap_or(self.q);
+            }
+            Some(n) => {
+                pose = o.pose;
+                for (p, s) in pose.iter_mut().zip(n.pose_sigma) {
+                    *p += s * n.normal();
+                }
+                joints = joints_true.unwrap_or(self.q);
+                for v in joints.iter_mut() {
+                    *v += n.joint_sigma * n.normal();
+                }
+            }
+        }
+        let vel = o.velocity.unwrap_or(nan3);
+        let state = [o.pose[0], o.pose[1], o.pose[2], vel[0], vel[1], vel[2]];
+        let truth = Truth {
+            header: Header::default(),
+            state,
+            joints: joints_true.unwrap_or([f64::NAN; 8]),
+            slider_vel: o.slider_vel.unwrap_or([f64::NAN; 4]),
+            tension: o.tension.unwrap_or([f64::NAN; 4]),
+            stiffness: o.stiffness.unwrap_or([f64::NAN; 4]),
+            health: o.health.or(self.failures.as_ref().map(|_| self.health)).unwrap_or([f64::NAN; 4]),
+        };
+        Ok((Measurement { header: Header::default(), pose, joints }, truth))
+    }
+
+    fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<()> {
+        self.q = *q;
+        let health = self.health_at(t + 0.5 * dt);
+        if let Some(h) = health {
+            self.health = h;
+        }
+        // The host's errors name the FMU, the function and the time already.
+        self.map.write_inputs(&mut self.inst, q, health.as_ref())?;
+        Ok(self.inst.do_step(t, dt)?)
+    }
+}
+
+/// The plant a scenario hosts (`[plant] kind`): the native one or an FMU. One type, so
+/// `simulate` and the plant role build one plant stage whatever the kind.
+#[allow(clippy::large_enum_variant)] // one per run; the native plant inline, no indirection per tick
+pub enum HostedPlant {
+    /// `rcdpr-plant`.
+    Native(NativePlant),
+    /// An FMU.
+    Fmu(Box<FmuPlant>),
+}
+
+impl HostedPlant {
+    /// The scenario's plant at the initial configuration; an FMU is unpacked inside
+    /// `unpack_in` (or the system's temporary directory). The summary: `None` for the
+    /// native plant.
+    pub fn new(s: &Scenario, init: &Initial, unpack_in: Option<&Path>) -> Result<(HostedPlant, Option<FmuSummary>)> {
+        Ok(match s.file.plant.kind {
+            PlantKind::Native => (HostedPlant::Native(NativePlant::new(s, init)), None),
+            PlantKind::Fmu => {
+                let (p, summary) = FmuPlant::new(s, init, unpack_in)?;
+                (HostedPlant::Fmu(Box::new(p)), Some(summary))
+            }
+        })
+    }
+}
+
+impl PlantModel for HostedPlant {
+    #[inline]
+    fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)> {
+        match self {
+            HostedPlant::Native(p) => p.observe(t),
+            HostedPlant::Fmu(p) => p.observe(t),
+        }
+    }
+    #[inline]
+    fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<()> {
+        match self {
+            HostedPlant::Native(p) => p.advance(t, dt, q),
+            HostedPlant::Fmu(p) => p.advance(t, dt, q),
+        }
+    }
+}
