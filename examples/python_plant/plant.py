@@ -597,7 +597,13 @@ class Sub:
     def wait(self, timeout_s: float) -> None:
         """Sleeps until a notification arrives or `timeout_s` passes."""
         timeout = iox2.Duration.from_secs_f64(max(timeout_s, 0.0))
-        ipc("wait", self.name, self.listener.timed_wait, timeout)
+        try:
+            self.listener.timed_wait(timeout)
+        except iox2.ListenerWaitError as e:
+            # A signal (SIGTERM, SIGINT) ends the wait with `InterruptSignal`; Python's handler
+            # has then set the flag the caller checks next. Anything else is a real failure.
+            if "InterruptSignal" not in str(e):
+                raise TransportError(f"iceoryx2: wait on {self.name!r} failed: {e}") from e
 
 
 class Session:
@@ -727,11 +733,20 @@ def wait_for_start(sess: Session, run: str, peer_timeout_s: float) -> None:
     sess.set(RUNNING)
 
 
-def run_plant(cfg: Config, plant: Plant, wire: Wire, sess: Session, args) -> dict:
-    """Ticks 0 ..= n (bridge/README.md, "The tick schedule" and "Lockstep")."""
-    meas_pub = Pub(wire.data("plant/measurement", Measurement, 256), Measurement)
-    truth_pub = Pub(wire.data("plant/truth", Truth, 256), Truth)
-    commands = Sub(wire.data("controller/command", Command, 16), Command)
+class DataPorts:
+    """The plant's data ports: measurement and truth out, commands in. Kept open until the
+    launcher is done, so no subscriber loses a sample because its publisher went away."""
+
+    def __init__(self, wire: Wire):
+        self.measurement = Pub(wire.data("plant/measurement", Measurement, 256), Measurement)
+        self.truth = Pub(wire.data("plant/truth", Truth, 256), Truth)
+        self.commands = Sub(wire.data("controller/command", Command, 16), Command)
+
+
+def run_plant(cfg: Config, plant: Plant, ports: DataPorts, sess: Session, args) -> dict:
+    """Ticks 0 ..= n (bridge/README.md, "The tick schedule" and "Lockstep"); returns the
+    loop figures."""
+    meas_pub, truth_pub, commands = ports.measurement, ports.truth, ports.commands
     wait_for_start(sess, args.run_id, args.peer_timeout_s)
 
     realtime = cfg.clock == "realtime"
@@ -810,8 +825,6 @@ def run_plant(cfg: Config, plant: Plant, wire: Wire, sess: Session, args) -> dic
         }
     else:
         timing |= {"blocked_s": blocked, "busy_s": wall - blocked}
-    # Keep the ports alive until the launcher is done (returned to the caller).
-    run_plant.ports = (meas_pub, truth_pub, commands)
     return timing
 
 
@@ -860,7 +873,8 @@ def main(argv=None) -> int:
         plant = Plant(cfg, pose, joints)
         wire = Wire(args.run_id, lossless=cfg.clock == "lockstep")
         sess = Session(wire)
-        timing = run_plant(cfg, plant, wire, sess, args)
+        ports = DataPorts(wire)  # every port before Ready (start-up step 4)
+        timing = run_plant(cfg, plant, ports, sess, args)
         if args.timing_file is not None:
             args.timing_file.write_text(json.dumps(timing, indent=2) + "\n")
         sess.set(DONE)
