@@ -69,7 +69,7 @@ def same_physics(py: Path, native: Path, tol: float) -> None:
         if d[j] > tol:
             fail(
                 f"noise off, the Python plant and the native plant differ in {col} by {d[j]:.3e} "
-                f"at t = {p[j, 0]} s (python {p[j, i]!r}, native {n[j, i]!r}; tolerance {tol})"
+                f"at t = {p[j, 0]} s (python {float(p[j, i])!r}, native {float(n[j, i])!r}; tolerance {tol})"
             )
     print(
         f"same physics: {p.shape[0]} rows, {len(COLUMNS)} columns, largest difference {worst[0]:.3e} "
