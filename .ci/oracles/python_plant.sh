@@ -7,6 +7,8 @@
 #    agree within 1e-9 (true state, joints, tensions, health at every row of timeseries.csv).
 # 2. Closed loop, noise on: the run completes, the failure (cable A at 10 s) is detected
 #    within 0.3 s and recovered from, cross-track RMS within a factor 2 of the native run's.
+# 3. Faults: a bad scenario, a peer of another protocol version, no launcher, SIGTERM — each
+#    ends with the contract's status and rcdpr's exit code (python_plant_faults.py).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 venv=target/venv-pyplant
@@ -40,4 +42,5 @@ launch "$tmp/native-quiet" --set model.noise_scale=0
 launch "$tmp/py" "${plant[@]}"
 launch "$tmp/native"
 "$venv/bin/python" .ci/oracles/python_plant_check.py closed-loop "$tmp/py" "$tmp/native" 0.3
+"$venv/bin/python" .ci/oracles/python_plant_faults.py "$tmp/py/scenario.toml" "$tmp/py/initial.json"
 echo "python plant oracle: ok"

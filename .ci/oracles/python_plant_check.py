@@ -41,6 +41,10 @@ def series(d: Path):
     return header, np.atleast_2d(data)
 
 
+def fmt(v, scale: float, unit: str) -> str:
+    return "never" if v is None else f"{v * scale:.3f} {unit}"
+
+
 def metrics(d: Path) -> dict:
     try:
         return json.loads((d / "metrics.json").read_text())
@@ -92,10 +96,11 @@ def closed_loop(py: Path, native: Path, max_delay: float) -> None:
         name = f"cable {f['cable']} at {f['at_s']} s"
         delay, rec = f["detection_delay_s"], f["recovery_time_s"]
         print(
-            f"{name}: detection delay {delay} s (native {g['detection_delay_s']} s), recovery {rec} s "
-            f"(native {g['recovery_time_s']} s), rejoin offset {f['rejoin_offset_m']} m "
-            f"(native {g['rejoin_offset_m']} m), max cross-track in 5 s {f['post_failure_max_cross_track_m']} m "
-            f"(native {g['post_failure_max_cross_track_m']} m)"
+            f"{name}: detection delay {fmt(delay, 1, 's')} (native {fmt(g['detection_delay_s'], 1, 's')}), "
+            f"recovery {fmt(rec, 1, 's')} (native {fmt(g['recovery_time_s'], 1, 's')}), "
+            f"rejoin offset {fmt(f['rejoin_offset_m'], 1e3, 'mm')} (native {fmt(g['rejoin_offset_m'], 1e3, 'mm')}), "
+            f"max cross-track in 5 s {fmt(f['post_failure_max_cross_track_m'], 1e3, 'mm')} "
+            f"(native {fmt(g['post_failure_max_cross_track_m'], 1e3, 'mm')})"
         )
         if delay is None:
             fail(f"{name}: never detected with the Python plant")
