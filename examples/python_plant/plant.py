@@ -227,12 +227,10 @@ class Config:
             raise BadInput(f"{path}: {e}") from e
         self.path = path
 
-        def get(key: str, kind=float, default=None):
+        def get(key: str, kind=float):
             node = doc
             for part in key.split("."):
                 if not isinstance(node, dict) or part not in node:
-                    if default is not None:
-                        return default
                     raise BadInput(
                         f"{path}: missing key `{key}` (give the plant the resolved scenario that "
                         "`rcdpr launch` writes as <out>/scenario.toml, or `rcdpr validate <file>` prints)"
@@ -284,7 +282,7 @@ class Config:
             raise BadInput(f"{path}: `rates.lqr_hz` = {self.lqr_hz}: expected a rate that divides plant_hz")
         self.lqr_every = round(ratio)
         self.last = round(self.duration_s * self.plant_hz)  # ticks 0 ..= last
-        points = doc.get("path", {}).get("points")
+        points = doc["path"].get("points") if isinstance(doc.get("path"), dict) else None
         if not (isinstance(points, list) and points and isinstance(points[0], list) and len(points[0]) == 2):
             raise BadInput(f"{path}: `path.points`: expected an array of [x, y] points")
         self.path_start = [check("path.points[0][0]", points[0][0], float), check("path.points[0][1]", points[0][1], float)]
@@ -308,6 +306,10 @@ class Config:
         self.process_var = get("model.noise.process_var", (float, 6))
         self.pose_var = get("model.noise.pose_var", (float, 3))
         self.joint_sigma = get("model.noise.joint_sigma_m")
+        if self.rail_span > self.frame_side:
+            raise BadInput(f"{path}: `model.geometry.rail_span_m` = {self.rail_span}: at most frame_side_m")
+        if self.winch_max <= self.winch_min:
+            raise BadInput(f"{path}: `model.winch.max_m` = {self.winch_max}: expected more than min_m")
         if self.noise_scale < 0 or (self.process_var < 0).any() or (self.pose_var < 0).any() or self.joint_sigma < 0:
             raise BadInput(f"{path}: noise scale and variances must be ≥ 0")
 
@@ -328,7 +330,7 @@ class Config:
     def t_ns(self, k: int) -> int:
         return k * self.dt_ns
 
-    def controller_ticks(self, k: int) -> bool:
+    def controller_steps(self, k: int) -> bool:
         """Whether the controller steps (publishes a command) at tick `k`."""
         return k % self.lqr_every == 0 and k < self.last
 
@@ -772,7 +774,7 @@ def run_plant(cfg: Config, plant: Plant, ports: DataPorts, sess: Session, args) 
         if k >= 1:
             prev_ns = cfg.t_ns(k - 1)
             pending.extend(commands.drain())
-            if cfg.controller_ticks(k - 1):
+            if cfg.controller_steps(k - 1):
                 if realtime:
                     if not any(c.header.t_sim_ns >= prev_ns for c in pending):
                         stale += 1
