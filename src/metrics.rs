@@ -407,6 +407,10 @@ pub struct Metrics {
     /// Loop statistics per process (realtime runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timing: Option<serde_json::Value>,
+    /// What the channel impairments did, per impaired channel
+    /// ([`crate::runtime::Impairments::counts`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impairments: Option<serde_json::Value>,
     /// Metrics that are `null` because the plant does not provide what they need (e.g. an
     /// FMU without tension outputs): metric name → the reason.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]

@@ -265,6 +265,7 @@ impl Recorder {
             sim_time_s,
             wall_time_s,
             realtime_factor: if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 },
+            impairments: crate::runtime::Impairments::of(&self.scenario, self.sched).map(|m| m.counts()),
             unavailable: unavailable(&judgement),
             judgement,
             timing,
@@ -379,6 +380,7 @@ mod tests {
                 ..judgement
             },
             timing: Some(serde_json::json!({ "controller": { "mean_us": 41.5 } })),
+            impairments: None,
             unavailable: [("min_tension_healthy_n".to_owned(), "no tensions".to_owned())].into(),
         };
         let json = serde_json::to_string(&m).unwrap();

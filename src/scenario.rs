@@ -331,6 +331,52 @@ impl FmuMap {
     }
 }
 
+/// One `[[impairment]]` entry: what a channel of the wire does to its samples on the way
+/// to its consumer (issue 19). In lockstep it acts in sim time, decided per sample from the
+/// run's seed, the channel and the sample's stamp alone ([`crate::runtime::impair`]), so a
+/// stressed run is reproducible and `launch` ≡ `simulate`; in realtime it acts in wall time.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImpairmentEntry {
+    /// `"measurement"` (plant → estimator), `"estimate"` (estimator → controller) or
+    /// `"command"` (controller → plant).
+    pub channel: String,
+    /// Fixed delay, ms of sim time (realtime: of wall time at speed 1).
+    #[serde(default)]
+    pub delay_ms: f64,
+    /// Extra delay drawn per sample, ms: its scale (see `jitter`).
+    #[serde(default)]
+    pub jitter_ms: f64,
+    /// Distribution of the extra delay: `"uniform"` on `[0, jitter_ms]` or `"exponential"`
+    /// with mean `jitter_ms`.
+    #[serde(default)]
+    pub jitter: JitterKind,
+    /// Probability a sample is lost, `0 ≤ p < 1`.
+    #[serde(default)]
+    pub drop_prob: f64,
+    /// Decimation: only every n-th of the producer's samples passes (by stamp), `n ≥ 1`.
+    #[serde(default = "one_u64")]
+    pub every: u64,
+}
+
+fn one_u64() -> u64 {
+    1
+}
+
+/// `impairment[i].jitter`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JitterKind {
+    /// Uniform on `[0, jitter_ms]`.
+    #[default]
+    Uniform,
+    /// Exponential with mean `jitter_ms`.
+    Exponential,
+}
+
+/// The longest delay or jitter scale of an impairment, ms (a minute of sim time).
+pub const MAX_IMPAIRMENT_MS: f64 = 60_000.0;
+
 /// The file as written (after overrides), before cross-checks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -357,6 +403,9 @@ pub struct ScenarioFile {
     /// `[metrics]`.
     #[serde(default)]
     pub metrics: MetricsSection,
+    /// `[[impairment]]`: channel impairments (none by default).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub impairment: Vec<ImpairmentEntry>,
     /// `[plant]` (not written out when it is the default, the native plant).
     #[serde(default, skip_serializing_if = "PlantSection::is_native_default")]
     pub plant: PlantSection,
@@ -629,6 +678,39 @@ fn validate_plant(p: &PlantSection, errs: &mut Vec<ParamError>) {
     }
 }
 
+/// `[[impairment]]`: known channels, each at most once, values in range.
+fn validate_impairments(imps: &[ImpairmentEntry], errs: &mut Vec<ParamError>) {
+    let mut seen: Vec<&str> = Vec::new();
+    for (i, m) in imps.iter().enumerate() {
+        let key = |k: &str| format!("impairment[{i}].{k}");
+        if !["measurement", "estimate", "command"].contains(&m.channel.as_str()) {
+            errs.push(ParamError::new(
+                key("channel"),
+                format!("\"{}\"", m.channel),
+                "one of \"measurement\", \"estimate\", \"command\"".into(),
+            ));
+        } else if seen.contains(&m.channel.as_str()) {
+            errs.push(ParamError::new(
+                key("channel"),
+                format!("\"{}\"", m.channel),
+                "a channel not impaired by an earlier entry (one entry per channel)".into(),
+            ));
+        }
+        seen.push(&m.channel);
+        for (k, v) in [("delay_ms", m.delay_ms), ("jitter_ms", m.jitter_ms)] {
+            if !(v.is_finite() && (0.0..=MAX_IMPAIRMENT_MS).contains(&v)) {
+                errs.push(ParamError::new(key(k), v, format!("a number of ms from 0 to {MAX_IMPAIRMENT_MS}")));
+            }
+        }
+        if !(m.drop_prob.is_finite() && (0.0..1.0).contains(&m.drop_prob)) {
+            errs.push(ParamError::new(key("drop_prob"), m.drop_prob, "a probability 0 ≤ p < 1".into()));
+        }
+        if m.every == 0 || m.every > 1_000_000 {
+            errs.push(ParamError::new(key("every"), m.every, "a whole number from 1 to 1000000".into()));
+        }
+    }
+}
+
 /// Cross-section checks plus every crate's own range checks.
 fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
     let mut errs = Vec::new();
@@ -761,6 +843,7 @@ fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
     }
 
     validate_plant(&file.plant, &mut errs);
+    validate_impairments(&file.impairment, &mut errs);
 
     let mut failures = Vec::new();
     let mut failed = CableSet::EMPTY;

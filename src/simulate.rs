@@ -8,12 +8,13 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use rcdpr_bridge::{Role, RunId};
+use rcdpr_bridge::{Role, RunId, TopicKind};
 
 use crate::record::{Metrics, Recorder};
+use crate::runtime::impair::Port;
 use crate::runtime::{
-    ControllerStage, EstimatorStage, HostedPlant, Initial, Joiner, MemBus, Outbox, Pacing, PlantStage, Runner, Sample,
-    Schedule,
+    ControllerStage, EstimatorStage, HostedPlant, Impairments, Initial, Joiner, MemBus, Outbox, Pacing, PlantStage,
+    ReleaseClock, Runner, Sample, Schedule,
 };
 use crate::scenario::Scenario;
 use crate::summary::progress;
@@ -53,17 +54,22 @@ pub fn simulate(s: &Scenario, out: &Path) -> Result<(Metrics, PathBuf)> {
     let mut plant = Runner::new(PlantStage::new(sched, model, &init), sched, Pacing::Lockstep, false);
     let mut est = Runner::new(EstimatorStage::new(s, sched, &init)?, sched, Pacing::Lockstep, false);
     let mut ctrl = Runner::new(ControllerStage::new(s, sched, &init)?, sched, Pacing::Lockstep, false);
+    // Channel impairments act at each consumer's port, in sim time.
+    let imp = Impairments::of(s, sched);
+    let mut plant_in = Port::new(&mut plant_in, imp.as_ref(), TopicKind::Command, ReleaseClock::Sim);
+    let mut est_in = Port::new(&mut est_in, imp.as_ref(), TopicKind::Measurement, ReleaseClock::Sim);
+    let mut ctrl_in = Port::new(&mut ctrl_in, imp.as_ref(), TopicKind::Estimate, ReleaseClock::Sim);
     let run = RunId::new(&format!("simulate-{}", s.name.replace(|c: char| !c.is_ascii_alphanumeric(), "-")))?;
     let mut bus = SimBus { bus, joiner: Joiner::new(s, sched, Recorder::create(s, out, &run)?)? };
     let hz = s.file.rates.plant_hz.round() as u64;
     let pb = progress(sched.last_tick() / hz.max(1), &format!("simulate {}", s.name));
     for k in sched.ticks(Role::Plant) {
-        plant.tick(k, &mut plant_in, &mut bus)?;
+        plant.tick(k, plant_in.get(), &mut bus)?;
         if sched.steps(Role::Estimator, k) {
-            est.tick(k, &mut est_in, &mut bus)?;
+            est.tick(k, est_in.get(), &mut bus)?;
         }
         if sched.steps(Role::Controller, k) {
-            ctrl.tick(k, &mut ctrl_in, &mut bus)?;
+            ctrl.tick(k, ctrl_in.get(), &mut bus)?;
         }
         bus.joiner.flush()?;
         if k.is_multiple_of(hz) {

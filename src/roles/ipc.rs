@@ -14,7 +14,7 @@ use rcdpr_bridge::{
     Waiter, WakeReason,
 };
 
-use crate::runtime::ports::{Inbox, Outbox, take_newest_upto};
+use crate::runtime::ports::{Inbox, Outbox, take_newest_upto, take_next_upto};
 use crate::runtime::{Sample, Stage};
 
 /// A subscriber with an unbounded local FIFO in front of it: `poll` moves everything
@@ -82,6 +82,10 @@ impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
 
     fn take_newest_upto(&mut self, t_ns: u64) -> Option<T> {
         take_newest_upto(&mut self.q, t_ns)
+    }
+
+    fn take_next_upto(&mut self, t_ns: u64) -> Option<T> {
+        take_next_upto(&mut self.q, t_ns)
     }
 }
 

@@ -41,8 +41,10 @@ use self::ipc::{IpcInbox, IpcOutbox};
 use self::session::Session;
 use crate::exit::{ExitCode, ExitError};
 use crate::runtime::driver::phase_ns;
+use crate::runtime::impair::Port;
 use crate::runtime::{
-    ControllerStage, EstimatorStage, HostedPlant, Initial, Pacing, PlantStage, Runner, Schedule, Stage,
+    ControllerStage, EstimatorStage, HostedPlant, Impairments, Initial, Pacing, PlantStage, ReleaseClock, Runner,
+    Schedule, Stage,
 };
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
@@ -167,17 +169,25 @@ fn drive<S: Stage>(
     hooks: &mut dyn RoleHooks,
 ) -> anyhow::Result<Value> {
     let mut out = IpcOutbox::for_stage::<S>(node)?;
-    let mut inbox = IpcInbox::new(node, waiter, S::INPUT, 512, opts.timeouts.peer)?;
+    let mut ipc_in = IpcInbox::new(node, waiter, S::INPUT, 512, opts.timeouts.peer)?;
     let pacing = match session.ready_and_wait_start(s, opts, waiter)? {
         None => Pacing::Lockstep,
         Some(clock) => Pacing::Realtime { clock, phase_ns: phase_ns(&sched, S::ROLE) },
     };
+    // Channel impairments act at the consumer's port: in sim time in lockstep, in wall
+    // time in realtime.
+    let release = match pacing {
+        Pacing::Lockstep => ReleaseClock::Sim,
+        Pacing::Realtime { clock, .. } => ReleaseClock::Wall { speed: clock.speed() },
+    };
+    let imp = Impairments::of(s, sched);
+    let mut inbox = Port::new(&mut ipc_in, imp.as_ref(), S::INPUT.kind(), release);
     let realtime = matches!(pacing, Pacing::Realtime { .. });
-    let mut runner = Runner::new(stage, sched, pacing, true);
+    let mut runner = Runner::new(stage, sched, pacing, true).notify_all(imp.is_some());
     let wall = Instant::now();
     for k in runner.ticks() {
         hooks.before_tick(S::ROLE, k)?;
-        if let Some(t) = runner.tick(k, &mut inbox, &mut out)? {
+        if let Some(t) = runner.tick(k, inbox.get(), &mut out)? {
             session.tick(t)?;
         }
         // A realtime role checks for SIGINT/SIGTERM every tick; a lockstep one every 64
@@ -186,7 +196,11 @@ fn drive<S: Stage>(
             return Err(BridgeError::Terminated.into());
         }
     }
-    Ok(runner.timing(wall.elapsed()))
+    let mut timing = runner.timing(wall.elapsed());
+    if let Some(c) = inbox.counts_json() {
+        timing["impairment"] = c;
+    }
+    Ok(timing)
 }
 
 fn write_timing(path: &Path, v: &Value) -> anyhow::Result<()> {

@@ -93,6 +93,9 @@ pub struct Runner<S: Stage> {
     timed: bool,
     lockstep: LockstepStats,
     realtime: Option<RealtimeStats>,
+    /// Notify every sample, not only those the schedule says a consumer blocks on (a run
+    /// with impairments: consumers then wait for other stamps).
+    notify_all: bool,
 }
 
 impl<S: Stage> Runner<S> {
@@ -114,7 +117,14 @@ impl<S: Stage> Runner<S> {
             timed,
             lockstep: LockstepStats::default(),
             realtime,
+            notify_all: false,
         }
+    }
+
+    /// Notify every sample published (see the field); returns the runner.
+    pub fn notify_all(mut self, on: bool) -> Self {
+        self.notify_all = on;
+        self
     }
 
     /// The stage.
@@ -137,7 +147,7 @@ impl<S: Stage> Runner<S> {
                 if let Some(need) = need {
                     if let Some(w) = need.wait_for {
                         let w_ns = self.sched.t_ns(w);
-                        if self.last.is_none_or(|l| l.header().t_sim_ns < w_ns) {
+                        if inbox.impaired() || self.last.is_none_or(|l| l.header().t_sim_ns < w_ns) {
                             let t = self.timed.then(Instant::now);
                             let what =
                                 || format!("{} of tick {w} (t = {:.3} s)", describe(need.topic), self.sched.t_s(w));
@@ -148,7 +158,9 @@ impl<S: Stage> Runner<S> {
                         }
                     }
                     input = inbox.take_newest_upto(self.sched.t_ns(need.upto));
-                    if let Some(w) = need.wait_for {
+                    if let Some(w) = need.wait_for
+                        && !inbox.impaired()
+                    {
                         let got =
                             input.as_ref().or(self.last.as_ref()).map(|v| self.sched.tick_of(v.header().t_sim_ns));
                         if got.is_none_or(|g| g < w) {
@@ -206,7 +218,7 @@ impl<S: Stage> Runner<S> {
         if let Some(t) = t {
             self.lockstep.step += t.elapsed();
         }
-        let realtime = matches!(self.pacing, Pacing::Realtime { .. });
+        let realtime = matches!(self.pacing, Pacing::Realtime { .. }) || self.notify_all;
         for s in self.emitted.drain(..) {
             let notify = realtime || self.sched.notifies(s.topic(), self.sched.tick_of(s.header().t_sim_ns));
             out.send(s, notify)?;

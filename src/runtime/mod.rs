@@ -5,6 +5,8 @@
 //! - [`stage`]: the plant (generic over its [`stage::PlantModel`]), estimator and
 //!   controller behind one [`stage::Stage`] interface;
 //! - [`fmu_plant`]: an FMI Co-Simulation FMU as the plant model (`[plant] kind = "fmu"`);
+//! - [`impair`]: channel impairments (delay, jitter, drop, decimation) as an [`Inbox`]
+//!   wrapper, decided by a pure model of the run's seed;
 //! - [`ports`]: the send/receive interface with its in-memory implementation (the iceoryx2
 //!   one is `crate::roles::ipc`), and the place where channel impairments act;
 //! - [`driver`]: the [`driver::Runner`] that steps a stage through its ticks, paced in
@@ -17,6 +19,7 @@
 
 pub mod driver;
 pub mod fmu_plant;
+pub mod impair;
 pub mod join;
 pub mod ports;
 pub mod schedule;
@@ -24,6 +27,7 @@ pub mod stage;
 
 pub use driver::{Pacing, Runner};
 pub use fmu_plant::{FmuPlant, FmuSummary, HostedPlant};
+pub use impair::{Fate, Impaired, Impairments, ReleaseClock};
 pub use join::{Joiner, RecordSink, Recording};
 pub use ports::{Inbox, MemBus, MemInbox, Outbox};
 pub use schedule::{Event, Need, Rates, STAGE_ORDER, Schedule, ScheduleError};

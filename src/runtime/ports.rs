@@ -39,6 +39,19 @@ pub trait Inbox<T: Message> {
     /// Removes every queued sample stamped ≤ `t_ns` and returns the newest of them; later
     /// ones stay queued.
     fn take_newest_upto(&mut self, t_ns: u64) -> Option<T>;
+    /// Removes and returns the oldest queued sample if it is stamped ≤ `t_ns` (a wrapper
+    /// that sees every sample, e.g. [`super::impair::Impaired`], reads with it).
+    fn take_next_upto(&mut self, t_ns: u64) -> Option<T>;
+    /// Whether the port holds samples back ([`super::impair::Impaired`]): the newest sample
+    /// stamped ≤ a tick may then be older than the schedule's lockstep bound, by design.
+    fn impaired(&self) -> bool {
+        false
+    }
+}
+
+/// Removes the front of `q` if it is stamped ≤ `t_ns`.
+pub fn take_next_upto<T: Message>(q: &mut VecDeque<T>, t_ns: u64) -> Option<T> {
+    if q.front().is_some_and(|v| v.header().t_sim_ns <= t_ns) { q.pop_front() } else { None }
 }
 
 /// The sending end of a stage: publishes each sample on its topic's channel.
@@ -109,6 +122,9 @@ impl<T: Message> Inbox<T> for MemInbox<T> {
     }
     fn take_newest_upto(&mut self, t_ns: u64) -> Option<T> {
         take_newest_upto(&mut self.q.borrow_mut(), t_ns)
+    }
+    fn take_next_upto(&mut self, t_ns: u64) -> Option<T> {
+        take_next_upto(&mut self.q.borrow_mut(), t_ns)
     }
 }
 

@@ -195,6 +195,10 @@ impl Schedule {
     pub fn tick_of(&self, t_ns: u64) -> u64 {
         t_ns / self.dt_ns
     }
+    /// The first tick at or after `t_ns`.
+    pub fn tick_of_ceil(&self, t_ns: u64) -> u64 {
+        t_ns.div_ceil(self.dt_ns)
+    }
     /// Plant ticks between two steps of `role` (1 for the plant and the recorder).
     pub fn every(&self, role: Role) -> u64 {
         match role {
