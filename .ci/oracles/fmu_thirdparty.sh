@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# Third-party FMUs as the plant (issue 18): the same Python model of the end-effector on
+# four elastic cables (fmi-host/tests/thirdparty/cable_plant.py, joints realized instantly:
+# simpler than rcdpr's plant) built by two other tools into target/fmus/:
+#   CablePlant2.fmu  pythonfmu  (FMI 2.0 Co-Simulation; `substeps` an Integer)
+#   CablePlant3.fmu  pythonfmu3 (FMI 3.0 Co-Simulation; `substeps` a UInt64)
+# Then:
+#   1. rcdpr-fmi-host (its run_fmu example) loads and steps each with typed start values
+#      and held inputs; check.py runs the model directly in Python: identical outputs.
+#   2. replay.py: the native plant's commanded joints and health of a noise-free short run,
+#      replayed open loop through the model, give nearly the native pose (a plausible
+#      plant for our controller; bounds 20 mm, 0.1 rad).
+#   3. `rcdpr launch` of scenarios/thirdparty-fmi{2,3}.toml ([plant] kind = "fmu"), judged
+#      by launch_check.py — only if this build of rcdpr accepts [plant]; until then it
+#      prints "skipped". (Remove the guard once the plant adapter has landed.)
+# Both FMUs embed Python without linking libpython: every host process runs with
+# LD_PRELOAD=<libpython3.x.so> (the launcher's children inherit it).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+venv=target/venv-thirdparty
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check "pythonfmu==0.7.*" "pythonfmu3==0.3.*"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+src=fmi-host/tests/thirdparty
+fmus=target/fmus
+mkdir -p "$fmus"
+rm -f "$fmus/CablePlant2.fmu" "$fmus/CablePlant3.fmu"
+# Built from the source directory so cable_plant.py is packed as a project file.
+(cd "$src" && "../../../$venv/bin/pythonfmu" build -f plant_fmi2.py cable_plant.py -d "../../../$fmus" >/dev/null)
+(cd "$src" && "../../../$venv/bin/pythonfmu3" build -f plant_fmi3.py cable_plant.py -d "../../../$fmus" >/dev/null)
+libpython=$("$venv/bin/python" -c 'import sysconfig, os; print(os.path.join(sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("LDLIBRARY")))')
+
+echo "== 1. the host on both FMUs against the model run in Python"
+cargo build --release --locked -p rcdpr-fmi-host --example run_fmu
+starts=(substeps=3 m=0.6 d_phi=0.02)
+inputs=(health_A=0.5 ls_cmd_B=0.3 lc_cmd_D=0.16)
+args=()
+for s in "${starts[@]}"; do args+=(--start "$s"); done
+for i in "${inputs[@]}"; do args+=(--input "$i"); done
+cols=x,y,phi,vx,vy,omega,ls_A,ls_B,ls_C,ls_D,lc_A,lc_B,lc_C,lc_D,T_A,T_B,T_C,T_D,k_A,k_B,k_C,k_D
+for fmu in CablePlant2 CablePlant3; do
+  LD_PRELOAD="$libpython" target/release/examples/run_fmu "$fmus/$fmu.fmu" --steps 500 --h 0.002 "${args[@]}" \
+    --print "$cols" >"$tmp/$fmu.csv"
+  "$venv/bin/python" "$src/check.py" "$fmu" 500 0.002 "${starts[@]}" -- "${inputs[@]}" <"$tmp/$fmu.csv"
+done
+
+echo "== 2. a plausible plant: the native run's commands replayed through the model"
+cargo build --release --locked --bin rcdpr
+target/release/rcdpr simulate scenarios/short.toml --set model.noise_scale=0 --out "$tmp/native0" >/dev/null
+"$venv/bin/python" "$src/replay.py" "$tmp/native0/timeseries.csv" 0.02 0.1
+
+echo "== 3. rcdpr launch with each FMU as the plant"
+if target/release/rcdpr validate scenarios/thirdparty-fmi3.toml >"$tmp/validate.log" 2>&1; then
+  target/release/rcdpr simulate scenarios/short.toml --out "$tmp/native" >/dev/null
+  for v in 2 3; do
+    LD_PRELOAD="$libpython" target/release/rcdpr launch "scenarios/thirdparty-fmi$v.toml" --out "$tmp/launch$v" \
+      >"$tmp/launch$v.log" 2>&1 || { cat "$tmp/launch$v.log"; echo "FAIL: rcdpr launch of thirdparty-fmi$v.toml"; exit 1; }
+    "$venv/bin/python" "$src/launch_check.py" "FMI $v ($([ $v = 2 ] && echo pythonfmu || echo pythonfmu3))" \
+      "$tmp/launch$v" "$tmp/native" 20
+  done
+elif grep -q 'unknown field `plant`' "$tmp/validate.log"; then
+  echo "skipped: [plant] not supported by this build"
+else
+  cat "$tmp/validate.log"
+  echo "FAIL: rcdpr validate scenarios/thirdparty-fmi3.toml"
+  exit 1
+fi
+echo "fmu_thirdparty: both third-party FMUs pass"
