@@ -4,6 +4,7 @@
 //! the FMU's last words.
 
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use crate::error::Status;
@@ -58,11 +59,15 @@ pub(crate) struct LogBuffer {
     fmu: String,
     sink: LogSink,
     inner: Mutex<(VecDeque<LogRecord>, u64)>,
+    /// The running count, also readable without the lock: every FMI call reads it (to know
+    /// which records arrived during the call), and a lock per call would cost more than a
+    /// near-empty `doStep`.
+    count: AtomicU64,
 }
 
 impl LogBuffer {
     pub(crate) fn new(fmu: String, sink: LogSink) -> LogBuffer {
-        LogBuffer { fmu, sink, inner: Mutex::new((VecDeque::with_capacity(KEPT), 0)) }
+        LogBuffer { fmu, sink, inner: Mutex::new((VecDeque::with_capacity(KEPT), 0)), count: AtomicU64::new(0) }
     }
 
     pub(crate) fn push(&self, r: LogRecord) {
@@ -73,11 +78,13 @@ impl LogBuffer {
         }
         g.0.push_back(r);
         g.1 += 1;
+        // Under the lock, so the atomic and the locked count agree whenever the lock is free.
+        self.count.store(g.1, Ordering::Release);
     }
 
     /// The number of records pushed so far.
     pub(crate) fn count(&self) -> u64 {
-        self.inner.lock().unwrap_or_else(|p| p.into_inner()).1
+        self.count.load(Ordering::Acquire)
     }
 
     /// The FMU's records pushed since `count` was `since` (still kept); if there are none,
