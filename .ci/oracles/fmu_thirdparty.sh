@@ -7,6 +7,7 @@
 # Then:
 #   1. rcdpr-fmi-host (its run_fmu example) loads and steps each with typed start values
 #      and held inputs; check.py runs the model directly in Python: identical outputs.
+#   1b. the same typed start values on our own exported plant (rcdpr-fmu): its `seed`.
 #   2. replay.py: the native plant's commanded joints and health of a noise-free short run,
 #      replayed open loop through the model, give nearly the native pose (a plausible
 #      plant for our controller; bounds 20 mm, 0.1 rad).
@@ -46,6 +47,23 @@ for fmu in CablePlant2 CablePlant3; do
     --print "$cols" >"$tmp/$fmu.csv"
   "$venv/bin/python" "$src/check.py" "$fmu" 500 0.002 "${starts[@]}" -- "${inputs[@]}" <"$tmp/$fmu.csv"
 done
+
+echo "== 1b. typed start values on our own exported plant: seed (FMI 2 Integer, FMI 3 UInt64)"
+cargo build --release --locked -p rcdpr-fmu --lib --bins
+for v in 2 3; do
+  target/release/rcdpr-fmu-export --fmi "$v" --out "$tmp/plant$v.fmu" >/dev/null
+  for seed in 7 8; do
+    target/release/examples/run_fmu "$tmp/plant$v.fmu" --steps 3 --start "seed=$seed" --print meas_pose_x,meas_pose_y \
+      2>/dev/null | tail -1 | cut -d, -f2- >"$tmp/seed$v-$seed"
+  done
+done
+cmp -s "$tmp/seed2-7" "$tmp/seed2-8" && { echo "FAIL: seed 7 and 8 give the same measurement"; exit 1; }
+cmp "$tmp/seed2-7" "$tmp/seed3-7" || { echo "FAIL: seed 7 differs between FMI 2 and FMI 3"; exit 1; }
+if target/release/examples/run_fmu "$tmp/plant3.fmu" --steps 1 --start seed=-1 >/dev/null 2>"$tmp/neg.log" \
+  || ! grep -q "is UInt64: the start value -1 is out of its range" "$tmp/neg.log"; then
+  cat "$tmp/neg.log"; echo "FAIL: seed = -1 not refused by the host for FMI 3"; exit 1
+fi
+echo "seed reaches both FMUs: 7 and 8 measure differently, FMI 2 = FMI 3 for 7 ($(cat "$tmp/seed2-7")); -1 refused"
 
 echo "== 2. a plausible plant: the native run's commands replayed through the model"
 cargo build --release --locked --bin rcdpr

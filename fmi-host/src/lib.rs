@@ -29,10 +29,11 @@
 //! - FMI 2's logger is variadic, which stable Rust cannot define: a small C shim
 //!   (`fmi2_logger.c`, compiled by `cc` in `build.rs`) formats the message with `vsnprintf`
 //!   and calls a plain `extern "C"` Rust function. FMI 3's logger is not variadic.
-//! - Only real scalars are read and written: the plant's signals are all reals.
+//! - Only real scalars are read and written: the plant's signals are all reals. Start
+//!   values are typed ([`StartValue`]), resolved by the variable's declared type.
 //!
-//! The FMI functions it calls (all resolved when the FMU is loaded; a missing one is
-//! [`Error::MissingFunction`]):
+//! The FMI functions it calls (resolved when the FMU is loaded; a missing one is
+//! [`Error::MissingFunction`], for the typed setters only when a start value needs it):
 //!
 //! | FMI 2.0 | FMI 3.0 |
 //! |---|---|
@@ -41,6 +42,7 @@
 //! | `fmi2SetupExperiment` | — (start/stop/tolerance go to `fmi3EnterInitializationMode`) |
 //! | `fmi2EnterInitializationMode`, `fmi2ExitInitializationMode` | `fmi3EnterInitializationMode`, `fmi3ExitInitializationMode` |
 //! | `fmi2SetReal`, `fmi2GetReal` | `fmi3SetFloat64`, `fmi3GetFloat64` |
+//! | `fmi2SetInteger`, `fmi2SetBoolean` (typed start values; resolved if exported, required only when used) | `fmi3SetInt8` … `fmi3SetUInt64`, `fmi3SetBoolean` (likewise) |
 //! | `fmi2DoStep` | `fmi3DoStep` (`terminateSimulation` → [`Error::Terminated`]) |
 //! | `fmi2Terminate`, `fmi2FreeInstance` | `fmi3Terminate`, `fmi3FreeInstance` |
 //!

@@ -125,7 +125,10 @@ fn values_that_do_not_fit_the_declared_type_are_refused_by_name() {
     );
     let three = Fmu::load(support::build(V::Three, tmp.path())).unwrap();
     three.check_start_value("substeps", StartValue::UInt64(u64::MAX)).unwrap();
-    says(&refused(&three, &[("substeps", StartValue::Integer(-1))]), &["-1 is out of its range 0..=18446744073709551615"]);
+    says(
+        &refused(&three, &[("substeps", StartValue::Integer(-1))]),
+        &["-1 is out of its range 0..=18446744073709551615"],
+    );
     // In the range of FMI 2 Integer but refused by the FMU itself: its status, its message.
     let (options, records) = collecting();
     let e = Instance::with_start_values(&two, "neg", &[("substeps", StartValue::Integer(-1))], &options).unwrap_err();
