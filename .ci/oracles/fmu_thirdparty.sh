@@ -13,8 +13,7 @@
 #      plant for our controller; bounds 20 mm, 0.1 rad).
 #   3. `rcdpr launch` of scenarios/thirdparty-fmi{2,3}.toml ([plant] kind = "fmu"), judged
 #      by launch_check.py (completed, failure detected within 0.3 s, the pose is the FMU's)
-#      and the two runs byte-identical — only if this build of rcdpr accepts [plant]; until
-#      then it prints "skipped". (Remove the guard once the plant adapter has landed.)
+#      and the two runs byte-identical (after `rcdpr validate` opened each FMU).
 # Both FMUs embed Python without linking libpython: every host process runs with
 # LD_PRELOAD=<libpython3.x.so> (the launcher's children inherit it).
 set -euo pipefail
@@ -72,25 +71,19 @@ target/release/rcdpr simulate scenarios/short.toml --set model.noise_scale=0 --o
 "$venv/bin/python" "$src/replay.py" "$tmp/native0/timeseries.csv" 0.02 0.1
 
 echo "== 3. rcdpr launch with each FMU as the plant"
-# Guarded so the script runs on a build without the plant adapter; remove the guard (keep
-# the first branch) once [plant] is in every build this script meets.
-if LD_PRELOAD="$libpython" target/release/rcdpr validate scenarios/thirdparty-fmi3.toml >"$tmp/validate.log" 2>&1; then
-  target/release/rcdpr simulate scenarios/short.toml --out "$tmp/native" >/dev/null
-  for v in 2 3; do
-    LD_PRELOAD="$libpython" target/release/rcdpr launch "scenarios/thirdparty-fmi$v.toml" --out "$tmp/launch$v" \
-      >"$tmp/launch$v.log" 2>&1 || { cat "$tmp/launch$v.log"; echo "FAIL: rcdpr launch of thirdparty-fmi$v.toml"; exit 1; }
-    "$venv/bin/python" "$src/launch_check.py" "FMI $v ($([ $v = 2 ] && echo pythonfmu || echo pythonfmu3))" \
-      "$tmp/launch$v" "$tmp/native" 20 0.3
-  done
-  # The same model through two tools and two FMI versions, lockstep, same seed: one run.
-  cmp "$tmp/launch2/timeseries.csv" "$tmp/launch3/timeseries.csv" \
-    || { echo "FAIL: the FMI 2 and FMI 3 runs of the same model differ"; exit 1; }
-  echo "the FMI 2 and FMI 3 runs are byte-identical (timeseries.csv)"
-elif grep -q 'unknown field `plant`' "$tmp/validate.log"; then
-  echo "skipped: [plant] not supported by this build"
-else
-  cat "$tmp/validate.log"
-  echo "FAIL: rcdpr validate scenarios/thirdparty-fmi3.toml"
-  exit 1
-fi
+for v in 2 3; do
+  LD_PRELOAD="$libpython" target/release/rcdpr validate "scenarios/thirdparty-fmi$v.toml" >"$tmp/validate$v.log" 2>&1 \
+    || { cat "$tmp/validate$v.log"; echo "FAIL: rcdpr validate scenarios/thirdparty-fmi$v.toml"; exit 1; }
+done
+target/release/rcdpr simulate scenarios/short.toml --out "$tmp/native" >/dev/null
+for v in 2 3; do
+  LD_PRELOAD="$libpython" target/release/rcdpr launch "scenarios/thirdparty-fmi$v.toml" --out "$tmp/launch$v" \
+    >"$tmp/launch$v.log" 2>&1 || { cat "$tmp/launch$v.log"; echo "FAIL: rcdpr launch of thirdparty-fmi$v.toml"; exit 1; }
+  "$venv/bin/python" "$src/launch_check.py" "FMI $v ($([ $v = 2 ] && echo pythonfmu || echo pythonfmu3))" \
+    "$tmp/launch$v" "$tmp/native" 20 0.3
+done
+# The same model through two tools and two FMI versions, lockstep, same seed: one run.
+cmp "$tmp/launch2/timeseries.csv" "$tmp/launch3/timeseries.csv" \
+  || { echo "FAIL: the FMI 2 and FMI 3 runs of the same model differ"; exit 1; }
+echo "the FMI 2 and FMI 3 runs are byte-identical (timeseries.csv)"
 echo "fmu_thirdparty: both third-party FMUs pass"

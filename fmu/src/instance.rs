@@ -429,7 +429,11 @@ impl Instance {
         let dt = self.g1(G::Dt);
         let now = self.time();
         let off = (t - now).abs();
-        if off.is_nan() || off > 1e-9 * dt {
+        // A host that accumulates `t += h` drifts from our exact k·dt count by rounding
+        // (≈ 2.5e-9 s after 150 s at 1 ms): accept a start within 1e-4 of a plant step of
+        // ours; the FMU keeps its own count, so the drift never enters the plant.
+        let tol = 1e-4 * dt;
+        if off.is_nan() || off > tol {
             return Err(FmuError::TimeMismatch { t, now });
         }
         let n = (h / dt).round();

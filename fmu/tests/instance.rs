@@ -146,6 +146,24 @@ fn a_step_that_is_not_a_multiple_of_dt_is_refused() {
 }
 
 #[test]
+fn a_host_that_accumulates_its_time_is_not_refused() {
+    // FMPy and others step `t += h`: after 150 s at 1 ms that drifts by ulps of t from
+    // the FMU's own count k·dt, which the standard allows.
+    let mut inst = Instance::new();
+    inst.set_f64(vr("noise_scale"), 0.0).unwrap();
+    inst.enter_initialization(0.0).unwrap();
+    inst.exit_initialization().unwrap();
+    let (mut t, h) = (0.0f64, 0.001);
+    for _ in 0..150_000 {
+        inst.do_step(t, h).unwrap();
+        t += h;
+    }
+    assert!((inst.time() - 150.0).abs() < 1e-9, "{}", inst.time());
+    // Far off is still refused.
+    assert!(matches!(inst.do_step(t + 1e-6, h), Err(FmuError::TimeMismatch { .. })));
+}
+
+#[test]
 fn parameters_are_fixed_after_initialisation_and_outputs_never_settable() {
     let mut inst = Instance::new();
     assert!(matches!(inst.set_f64(vr("pose_x"), 1.0), Err(FmuError::NotSettable { .. })));
