@@ -290,6 +290,9 @@ pub struct ControllerConfig {
     pub limits: JointLimitsConfig,
     /// The feedforward bank (§5.1–5.3), `[controller.feedforward]`.
     pub feedforward: FeedforwardConfig,
+    /// What the controller does about the age of its estimate (issue 19): `"none"` (the
+    /// paper's design, default) or `"predict"` ([`crate::predict`]).
+    pub delay_compensation: crate::predict::DelayCompensation,
 }
 
 impl Default for ControllerConfig {
@@ -304,6 +307,7 @@ impl Default for ControllerConfig {
             integral_reset_m: 0.005,
             limits: JointLimitsConfig::default(),
             feedforward: FeedforwardConfig::default(),
+            delay_compensation: crate::predict::DelayCompensation::None,
         }
     }
 }

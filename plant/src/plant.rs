@@ -105,6 +105,11 @@ impl Plant {
         }
     }
 
+    /// Replaces the state (e.g. a predictor restarting from an estimate).
+    pub fn set_state(&mut self, state: PlantState) {
+        self.state = state;
+    }
+
     /// Current state.
     pub fn state(&self) -> &PlantState {
         &self.state

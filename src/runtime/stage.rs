@@ -13,7 +13,7 @@
 use anyhow::{Context, Result, anyhow};
 use rcdpr_bridge::services::{COMMAND, ESTIMATE, MEASUREMENT};
 use rcdpr_bridge::{Command, Estimate, Header, Measurement, Message, Plan, Role, Topic, TopicKind, Truth};
-use rcdpr_controller::{Controller, Path};
+use rcdpr_controller::{Controller, DelayCompensation, Path, Predictor};
 use rcdpr_estimator::RobotImm;
 use rcdpr_plant::{Joints, N_MODES, Plant, PlantState};
 
@@ -305,7 +305,13 @@ pub struct ControllerStage {
     ctrl: Controller,
     seq_cmd: u64,
     seq_plan: u64,
+    /// `delay_compensation = "predict"`: the state predicted over the estimate's age.
+    predictor: Option<Predictor>,
 }
+
+/// The oldest estimate the predictor predicts over in full, s (older ones: from the oldest
+/// realised joints it keeps).
+const PREDICT_KEEP_S: f64 = 1.0;
 
 impl ControllerStage {
     /// Planned from the initial configuration.
@@ -314,9 +320,14 @@ impl ControllerStage {
         let mut cfg = s.file.controller.clone();
         cfg.lqr_period_s = 1.0 / s.file.rates.lqr_hz;
         cfg.ff_period_s = 1.0 / s.file.rates.ff_hz;
+        let predictor = (cfg.delay_compensation == DelayCompensation::Predict).then(|| {
+            let keep = (PREDICT_KEEP_S / sched.dt_s()).round() as u64;
+            let initial = PlantState::at_rest(init.pose, init.joints);
+            Predictor::new(s.robot(), &s.plant_params(), initial, sched.dt_s(), keep)
+        });
         let ctrl = Controller::new(s.robot(), cfg, path, s.file.path.speed_mps, &init.pose, &init.joints)
             .context("controller")?;
-        Ok(Self { sched, ctrl, seq_cmd: 0, seq_plan: 0 })
+        Ok(Self { sched, ctrl, seq_cmd: 0, seq_plan: 0, predictor })
     }
 }
 
@@ -335,8 +346,13 @@ impl Stage for ControllerStage {
                 self.sched.tick_of(e.header.t_sim_ns)
             ));
         }
+        // The estimate is valid at its stamp; with delay compensation, predict it to now.
+        let x = match &mut self.predictor {
+            Some(p) => p.predict(self.sched.tick_of(e.header.t_sim_ns), k, &e.x, &e.weights),
+            None => e.x,
+        };
         if self.sched.plans(k) {
-            self.ctrl.plan(t, &e.x);
+            self.ctrl.plan(t, &x);
             let mut p = Plan { header: header(&self.sched, Role::Controller, self.seq_plan, k), ..Plan::default() };
             self.seq_plan += 1;
             for (i, tg) in self.ctrl.targets().iter().enumerate().take(N_MODES) {
@@ -348,7 +364,10 @@ impl Stage for ControllerStage {
             }
             emit(Sample::Plan(p))?;
         }
-        let q = self.ctrl.command(t, &e.x, &e.weights);
+        let q = self.ctrl.command(t, &x, &e.weights);
+        if let Some(p) = &mut self.predictor {
+            p.sent(k, q);
+        }
         let g = self.ctrl.guidance();
         let cmd = Command {
             header: header(&self.sched, Role::Controller, self.seq_cmd, k),
