@@ -472,14 +472,19 @@ pub enum Port<'a, T: Message> {
 }
 
 impl<'a, T: Message> Port<'a, T> {
-    /// `inner`, impaired if `model` impairs `topic`.
+    /// `inner`, impaired if `model` impairs `topic` — or, for the estimate, the
+    /// measurement channel (the estimator's stamps then lag its ticks: the controller
+    /// waits for the stamps the model says, [`Impairments::estimate_stamp_at`]).
     pub fn new(
         inner: &'a mut dyn Inbox<T>,
         model: Option<&Impairments>,
         topic: TopicKind,
         clock: ReleaseClock,
     ) -> Self {
-        match model.filter(|m| m.channel(topic).is_some()) {
+        let affected = |m: &&Impairments| {
+            m.channel(topic).is_some() || (topic == TopicKind::Estimate && m.channel(TopicKind::Measurement).is_some())
+        };
+        match model.filter(affected) {
             Some(m) => Port::Impaired(Impaired::new(inner, m.clone(), topic, clock)),
             None => Port::Plain(inner),
         }
