@@ -101,7 +101,7 @@ impl Predictor {
         }
         let start = self.history.iter().find(|(k, _)| *k >= from).copied().unwrap_or(self.history[0]);
         let total: f64 = weights.iter().filter(|w| **w >= MIN_WEIGHT).sum();
-        if !(total > 0.0) {
+        if total <= 0.0 || total.is_nan() {
             return *x;
         }
         let mut mixed = [0.0; 6];
