@@ -13,12 +13,14 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use rcdpr_bridge::{Command, Estimate, McapWriter, Measurement, Plan, RecordOptions, RunId, TopicKind, Truth};
+use rcdpr_bridge::{
+    ChunkCompression, Command, Estimate, McapWriter, Measurement, Plan, RecordOptions, RunId, TopicKind, Truth,
+};
 
 use crate::columns::{self, Column};
 use crate::metrics::{Onset, TickSample, judge};
 use crate::runtime::{RecordSink, Schedule};
-use crate::scenario::Scenario;
+use crate::scenario::{RecordCompression, Scenario};
 
 pub use crate::metrics::Metrics;
 
@@ -33,6 +35,30 @@ struct Slot {
     est: Option<Estimate>,
 }
 
+/// The data channels `run.mcap` records.
+#[derive(Clone, Copy)]
+struct InMcap {
+    truth: bool,
+    meas: bool,
+    est: bool,
+    cmd: bool,
+    plan: bool,
+}
+
+impl InMcap {
+    fn of(s: &Scenario) -> InMcap {
+        let r = &s.file.record;
+        let on = |t: TopicKind| r.records(&t.short_name());
+        InMcap {
+            truth: on(TopicKind::Truth),
+            meas: on(TopicKind::Measurement),
+            est: on(TopicKind::Estimate),
+            cmd: on(TopicKind::Command),
+            plan: on(TopicKind::Plan),
+        }
+    }
+}
+
 /// Joins the streams by tick and writes the outputs.
 pub struct Recorder {
     scenario: Scenario,
@@ -42,6 +68,8 @@ pub struct Recorder {
     onsets: Vec<Onset>,
     csv: BufWriter<File>,
     mcap: McapWriter<BufWriter<File>>,
+    /// Which data channels go into `run.mcap` (`[record] channels`), by [`TopicKind`].
+    in_mcap: InMcap,
     decimate: u64,
     /// The ticks from `next` on that are not complete yet: `pending[i]` is tick `next + i`.
     pending: VecDeque<Slot>,
@@ -64,7 +92,12 @@ impl Recorder {
         // Lockstep runs leave the wall stamps out so reruns give the same bytes; realtime
         // runs keep them (publish_time = send time: the latency a user came to measure).
         let deterministic = scenario.file.run.clock == crate::scenario::ClockKind::Lockstep;
-        let mcap = McapWriter::create(&dir.join("run.mcap"), RecordOptions { run: run.clone(), deterministic })
+        let compression = match scenario.file.record.compression {
+            RecordCompression::Zstd => ChunkCompression::Zstd,
+            RecordCompression::Lz4 => ChunkCompression::Lz4,
+            RecordCompression::None => ChunkCompression::None,
+        };
+        let mcap = McapWriter::create(&dir.join("run.mcap"), RecordOptions { run: run.clone(), deterministic, compression })
             .context("create run.mcap")?;
         let onsets = scenario
             .failures
@@ -83,6 +116,7 @@ impl Recorder {
             onsets,
             csv,
             mcap,
+            in_mcap: InMcap::of(scenario),
             decimate,
             pending: VecDeque::new(),
             commands: Vec::new(),
@@ -116,7 +150,9 @@ impl Recorder {
 
     /// A plant truth sample.
     pub fn truth(&mut self, s: &Truth) -> Result<()> {
-        self.mcap.write(TopicKind::Truth, s)?;
+        if self.in_mcap.truth {
+            self.mcap.write(TopicKind::Truth, s)?;
+        }
         if let Some(slot) = self.slot(s.header.t_sim_ns)? {
             slot.truth = Some(*s);
         }
@@ -124,7 +160,9 @@ impl Recorder {
     }
     /// A measurement.
     pub fn measurement(&mut self, s: &Measurement) -> Result<()> {
-        self.mcap.write(TopicKind::Measurement, s)?;
+        if self.in_mcap.meas {
+            self.mcap.write(TopicKind::Measurement, s)?;
+        }
         if let Some(slot) = self.slot(s.header.t_sim_ns)? {
             slot.meas = Some(*s);
         }
@@ -132,7 +170,9 @@ impl Recorder {
     }
     /// An estimate.
     pub fn estimate(&mut self, s: &Estimate) -> Result<()> {
-        self.mcap.write(TopicKind::Estimate, s)?;
+        if self.in_mcap.est {
+            self.mcap.write(TopicKind::Estimate, s)?;
+        }
         if let Some(slot) = self.slot(s.header.t_sim_ns)? {
             slot.est = Some(*s);
         }
@@ -140,13 +180,17 @@ impl Recorder {
     }
     /// A command.
     pub fn command(&mut self, s: &Command) -> Result<()> {
-        self.mcap.write(TopicKind::Command, s)?;
+        if self.in_mcap.cmd {
+            self.mcap.write(TopicKind::Command, s)?;
+        }
         self.commands.push(*s);
         Ok(())
     }
     /// A plan.
     pub fn plan(&mut self, s: &Plan) -> Result<()> {
-        self.mcap.write(TopicKind::Plan, s)?;
+        if self.in_mcap.plan {
+            self.mcap.write(TopicKind::Plan, s)?;
+        }
         self.plans.push(*s);
         Ok(())
     }

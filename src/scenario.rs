@@ -186,6 +186,63 @@ impl Default for MetricsSection {
     }
 }
 
+/// The data channels a recording can hold, by the short name of their service (the MCAP
+/// topic without its leading `/`), in the order `[record] channels` defaults to.
+pub const RECORD_CHANNELS: [&str; 5] =
+    ["plant/measurement", "plant/truth", "estimator/estimate", "controller/command", "controller/plan"];
+
+/// How `run.mcap`'s chunks are compressed (`[record] compression`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordCompression {
+    /// zstd, level 1 (the default).
+    #[default]
+    Zstd,
+    /// LZ4.
+    Lz4,
+    /// Uncompressed chunks.
+    None,
+}
+
+/// `[record]`: what `run.mcap` holds and how it is written. `timeseries.csv`, `metrics.json`
+/// and the report always use every stream; this only chooses what the MCAP file keeps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordSection {
+    /// The data channels written to `run.mcap`, from [`RECORD_CHANNELS`] (default all five).
+    pub channels: Vec<String>,
+    /// Chunk compression.
+    pub compression: RecordCompression,
+}
+
+impl Default for RecordSection {
+    fn default() -> Self {
+        Self { channels: RECORD_CHANNELS.iter().map(|c| c.to_string()).collect(), compression: Default::default() }
+    }
+}
+
+impl RecordSection {
+    /// Whether the channel of short name `name` (e.g. `plant/truth`) is recorded.
+    pub fn records(&self, name: &str) -> bool {
+        self.channels.iter().any(|c| c == name)
+    }
+
+    fn validate(&self, errs: &mut Vec<ParamError>) {
+        for (i, c) in self.channels.iter().enumerate() {
+            if !RECORD_CHANNELS.contains(&c.as_str()) {
+                let known = RECORD_CHANNELS.iter().map(|c| format!("\"{c}\"")).collect::<Vec<_>>().join(", ");
+                errs.push(ParamError::new(format!("record.channels[{i}]"), format!("\"{c}\""), format!("one of {known}")));
+            } else if self.channels[..i].contains(c) {
+                errs.push(ParamError::new(
+                    format!("record.channels[{i}]"),
+                    format!("\"{c}\""),
+                    "a channel not already listed".into(),
+                ));
+            }
+        }
+    }
+}
+
 /// The file as written (after overrides), before cross-checks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -212,6 +269,9 @@ pub struct ScenarioFile {
     /// `[metrics]`.
     #[serde(default)]
     pub metrics: MetricsSection,
+    /// `[record]`.
+    #[serde(default)]
+    pub record: RecordSection,
 }
 
 /// A validated scenario: everything a run needs, every value in range.
@@ -497,6 +557,7 @@ fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
     }
     file.estimator.validate("estimator", &mut errs);
     ParamError::positive(&mut errs, "metrics", "recovery_threshold_m", file.metrics.recovery_threshold_m);
+    file.record.validate(&mut errs);
 
     let p = &file.path;
     if !(p.spacing_m.is_finite() && p.spacing_m >= MIN_SPACING_M) {

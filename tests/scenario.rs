@@ -221,3 +221,25 @@ fn a_seed_toml_cannot_print_is_refused() {
     let s = scenario::parse(PAPER, "p", "p", &[format!("run.seed={}", i64::MAX)]).unwrap();
     assert!(scenario::parse(&s.to_toml(), "resolved", "p", &[]).is_ok());
 }
+
+#[test]
+fn record_section_defaults_to_every_channel_zstd_and_refuses_unknown_or_repeated_channels() {
+    let s = scenario::parse(PAPER, "paper.toml", "paper", &[]).unwrap();
+    assert_eq!(s.file.record.channels, scenario::RECORD_CHANNELS);
+    assert_eq!(s.file.record.compression, scenario::RecordCompression::Zstd);
+    let subset = ["record.channels=[\"plant/truth\", \"controller/plan\"]".to_string(), "record.compression=lz4".into()];
+    let s = scenario::parse(PAPER, "paper.toml", "paper", &subset).unwrap();
+    assert!(s.file.record.records("plant/truth") && !s.file.record.records("plant/measurement"));
+    assert_eq!(s.file.record.compression, scenario::RecordCompression::Lz4);
+    let again = scenario::parse(&s.to_toml(), "resolved", "paper", &[]).unwrap();
+    assert_eq!(again.file.record, s.file.record, "the resolved scenario keeps the subset");
+
+    let bad = format!("{PAPER}\n[record]\nchannels = [\"plant/truth\", \"plant/tru\", \"plant/truth\"]\n");
+    let msg = refused(&bad);
+    let line = bad.lines().count();
+    assert!(msg.contains(&format!("line {line}: `record.channels[1]` = \"plant/tru\"")), "{msg}");
+    assert!(msg.contains("expected one of \"plant/measurement\", \"plant/truth\""), "{msg}");
+    assert!(msg.contains("`record.channels[2]` = \"plant/truth\": expected a channel not already listed"), "{msg}");
+    let msg = refused(&format!("{PAPER}\n[record]\ncompression = \"gzip\"\n"));
+    assert!(msg.contains("unknown variant `gzip`, expected one of `zstd`, `lz4`, `none`"), "{msg}");
+}

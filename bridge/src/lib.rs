@@ -26,7 +26,7 @@ pub mod termination;
 pub mod transport;
 pub mod wire;
 
-pub use crate::mcap::{McapWriter, RecordOptions};
+pub use crate::mcap::{ChunkCompression, McapWriter, RecordOptions};
 pub use clock::{Clock, LoopStats, RealtimeClock, Tick, TimingSummary, mono_now_ns, wall_now_ns};
 pub use control::{Handshake, PeerMonitor, StatusReporter, check_hello};
 pub use error::BridgeError;

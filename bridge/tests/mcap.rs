@@ -1,15 +1,17 @@
 //! MCAP recording: written with `McapWriter`, read back with the `mcap` crate's reader —
 //! channels per service (hello and every role's status included), a ROS 2 message
 //! definition per type, CDR messages that are the samples' bytes, log/publish times from
-//! the header stamps; deterministic mode gives identical bytes.
+//! the header stamps; deterministic mode gives identical bytes; every chunk compression
+//! (zstd, lz4, none) reads back to the same messages, with a chunk index per chunk; a
+//! failing stream is reported by the writer.
 
 use core::mem::{offset_of, size_of};
-use std::io::Cursor;
+use std::io::{Cursor, Seek, SeekFrom, Write};
 
 use rcdpr_bridge::samples::HELLO_MAGIC;
 use rcdpr_bridge::{
-    BridgeError, Command, Estimate, Header, Hello, McapWriter, Measurement, Message, PROTOCOL_VERSION, RecordOptions,
-    Role, RunId, Status, TopicKind,
+    BridgeError, ChunkCompression, Command, Estimate, Header, Hello, McapWriter, Measurement, Message,
+    PROTOCOL_VERSION, RecordOptions, Role, RunId, Status, TopicKind, Truth,
 };
 
 fn u64_at(bytes: &[u8], offset: usize) -> u64 {
@@ -17,8 +19,12 @@ fn u64_at(bytes: &[u8], offset: usize) -> u64 {
 }
 
 fn record(deterministic: bool) -> Vec<u8> {
+    record_with(deterministic, ChunkCompression::default())
+}
+
+fn record_with(deterministic: bool, compression: ChunkCompression) -> Vec<u8> {
     let run = RunId::new("rec-test").unwrap();
-    let mut w = McapWriter::new(Cursor::new(Vec::new()), RecordOptions { run, deterministic }).unwrap();
+    let mut w = McapWriter::new(Cursor::new(Vec::new()), RecordOptions { run, deterministic, compression }).unwrap();
     for k in 0..5u64 {
         let mut m = Measurement { pose: [0.1 * k as f64, 0.2, 0.0], ..Measurement::default() };
         m.header.seq = k;
@@ -101,7 +107,8 @@ fn deterministic_recordings_are_identical() {
 #[test]
 fn hello_and_every_roles_status_are_recorded() {
     let run = RunId::new("rec-ctl").unwrap();
-    let mut w = McapWriter::new(Cursor::new(Vec::new()), RecordOptions { run, deterministic: false }).unwrap();
+    let mut w = McapWriter::new(Cursor::new(Vec::new()), RecordOptions { run, deterministic: false, compression: ChunkCompression::Zstd })
+            .unwrap();
     for (i, role) in Role::ALL.into_iter().enumerate() {
         let mut h = Hello { magic: HELLO_MAGIC, role: role.code(), pid: 100 + i as u32, ..Hello::default() };
         h.header.seq = i as u64;
@@ -158,4 +165,112 @@ fn hello_and_every_roles_status_are_recorded() {
     }
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     assert_eq!((summary.channels.len(), summary.schemas.len()), (6, 2), "a channel per status role, two schemas");
+}
+
+/// Many chunks' worth of messages (the paper run's mix: measurement, truth, estimate per
+/// tick), written with `compression`.
+fn long_recording(compression: ChunkCompression, ticks: u64) -> Vec<u8> {
+    let run = RunId::new("rec-long").unwrap();
+    let mut w =
+        McapWriter::new(Cursor::new(Vec::new()), RecordOptions { run, deterministic: true, compression }).unwrap();
+    for k in 0..ticks {
+        let x = k as f64 * 1e-3;
+        let mut m = Measurement { pose: [x.sin(), x.cos(), 0.1 * x], ..Measurement::default() };
+        m.header.seq = k;
+        m.header.t_sim_ns = k * 1_000_000;
+        w.write(TopicKind::Measurement, &m).unwrap();
+        let mut t = Truth::default();
+        t.header.seq = k;
+        t.header.t_sim_ns = k * 1_000_000;
+        t.state[0] = x;
+        w.write(TopicKind::Truth, &t).unwrap();
+        let mut e = Estimate::default();
+        e.header.seq = k;
+        e.header.t_sim_ns = k * 1_000_000;
+        e.x[0] = x.sin();
+        e.p[7] = 1.0 / (1.0 + x);
+        w.write(TopicKind::Estimate, &e).unwrap();
+    }
+    assert_eq!(w.messages(), 3 * ticks);
+    w.finish().unwrap().into_inner()
+}
+
+#[test]
+fn every_chunk_compression_reads_back_to_the_same_messages_with_a_chunk_index() {
+    let ticks = 3000; // ~3 MB of messages: several 1 MiB chunks
+    let plain = long_recording(ChunkCompression::None, ticks);
+    let messages = |bytes: &[u8]| -> Vec<(String, u64, Vec<u8>)> {
+        mcap::MessageStream::new(bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned()))
+            .collect()
+    };
+    let want = messages(&plain);
+    assert_eq!(want.len(), 3 * ticks as usize);
+    for compression in [ChunkCompression::None, ChunkCompression::Zstd, ChunkCompression::Lz4] {
+        let bytes = long_recording(compression, ticks);
+        assert_eq!(bytes, long_recording(compression, ticks), "{compression:?}: deterministic bytes");
+        assert!(messages(&bytes) == want, "{compression:?}: the same messages in the same order");
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert!(summary.chunk_indexes.len() >= 3, "{compression:?}: {} chunks", summary.chunk_indexes.len());
+        for c in &summary.chunk_indexes {
+            assert_eq!(c.compression, compression.mcap_name());
+            assert!(c.uncompressed_size <= rcdpr_bridge::mcap::CHUNK_SIZE + 4096, "chunk of {}", c.uncompressed_size);
+            // Random access: each chunk's messages read on their own, from its index.
+            let in_chunk = summary.stream_chunk(&bytes, c).unwrap().count();
+            assert!(in_chunk > 0);
+        }
+        assert_eq!(summary.stats.unwrap().message_count, 3 * ticks);
+        if compression != ChunkCompression::None {
+            assert!(bytes.len() < plain.len(), "{compression:?}: {} bytes, uncompressed {}", bytes.len(), plain.len());
+        }
+    }
+}
+
+/// A stream that fails once `limit` bytes were written.
+struct Failing {
+    inner: Cursor<Vec<u8>>,
+    limit: u64,
+}
+
+impl Write for Failing {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.inner.position() + buf.len() as u64 > self.limit {
+            return Err(std::io::Error::other("disk full"));
+        }
+        self.inner.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Seek for Failing {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.inner.seek(pos)
+    }
+}
+
+#[test]
+fn a_write_error_on_the_writer_thread_reaches_the_caller() {
+    let run = RunId::new("rec-fail").unwrap();
+    let sink = Failing { inner: Cursor::new(Vec::new()), limit: 2 << 20 };
+    let options = RecordOptions { run, deterministic: true, compression: ChunkCompression::None };
+    let mut w = McapWriter::new(sink, options).unwrap();
+    let mut first_error = None;
+    for k in 0..20_000u64 {
+        let mut e = Estimate::default();
+        e.header.t_sim_ns = k * 1_000_000;
+        if let Err(err) = w.write(TopicKind::Estimate, &e) {
+            first_error = Some(err);
+            break;
+        }
+    }
+    let err = first_error.expect("writing 15 MB into a 2 MB stream fails");
+    assert!(matches!(err, BridgeError::Record { .. }), "{err:?}");
+    assert!(format!("{err}").contains("write a message"), "{err}");
+    // Later calls keep failing, and so does finishing.
+    assert!(w.write(TopicKind::Estimate, &Estimate::default()).is_err());
+    assert!(w.finish().is_err());
 }

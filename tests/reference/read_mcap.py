@@ -6,7 +6,11 @@ uses), so the file is checked independently of the Rust writer:
 - the file opens, the summary section is present, and a full linear read of every record
   succeeds (magic, record framing and CRCs are checked by the reader);
 - the metadata record `rcdpr` holds the run id and the protocol version;
-- the five data channels exist with topic, message encoding `cdr`, a `ros2msg` schema
+- the chunks are compressed as `[record] compression` says (default zstd), the summary
+  holds a chunk index per chunk, and a time-window read through the index (random access:
+  only the chunks overlapping the window are read) returns exactly the plant ticks of the
+  window;
+- the data channels of `[record] channels` (default all five), and no other, exist with topic, message encoding `cdr`, a `ros2msg` schema
   named `rcdpr/msg/<Type>` whose first five fields are the header, and channel metadata
   `service`/`type_name`/`protocol`;
 - the message counts per channel match the scenario (scenario.toml in <dir>): one
@@ -100,8 +104,21 @@ def main():
         protocol = metadata["rcdpr"].get("protocol")
         channels = {c.topic: c for c in summary.channels.values()}
         schemas = summary.schemas
+        record = scenario.get("record", {})
+        recorded = ["/" + c for c in record.get("channels", [t[1:] for t in DATA])]
+        if sorted(channels) != sorted(recorded):
+            fail(f"channels {sorted(channels)}, expected [record] channels {sorted(recorded)}")
+        compression = {"zstd": "zstd", "lz4": "lz4", "none": ""}[record.get("compression", "zstd")]
+        chunks = summary.chunk_indexes
+        if recorded and not chunks:
+            fail("no chunk index in the summary")
+        for c in chunks:
+            if c.compression != compression:
+                fail(f"chunk at {c.chunk_start_offset}: compression {c.compression!r}, expected {compression!r}")
         fields = {}
         for topic, type_name in DATA.items():
+            if topic not in recorded:
+                continue
             c = channels.get(topic)
             if c is None:
                 fail(f"channel {topic} missing (have {sorted(channels)})")
@@ -161,7 +178,7 @@ def main():
                 next_seq[topic] += 1
             counts[topic] += 1
 
-    want = expected_counts(scenario)
+    want = {t: n for t, n in expected_counts(scenario).items() if t in recorded}
     for topic, n in want.items():
         got = counts.get(topic, 0)
         # Realtime: the controller skips a tick for which it has no estimate yet (the
@@ -177,9 +194,29 @@ def main():
             fail(f"{c.topic}: statistics say {stats.channel_message_counts.get(cid)}, read {counts[c.topic]}")
     if stats.message_count != sum(counts.values()):
         fail(f"statistics message_count {stats.message_count} != {sum(counts.values())}")
+    # Random access: a window in the middle of the run, read through the chunk index.
+    plant_hz = scenario.get("rates", {}).get("plant_hz", 1000.0)
+    tick_ns = round(1e9 / plant_hz)
+    n = round(scenario["run"]["duration_s"] * plant_hz)
+    window = None
+    for topic in ("/plant/measurement", "/plant/truth"):
+        if topic in recorded and n >= 4:
+            k0, k1 = n // 3, n // 3 + max(1, n // 10)
+            with open(path, "rb") as f:
+                reader = make_reader(f)
+                if type(reader).__name__ != "SeekingReader":
+                    fail(f"the reader of a seekable file is {type(reader).__name__}, not SeekingReader")
+                msgs = reader.iter_messages(topics=[topic], starting_at=k0 * tick_ns, ending_before=k1 * tick_ns)
+                got = [m.log_time for _, _, m in msgs]
+            if got != [k * tick_ns for k in range(k0, k1)]:
+                fail(f"{topic}: window [{k0}, {k1}) ticks read {len(got)} messages through the index")
+            window = f"window of {k1 - k0} ticks on {topic} via {len(chunks)} chunk indexes"
+            break
     print(
         f"read_mcap.py: OK: {path}: {stats.message_count} messages on {len(channels)} channels "
-        + ", ".join(f"{t} {counts[t]}" for t in DATA)
+        + ", ".join(f"{t} {counts[t]}" for t in DATA if t in recorded)
+        + f"; chunks {compression or 'uncompressed'}"
+        + (f"; {window}" if window else "")
     )
 
 
