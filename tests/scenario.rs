@@ -234,12 +234,13 @@ fn record_section_defaults_to_every_channel_zstd_and_refuses_unknown_or_repeated
     let again = scenario::parse(&s.to_toml(), "resolved", "paper", &[]).unwrap();
     assert_eq!(again.file.record, s.file.record, "the resolved scenario keeps the subset");
 
-    let bad = format!("{PAPER}\n[record]\nchannels = [\"plant/truth\", \"plant/tru\", \"plant/truth\"]\n");
+    let all = "channels = [\"plant/measurement\", \"plant/truth\", \"estimator/estimate\", \"controller/command\", \"controller/plan\"]";
+    let bad = with(all, "channels = [\"plant/truth\", \"plant/tru\", \"plant/truth\"]");
     let msg = refused(&bad);
-    let line = bad.lines().count();
+    let line = bad.lines().position(|l| l.starts_with("channels = [")).unwrap() + 1;
     assert!(msg.contains(&format!("line {line}: `record.channels[1]` = \"plant/tru\"")), "{msg}");
     assert!(msg.contains("expected one of \"plant/measurement\", \"plant/truth\""), "{msg}");
     assert!(msg.contains("`record.channels[2]` = \"plant/truth\": expected a channel not already listed"), "{msg}");
-    let msg = refused(&format!("{PAPER}\n[record]\ncompression = \"gzip\"\n"));
+    let msg = refused(&with("compression = \"zstd\"", "compression = \"gzip\""));
     assert!(msg.contains("unknown variant `gzip`, expected one of `zstd`, `lz4`, `none`"), "{msg}");
 }
