@@ -71,6 +71,9 @@ pub enum Command {
     /// Our plant as an FMU.
     #[command(subcommand)]
     Fmu(FmuCommand),
+    /// Benchmarks of the machinery.
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// A recorder process for a launched run (the launcher records in a thread of its own;
     /// this is for a second recording or a launcher of another implementation).
     Recorder {
@@ -81,6 +84,30 @@ pub enum Command {
         #[arg(long, default_value = "out/recorder")]
         out: PathBuf,
     },
+}
+
+/// `rcdpr bench …`.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Latency of the iceoryx2 transport with the wire's payloads (one-way plant → estimator,
+    /// round trip plant → estimator → controller → plant), event-driven and busy-polling,
+    /// against a plain iceoryx2 ping-pong of the same sizes; writes ipc.json and ipc.svg.
+    Ipc {
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Measured round trips per series (in 4 rounds, each after a warm-up of 200).
+        #[arg(long, default_value_t = crate::bench_ipc::DEFAULT_SAMPLES, value_parser = parse_samples)]
+        samples: usize,
+    },
+}
+
+/// `--samples`: 1 to 10 million.
+fn parse_samples(v: &str) -> Result<usize, String> {
+    match v.parse::<usize>() {
+        Ok(n) if (1..=10_000_000).contains(&n) => Ok(n),
+        _ => Err(format!("{v} is not a sample count from 1 to 10000000")),
+    }
 }
 
 /// `rcdpr fmu …`.
@@ -334,6 +361,11 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             }
             rcdpr_fmu::package(v, &lib, &out).map_err(bad_input)?;
             println!("fmu: {}", out.display());
+            Ok(())
+        }
+        Command::Bench(BenchCommand::Ipc { out, samples }) => {
+            let path = crate::bench_ipc::bench_ipc(&out, samples)?;
+            println!("wrote {}", path.display());
             Ok(())
         }
         Command::Plant(a) => run_role(Role::Plant, &a, None),

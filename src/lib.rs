@@ -8,9 +8,11 @@
 //! - [`roles`]: the core over iceoryx2, one process per role, and the recorder role;
 //! - [`launch`]: the launcher that starts, supervises and tears down a multi-process run;
 //! - [`record`], [`columns`], [`metrics`], [`report`]: the outputs;
+//! - [`bench_ipc`]: `rcdpr bench ipc`, the transport's latencies against plain iceoryx2;
 //! - [`exit`], [`timeouts`], [`summary`]: leaves every command uses;
 //! - [`cli`]: the command line, which uses everything and is used by nothing but `main`.
 
+pub mod bench_ipc;
 pub mod cli;
 pub mod columns;
 pub mod exit;

@@ -119,3 +119,31 @@ font-weight:600;text-align:center;font-size:12px}table.grid td{text-align:right}
 color:#777}.scn{color:#444;font-size:13px}figure{margin:1.2em 0 2em}figure svg{width:100%;height:auto;\
 display:block}figcaption{font-size:13px;color:#333;margin-top:.3em}footer{color:#999;font-size:12px;\
 margin:2em 0}";
+
+/// A standalone SVG of latency histograms (`rcdpr bench ipc`'s `ipc.svg`): one panel per
+/// `(title, series)`, each series a step line of the share of its samples per bin over
+/// `log10` of the bin edges `edges_us` (µs; one more edge than counts).
+pub fn histogram_svg(panels: &[(String, Vec<(String, Vec<u64>)>)], edges_us: &[f64]) -> String {
+    const COLORS: [&str; 6] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b"];
+    let (w, h) = (900.0, 300.0);
+    let placed: Vec<(svg::Panel, [f64; 4])> = panels
+        .iter()
+        .enumerate()
+        .map(|(k, (title, series))| {
+            let mut p = svg::Panel::new(title, "latency, log10 µs", "share of samples");
+            for (i, (name, counts)) in series.iter().enumerate() {
+                let n = counts.iter().sum::<u64>().max(1) as f64;
+                let (mut x, mut y) = (Vec::new(), Vec::new());
+                for (j, &c) in counts.iter().enumerate() {
+                    for e in [edges_us[j], edges_us[j + 1]] {
+                        x.push(e.log10());
+                        y.push(c as f64 / n);
+                    }
+                }
+                p.series.push(svg::Series::line(name, COLORS[i % COLORS.len()], x, y).stride());
+            }
+            (p, [0.0, k as f64 * h, w, h])
+        })
+        .collect();
+    svg::figure("ipc", w, h * panels.len() as f64, &placed)
+}
