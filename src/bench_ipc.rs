@@ -97,9 +97,7 @@ pub struct Stats {
 /// The histogram's bin edges, µs (log-spaced; one more than the bins).
 pub fn bin_edges_us() -> Vec<f64> {
     let decades = (HIST_MAX_US / HIST_MIN_US).log10().round() as usize;
-    (0..=decades * BINS_PER_DECADE)
-        .map(|i| HIST_MIN_US * 10f64.powf(i as f64 / BINS_PER_DECADE as f64))
-        .collect()
+    (0..=decades * BINS_PER_DECADE).map(|i| HIST_MIN_US * 10f64.powf(i as f64 / BINS_PER_DECADE as f64)).collect()
 }
 
 impl Stats {
@@ -578,7 +576,8 @@ pub fn bench_ipc(out: &Path, samples: usize) -> Result<PathBuf> {
                 s.max_us
             );
         }
-        let ratio = |a: &str, c: &str| b.get(*mode, a).zip(b.get(*mode, c)).map_or(f64::NAN, |(a, c)| a.p50_us / c.p50_us);
+        let ratio =
+            |a: &str, c: &str| b.get(*mode, a).zip(b.get(*mode, c)).map_or(f64::NAN, |(a, c)| a.p50_us / c.p50_us);
         println!("{:<8} one-way p50 / plain one-way p50 = {:.2}", mode.name(), ratio("one_way", "plain_one_way"));
     }
     Ok(json_path)

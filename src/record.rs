@@ -97,8 +97,9 @@ impl Recorder {
             RecordCompression::Lz4 => ChunkCompression::Lz4,
             RecordCompression::None => ChunkCompression::None,
         };
-        let mcap = McapWriter::create(&dir.join("run.mcap"), RecordOptions { run: run.clone(), deterministic, compression })
-            .context("create run.mcap")?;
+        let mcap =
+            McapWriter::create(&dir.join("run.mcap"), RecordOptions { run: run.clone(), deterministic, compression })
+                .context("create run.mcap")?;
         let onsets = scenario
             .failures
             .iter()

@@ -231,7 +231,11 @@ impl RecordSection {
         for (i, c) in self.channels.iter().enumerate() {
             if !RECORD_CHANNELS.contains(&c.as_str()) {
                 let known = RECORD_CHANNELS.iter().map(|c| format!("\"{c}\"")).collect::<Vec<_>>().join(", ");
-                errs.push(ParamError::new(format!("record.channels[{i}]"), format!("\"{c}\""), format!("one of {known}")));
+                errs.push(ParamError::new(
+                    format!("record.channels[{i}]"),
+                    format!("\"{c}\""),
+                    format!("one of {known}"),
+                ));
             } else if self.channels[..i].contains(c) {
                 errs.push(ParamError::new(
                     format!("record.channels[{i}]"),

@@ -20,8 +20,7 @@ fn bench_ipc_writes_a_sane_ipc_json() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("ipc.json")).unwrap()).expect("ipc.json is JSON");
     assert_eq!(json["samples"], 301);
-    let edges: Vec<f64> =
-        json["histogram_edges_us"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let edges: Vec<f64> = json["histogram_edges_us"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     assert!(edges.windows(2).all(|w| w[0] < w[1]), "increasing bin edges");
     let bytes = &json["payload_bytes"];
     assert_eq!(bytes["measurement"], size_of::<rcdpr_bridge::Measurement>());

@@ -227,7 +227,8 @@ fn record_section_defaults_to_every_channel_zstd_and_refuses_unknown_or_repeated
     let s = scenario::parse(PAPER, "paper.toml", "paper", &[]).unwrap();
     assert_eq!(s.file.record.channels, scenario::RECORD_CHANNELS);
     assert_eq!(s.file.record.compression, scenario::RecordCompression::Zstd);
-    let subset = ["record.channels=[\"plant/truth\", \"controller/plan\"]".to_string(), "record.compression=lz4".into()];
+    let subset =
+        ["record.channels=[\"plant/truth\", \"controller/plan\"]".to_string(), "record.compression=lz4".into()];
     let s = scenario::parse(PAPER, "paper.toml", "paper", &subset).unwrap();
     assert!(s.file.record.records("plant/truth") && !s.file.record.records("plant/measurement"));
     assert_eq!(s.file.record.compression, scenario::RecordCompression::Lz4);

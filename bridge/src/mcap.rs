@@ -172,7 +172,8 @@ fn write_jobs<W: Write + Seek>(
                 let schema_id = match schemas.get(&name) {
                     Some(&id) => id,
                     None => {
-                        let id = writer.add_schema(&name, "ros2msg", data.as_bytes()).map_err(rec_err("add a schema"))?;
+                        let id =
+                            writer.add_schema(&name, "ros2msg", data.as_bytes()).map_err(rec_err("add a schema"))?;
                         schemas.insert(name, id);
                         id
                     }
@@ -263,10 +264,9 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
     fn stopped(&mut self) -> BridgeError {
         match self.thread.take().map(JoinHandle::join) {
             Some(Ok(Err(e))) => e,
-            Some(Err(_)) => BridgeError::Record {
-                what: "write run.mcap".into(),
-                source: "the MCAP writer thread panicked".into(),
-            },
+            Some(Err(_)) => {
+                BridgeError::Record { what: "write run.mcap".into(), source: "the MCAP writer thread panicked".into() }
+            }
             _ => BridgeError::Record { what: "write run.mcap".into(), source: "the MCAP writer has stopped".into() },
         }
     }

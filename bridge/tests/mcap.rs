@@ -107,8 +107,11 @@ fn deterministic_recordings_are_identical() {
 #[test]
 fn hello_and_every_roles_status_are_recorded() {
     let run = RunId::new("rec-ctl").unwrap();
-    let mut w = McapWriter::new(Cursor::new(Vec::new()), RecordOptions { run, deterministic: false, compression: ChunkCompression::Zstd })
-            .unwrap();
+    let mut w = McapWriter::new(
+        Cursor::new(Vec::new()),
+        RecordOptions { run, deterministic: false, compression: ChunkCompression::Zstd },
+    )
+    .unwrap();
     for (i, role) in Role::ALL.into_iter().enumerate() {
         let mut h = Hello { magic: HELLO_MAGIC, role: role.code(), pid: 100 + i as u32, ..Hello::default() };
         h.header.seq = i as u64;
