@@ -319,7 +319,7 @@ fn project_round_trip(run: &RunId, mode: Mode, samples: usize) -> Result<Vec<u64
 /// [`Estimate`] (pong); word 0 is the send stamp, word 1 the sequence number.
 type Ping = [u64; size_of::<Measurement>() / 8];
 type Pong = [u64; size_of::<Estimate>() / 8];
-const _: () = assert!(size_of::<Measurement>() % 8 == 0 && size_of::<Estimate>() % 8 == 0);
+const _: () = assert!(size_of::<Measurement>().is_multiple_of(8) && size_of::<Estimate>().is_multiple_of(8));
 
 /// A plain iceoryx2 endpoint: a publisher of `S` with its notifier, a subscriber of `R`
 /// with its listener; nothing of ours in between.
@@ -550,7 +550,7 @@ pub fn bench_ipc(out: &Path, samples: usize) -> Result<PathBuf> {
     std::fs::write(&json_path, serde_json::to_string_pretty(&b.to_json())? + "\n")
         .with_context(|| format!("write {}", json_path.display()))?;
     let edges = bin_edges_us();
-    let panels: Vec<(String, Vec<(String, Vec<u64>)>)> = b
+    let panels: Vec<crate::report::HistogramPanel> = b
         .series
         .iter()
         .map(|(mode, series)| {

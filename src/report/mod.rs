@@ -120,10 +120,13 @@ color:#777}.scn{color:#444;font-size:13px}figure{margin:1.2em 0 2em}figure svg{w
 display:block}figcaption{font-size:13px;color:#333;margin-top:.3em}footer{color:#999;font-size:12px;\
 margin:2em 0}";
 
+/// A panel of [`histogram_svg`]: its title and its series, each a name and the counts per bin.
+pub type HistogramPanel = (String, Vec<(String, Vec<u64>)>);
+
 /// A standalone SVG of latency histograms (`rcdpr bench ipc`'s `ipc.svg`): one panel per
 /// `(title, series)`, each series a step line of the share of its samples per bin over
 /// `log10` of the bin edges `edges_us` (µs; one more edge than counts).
-pub fn histogram_svg(panels: &[(String, Vec<(String, Vec<u64>)>)], edges_us: &[f64]) -> String {
+pub fn histogram_svg(panels: &[HistogramPanel], edges_us: &[f64]) -> String {
     const COLORS: [&str; 6] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b"];
     let (w, h) = (900.0, 300.0);
     let placed: Vec<(svg::Panel, [f64; 4])> = panels
