@@ -120,7 +120,7 @@ color:#777}.scn{color:#444;font-size:13px}figure{margin:1.2em 0 2em}figure svg{w
 display:block}figcaption{font-size:13px;color:#333;margin-top:.3em}footer{color:#999;font-size:12px;\
 margin:2em 0}";
 
-/// One panel of [`histogram_svg`]: its title and its named series of bin counts.
+/// A panel of [`histogram_svg`]: its title and its series, each a name and the counts per bin.
 pub type HistogramPanel = (String, Vec<(String, Vec<u64>)>);
 
 /// A standalone SVG of latency histograms (`rcdpr bench ipc`'s `ipc.svg`): one panel per
