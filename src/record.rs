@@ -201,7 +201,8 @@ impl Recorder {
         let mp = (e.most_probable as usize).clamp(1, 7) - 1;
         let (kappa, lambda) = plan.map_or((f64::NAN, f64::NAN), |p| (p.kappa[mp], p.lambda[mp]));
         let q = cmd.map_or([f64::NAN; 8], |c| c.q);
-        let carrot = cmd.map_or([f64::NAN; 2], |c| c.carrot);
+        // "No carrot" is a flag on the wire (protocol 3) and NaN in the CSV, as before.
+        let carrot = cmd.and_then(|c| c.carrot()).unwrap_or([f64::NAN; 2]);
         let vdes = cmd.map_or([f64::NAN; 2], |c| c.v_des);
         let value = |c: Column| -> f64 {
             match c {

@@ -45,4 +45,8 @@ pub use wire::Message;
 ///
 /// Version 2: `Status` gained `t0_mono_ns` (the realtime start on `CLOCK_MONOTONIC`,
 /// 56 → 64 bytes); realtime pacing moved from `CLOCK_REALTIME` to `CLOCK_MONOTONIC`.
-pub const PROTOCOL_VERSION: u32 = 2;
+/// Version 3: every field of every data sample is finite (consumers reject NaN/∞); the
+/// command's "no carrot" moved from a NaN carrot to a bit of `Command::flags` (was `_pad`),
+/// which also marks a safe hold; status error codes `10 + role` name the publisher of bad
+/// samples.
+pub const PROTOCOL_VERSION: u32 = 3;

@@ -25,7 +25,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::wire::{Field, Message, Values};
+use crate::wire::{Field, Message, Values, finite};
 
 /// Number of cables (A, B, C, D).
 pub const N_CABLES: usize = 4;
@@ -112,7 +112,7 @@ impl core::fmt::Display for Role {
 /// Plant → estimator, every plant tick (1 kHz): what the sensors report (§3.3).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::plant::Measurement::v2")]
+#[type_name("rcdpr::plant::Measurement::v3")]
 pub struct Measurement {
     /// Header; `t_sim_ns` = the plant tick the measurement is taken at.
     pub header: Header,
@@ -125,7 +125,7 @@ pub struct Measurement {
 /// Plant → recorder, every plant tick (1 kHz): ground truth, never seen by the loop.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::plant::Truth::v2")]
+#[type_name("rcdpr::plant::Truth::v3")]
 pub struct Truth {
     /// Header; `t_sim_ns` = the plant tick.
     pub header: Header,
@@ -146,7 +146,7 @@ pub struct Truth {
 /// Estimator → controller, every estimator tick (1 kHz): the IMM output.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::estimator::Estimate::v2")]
+#[type_name("rcdpr::estimator::Estimate::v3")]
 pub struct Estimate {
     /// Header; `t_sim_ns` = the tick of the measurement this estimate has incorporated.
     pub header: Header,
@@ -181,7 +181,7 @@ impl Default for Estimate {
 /// Controller → plant, every LQR tick (50 Hz): the joint command and its diagnostics.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::controller::Command::v2")]
+#[type_name("rcdpr::controller::Command::v3")]
 pub struct Command {
     /// Header; `t_sim_ns` = the LQR tick the command was computed for (from the estimate
     /// stamped at that tick); valid from that tick until the next command.
@@ -190,18 +190,36 @@ pub struct Command {
     pub q: [f64; N_JOINTS],
     /// Desired end-effector velocity `[ẋ, ẏ]` (m/s).
     pub v_des: [f64; 2],
-    /// The carrot (look-ahead) target `[x, y]` on the path (m).
+    /// The carrot (look-ahead) target `[x, y]` on the path (m); `[0, 0]` when there is
+    /// none (see [`Command::flags`]): every field of every sample is finite.
     pub carrot: [f64; 2],
     /// 1 once the last waypoint is reached, else 0.
     pub path_done: u32,
-    /// Padding to 8-byte alignment; always 0.
-    pub _pad: u32,
+    /// Bit flags ([`command_flags`]); the other bits 0. (Protocol 2: `_pad`, always 0, and
+    /// a NaN carrot for "no carrot".)
+    pub flags: u32,
+}
+
+/// The bits of [`Command::flags`].
+pub mod command_flags {
+    /// `carrot` holds a target (else there is none and `carrot` is `[0, 0]`).
+    pub const CARROT: u32 = 1;
+    /// A safe hold: the controller has had no fresh estimate for too long (realtime) and
+    /// holds the last commanded joints, sliders stopped, `v_des` zero.
+    pub const HOLD: u32 = 2;
+}
+
+impl Command {
+    /// The carrot, if the command has one.
+    pub fn carrot(&self) -> Option<[f64; 2]> {
+        (self.flags & command_flags::CARROT != 0).then_some(self.carrot)
+    }
 }
 
 /// Controller → recorder, every feedforward tick (2 Hz): the per-mode operating points.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::controller::Plan::v2")]
+#[type_name("rcdpr::controller::Plan::v3")]
 pub struct Plan {
     /// Header; `t_sim_ns` = the feedforward tick.
     pub header: Header,
@@ -302,13 +320,20 @@ pub mod error_code {
     pub const STAGE: u32 = 4;
     /// Stopped by SIGINT/SIGTERM.
     pub const TERMINATED: u32 = 5;
+    /// Kept receiving bad samples (rejected by the consumer's checks) from the role
+    /// `error − BAD_SAMPLES_FROM` (11 plant, 12 estimator, 13 controller). Protocol 3.
+    pub const BAD_SAMPLES_FROM: u32 = 10;
+    /// The publisher named by a [`BAD_SAMPLES_FROM`] code.
+    pub fn bad_samples_from(code: u32) -> Option<super::Role> {
+        code.checked_sub(BAD_SAMPLES_FROM).filter(|c| (1..=5).contains(c)).and_then(super::Role::from_code)
+    }
 }
 
 /// Any process → `<role>/status`, on every state change and as a heartbeat (period chosen by
 /// the launcher, e.g. 100 ms wall): the handshake and hung-peer detection.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rcdpr::control::Status::v2")]
+#[type_name("rcdpr::control::Status::v3")]
 pub struct Status {
     /// Header; `t_sim_ns` = the last tick the process completed.
     pub header: Header,
@@ -364,13 +389,17 @@ impl Header {
 }
 
 impl Message for Measurement {
-    const TYPE_NAME: &'static str = "rcdpr::plant::Measurement::v2";
+    const TYPE_NAME: &'static str = "rcdpr::plant::Measurement::v3";
     const DOC: &'static str = "Plant to estimator, 1 kHz: measured pose and joints.";
     fn header(&self) -> &Header {
         &self.header
     }
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        finite(&self.pose) & finite(&self.joints)
     }
     fn visit(&self, f: &mut dyn FnMut(&Field<'_>)) {
         self.header.visit(f);
@@ -380,13 +409,22 @@ impl Message for Measurement {
 }
 
 impl Message for Truth {
-    const TYPE_NAME: &'static str = "rcdpr::plant::Truth::v2";
+    const TYPE_NAME: &'static str = "rcdpr::plant::Truth::v3";
     const DOC: &'static str = "Plant to recorder, 1 kHz: ground truth.";
     fn header(&self) -> &Header {
         &self.header
     }
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        finite(&self.state)
+            & finite(&self.joints)
+            & finite(&self.slider_vel)
+            & finite(&self.tension)
+            & finite(&self.stiffness)
+            & finite(&self.health)
     }
     fn visit(&self, f: &mut dyn FnMut(&Field<'_>)) {
         self.header.visit(f);
@@ -400,13 +438,17 @@ impl Message for Truth {
 }
 
 impl Message for Estimate {
-    const TYPE_NAME: &'static str = "rcdpr::estimator::Estimate::v2";
+    const TYPE_NAME: &'static str = "rcdpr::estimator::Estimate::v3";
     const DOC: &'static str = "Estimator to controller, 1 kHz: IMM state, covariance and mode probabilities.";
     fn header(&self) -> &Header {
         &self.header
     }
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        finite(&self.x) & finite(&self.p) & finite(&self.weights) & finite(self.mode_x.as_flattened())
     }
     fn visit(&self, f: &mut dyn FnMut(&Field<'_>)) {
         self.header.visit(f);
@@ -420,7 +462,7 @@ impl Message for Estimate {
 }
 
 impl Message for Command {
-    const TYPE_NAME: &'static str = "rcdpr::controller::Command::v2";
+    const TYPE_NAME: &'static str = "rcdpr::controller::Command::v3";
     const DOC: &'static str = "Controller to plant, 50 Hz: mixed joint command and diagnostics.";
     fn header(&self) -> &Header {
         &self.header
@@ -428,24 +470,32 @@ impl Message for Command {
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
     }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        finite(&self.q) & finite(&self.v_des) & finite(&self.carrot)
+    }
     fn visit(&self, f: &mut dyn FnMut(&Field<'_>)) {
         self.header.visit(f);
         f(&f64s("q", &[N_JOINTS], "m: ls A..D, lc A..D", &self.q));
         f(&f64s("v_des", &[2], "m/s", &self.v_des));
         f(&f64s("carrot", &[2], "m", &self.carrot));
         f(&u32s("path_done", SCALAR, "0 or 1", core::slice::from_ref(&self.path_done)));
-        f(&u32s("_pad", SCALAR, "always 0", core::slice::from_ref(&self._pad)));
+        f(&u32s("flags", SCALAR, "bit 0: carrot valid, bit 1: safe hold", core::slice::from_ref(&self.flags)));
     }
 }
 
 impl Message for Plan {
-    const TYPE_NAME: &'static str = "rcdpr::controller::Plan::v2";
+    const TYPE_NAME: &'static str = "rcdpr::controller::Plan::v3";
     const DOC: &'static str = "Controller to recorder, 2 Hz: per-mode feedforward operating points.";
     fn header(&self) -> &Header {
         &self.header
     }
     fn header_mut(&mut self) -> &mut Header {
         &mut self.header
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        finite(self.x0.as_flattened()) & finite(self.q0.as_flattened()) & finite(&self.kappa) & finite(&self.lambda)
     }
     fn visit(&self, f: &mut dyn FnMut(&Field<'_>)) {
         self.header.visit(f);
@@ -476,7 +526,7 @@ impl Message for Hello {
 }
 
 impl Message for Status {
-    const TYPE_NAME: &'static str = "rcdpr::control::Status::v2";
+    const TYPE_NAME: &'static str = "rcdpr::control::Status::v3";
     const DOC: &'static str = "Any process, on state change and as heartbeat: life-cycle state.";
     fn header(&self) -> &Header {
         &self.header

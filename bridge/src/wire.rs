@@ -80,6 +80,27 @@ pub trait Message: Copy + core::fmt::Debug + Default + ZeroCopySend + Send + 'st
     /// Calls `f` on every field in declaration order; the header's five fields come first.
     fn visit(&self, f: &mut dyn FnMut(&Field<'_>));
 
+    /// Whether every `f64` field is finite (no NaN, no ±∞): what a consumer requires of a
+    /// data sample (protocol 3). The data samples override this with a branch-free pass
+    /// over their fields; this default walks [`Message::visit`].
+    fn all_finite(&self) -> bool {
+        self.first_non_finite().is_none()
+    }
+    /// The first non-finite `f64` value: field name, flat index within the field, value
+    /// (for the message that rejects the sample).
+    fn first_non_finite(&self) -> Option<(&'static str, usize, f64)> {
+        let mut found = None;
+        self.visit(&mut |field| {
+            if found.is_none()
+                && let Values::F64(v) = field.values
+                && let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite())
+            {
+                found = Some((field.name, i, *x));
+            }
+        });
+        found
+    }
+
     /// Appends the sample's bytes, little-endian, fields in order, no padding beyond the
     /// explicit `_pad` fields: on a little-endian machine identical to the in-memory bytes.
     fn encode(&self, out: &mut Vec<u8>) {
@@ -332,4 +353,10 @@ mod tests {
             assert_eq!(s, format!("{v}"), "bits {:#x}", v.to_bits());
         }
     }
+}
+
+/// Whether every value of `v` is finite, without a branch per value (the fold vectorises).
+#[inline]
+pub fn finite(v: &[f64]) -> bool {
+    v.iter().fold(true, |ok, x| ok & x.is_finite())
 }

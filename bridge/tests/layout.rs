@@ -81,7 +81,7 @@ fn offsets_and_sizes_match_repr_c() {
             v_des,
             carrot,
             path_done,
-            _pad
+            flags
         ]
     );
     assert_layout!(

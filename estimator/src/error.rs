@@ -38,6 +38,14 @@ pub enum EstimatorError {
         /// The offending value.
         value: f64,
     },
+    /// A step's combined estimate `x̂⁺` came out non-finite (never published).
+    #[error("combined estimate component {index} is {value}: the filter diverged")]
+    NonFiniteEstimate {
+        /// Component 0..6.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
     /// A mode's model produced a non-finite prediction (e.g. a mixed pose on an anchor).
     #[error("mode index {mode}: the motion model produced a non-finite prediction")]
     NonFinitePrediction {

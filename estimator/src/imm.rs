@@ -59,7 +59,14 @@ pub struct Imm<B, const K: usize> {
     cbar: [f64; K],
     /// Last step's innovations `e⁻ʲ = ỹ − H x̂⁻ʲ` (eq. 13).
     innov: [Vector3; K],
+    /// Steps taken (the full check of the combined covariance runs every
+    /// [`FULL_CHECK_EVERY`] steps).
+    steps: u64,
 }
+
+/// The combined covariance gets a full Cholesky check every this many steps (and at the
+/// first); every step gets the cheap checks ([`Imm::step`]).
+pub const FULL_CHECK_EVERY: u64 = 64;
 
 impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
     /// A filter whose every mode starts at `(x0, p0)` with weights `mu0`.
@@ -78,6 +85,7 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
             log_lik: [0.0; K],
             cbar: mu0,
             innov: [Vector3::zeros(); K],
+            steps: 0,
         };
         imm.reset(x0, p0, mu0)?;
         Ok(imm)
@@ -104,11 +112,22 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
         self.log_lik = [0.0; K];
         self.cbar = self.mu;
         self.innov = [Vector3::zeros(); K];
+        self.steps = 0;
         Ok(())
     }
 
     /// One IMM cycle (eqs. 9–15) over `dt` with the pose measurement `z` and the model
     /// input. On error the filter is left unchanged.
+    ///
+    /// What it guarantees of the result, checked at a cost that does not show in a run:
+    /// every mode's posterior `P⁺ʲ` is exactly symmetric (computed so) and positive definite
+    /// (its Cholesky factorisation, every step, every mode); every mode's `x̂⁺ʲ`, the weights,
+    /// `x̂⁺` and every entry of `P⁺` are finite, the weights ≥ 0 with sum 1 (±1e-9) and the
+    /// diagonal of `P⁺` > 0 (every step). The combined `P⁺ = Σ w_j (P⁺ʲ + d dᵀ)` is then
+    /// symmetric positive definite by construction (a convex combination of SPD matrices
+    /// plus PSD terms, summed on the upper triangle and mirrored); a full Cholesky
+    /// factorisation of it confirms this at the first step and every [`FULL_CHECK_EVERY`]
+    /// steps. Any failure is an error, never a published NaN.
     pub fn step(&mut self, dt: f64, z: &[f64; 3], input: &B::Input) -> Result<(), EstimatorError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(EstimatorError::BadTimeStep(dt));
@@ -152,6 +171,9 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
             if Cholesky::new(up.p).is_none() {
                 return Err(EstimatorError::NotPositiveDefinite { mode: j, what: "posterior covariance P+" });
             }
+            if !up.x.iter().fold(true, |ok, v| ok & v.is_finite()) {
+                return Err(EstimatorError::NonFinitePrediction { mode: j });
+            }
             x_post[j] = up.x;
             p_post[j] = up.p;
             log_lik[j] = up.log_likelihood;
@@ -168,7 +190,9 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
             xc += x_post[j] * mu[j];
         }
         let pc = spread(&x_post, &p_post, &mu, &xc);
+        check_combined(&mu, &xc, &pc, self.steps.is_multiple_of(FULL_CHECK_EVERY))?;
 
+        self.steps += 1;
         self.mu = mu;
         self.x = x_post;
         self.p = p_post;
@@ -230,6 +254,30 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
     pub fn params(&self) -> &ImmParams<K> {
         &self.params
     }
+}
+
+/// The cheap checks of a step's combined result (weights a distribution, `x̂⁺` and `P⁺`
+/// finite, `diag P⁺ > 0`) and, when `full`, a Cholesky factorisation of `P⁺` ([`Imm::step`]).
+#[inline]
+fn check_combined<const K: usize>(mu: &[f64; K], xc: &Vector6, pc: &Matrix6, full: bool) -> Result<(), EstimatorError> {
+    let finite = |v: &[f64]| v.iter().fold(true, |ok, x| ok & x.is_finite());
+    let sum: f64 = mu.iter().sum();
+    if !finite(mu) || mu.iter().any(|w| *w < 0.0) || (sum - 1.0).abs() > 1e-9 {
+        return Err(EstimatorError::NotPositiveDefinite { mode: K, what: "mode weights (not a distribution)" });
+    }
+    if let Some((index, &value)) = xc.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(EstimatorError::NonFiniteEstimate { index, value });
+    }
+    if !finite(pc.as_slice()) || (0..6).any(|i| !(pc[(i, i)] > 0.0)) {
+        return Err(EstimatorError::NotPositiveDefinite {
+            mode: K,
+            what: "combined covariance P+ (non-finite or diagonal ≤ 0)",
+        });
+    }
+    if full && Cholesky::new(*pc).is_none() {
+        return Err(EstimatorError::NotPositiveDefinite { mode: K, what: "combined covariance P+" });
+    }
+    Ok(())
 }
 
 /// `Σ_i w_i (P_i + (x_i − m)(x_i − m)ᵀ)` over the modes with `w_i ≠ 0` — the spread of a

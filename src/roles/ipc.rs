@@ -14,7 +14,8 @@ use rcdpr_bridge::{
     Waiter, WakeReason,
 };
 
-use crate::runtime::ports::{Inbox, Outbox, take_newest_upto};
+use crate::runtime::check::{Gate, SampleCheck};
+use crate::runtime::ports::{Inbox, Outbox};
 use crate::runtime::{Sample, Stage};
 
 /// A subscriber with an unbounded local FIFO in front of it: `poll` moves everything
@@ -27,6 +28,7 @@ pub struct IpcInbox<'w, T: Message> {
     timeout: Duration,
     /// The role that publishes the topic (named in a timeout).
     peer: Option<Role>,
+    gate: Gate,
 }
 
 impl<'w, T: Message> IpcInbox<'w, T> {
@@ -45,7 +47,14 @@ impl<'w, T: Message> IpcInbox<'w, T> {
             TopicKind::Hello => None,
             TopicKind::Status(r) => Some(r),
         };
-        Ok(Self { sub: node.subscriber(topic, capacity)?, q: VecDeque::with_capacity(capacity), waiter, timeout, peer })
+        Ok(Self {
+            sub: node.subscriber(topic, capacity)?,
+            q: VecDeque::with_capacity(capacity),
+            waiter,
+            timeout,
+            peer,
+            gate: Gate::new(topic.kind()),
+        })
     }
 }
 
@@ -54,6 +63,7 @@ impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
         loop {
             self.sub.poll()?;
             if self.sub.is_empty() {
+                self.gate.admit(&mut self.q)?;
                 return Ok(());
             }
             self.q.extend(self.sub.drain());
@@ -63,11 +73,11 @@ impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
     fn wait_for(&mut self, t_ns: u64, what: &dyn Fn() -> String) -> Result<()> {
         let start = Instant::now();
         loop {
-            if self.q.back().is_some_and(|v| v.header().t_sim_ns >= t_ns) {
+            if self.gate.progress().is_some_and(|p| p >= t_ns) {
                 return Ok(());
             }
             self.poll()?;
-            if self.q.back().is_some_and(|v| v.header().t_sim_ns >= t_ns) {
+            if self.gate.progress().is_some_and(|p| p >= t_ns) {
                 return Ok(());
             }
             let waited = start.elapsed();
@@ -80,8 +90,16 @@ impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
         }
     }
 
-    fn take_newest_upto(&mut self, t_ns: u64) -> Option<T> {
-        take_newest_upto(&mut self.q, t_ns)
+    fn take_newest_upto(&mut self, t_ns: u64) -> Result<Option<T>> {
+        Ok(self.gate.take_newest_upto(&mut self.q, t_ns)?)
+    }
+
+    fn set_horizon(&mut self, horizon_ns: u64) {
+        self.gate.set_horizon(horizon_ns);
+    }
+
+    fn rejected(&self) -> &SampleCheck {
+        self.gate.check()
     }
 }
 

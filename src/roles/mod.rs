@@ -41,6 +41,7 @@ use self::ipc::{IpcInbox, IpcOutbox};
 use self::session::Session;
 use crate::exit::{ExitCode, ExitError};
 use crate::runtime::driver::phase_ns;
+use crate::runtime::ports::Inbox;
 use crate::runtime::{
     ControllerStage, EstimatorStage, Initial, NativePlant, Pacing, PlantStage, Runner, Schedule, Stage,
 };
@@ -175,7 +176,9 @@ fn drive<S: Stage>(
             return Err(BridgeError::Terminated.into());
         }
     }
-    Ok(runner.timing(wall.elapsed()))
+    let mut timing = runner.timing(wall.elapsed());
+    timing["rejected"] = inbox.rejected().to_json();
+    Ok(timing)
 }
 
 fn write_timing(path: &Path, v: &Value) -> anyhow::Result<()> {

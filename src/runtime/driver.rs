@@ -12,12 +12,16 @@
 //!
 //! The samples a step emits are collected and then published, each notified as the
 //! schedule says (in realtime: every one).
+//!
+//! Before each tick the runner tells the inbox its horizon ([`lead_ns`], the module docs of
+//! [`super::check`]). A tick whose input was rejected by the inbox's checks goes stale in
+//! lockstep too (counted in `stale_ticks`), and the stage does what its [`OnStale`] says.
 
 use core::time::Duration;
 use std::time::Instant;
 
 use anyhow::{Result, anyhow};
-use rcdpr_bridge::clock::wall_now_ns;
+use rcdpr_bridge::clock::{mono_now_ns, wall_now_ns};
 use rcdpr_bridge::{LoopStats, Message, RealtimeClock, Role, TopicKind};
 use serde_json::{Value, json};
 
@@ -52,6 +56,13 @@ pub fn phase_ns(sched: &Schedule, role: Role) -> u64 {
     }
 }
 
+/// How far beyond a consumer's tick (lockstep) or the sim time due now (realtime) a
+/// sample's stamp may plausibly be: two LQR periods and two estimator periods (the schedule
+/// lets a producer run at most one LQR period and one tick ahead of its consumer).
+pub fn lead_ns(sched: &Schedule) -> u64 {
+    2 * (sched.t_ns(sched.every(Role::Controller)) + sched.t_ns(sched.every(Role::Estimator)))
+}
+
 /// A human name of a sample of `topic` for messages ("the controller's command").
 pub fn describe(topic: TopicKind) -> &'static str {
     match topic {
@@ -73,6 +84,8 @@ struct LockstepStats {
     wait: Duration,
     /// Inside the stage's own step code.
     step: Duration,
+    /// Ticks whose input was rejected by the inbox's checks.
+    stale: u64,
 }
 
 /// Realtime loop figures.
@@ -93,6 +106,7 @@ pub struct Runner<S: Stage> {
     timed: bool,
     lockstep: LockstepStats,
     realtime: Option<RealtimeStats>,
+    lead_ns: u64,
 }
 
 impl<S: Stage> Runner<S> {
@@ -114,6 +128,7 @@ impl<S: Stage> Runner<S> {
             timed,
             lockstep: LockstepStats::default(),
             realtime,
+            lead_ns: lead_ns(&sched),
         }
     }
 
@@ -135,6 +150,8 @@ impl<S: Stage> Runner<S> {
         match self.pacing {
             Pacing::Lockstep => {
                 if let Some(need) = need {
+                    inbox.set_horizon(self.sched.t_ns(k) + self.lead_ns);
+                    let rejected = inbox.rejected().total();
                     if let Some(w) = need.wait_for {
                         let w_ns = self.sched.t_ns(w);
                         if self.last.is_none_or(|l| l.header().t_sim_ns < w_ns) {
@@ -147,11 +164,14 @@ impl<S: Stage> Runner<S> {
                             }
                         }
                     }
-                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto));
+                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto))?;
                     if let Some(w) = need.wait_for {
                         let got =
                             input.as_ref().or(self.last.as_ref()).map(|v| self.sched.tick_of(v.header().t_sim_ns));
-                        if got.is_none_or(|g| g < w) {
+                        if got.is_none_or(|g| g < w) && inbox.rejected().total() > rejected {
+                            // Its sample came and was rejected: a stale tick.
+                            self.lockstep.stale += 1;
+                        } else if got.is_none_or(|g| g < w) {
                             return Err(anyhow!(
                                 "lockstep violated: at tick {k} the {} needs {} of tick {w}, the newest stamped ≤ tick {} is {}",
                                 S::ROLE,
@@ -169,8 +189,9 @@ impl<S: Stage> Runner<S> {
                 let st = self.realtime.as_mut().expect("realtime stats");
                 st.loop_stats.record(due);
                 if let Some(need) = need {
+                    inbox.set_horizon(clock.sim_at(mono_now_ns()) + self.lead_ns);
                     inbox.poll()?;
-                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto));
+                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto))?;
                     if let Some(v) = &input {
                         let h = v.header();
                         st.loop_stats.record_age(self.sched.t_ns(k).saturating_sub(h.t_sim_ns));
@@ -231,6 +252,7 @@ impl<S: Stage> Runner<S> {
                 "blocked_s": self.lockstep.wait.as_secs_f64(),
                 "busy_s": wall.saturating_sub(self.lockstep.wait).as_secs_f64(),
                 "step_s": self.lockstep.step.as_secs_f64(),
+                "stale_ticks": self.lockstep.stale,
             }),
             Some(st) => {
                 let t = st.loop_stats.summary();

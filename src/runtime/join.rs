@@ -12,11 +12,21 @@
 //!
 //! Fills of estimator ticks, truth and measurement ticks are counted (the recorder's
 //! `timing` figures: 0 in lockstep, where nothing is lost).
+//!
+//! Every sample passes the consumer's checks first ([`super::check`]): a rejected one is
+//! not recorded (its tick is filled as if it had been lost) and counted under
+//! `rejected.<topic>`; too many on one stream fail the recording, naming the publisher. The
+//! recorder has no tick of its own, so its horizon is the newest stamp it accepted on any
+//! stream + [`RECORDER_WINDOW_TICKS`] + the lead — in lockstep (lossless, so a producer can
+//! be at most its subscriber buffer ahead of the recorder) — and the run's last tick in
+//! realtime (where a starved recorder may legitimately jump ahead: lost samples).
 
 use anyhow::{Result, anyhow};
-use rcdpr_bridge::{Command, Estimate, Measurement, Message, Plan, Truth};
+use rcdpr_bridge::{Command, Estimate, Measurement, Message, Plan, TopicKind, Truth};
 use serde_json::{Value, json};
 
+use super::check::SampleCheck;
+use super::driver::lead_ns;
 use super::schedule::Schedule;
 use super::stage::{EstimatorStage, Initial, Sample};
 use crate::scenario::Scenario;
@@ -38,6 +48,20 @@ pub trait RecordSink {
     fn flush(&mut self, upto: u64) -> Result<()>;
 }
 
+/// How many plant ticks beyond the newest accepted stamp a lockstep recorder accepts (its
+/// subscriber buffers hold 1024 samples; module docs).
+pub const RECORDER_WINDOW_TICKS: u64 = 1024;
+
+/// The recorder's checks, one per stream.
+struct Checks {
+    truth: SampleCheck,
+    meas: SampleCheck,
+    est: SampleCheck,
+    cmd: SampleCheck,
+    plan: SampleCheck,
+    newest: u64,
+}
+
 /// Joins and fills the streams by tick (module docs).
 pub struct Joiner<R: RecordSink> {
     sched: Schedule,
@@ -52,6 +76,9 @@ pub struct Joiner<R: RecordSink> {
     filled_truth: u64,
     filled_meas: u64,
     filled_est: u64,
+    checks: Checks,
+    realtime: bool,
+    window_ns: u64,
 }
 
 /// What the join hands back at the end: the sink, ready to finish, and its figures.
@@ -79,13 +106,62 @@ impl<R: RecordSink> Joiner<R> {
             filled_truth: 0,
             filled_meas: 0,
             filled_est: 0,
+            checks: Checks {
+                truth: SampleCheck::new(TopicKind::Truth),
+                meas: SampleCheck::new(TopicKind::Measurement),
+                est: SampleCheck::new(TopicKind::Estimate),
+                cmd: SampleCheck::new(TopicKind::Command),
+                plan: SampleCheck::new(TopicKind::Plan),
+                newest: 0,
+            },
+            realtime: s.file.run.clock == crate::scenario::ClockKind::Realtime,
+            window_ns: sched.t_ns(RECORDER_WINDOW_TICKS) + lead_ns(&sched),
         })
+    }
+
+    /// The latest plausible stamp now (module docs).
+    fn horizon(&self) -> u64 {
+        let end = self.sched.t_ns(self.sched.last_tick());
+        if self.realtime { end } else { end.min(self.checks.newest.saturating_add(self.window_ns)) }
+    }
+
+    /// Checks `sample` on its stream: whether to record it.
+    fn admit(&mut self, sample: &Sample) -> Result<bool> {
+        let h = self.horizon();
+        let c = &mut self.checks;
+        let ok = match sample {
+            Sample::Truth(v) => c.truth.admit(v, h),
+            Sample::Measurement(v) => c.meas.admit(v, h),
+            Sample::Estimate(v) => c.est.admit(v, h),
+            Sample::Command(v) => c.cmd.admit(v, h),
+            Sample::Plan(v) => c.plan.admit(v, h),
+        }
+        .map_err(|e| anyhow::Error::new(e).context("the recorder"))?;
+        if ok {
+            c.newest = c.newest.max(sample.header().t_sim_ns);
+        }
+        Ok(ok)
+    }
+
+    /// What the checks rejected, per stream (`rejected` of the recorder's `timing`).
+    pub fn rejected(&self) -> Value {
+        let c = &self.checks;
+        let mut m = serde_json::Map::new();
+        let total: u64 = [&c.truth, &c.meas, &c.est, &c.cmd, &c.plan].iter().map(|c| c.total()).sum();
+        m.insert("total".into(), json!(total));
+        for c in [&c.truth, &c.meas, &c.est, &c.cmd, &c.plan] {
+            m.insert(super::check::topic_name(c.topic()).into(), c.to_json());
+        }
+        Value::Object(m)
     }
 
     /// One received sample, of any stream, in any order across streams (in order within
     /// one).
     pub fn consume(&mut self, sample: Sample) -> Result<()> {
         self.samples += 1;
+        if !self.admit(&sample)? {
+            return Ok(());
+        }
         match sample {
             Sample::Truth(tr) => {
                 for f in self.gap(self.last_truth, &tr) {
@@ -184,6 +260,7 @@ impl<R: RecordSink> Joiner<R> {
             "filled_truth_ticks": self.filled_truth,
             "filled_measurement_ticks": self.filled_meas,
             "filled_estimate_ticks": self.filled_est,
+            "rejected": self.rejected(),
         });
         Ok(Recording { recorder: self.rec, timing })
     }

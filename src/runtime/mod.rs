@@ -8,12 +8,15 @@
 //!   one is `crate::roles::ipc`), and the place where channel impairments act;
 //! - [`driver`]: the [`driver::Runner`] that steps a stage through its ticks, paced in
 //!   lockstep or realtime;
-//! - [`join`]: the recorder as a consumer, joining and filling the streams by tick.
+//! - [`join`]: the recorder as a consumer, joining and filling the streams by tick;
+//! - [`check`]: the consumer edge — every received sample checked, bad ones rejected and
+//!   counted before any stage or the record sees them.
 //!
 //! `rcdpr simulate` ([`crate::simulate`]) drives the three runners in one thread over
 //! in-memory ports; each process role of `rcdpr launch` ([`crate::roles`]) drives one over
 //! iceoryx2 ports. Same schedule, same stages, same join: the same bytes.
 
+pub mod check;
 pub mod driver;
 pub mod join;
 pub mod ports;

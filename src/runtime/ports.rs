@@ -18,6 +18,17 @@
 //! - [`Inbox::take_newest_upto`]`(t)` returns the newest sample whose *release* time is
 //!   ≤ `t`, keeping the stamp it was sent with (the consumer sees it later, and knows how
 //!   old it is); dropped samples are never returned.
+//!
+//! # The checks every inbox applies
+//!
+//! Before any sample reaches a stage, both implementations pass it through a
+//! [`super::check::Gate`]: wrong protocol or source, a repeated or decreasing sequence
+//! number, a stamp not after the previous one or beyond the consumer's horizon, a NaN or ∞
+//! in any field — rejected, counted ([`Inbox::rejected`]), never returned; too many fail the
+//! run naming the publisher. A lockstep wait ([`Inbox::wait_for`]) follows the producer's
+//! progress through rejected samples too (their tick then goes stale), so one bad sample
+//! does not hang a lockstep run. An impairment wrapper goes *behind* the gate (it sees
+//! checked samples), so the checks act identically with or without it.
 
 use core::cell::RefCell;
 use std::collections::VecDeque;
@@ -26,6 +37,7 @@ use std::rc::Rc;
 use anyhow::{Result, anyhow};
 use rcdpr_bridge::{Command, Estimate, Measurement, Message, Plan, Truth};
 
+use super::check::{Gate, SampleCheck};
 use super::stage::Sample;
 
 /// The receiving end of one channel, as a stage driver uses it.
@@ -37,23 +49,20 @@ pub trait Inbox<T: Message> {
     /// before its producer).
     fn wait_for(&mut self, t_ns: u64, what: &dyn Fn() -> String) -> Result<()>;
     /// Removes every queued sample stamped ≤ `t_ns` and returns the newest of them; later
-    /// ones stay queued.
-    fn take_newest_upto(&mut self, t_ns: u64) -> Option<T>;
+    /// ones stay queued. Only samples that passed the checks are returned; an error once
+    /// the channel has had too many bad ones.
+    fn take_newest_upto(&mut self, t_ns: u64) -> Result<Option<T>>;
+    /// The latest stamp a sample may plausibly carry from now on (the driver sets it
+    /// before each tick: [`super::check`], "the horizon").
+    fn set_horizon(&mut self, horizon_ns: u64);
+    /// The checks of this inbox, with what they rejected.
+    fn rejected(&self) -> &SampleCheck;
 }
 
 /// The sending end of a stage: publishes each sample on its topic's channel.
 pub trait Outbox {
     /// Publishes `sample`; `notify`: wake consumers that may be blocked on it.
     fn send(&mut self, sample: Sample, notify: bool) -> Result<()>;
-}
-
-/// Removes every sample stamped ≤ `t_ns` from the front of `q`; returns the newest of them.
-pub fn take_newest_upto<T: Message>(q: &mut VecDeque<T>, t_ns: u64) -> Option<T> {
-    let mut taken = None;
-    while q.front().is_some_and(|v| v.header().t_sim_ns <= t_ns) {
-        taken = q.pop_front();
-    }
-    taken
 }
 
 type Queue<T> = Rc<RefCell<VecDeque<T>>>;
@@ -70,12 +79,17 @@ impl<T> Default for MemTopic<T> {
     }
 }
 
-impl<T: Copy> MemTopic<T> {
-    /// A new subscriber; it receives every sample published from now on.
+impl<T: Message> MemTopic<T> {
+    /// A new subscriber; it receives every sample published from now on (checked as a
+    /// sample of the data topic of type `T`).
     pub fn subscribe(&mut self) -> MemInbox<T> {
+        self.subscribe_as(super::check::topic_of::<T>())
+    }
+    /// A new subscriber of `topic`; it receives every sample published from now on.
+    pub fn subscribe_as(&mut self, topic: rcdpr_bridge::TopicKind) -> MemInbox<T> {
         let q: Queue<T> = Rc::default();
         self.subscribers.push(q.clone());
-        MemInbox { q }
+        MemInbox { q, gate: Gate::new(topic) }
     }
     fn publish(&self, v: T) {
         for s in &self.subscribers {
@@ -84,14 +98,15 @@ impl<T: Copy> MemTopic<T> {
     }
 }
 
-/// The receiving end of an in-memory channel.
+/// The receiving end of an in-memory channel, checked ([`Gate`]).
 #[derive(Debug)]
 pub struct MemInbox<T> {
     q: Queue<T>,
+    gate: Gate,
 }
 
-impl<T: Copy> MemInbox<T> {
-    /// Takes the oldest queued sample.
+impl<T: Message> MemInbox<T> {
+    /// Takes the oldest queued sample (unchecked).
     pub fn pop(&mut self) -> Option<T> {
         self.q.borrow_mut().pop_front()
     }
@@ -99,16 +114,24 @@ impl<T: Copy> MemInbox<T> {
 
 impl<T: Message> Inbox<T> for MemInbox<T> {
     fn poll(&mut self) -> Result<()> {
+        self.gate.admit(&mut self.q.borrow_mut())?;
         Ok(())
     }
     fn wait_for(&mut self, t_ns: u64, what: &dyn Fn() -> String) -> Result<()> {
-        match self.q.borrow().back() {
-            Some(v) if v.header().t_sim_ns >= t_ns => Ok(()),
+        self.gate.admit(&mut self.q.borrow_mut())?;
+        match self.gate.progress() {
+            Some(p) if p >= t_ns => Ok(()),
             _ => Err(anyhow!("schedule violation: {} was not published before it was needed", what())),
         }
     }
-    fn take_newest_upto(&mut self, t_ns: u64) -> Option<T> {
-        take_newest_upto(&mut self.q.borrow_mut(), t_ns)
+    fn take_newest_upto(&mut self, t_ns: u64) -> Result<Option<T>> {
+        Ok(self.gate.take_newest_upto(&mut self.q.borrow_mut(), t_ns)?)
+    }
+    fn set_horizon(&mut self, horizon_ns: u64) {
+        self.gate.set_horizon(horizon_ns);
+    }
+    fn rejected(&self) -> &SampleCheck {
+        self.gate.check()
     }
 }
 
@@ -147,6 +170,9 @@ mod tests {
     fn stamped(t_ns: u64) -> Command {
         let mut c = Command::default();
         c.header.t_sim_ns = t_ns;
+        c.header.seq = t_ns;
+        c.header.protocol = rcdpr_bridge::PROTOCOL_VERSION;
+        c.header.source = rcdpr_bridge::Role::Controller.code();
         c
     }
 
@@ -155,15 +181,16 @@ mod tests {
         let mut bus = MemBus::default();
         let mut a = bus.command.subscribe();
         let mut b = bus.command.subscribe();
+        a.set_horizon(u64::MAX);
         for t in [0, 20, 40] {
             bus.send(Sample::Command(stamped(t)), true).unwrap();
         }
         assert!(a.wait_for(40, &|| "x".into()).is_ok());
         let e = a.wait_for(60, &|| "the command of tick 60".into()).unwrap_err().to_string();
         assert!(e.contains("schedule violation: the command of tick 60"), "{e}");
-        assert_eq!(a.take_newest_upto(30).map(|c| c.header.t_sim_ns), Some(20));
-        assert_eq!(a.take_newest_upto(30), None, "taken");
-        assert_eq!(a.take_newest_upto(40).map(|c| c.header.t_sim_ns), Some(40));
+        assert_eq!(a.take_newest_upto(30).unwrap().map(|c| c.header.t_sim_ns), Some(20));
+        assert_eq!(a.take_newest_upto(30).unwrap(), None, "taken");
+        assert_eq!(a.take_newest_upto(40).unwrap().map(|c| c.header.t_sim_ns), Some(40));
         assert_eq!(b.pop().map(|c| c.header.t_sim_ns), Some(0), "b has its own queue");
     }
 }

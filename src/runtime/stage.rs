@@ -354,9 +354,10 @@ impl Stage for ControllerStage {
             header: header(&self.sched, Role::Controller, self.seq_cmd, k),
             q: q.to_array(),
             v_des: g.map_or([0.0; 2], |g| g.v),
-            carrot: g.map_or([f64::NAN; 2], |g| g.to),
+            // No carrot: a finite [0, 0] and the flag clear (protocol 3: no NaN on the wire).
+            carrot: g.map_or([0.0; 2], |g| g.to),
             path_done: self.ctrl.is_completed() as u32,
-            _pad: 0,
+            flags: if g.is_some() { rcdpr_bridge::samples::command_flags::CARROT } else { 0 },
         };
         self.seq_cmd += 1;
         emit(Sample::Command(cmd))

@@ -34,11 +34,11 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 DATA = {
-    "/plant/measurement": "rcdpr::plant::Measurement::v2",
-    "/plant/truth": "rcdpr::plant::Truth::v2",
-    "/estimator/estimate": "rcdpr::estimator::Estimate::v2",
-    "/controller/command": "rcdpr::controller::Command::v2",
-    "/controller/plan": "rcdpr::controller::Plan::v2",
+    "/plant/measurement": "rcdpr::plant::Measurement::v3",
+    "/plant/truth": "rcdpr::plant::Truth::v3",
+    "/estimator/estimate": "rcdpr::estimator::Estimate::v3",
+    "/controller/command": "rcdpr::controller::Command::v3",
+    "/controller/plan": "rcdpr::controller::Plan::v3",
 }
 HEADER = ["seq", "t_sim_ns", "t_wall_send_ns", "protocol", "source"]
 SIZES = {"float64": 8, "uint64": 8, "uint32": 4}
