@@ -211,8 +211,9 @@ pub struct LaunchArgs {
     /// Longest wait of a lockstep role for a peer's sample, s.
     #[arg(long, default_value_t = 20.0, value_parser = parse_seconds)]
     pub peer_timeout_s: f64,
-    /// A running role whose status heartbeat is silent this long counts as hung, s.
-    #[arg(long, default_value_t = 30.0, value_parser = parse_seconds)]
+    /// Lockstep: a running role whose status heartbeat is silent this long counts as hung,
+    /// s (realtime: 50 ms, or more at low speeds — see `src/timeouts.rs`).
+    #[arg(long, default_value_t = 3.0, value_parser = parse_seconds)]
     pub max_silence_s: f64,
     /// Start this program for a role instead of `rcdpr <role>`, supervised like our own
     /// (`ROLE=PROGRAM`, repeatable); it gets the arguments `rcdpr <role>` would get.

@@ -388,6 +388,11 @@ pub struct Metrics {
     /// Loop statistics per process (realtime runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timing: Option<serde_json::Value>,
+    /// What ended the run early, when something did: which process, how, at what tick
+    /// (`rcdpr launch` writes it after any fault; the rest of the file covers the run up
+    /// to the fault). Absent after a complete run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault: Option<serde_json::Value>,
 }
 
 #[cfg(test)]

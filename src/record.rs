@@ -244,7 +244,19 @@ impl Recorder {
     }
 
     /// Judge the run and write `metrics.json`, finish `run.mcap` and write `report.html`.
-    pub fn finish(mut self, wall_time_s: f64, timing: Option<serde_json::Value>) -> Result<(Metrics, PathBuf)> {
+    pub fn finish(self, wall_time_s: f64, timing: Option<serde_json::Value>) -> Result<(Metrics, PathBuf)> {
+        self.finish_with(wall_time_s, timing, None)
+    }
+
+    /// [`Recorder::finish`] of a run that ended early: every tick that is complete is
+    /// written (whole lines only), `metrics.json` judges the run up to there and carries
+    /// `fault`, `run.mcap` is finished with its summary.
+    pub fn finish_with(
+        mut self,
+        wall_time_s: f64,
+        timing: Option<serde_json::Value>,
+        fault: Option<serde_json::Value>,
+    ) -> Result<(Metrics, PathBuf)> {
         self.flush(u64::MAX)?;
         self.csv.flush()?;
         let r = &self.scenario.file.rates;
@@ -268,6 +280,7 @@ impl Recorder {
             realtime_factor: if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 },
             judgement,
             timing,
+            fault,
         };
         std::fs::write(self.dir.join("metrics.json"), serde_json::to_string_pretty(&metrics)? + "\n")
             .context("write metrics.json")?;
@@ -365,6 +378,7 @@ mod tests {
                 ..judgement
             },
             timing: Some(serde_json::json!({ "controller": { "mean_us": 41.5 } })),
+            fault: None,
         };
         let json = serde_json::to_string(&m).unwrap();
         let back: Metrics = serde_json::from_str(&json).unwrap();

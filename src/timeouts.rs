@@ -48,12 +48,21 @@ pub struct Timeouts {
     /// How long the launcher waits for an `--external` role to announce itself
     /// (`--external-timeout-s`, default 120 s).
     pub external: Duration,
-    /// A running role whose status has been silent this long counts as hung
-    /// (`--max-silence-s`, default 30 s).
+    /// Lockstep: a running role whose status has been silent this long counts as hung
+    /// (`--max-silence-s`, default 3 s). Every role re-publishes its status at least every
+    /// heartbeat, waits for a peer included, so only a stopped or stuck process is silent;
+    /// well below [`Timeouts::peer`], so the silent process is named before its peers time
+    /// out waiting for it.
     pub max_silence: Duration,
-    /// Status heartbeat period: every process re-publishes its status at least this often
-    /// (100 ms).
+    /// Realtime: a running role whose status has been silent this long counts as hung
+    /// (50 ms; [`Timeouts::silence_for`] raises it at low speeds).
+    pub silence_realtime: Duration,
+    /// Status heartbeat period of a lockstep run: every process re-publishes its status at
+    /// least this often (100 ms).
     pub heartbeat: Duration,
+    /// Status heartbeat period of a realtime run (10 ms): short enough for the 50 ms
+    /// silence threshold, so a hung peer is seen within 100 ms of wall time.
+    pub heartbeat_realtime: Duration,
     /// How long a role stays after its `Done`, waiting for the launcher's (30 s).
     pub linger: Duration,
     /// After a role reports `Failed`, how long the launcher waits for it to exit so it can
@@ -75,13 +84,33 @@ impl Default for Timeouts {
             peer: Duration::from_secs(20),
             startup: Duration::from_secs(60),
             external: Duration::from_secs(120),
-            max_silence: Duration::from_secs(30),
+            max_silence: Duration::from_secs(3),
+            silence_realtime: Duration::from_millis(50),
             heartbeat: Duration::from_millis(100),
+            heartbeat_realtime: Duration::from_millis(10),
             linger: Duration::from_secs(30),
             failed_exit: Duration::from_secs(2),
             terminate_grace: Duration::from_secs(3),
             exit_grace: Duration::from_secs(10),
             start_lead: Duration::from_millis(200),
+        }
+    }
+}
+
+impl Timeouts {
+    /// The heartbeat period of a run (`realtime` or lockstep).
+    pub fn heartbeat_for(&self, realtime: bool) -> Duration {
+        if realtime { self.heartbeat_realtime } else { self.heartbeat }
+    }
+    /// The silence after which a running role counts as hung. Lockstep: [`Timeouts::max_silence`].
+    /// Realtime: [`Timeouts::silence_realtime`], or, if more, two of the longest tick
+    /// period of any role in wall time (`longest_period_wall`: the LQR period / speed; a
+    /// role beats once per tick) plus a heartbeat.
+    pub fn silence_for(&self, realtime: bool, longest_period_wall: Duration) -> Duration {
+        if realtime {
+            self.silence_realtime.max(2 * longest_period_wall + self.heartbeat_realtime)
+        } else {
+            self.max_silence
         }
     }
 }

@@ -254,8 +254,12 @@ impl PeerMonitor {
     /// Errors if a watched role reported `Failed` ([`BridgeError::PeerFailed`]) or, having
     /// reported before and not being `Done`, has been silent longer than `max_silence`
     /// ([`BridgeError::PeerSilent`]).
+    ///
+    /// Of several silent roles the one silent longest is named: the one that stopped first,
+    /// not one that went quiet waiting for it.
     pub fn check(&self, max_silence: Duration) -> Result<(), BridgeError> {
         let now = mono_now_ns();
+        let mut silent: Option<(Role, Duration)> = None;
         for (role, _, last) in &self.peers {
             if let Some((s, at)) = last {
                 match s.run_state() {
@@ -264,15 +268,31 @@ impl PeerMonitor {
                     }
                     Some(RunState::Done) => {}
                     _ => {
-                        let silent = Duration::from_nanos(now.saturating_sub(*at));
-                        if silent > max_silence {
-                            return Err(BridgeError::PeerSilent { role: *role, silent_for: silent });
+                        let quiet = Duration::from_nanos(now.saturating_sub(*at));
+                        if quiet > max_silence && silent.is_none_or(|(_, d)| quiet > d) {
+                            silent = Some((*role, quiet));
                         }
                     }
                 }
             }
         }
-        Ok(())
+        match silent {
+            Some((role, silent_for)) => Err(BridgeError::PeerSilent { role, silent_for }),
+            None => Ok(()),
+        }
+    }
+
+    /// When the next silence check can first fail: the time until the earliest watched
+    /// running role would have been silent longer than `max_silence` (zero if one has).
+    pub fn until_silent(&self, max_silence: Duration) -> Duration {
+        let now = mono_now_ns();
+        self.peers
+            .iter()
+            .filter_map(|(_, _, last)| *last)
+            .filter(|(s, _)| !matches!(s.run_state(), Some(RunState::Done | RunState::Failed)))
+            .map(|(_, at)| Duration::from_nanos((at + max_silence.as_nanos() as u64 + 1).saturating_sub(now)))
+            .min()
+            .unwrap_or(Duration::MAX)
     }
     /// Waits until every watched role reports `state`, checking failures on the way.
     pub fn wait_all(&mut self, waiter: &Waiter, state: RunState, timeout: Duration) -> Result<(), BridgeError> {

@@ -51,6 +51,7 @@ use self::placement::Placement;
 use self::supervise::Launch;
 use crate::exit::{ExitCode, ExitError};
 use crate::record::Metrics;
+use crate::roles::recorder::RecordFailure;
 use crate::roles::{self, delivery_of};
 use crate::runtime::Initial;
 use crate::scenario::{ClockKind, Scenario};
@@ -139,29 +140,34 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
     write(scenario_file(&opts.out), s.to_toml())?;
     write(initial_file(&opts.out), serde_json::to_string_pretty(&init.to_json()).map_err(anyhow::Error::from)? + "\n")?;
     let delivery = delivery_of(s);
+    let realtime = s.file.run.clock == ClockKind::Realtime;
+    let lqr_period_wall = core::time::Duration::from_secs_f64(1.0 / s.file.rates.lqr_hz / s.file.run.speed);
     let node = Node::new(&opts.run, Role::Launcher, delivery)?;
     let setup = || -> anyhow::Result<_> {
         let waiter = node.waiter()?;
         let monitor = PeerMonitor::new(&node, &[Role::Plant, Role::Estimator, Role::Controller, Role::Recorder])?;
         let hello = Handshake::new(&node)?;
-        let status = StatusReporter::new(&node, opts.timeouts.heartbeat)?;
+        let status = StatusReporter::new(&node, opts.timeouts.heartbeat_for(realtime))?;
         Ok((waiter, monitor, hello, status))
     };
     let (waiter, monitor, hello, status) = setup().map_err(|e| ExitError::new(ExitCode::Failed, e))?;
     let placement = Placement::resolve(opts.affinity, s, &node)?;
     let stop = Arc::new(AtomicBool::new(false));
+    let board = crate::runtime::join::Published::new();
     let recorder = {
-        let (s, run, out, stop, timeouts) =
-            (s.clone(), opts.run.clone(), opts.out.clone(), stop.clone(), opts.timeouts);
+        let (s, run, out, stop, timeouts, board) =
+            (s.clone(), opts.run.clone(), opts.out.clone(), stop.clone(), opts.timeouts, board.clone());
         let recorder_cpus = placement.as_ref().map(|p| Placement::set(&p.recorder));
         std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || {
                 if let Some(set) = &recorder_cpus {
-                    rustix::thread::sched_setaffinity(None, set)
-                        .map_err(|e| anyhow::anyhow!("cannot pin the recorder thread to its CPUs: {e}"))?;
+                    rustix::thread::sched_setaffinity(None, set).map_err(|e| RecordFailure {
+                        error: anyhow::anyhow!("cannot pin the recorder thread to its CPUs: {e}"),
+                        partial: None,
+                    })?;
                 }
-                roles::recorder::record_run(&s, &run, &out, &stop, timeouts)
+                roles::recorder::record_run(&s, &run, &out, &stop, timeouts, Some(board))
             })
             .map_err(|e| failure(ExitCode::Failed, format!("cannot start the recorder thread: {e}")))?
     };
@@ -176,12 +182,72 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
         recorder: Some(recorder),
         stop,
         placement,
+        silence: opts.timeouts.silence_for(realtime, lqr_period_wall),
+        realtime,
+        board,
+        fault: None,
+        last_completed: None,
+        run_start: None,
+        partial: None,
     };
     let result = run_launch(&mut l, s, wall);
-    if result.is_err() {
-        l.teardown();
+    if let Err(e) = &result {
+        let partial = l.teardown();
+        if let (Some(start), Some(rec)) = (l.run_start, partial) {
+            write_fault_outputs(&l, s, e, start, rec);
+        }
     }
     result
+}
+
+/// The outputs of a run that failed after its start: everything recorded up to the fault,
+/// and the `fault` object (bridge/README.md has none of this: it is `metrics.json`'s).
+fn write_fault_outputs(
+    l: &Launch<'_>,
+    s: &Scenario,
+    e: &ExitError,
+    start: Instant,
+    rec: crate::runtime::Recording<crate::record::Recorder>,
+) {
+    let sched = crate::runtime::Schedule::of(s).ok();
+    let fault = match &l.fault {
+        Some(f) => {
+            let last = l.monitor.status(f.role).copied();
+            // What it last published (the recorder saw it) or else its last status says.
+            let published = match f.role {
+                Role::Plant => l.board.newest(rcdpr_bridge::TopicKind::Truth),
+                Role::Estimator => l.board.newest(rcdpr_bridge::TopicKind::Estimate),
+                Role::Controller => l.board.newest(rcdpr_bridge::TopicKind::Command),
+                _ => None,
+            };
+            let tick = l.last_completed.or(published).or(last.filter(|st| st.ticks > 0).map(|st| st.header.t_sim_ns));
+            serde_json::json!({
+                "process": f.role.name(),
+                "pid": f.pid,
+                "kind": f.kind,
+                "how": f.how,
+                "detected_by": f.detected_by.map_or("launcher", |r| r.name()),
+                "last_completed_tick": tick.and_then(|t| sched.map(|sc| sc.tick_of(t))),
+                "last_completed_t_s": tick.map(|t| t as f64 * 1e-9),
+                "ticks_completed": last.map_or(0, |st| st.ticks),
+                "detected_after_s": f.at.duration_since(start).as_secs_f64(),
+                "detected_mono_ns": f.at_mono_ns,
+                "exit_code": e.code.code(),
+                "message": format!("{:#}", e.error),
+            })
+        }
+        None => {
+            serde_json::json!({ "process": null, "kind": "unknown", "exit_code": e.code.code(), "message": format!("{:#}", e.error) })
+        }
+    };
+    let mut timing = roles::merge_timing(&l.opts.out, &STAGES, rec.timing, &l.opts.run);
+    if let Some(t) = timing.as_object_mut() {
+        t.insert("launcher".into(), serde_json::json!({ "run_wall_s": start.elapsed().as_secs_f64() }));
+    }
+    match rec.recorder.finish_with(start.elapsed().as_secs_f64(), Some(timing), Some(fault)) {
+        Ok(_) => eprintln!("the outputs up to the fault are in {} (metrics.json has the fault)", l.opts.out.display()),
+        Err(err) => eprintln!("could not write every output up to the fault into {}: {err:#}", l.opts.out.display()),
+    }
 }
 
 fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metrics, PathBuf), ExitError> {
@@ -232,6 +298,7 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
     };
     l.status.set_running(t0)?;
     let run_start = Instant::now();
+    l.run_start = Some(run_start);
     let recording = l.watch(s)?;
     let run_wall = run_start.elapsed();
     l.status.set(RunState::Done, 0)?;

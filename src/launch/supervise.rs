@@ -17,7 +17,9 @@ use super::placement::Placement;
 use super::{LaunchOptions, STAGES, failure, role_command};
 use crate::exit::{ExitCode, ExitError};
 use crate::record::Recorder;
+use crate::roles::recorder::RecordFailure;
 use crate::runtime::Recording;
+use crate::runtime::check::BadSamples;
 use crate::scenario::Scenario;
 
 /// The launcher's state while it runs.
@@ -29,9 +31,44 @@ pub(super) struct Launch<'a> {
     pub(super) status: StatusReporter,
     pub(super) monitor: PeerMonitor,
     pub(super) children: Vec<ChildProc>,
-    pub(super) recorder: Option<JoinHandle<anyhow::Result<Recording<Recorder>>>>,
+    pub(super) recorder: Option<JoinHandle<Result<Recording<Recorder>, RecordFailure>>>,
+    /// The recorder's partial recording, once its thread has been joined after a failure.
+    pub(super) partial: Option<Recording<Recorder>>,
     pub(super) stop: Arc<AtomicBool>,
     pub(super) placement: Option<Placement>,
+    /// The silence after which a running role counts as hung ([`crate::timeouts::Timeouts::silence_for`]).
+    pub(super) silence: Duration,
+    /// A realtime run.
+    pub(super) realtime: bool,
+    /// What the recorder has accepted of each stream.
+    pub(super) board: Arc<crate::runtime::join::Published>,
+    /// What went wrong first, for the `fault` object of `metrics.json`.
+    pub(super) fault: Option<FaultNote>,
+    /// The stamp of the last sample the faulty process published, when known.
+    pub(super) last_completed: Option<u64>,
+    /// When the run started (`Running` sent), if it did.
+    pub(super) run_start: Option<Instant>,
+}
+
+/// What went wrong, as the launcher saw it: the faulty process, how, and what it had last
+/// completed (its last status).
+#[derive(Debug, Clone)]
+pub(super) struct FaultNote {
+    /// The faulty process's role (the publisher, for bad samples).
+    pub(super) role: Role,
+    /// Its pid (0 if unknown).
+    pub(super) pid: u32,
+    /// How: `exited`, `killed by signal`, `reported failure`, `silent`, `bad samples`,
+    /// `terminated`, `protocol mismatch`, `recorder failed`.
+    pub(super) kind: &'static str,
+    /// The same in words.
+    pub(super) how: String,
+    /// Who saw it, when not the launcher (the consumer that rejected bad samples).
+    pub(super) detected_by: Option<Role>,
+    /// When the launcher saw it.
+    pub(super) at: Instant,
+    /// The same on `CLOCK_MONOTONIC` (ns; comparable across the processes of the machine).
+    pub(super) at_mono_ns: u64,
 }
 
 impl Launch<'_> {
@@ -44,9 +81,13 @@ impl Launch<'_> {
     /// before its `Done`), a `Failed` status, the recorder thread ending.
     fn check(&mut self, running: bool) -> Result<(), ExitError> {
         if self.node.termination_requested() {
+            self.note(Role::Launcher, std::process::id(), "terminated", "terminated by SIGINT/SIGTERM".into(), None);
             return Err(failure(ExitCode::Terminated, "terminated by SIGINT/SIGTERM; stopped every role".into()));
         }
         if let Err(e) = self.hello.poll() {
+            if let BridgeError::ProtocolMismatch { role: Some(r), pid, .. } = &e {
+                self.note(*r, *pid, "protocol mismatch", format!("{e}"), None);
+            }
             return Err(failure(ExitCode::Protocol, format!("{e}")));
         }
         self.monitor.poll()?;
@@ -96,9 +137,48 @@ impl Launch<'_> {
                 break;
             }
         }
-        let how = format!("reported failure ({}, error code {})", status_error_name(s.error), s.error);
+        let how = format!("reported failure ({}, error code {})", self.error_name(s.error), s.error);
         let who = if self.opts.external.contains(&role) { "external " } else { "" };
+        self.note_failure(role, s.pid, "reported failure", &how, s.error);
         failure(ExitCode::Failed, format!("the {who}{role} (pid {}) {how}", s.pid))
+    }
+
+    /// A status error code in words; bad samples name their publisher with its pid.
+    fn error_name(&self, code: u32) -> String {
+        match rcdpr_bridge::samples::error_code::bad_samples_from(code) {
+            Some(p) => format!("kept receiving bad samples from the {p}{}", self.pid_of(p)),
+            None => status_error_name(code).to_string(),
+        }
+    }
+
+    fn pid_of(&self, role: Role) -> String {
+        let pid = self
+            .children
+            .iter()
+            .find(|c| c.role == role)
+            .map(|c| c.pid())
+            .or_else(|| self.monitor.status(role).map(|s| s.pid).filter(|p| *p != 0));
+        pid.map_or(String::new(), |p| format!(" (pid {p})"))
+    }
+
+    /// Notes the fault (the first one only).
+    fn note(&mut self, role: Role, pid: u32, kind: &'static str, how: String, detected_by: Option<Role>) {
+        if self.fault.is_none() {
+            let (at, at_mono_ns) = (Instant::now(), rcdpr_bridge::mono_now_ns());
+            self.fault = Some(FaultNote { role, pid, kind, how, detected_by, at, at_mono_ns });
+        }
+    }
+
+    /// Notes the failure of `role` (`error`: its status error code): bad samples are the
+    /// publisher's fault, seen by `role`.
+    fn note_failure(&mut self, role: Role, pid: u32, kind: &'static str, how: &str, error: u32) {
+        match rcdpr_bridge::samples::error_code::bad_samples_from(error) {
+            Some(p) => {
+                let ppid = self.children.iter().find(|c| c.role == p).map_or(0, |c| c.pid());
+                self.note(p, ppid, "bad samples", format!("published bad samples: the {role} {how}"), Some(role));
+            }
+            None => self.note(role, pid, kind, how.to_string(), None),
+        }
     }
 
     fn child_failed(&mut self, role: Role, st: ExitStatus) -> ExitError {
@@ -107,20 +187,45 @@ impl Launch<'_> {
         if let Err(e @ BridgeError::ProtocolMismatch { .. }) = self.hello.poll() {
             return failure(ExitCode::Protocol, format!("{e}"));
         }
-        let reported = self
-            .monitor
-            .status(role)
-            .filter(|s| s.run_state() == Some(RunState::Failed))
-            .map(|s| format!(" after reporting failure ({}, error code {})", status_error_name(s.error), s.error))
+        let failed = self.monitor.status(role).filter(|s| s.run_state() == Some(RunState::Failed)).copied();
+        let reported = failed
+            .map(|s| format!(" after reporting failure ({}, error code {})", self.error_name(s.error), s.error))
             .unwrap_or_default();
-        failure(ExitCode::Failed, format!("the {role} (pid {pid}) {}{reported}", describe_exit(st)))
+        let how = format!("{}{reported}", describe_exit(st));
+        let kind = if st.code().is_some() { "exited" } else { "killed by signal" };
+        self.note_failure(role, pid, kind, &how, failed.map_or(0, |s| s.error));
+        failure(ExitCode::Failed, format!("the {role} (pid {pid}) {how}"))
     }
 
     fn recorder_failed(&mut self) -> ExitError {
         match self.recorder.take().map(|h| h.join()) {
-            Some(Ok(Err(e))) => ExitError::new(ExitCode::Failed, e.context("the recorder failed")),
-            Some(Err(_)) => failure(ExitCode::Failed, "the recorder thread panicked".into()),
+            Some(Ok(Err(f))) => self.recorder_error(f),
+            Some(Err(_)) => {
+                self.note(Role::Recorder, std::process::id(), "recorder failed", "panicked".into(), None);
+                failure(ExitCode::Failed, "the recorder thread panicked".into())
+            }
             _ => failure(ExitCode::Failed, "the recorder stopped early".into()),
+        }
+    }
+
+    /// The recorder thread's failure: noted (bad samples: the publisher's fault), its
+    /// partial recording kept for the outputs.
+    fn recorder_error(&mut self, f: RecordFailure) -> ExitError {
+        let how = format!("{:#}", f.error);
+        let pid = std::process::id();
+        let bad = f.error.chain().find_map(|c| c.downcast_ref::<BadSamples>()).cloned();
+        self.partial = f.partial;
+        match bad {
+            Some(b) => {
+                let code = rcdpr_bridge::samples::error_code::BAD_SAMPLES_FROM + b.publisher.code();
+                let how = format!("{}: {b}", self.error_name(code));
+                self.note_failure(Role::Recorder, pid, "recorder failed", &how, code);
+                failure(ExitCode::Failed, format!("the recorder {how}"))
+            }
+            None => {
+                self.note(Role::Recorder, pid, "recorder failed", how, None);
+                ExitError::new(ExitCode::Failed, f.error.context("the recorder failed"))
+            }
         }
     }
 
@@ -131,8 +236,11 @@ impl Launch<'_> {
         Ok(())
     }
 
-    /// Sleeps until a hello, a status or a child's exit arrives, or `timeout` passes.
+    /// Sleeps until a hello, a status or a child's exit arrives, or `timeout` passes (or a
+    /// watched role's silence would pass the limit).
     fn wait_for_events(&self, timeout: Duration) -> Result<(), ExitError> {
+        let timeout =
+            if self.run_start.is_some() { timeout.min(self.monitor.until_silent(self.silence_now())) } else { timeout };
         let mut sources: Vec<&dyn WakeSource> = vec![&self.hello];
         sources.extend(self.monitor.sources());
         sources.extend(self.children.iter().filter_map(|c| c.watch()).map(|w| w as &dyn WakeSource));
@@ -199,15 +307,19 @@ impl Launch<'_> {
             if let Some(st) = self.monitor.status(Role::Plant) {
                 pb.set_position(st.header.t_sim_ns / 1_000_000_000);
             }
-            if let Err(e) = self.monitor.check(self.opts.timeouts.max_silence) {
+            if let Err(e) = self.monitor.check(self.silence_now()) {
                 if let Some(role) = e.peer()
                     && self.opts.external.contains(&role)
                     && self.node.peer(role).ok() == Some(PeerState::Dead)
                 {
+                    self.note(role, 0, "died", "its iceoryx2 node is dead".into(), None);
                     break Err(failure(
                         ExitCode::Failed,
                         format!("the external {role} died (its iceoryx2 node is dead)"),
                     ));
+                }
+                if let BridgeError::PeerSilent { role, silent_for } = e {
+                    break Err(self.silent(role, silent_for, s));
                 }
                 break Err(ExitError::new(ExitCode::Failed, e));
             }
@@ -223,7 +335,7 @@ impl Launch<'_> {
             if self.recorder.as_ref().is_some_and(|h| recorder_ended || h.is_finished()) {
                 match self.recorder.take().map(|h| h.join()) {
                     Some(Ok(Ok(rec))) => break Ok(rec),
-                    Some(Ok(Err(e))) => break Err(ExitError::new(ExitCode::Failed, e.context("the recorder failed"))),
+                    Some(Ok(Err(f))) => break Err(self.recorder_error(f)),
                     _ => break Err(failure(ExitCode::Failed, "the recorder thread panicked".into())),
                 }
             }
@@ -234,20 +346,77 @@ impl Launch<'_> {
         result
     }
 
-    /// Tells everyone to stop, then makes sure every child is gone and reaped.
-    pub(super) fn teardown(&mut self) {
+    /// A running role has been silent too long: hung (stopped, or stuck without
+    /// publishing). The error names it with what it last completed.
+    fn silent(&mut self, role: Role, silent_for: Duration, s: &Scenario) -> ExitError {
+        let last = self.monitor.status(role).copied();
+        let pid = last.map_or(0, |st| st.pid);
+        let clock = if s.file.run.clock == crate::scenario::ClockKind::Realtime { "realtime" } else { "lockstep" };
+        let tick_of = |t: u64| crate::runtime::Schedule::of(s).map_or(0, |sc| sc.tick_of(t));
+        // What it last published (the recorder's view, exact) or else its last status.
+        let topic = match role {
+            Role::Plant => Some(rcdpr_bridge::TopicKind::Truth),
+            Role::Estimator => Some(rcdpr_bridge::TopicKind::Estimate),
+            Role::Controller => Some(rcdpr_bridge::TopicKind::Command),
+            _ => None,
+        };
+        let published = topic.and_then(|t| self.board.newest(t).map(|ns| (t, ns)));
+        let done = match (published, last) {
+            (Some((t, ns)), _) => format!(
+                "it last completed tick {} (t = {:.3} s: its last {} sample)",
+                tick_of(ns),
+                ns as f64 * 1e-9,
+                crate::runtime::check::topic_name(t)
+            ),
+            (None, Some(st)) if st.ticks > 0 => format!(
+                "it last completed tick {} (t = {:.3} s, its last status)",
+                tick_of(st.header.t_sim_ns),
+                st.header.t_sim_ns as f64 * 1e-9
+            ),
+            _ => "it had completed no tick".into(),
+        };
+        self.last_completed = published.map(|(_, ns)| ns);
+        let how = format!(
+            "is hung: no status for {:.3} s (the {clock} limit is {:.3} s); {done}",
+            silent_for.as_secs_f64(),
+            self.silence.as_secs_f64()
+        );
+        self.note(role, pid, "silent", how.clone(), None);
+        failure(ExitCode::PeerTimeout, format!("the {role} (pid {pid}) {how}"))
+    }
+
+    /// The silence limit now: realtime roles sleep until the shared start, `start_lead`
+    /// after `Running`, so no heartbeat is due from them before their first tick.
+    fn silence_now(&self) -> Duration {
+        let lead = self.opts.timeouts.start_lead + self.silence;
+        if self.realtime && self.run_start.is_some_and(|t| t.elapsed() < lead) {
+            self.silence + self.opts.timeouts.start_lead
+        } else {
+            self.silence
+        }
+    }
+
+    /// Tells everyone to stop, then makes sure every child is gone and reaped; a silent
+    /// (hung) one is killed at once (a stopped process cannot act on SIGTERM). Returns the
+    /// recording up to the fault, if the recorder had one.
+    pub(super) fn teardown(&mut self) -> Option<Recording<Recorder>> {
         // Best effort: the children are stopped by signal below whatever they saw.
         let _ = self.status.set(RunState::Failed, rcdpr_bridge::samples::error_code::PEER_TIMEOUT);
         self.stop.store(true, Ordering::Relaxed);
+        let hung = self.fault.as_ref().filter(|f| f.kind == "silent").map(|f| f.role);
         for c in &mut self.children {
-            if c.poll().is_none() {
+            if Some(c.role) == hung {
+                c.kill();
+            } else if c.poll().is_none() {
                 send_sigterm(c.pid());
             }
         }
         self.reap(self.opts.timeouts.terminate_grace);
-        if let Some(h) = self.recorder.take() {
-            // Its result no longer matters: the launch has failed already.
-            let _ = h.join();
+        match self.recorder.take().map(|h| h.join()) {
+            Some(Ok(Err(f))) => f.partial,
+            // Stopped after a complete recording: it is the run so far all the same.
+            Some(Ok(Ok(rec))) => Some(rec),
+            _ => self.partial.take(),
         }
     }
 

@@ -4,14 +4,16 @@
 //! [`Inbox`] / [`Outbox`], so a role drives exactly the runner `rcdpr simulate` drives.
 
 use core::time::Duration;
+use std::cell::RefCell;
 use std::collections::VecDeque;
+use std::rc::Rc;
 use std::time::Instant;
 
 use anyhow::{Result, anyhow};
 use rcdpr_bridge::services::{self, Topic};
 use rcdpr_bridge::{
-    BridgeError, Command, Estimate, Measurement, Message, Node, Plan, Publisher, Role, Subscriber, TopicKind, Truth,
-    Waiter, WakeReason,
+    BridgeError, Command, Estimate, Measurement, Message, Node, Plan, Publisher, Role, StatusReporter, Subscriber,
+    TopicKind, Truth, Waiter, WakeReason,
 };
 
 use crate::runtime::check::{Gate, SampleCheck};
@@ -29,6 +31,9 @@ pub struct IpcInbox<'w, T: Message> {
     /// The role that publishes the topic (named in a timeout).
     peer: Option<Role>,
     gate: Gate,
+    /// The role's status, beaten while a lockstep wait blocks (so only a stopped or stuck
+    /// process goes silent).
+    status: Option<Rc<RefCell<StatusReporter>>>,
 }
 
 impl<'w, T: Message> IpcInbox<'w, T> {
@@ -54,7 +59,13 @@ impl<'w, T: Message> IpcInbox<'w, T> {
             timeout,
             peer,
             gate: Gate::new(topic.kind()),
+            status: None,
         })
+    }
+
+    /// Re-publishes `status` every heartbeat while a wait blocks.
+    pub fn beat_with(&mut self, status: Rc<RefCell<StatusReporter>>) {
+        self.status = Some(status);
     }
 }
 
@@ -72,19 +83,26 @@ impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
 
     fn wait_for(&mut self, t_ns: u64, what: &dyn Fn() -> String) -> Result<()> {
         let start = Instant::now();
+        let before = self.gate.check().implausible();
         loop {
-            if self.gate.progress().is_some_and(|p| p >= t_ns) {
+            if self.gate.waited(t_ns, before) {
                 return Ok(());
             }
             self.poll()?;
-            if self.gate.progress().is_some_and(|p| p >= t_ns) {
+            if self.gate.waited(t_ns, before) {
                 return Ok(());
             }
             let waited = start.elapsed();
             if waited >= self.timeout {
                 return Err(BridgeError::Timeout { what: what(), waited, peer: self.peer }.into());
             }
-            if self.waiter.wait(&[&self.sub], self.timeout - waited)? == WakeReason::Terminated {
+            let mut slice = self.timeout - waited;
+            if let Some(st) = &self.status {
+                let mut st = st.borrow_mut();
+                st.beat()?;
+                slice = slice.min(st.until_beat());
+            }
+            if self.waiter.wait(&[&self.sub], slice)? == WakeReason::Terminated {
                 return Err(BridgeError::Terminated.into());
             }
         }
@@ -130,6 +148,27 @@ impl IpcOutbox {
             _ => {}
         }
         Ok(o)
+    }
+}
+
+fn put_as_is<T: Message>(p: &mut Option<Publisher<T>>, mut s: T, topic: &str) -> Result<()> {
+    let p = p.as_mut().ok_or_else(|| anyhow!("this role has no publisher on {topic}"))?;
+    s.header_mut().t_wall_send_ns = rcdpr_bridge::wall_now_ns();
+    p.send_raw(s)?;
+    Ok(())
+}
+
+impl IpcOutbox {
+    /// Sends `sample` with its header as it is (only the wall stamp set), notified: what a
+    /// test's misbehaving role uses to send a header of its own making.
+    pub fn send_as_is(&mut self, sample: Sample) -> Result<()> {
+        match sample {
+            Sample::Measurement(s) => put_as_is(&mut self.measurement, s, "plant/measurement"),
+            Sample::Truth(s) => put_as_is(&mut self.truth, s, "plant/truth"),
+            Sample::Estimate(s) => put_as_is(&mut self.estimate, s, "estimator/estimate"),
+            Sample::Command(s) => put_as_is(&mut self.command, s, "controller/command"),
+            Sample::Plan(s) => put_as_is(&mut self.plan, s, "controller/plan"),
+        }
     }
 }
 

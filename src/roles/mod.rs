@@ -40,10 +40,11 @@ use serde_json::{Value, json};
 use self::ipc::{IpcInbox, IpcOutbox};
 use self::session::Session;
 use crate::exit::{ExitCode, ExitError};
+use crate::runtime::check::BadSamples;
 use crate::runtime::driver::phase_ns;
 use crate::runtime::ports::Inbox;
 use crate::runtime::{
-    ControllerStage, EstimatorStage, Initial, NativePlant, Pacing, PlantStage, Runner, Schedule, Stage,
+    ControllerStage, EstimatorStage, Initial, NativePlant, Outbox, Pacing, PlantStage, Runner, Sample, Schedule, Stage,
 };
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
@@ -79,6 +80,29 @@ pub trait RoleHooks {
     fn before_tick(&mut self, _role: Role, _k: u64) -> anyhow::Result<()> {
         Ok(())
     }
+    /// Before each sample the role sends (the fault tests corrupt samples here). Returns
+    /// `true` to send the sample as it is, header included (else the publisher stamps the
+    /// header's `seq`, `protocol` and `source` itself).
+    fn on_send(&mut self, _role: Role, _sample: &mut Sample) -> bool {
+        false
+    }
+}
+
+/// The role's outbox with its hooks' [`RoleHooks::on_send`] in front.
+struct HookedOutbox<'h> {
+    inner: IpcOutbox,
+    hooks: &'h mut dyn RoleHooks,
+    role: Role,
+}
+
+impl Outbox for HookedOutbox<'_> {
+    fn send(&mut self, mut sample: Sample, notify: bool) -> anyhow::Result<()> {
+        if self.hooks.on_send(self.role, &mut sample) {
+            self.inner.send_as_is(sample)
+        } else {
+            self.inner.send(sample, notify)
+        }
+    }
 }
 
 /// The hooks of the shipped binary: none.
@@ -108,7 +132,8 @@ pub fn run_stage_role(
     }
     let node = Node::new(&opts.run, role, delivery_of(s))?;
     let waiter = node.waiter()?;
-    let mut session = Session::open(&node, opts.timeouts)?;
+    let realtime = s.file.run.clock == ClockKind::Realtime;
+    let mut session = Session::open(&node, opts.timeouts, realtime)?;
     let result = (|| {
         hooks.at_start(role)?;
         let sched = Schedule::of(s)?;
@@ -138,7 +163,12 @@ pub fn run_stage_role(
         }
         Err(e) => {
             let code = ExitCode::of(&e);
-            session.fail(code);
+            // A consumer that kept receiving bad samples names their publisher in its status.
+            let error = match e.chain().find_map(|c| c.downcast_ref::<BadSamples>()) {
+                Some(b) => rcdpr_bridge::samples::error_code::BAD_SAMPLES_FROM + b.publisher.code(),
+                None => code.status_error(),
+            };
+            session.fail(error);
             Err(ExitError::new(code, e.context(format!("{role}"))))
         }
     }
@@ -156,8 +186,9 @@ fn drive<S: Stage>(
     opts: &RoleOptions,
     hooks: &mut dyn RoleHooks,
 ) -> anyhow::Result<Value> {
-    let mut out = IpcOutbox::for_stage::<S>(node)?;
+    let out = IpcOutbox::for_stage::<S>(node)?;
     let mut inbox = IpcInbox::new(node, waiter, S::INPUT, 512, opts.timeouts.peer)?;
+    inbox.beat_with(session.status());
     let pacing = match session.ready_and_wait_start(s, opts, waiter)? {
         None => Pacing::Lockstep,
         Some(clock) => Pacing::Realtime { clock, phase_ns: phase_ns(&sched, S::ROLE) },
@@ -165,8 +196,9 @@ fn drive<S: Stage>(
     let realtime = matches!(pacing, Pacing::Realtime { .. });
     let mut runner = Runner::new(stage, sched, pacing, true);
     let wall = Instant::now();
+    let mut out = HookedOutbox { inner: out, hooks, role: S::ROLE };
     for k in runner.ticks() {
-        hooks.before_tick(S::ROLE, k)?;
+        out.hooks.before_tick(S::ROLE, k)?;
         if let Some(t) = runner.tick(k, &mut inbox, &mut out)? {
             session.tick(t)?;
         }

@@ -19,9 +19,12 @@ use serde_json::json;
 use super::{RoleOptions, delivery_of, merge_timing};
 use crate::exit::{ExitCode, ExitError};
 use crate::record::Recorder;
+use crate::runtime::check::BadSamples;
+use crate::runtime::join::Published;
 use crate::runtime::{Joiner, Recording, Sample, Schedule};
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
+use rcdpr_bridge::samples::error_code;
 
 /// How often the lockstep recorder drains the streams (wall time; the waiter's timeouts
 /// have millisecond resolution).
@@ -103,17 +106,34 @@ pub fn record_run(
     out: &Path,
     stop: &AtomicBool,
     timeouts: Timeouts,
-) -> anyhow::Result<Recording<Recorder>> {
-    let node = Node::new(run, Role::Recorder, delivery_of(s))?;
-    let waiter = node.waiter()?;
-    let mut hello = Handshake::new(&node)?;
-    let mut status = StatusReporter::new(&node, timeouts.heartbeat)?;
-    let result = (|| -> anyhow::Result<Recording<Recorder>> {
-        let mut streams = Streams::subscribe(&node)?;
+    board: Option<std::sync::Arc<Published>>,
+) -> Result<Recording<Recorder>, RecordFailure> {
+    let fail = |error: anyhow::Error| RecordFailure { error, partial: None };
+    let node = Node::new(run, Role::Recorder, delivery_of(s)).map_err(|e| fail(e.into()))?;
+    let waiter = node.waiter().map_err(|e| fail(e.into()))?;
+    let mut hello = Handshake::new(&node).map_err(|e| fail(e.into()))?;
+    let mut status = StatusReporter::new(&node, timeouts.heartbeat_for(s.file.run.clock == ClockKind::Realtime))
+        .map_err(|e| fail(e.into()))?;
+    let setup = || -> anyhow::Result<_> {
+        let streams = Streams::subscribe(&node)?;
         let stages = [Role::Plant, Role::Estimator, Role::Controller];
-        let mut monitor = PeerMonitor::new(&node, &stages)?;
+        let monitor = PeerMonitor::new(&node, &stages)?;
         let sched = Schedule::of(s)?;
         let mut joiner = Joiner::new(s, sched, Recorder::create(s, out, run)?)?;
+        if let Some(b) = board {
+            joiner.publish_to(b);
+        }
+        Ok((streams, monitor, joiner))
+    };
+    let (mut streams, mut monitor, mut joiner) = match setup() {
+        Ok(v) => v,
+        Err(e) => {
+            // Best effort: the error itself goes back to the caller.
+            let _ = status.set(RunState::Failed, ExitCode::of(&e).status_error());
+            return Err(fail(e));
+        }
+    };
+    let result = (|| -> anyhow::Result<()> {
         // A mismatched hello is the launcher's to refuse; the recorder only answers hellos.
         let _ = hello.poll();
         status.set(RunState::Ready, 0)?;
@@ -128,17 +148,14 @@ pub fn record_run(
             if monitor.all_in(RunState::Done) {
                 // Everything was sent before `Done`: two more passes pick up the rest.
                 if streams.drain(&mut joiner)? + streams.drain(&mut joiner)? == 0 {
-                    let mut recording = joiner.end()?;
-                    recording.timing["seq_gaps"] = json!(streams.seq_gaps());
-                    status.set(RunState::Done, 0)?;
-                    return Ok(recording);
+                    return Ok(());
                 }
                 continue;
             }
             if stop.load(Ordering::Relaxed) {
                 return Err(anyhow!("recorder stopped by the launcher"));
             }
-            if last_beat.elapsed() >= timeouts.heartbeat {
+            if last_beat.elapsed() >= status.heartbeat() {
                 status.tick(0)?;
                 last_beat = Instant::now();
             }
@@ -152,7 +169,7 @@ pub fn record_run(
             } else {
                 let mut v = streams.sources();
                 v.extend(monitor.sources());
-                (v, timeouts.heartbeat)
+                (v, status.heartbeat())
             };
             match waiter.wait(&sources, timeout)? {
                 WakeReason::Terminated => return Err(BridgeError::Terminated.into()),
@@ -161,11 +178,45 @@ pub fn record_run(
             }
         }
     })();
-    if let Err(e) = &result {
+    let failed = |status: &mut StatusReporter, error: &anyhow::Error| {
+        let code = match error.chain().find_map(|c| c.downcast_ref::<BadSamples>()) {
+            Some(b) => error_code::BAD_SAMPLES_FROM + b.publisher.code(),
+            None => ExitCode::of(error).status_error(),
+        };
         // Best effort: the error itself goes back to the caller.
-        let _ = status.set(RunState::Failed, ExitCode::of(e).status_error());
+        let _ = status.set(RunState::Failed, code);
+    };
+    match result {
+        Ok(()) => {
+            let seq_gaps = streams.seq_gaps();
+            let done = joiner.end().and_then(|mut recording| {
+                recording.timing["seq_gaps"] = json!(seq_gaps);
+                status.set(RunState::Done, 0)?;
+                Ok(recording)
+            });
+            done.map_err(|error| {
+                failed(&mut status, &error);
+                fail(error)
+            })
+        }
+        Err(error) => {
+            failed(&mut status, &error);
+            // Whatever came before the stop is still in the streams: take it too.
+            let _ = streams.drain(&mut joiner);
+            let mut partial = joiner.abort();
+            partial.timing["seq_gaps"] = json!(streams.seq_gaps());
+            Err(RecordFailure { error, partial: Some(partial) })
+        }
     }
-    result
+}
+
+/// A recording that failed or was stopped: why, and what was recorded up to then (to be
+/// finished with a `fault`, [`Recorder::finish_with`]); `None` if it never started.
+pub struct RecordFailure {
+    /// Why it stopped.
+    pub error: anyhow::Error,
+    /// The recording so far.
+    pub partial: Option<Recording<Recorder>>,
 }
 
 /// `rcdpr recorder`: the recorder as a process of its own, e.g. a second recording of a
@@ -175,7 +226,8 @@ pub fn record_run(
 pub fn run_recorder_role(s: &Scenario, opts: &RoleOptions, out: &Path) -> Result<(), ExitError> {
     let stop = AtomicBool::new(false);
     let wall = Instant::now();
-    let recording = record_run(s, &opts.run, out, &stop, opts.timeouts)?;
+    let recording =
+        record_run(s, &opts.run, out, &stop, opts.timeouts, None).map_err(|f| ExitError::classify(f.error))?;
     let timing = merge_timing(out, &[Role::Plant, Role::Estimator, Role::Controller], recording.timing, &opts.run);
     let (metrics, report) = recording.recorder.finish(wall.elapsed().as_secs_f64(), Some(timing))?;
     crate::summary::print_summary(&metrics);

@@ -8,6 +8,8 @@
 //! [`Timeouts::linger`] passes), so no subscriber can lose a sample because its publisher
 //! went away.
 
+use std::cell::RefCell;
+use std::rc::Rc;
 use std::time::Instant;
 
 use anyhow::anyhow;
@@ -18,14 +20,13 @@ use rcdpr_bridge::{
 };
 
 use super::RoleOptions;
-use crate::exit::ExitCode;
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
 
 /// One process's hello, status and view of the launcher.
 pub struct Session {
     hello: Handshake,
-    status: StatusReporter,
+    status: Rc<RefCell<StatusReporter>>,
     launcher: Subscriber<Status>,
     launcher_state: Option<RunState>,
     /// The launcher's `Running` has arrived, with its realtime start (`t0_mono_ns`).
@@ -34,18 +35,30 @@ pub struct Session {
 }
 
 impl Session {
-    /// Hello and status `Starting`.
-    pub fn open(node: &Node, timeouts: Timeouts) -> anyhow::Result<Session> {
+    /// Hello and status `Starting`; the heartbeat of a `realtime` or lockstep run.
+    pub fn open(node: &Node, timeouts: Timeouts, realtime: bool) -> anyhow::Result<Session> {
         let launcher = node.subscriber(services::status(Role::Launcher), 16)?;
         let hello = Handshake::new(node)?;
-        let status = StatusReporter::new(node, timeouts.heartbeat)?;
-        Ok(Session { hello, status, launcher, launcher_state: None, running_stamp: None, timeouts })
+        let status = StatusReporter::new(node, timeouts.heartbeat_for(realtime))?;
+        Ok(Session {
+            hello,
+            status: Rc::new(RefCell::new(status)),
+            launcher,
+            launcher_state: None,
+            running_stamp: None,
+            timeouts,
+        })
     }
 
     /// Notes a completed tick (heartbeat).
     pub fn tick(&mut self, t_sim_ns: u64) -> anyhow::Result<()> {
-        self.status.tick(t_sim_ns)?;
+        self.status.borrow_mut().tick(t_sim_ns)?;
         Ok(())
+    }
+
+    /// The status reporter, for the waits of the role's inbox to beat from.
+    pub fn status(&self) -> Rc<RefCell<StatusReporter>> {
+        self.status.clone()
     }
 
     fn poll_launcher(&mut self) -> Result<(), BridgeError> {
@@ -69,7 +82,7 @@ impl Session {
         waiter: &Waiter,
     ) -> anyhow::Result<Option<RealtimeClock>> {
         self.hello.poll()?;
-        self.status.set(RunState::Ready, 0)?;
+        self.status.borrow_mut().set(RunState::Ready, 0)?;
         let start = Instant::now();
         loop {
             self.hello.poll()?;
@@ -90,13 +103,14 @@ impl Session {
                 .into());
             }
             // Re-sent every heartbeat: a launcher or monitor that subscribed late gets it.
-            self.status.beat()?;
+            self.status.borrow_mut().beat()?;
             let sources: [&dyn WakeSource; 2] = [&self.hello, &self.launcher];
-            if waiter.wait(&sources, self.status.until_beat())? == WakeReason::Terminated {
+            let until_beat = self.status.borrow().until_beat();
+            if waiter.wait(&sources, until_beat)? == WakeReason::Terminated {
                 return Err(BridgeError::Terminated.into());
             }
         }
-        self.status.set(RunState::Running, 0)?;
+        self.status.borrow_mut().set(RunState::Running, 0)?;
         match s.file.run.clock {
             ClockKind::Lockstep => Ok(None),
             ClockKind::Realtime => {
@@ -119,25 +133,26 @@ impl Session {
 
     /// Reports `Done`, then stays until the launcher is done (or failed, or the linger time).
     pub fn done_and_linger(&mut self, waiter: &Waiter) -> anyhow::Result<()> {
-        self.status.set(RunState::Done, 0)?;
+        self.status.borrow_mut().set(RunState::Done, 0)?;
         let start = Instant::now();
         while start.elapsed() < self.timeouts.linger {
             self.poll_launcher()?;
             if matches!(self.launcher_state, Some(RunState::Done | RunState::Failed)) {
                 break;
             }
-            self.status.beat()?;
+            self.status.borrow_mut().beat()?;
             let sources: [&dyn WakeSource; 1] = [&self.launcher];
-            if waiter.wait(&sources, self.status.until_beat())? == WakeReason::Terminated {
+            let until_beat = self.status.borrow().until_beat();
+            if waiter.wait(&sources, until_beat)? == WakeReason::Terminated {
                 break;
             }
         }
         Ok(())
     }
 
-    /// Reports `Failed` with the status code of `code`.
-    pub fn fail(&mut self, code: ExitCode) {
+    /// Reports `Failed` with the status error code `error`.
+    pub fn fail(&mut self, error: u32) {
         // Best effort: the role is failing anyway, and its exit code says how.
-        let _ = self.status.set(RunState::Failed, code.status_error());
+        let _ = self.status.borrow_mut().set(RunState::Failed, error);
     }
 }

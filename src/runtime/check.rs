@@ -13,13 +13,14 @@
 //! 6. every `f64` field is finite — `non_finite`.
 //!
 //! **The horizon** (check 5): the latest stamp a consumer can legitimately receive now. A
-//! stage in lockstep: its tick + [`Limits::lead_ns`] (two LQR periods and two estimator
-//! periods, above what the schedule lets a producer run ahead: one LQR period and one tick);
+//! stage in lockstep: its tick + the lead ([`super::driver::lead_ns`]: four LQR periods and
+//! two estimator periods, above what the schedule lets a producer run ahead: one LQR period
+//! and one tick, two LQR periods while a consumer's ticks go stale);
 //! in realtime: the sim time due now on the run's clock + the same lead. The recorder,
 //! which has no tick of its own: the newest stamp it accepted on any stream + its buffer's
 //! worth of ticks + the lead, and never past the run's last tick.
 //!
-//! **When a consumer gives up** ([`Limits`]): after [`REJECT_IN_A_ROW`] rejected samples in
+//! **When a consumer gives up**: after [`REJECT_IN_A_ROW`] rejected samples in
 //! a row on one channel, or [`REJECT_TOTAL`] in all on it, the consumer fails the run with
 //! an error naming the publisher ([`BadSamples`]; its status carries error code
 //! `10 + publisher role`, so the launcher names it too). A single bad sample is survived: in
@@ -27,9 +28,11 @@
 //! plant holds its command, the estimator skips the tick, the controller reuses its last
 //! estimate), and the recorder fills it like a lost realtime sample.
 //!
-//! A rejected sample still shows the producer's progress (for a lockstep wait) when its
-//! stamp is plausible: every rejection but `wrong_protocol`, `wrong_source` and
-//! `stamp_ahead`, whose stamp means nothing.
+//! A rejected sample still shows the producer's progress (for a lockstep wait): its stamp
+//! when that was not what was wrong (`non_finite`, `seq_repeated`, `seq_backwards`); a
+//! lockstep wait that sees any other rejection returns at once (the sample it waited for
+//! came, with a stamp that means nothing: the tick goes stale) — so bad samples never
+//! deadlock a lockstep run.
 
 use std::collections::VecDeque;
 
@@ -83,9 +86,10 @@ impl Reject {
             Reject::NonFinite => "non_finite",
         }
     }
-    /// Whether a sample rejected for this still shows its producer's progress.
+    /// Whether a sample rejected for this still shows its producer's progress (its stamp
+    /// is not what was wrong with it, and it comes from the publisher).
     fn stamp_plausible(self) -> bool {
-        !matches!(self, Reject::WrongProtocol | Reject::WrongSource | Reject::StampAhead)
+        matches!(self, Reject::NonFinite | Reject::SeqRepeated | Reject::SeqBackwards)
     }
 }
 
@@ -286,6 +290,10 @@ impl SampleCheck {
     pub fn total(&self) -> u64 {
         self.total
     }
+    /// Rejections so far of samples whose stamp means nothing.
+    pub fn implausible(&self) -> u64 {
+        Reject::ALL.iter().filter(|r| !r.stamp_plausible()).map(|r| self.counts[*r as usize]).sum()
+    }
     /// The topic.
     pub fn topic(&self) -> TopicKind {
         self.topic
@@ -338,6 +346,12 @@ impl Gate {
     /// The newest plausible stamp seen: what a lockstep wait compares with.
     pub fn progress(&self) -> Option<u64> {
         self.check.progress()
+    }
+    /// Whether a lockstep wait for a sample stamped ≥ `t_ns` is over: one came (or was
+    /// rejected with a plausible stamp), or a sample with an implausible stamp was rejected
+    /// since the wait began (`before`: [`SampleCheck::implausible`] then).
+    pub fn waited(&self, t_ns: u64, before: u64) -> bool {
+        self.progress().is_some_and(|p| p >= t_ns) || self.check.implausible() > before
     }
     /// Checks what is new, then removes every sample stamped ≤ `t_ns` from the front of
     /// `q` and returns the newest of them.

@@ -13,6 +13,13 @@
 //! The samples a step emits are collected and then published, each notified as the
 //! schedule says (in realtime: every one).
 //!
+//! **Holds** ([`Stage::hold`]): at a lockstep tick whose input was rejected, a stage that
+//! would skip it (the estimator) holds instead — republishes what it has, stamped at the
+//! tick, so its consumers are not left waiting; in realtime a stage that would reuse its
+//! last input (the controller) holds once that input is older than [`hold_after_ns`] (a
+//! safe hold). Each hold is said on stderr when it starts and ends, and counted
+//! (`hold_ticks`).
+//!
 //! Before each tick the runner tells the inbox its horizon ([`lead_ns`], the module docs of
 //! [`super::check`]). A tick whose input was rejected by the inbox's checks goes stale in
 //! lockstep too (counted in `stale_ticks`), and the stage does what its [`OnStale`] says.
@@ -57,10 +64,20 @@ pub fn phase_ns(sched: &Schedule, role: Role) -> u64 {
 }
 
 /// How far beyond a consumer's tick (lockstep) or the sim time due now (realtime) a
-/// sample's stamp may plausibly be: two LQR periods and two estimator periods (the schedule
-/// lets a producer run at most one LQR period and one tick ahead of its consumer).
+/// sample's stamp may plausibly be: four LQR periods and two estimator periods (the
+/// schedule lets a producer run at most one LQR period and one tick ahead of its consumer;
+/// two LQR periods while the controller's ticks go stale on rejected estimates).
 pub fn lead_ns(sched: &Schedule) -> u64 {
-    2 * (sched.t_ns(sched.every(Role::Controller)) + sched.t_ns(sched.every(Role::Estimator)))
+    4 * sched.t_ns(sched.every(Role::Controller)) + 2 * sched.t_ns(sched.every(Role::Estimator))
+}
+
+/// Realtime: a controller whose newest estimate is older than this (sim ns) commands a
+/// safe hold ([`Stage::hold`]: the last commanded joints, sliders stopped) until estimates
+/// come again: two LQR periods, or 25 ms of wall time if that is longer (at speed 5:
+/// 125 ms sim), so scheduling noise does not trigger it.
+pub fn hold_after_ns(sched: &Schedule, speed: f64) -> u64 {
+    let wall = (25e6 * speed).round() as u64;
+    (2 * sched.t_ns(sched.every(Role::Controller))).max(wall)
 }
 
 /// A human name of a sample of `topic` for messages ("the controller's command").
@@ -107,6 +124,11 @@ pub struct Runner<S: Stage> {
     lockstep: LockstepStats,
     realtime: Option<RealtimeStats>,
     lead_ns: u64,
+    /// Realtime: an input older than this (sim ns) makes a holding stage hold ([`hold_after_ns`]).
+    hold_after_ns: u64,
+    /// Since when the stage holds.
+    holding: Option<u64>,
+    hold_ticks: u64,
 }
 
 impl<S: Stage> Runner<S> {
@@ -129,6 +151,12 @@ impl<S: Stage> Runner<S> {
             lockstep: LockstepStats::default(),
             realtime,
             lead_ns: lead_ns(&sched),
+            hold_after_ns: match pacing {
+                Pacing::Realtime { clock, .. } => hold_after_ns(&sched, clock.speed()),
+                Pacing::Lockstep => u64::MAX,
+            },
+            holding: None,
+            hold_ticks: 0,
         }
     }
 
@@ -147,11 +175,11 @@ impl<S: Stage> Runner<S> {
     pub fn tick(&mut self, k: u64, inbox: &mut dyn Inbox<S::Input>, out: &mut dyn Outbox) -> Result<Option<u64>> {
         let need = self.sched.need(S::ROLE, k);
         let mut input = None;
+        let mut rejected_stale = false;
         match self.pacing {
             Pacing::Lockstep => {
                 if let Some(need) = need {
                     inbox.set_horizon(self.sched.t_ns(k) + self.lead_ns);
-                    let rejected = inbox.rejected().total();
                     if let Some(w) = need.wait_for {
                         let w_ns = self.sched.t_ns(w);
                         if self.last.is_none_or(|l| l.header().t_sim_ns < w_ns) {
@@ -168,9 +196,11 @@ impl<S: Stage> Runner<S> {
                     if let Some(w) = need.wait_for {
                         let got =
                             input.as_ref().or(self.last.as_ref()).map(|v| self.sched.tick_of(v.header().t_sim_ns));
-                        if got.is_none_or(|g| g < w) && inbox.rejected().total() > rejected {
-                            // Its sample came and was rejected: a stale tick.
+                        if got.is_none_or(|g| g < w) && inbox.rejected().total() > 0 {
+                            // Its sample came and was rejected (now or at an earlier
+                            // poll): a stale tick.
                             self.lockstep.stale += 1;
+                            rejected_stale = true;
                         } else if got.is_none_or(|g| g < w) {
                             return Err(anyhow!(
                                 "lockstep violated: at tick {k} the {} needs {} of tick {w}, the newest stamped ≤ tick {} is {}",
@@ -210,6 +240,30 @@ impl<S: Stage> Runner<S> {
         if let Some(v) = input {
             self.last = Some(v);
         }
+        let hold = match self.pacing {
+            Pacing::Lockstep => rejected_stale && S::ON_STALE == OnStale::Skip,
+            Pacing::Realtime { .. } => {
+                S::ON_STALE == OnStale::Reuse
+                    && self
+                        .last
+                        .as_ref()
+                        .is_some_and(|l| self.sched.t_ns(k).saturating_sub(l.header().t_sim_ns) > self.hold_after_ns)
+            }
+        };
+        if hold != self.holding.is_some() {
+            self.note_hold(k, hold);
+        }
+        if hold {
+            let emitted = &mut self.emitted;
+            if self.stage.hold(k, &mut |s| {
+                emitted.push(s);
+                Ok(())
+            })? {
+                self.hold_ticks += 1;
+                self.publish(out)?;
+                return Ok(Some(self.sched.t_ns(k)));
+            }
+        }
         let arg = match (fresh, S::ON_STALE) {
             (true, _) | (false, OnStale::Reuse) => match &self.last {
                 Some(v) => Some(v),
@@ -227,12 +281,46 @@ impl<S: Stage> Runner<S> {
         if let Some(t) = t {
             self.lockstep.step += t.elapsed();
         }
+        self.publish(out)?;
+        Ok(Some(self.sched.t_ns(k)))
+    }
+
+    /// Publishes what the step emitted, each notified as the schedule says (in realtime:
+    /// every one).
+    fn publish(&mut self, out: &mut dyn Outbox) -> Result<()> {
         let realtime = matches!(self.pacing, Pacing::Realtime { .. });
         for s in self.emitted.drain(..) {
             let notify = realtime || self.sched.notifies(s.topic(), self.sched.tick_of(s.header().t_sim_ns));
             out.send(s, notify)?;
         }
-        Ok(Some(self.sched.t_ns(k)))
+        Ok(())
+    }
+
+    /// Says when a hold starts and ends (stderr), and remembers since when.
+    #[cold]
+    fn note_hold(&mut self, k: u64, hold: bool) {
+        let what = describe(S::INPUT.kind());
+        let newest = self
+            .last
+            .as_ref()
+            .map_or("none".to_string(), |l| format!("t = {:.3} s", l.header().t_sim_ns as f64 * 1e-9));
+        if hold {
+            let why = match self.pacing {
+                Pacing::Lockstep => "was rejected".to_string(),
+                Pacing::Realtime { .. } => {
+                    format!("has been silent more than {:.3} s (sim)", self.hold_after_ns as f64 * 1e-9)
+                }
+            };
+            eprintln!("{}: at t = {:.3} s {what} {why} (newest: {newest}): holding", S::ROLE, self.sched.t_s(k));
+            self.holding = Some(k);
+        } else if let Some(from) = self.holding.take() {
+            eprintln!(
+                "{}: at t = {:.3} s {what} is back (newest: {newest}): the hold from t = {:.3} s ends",
+                S::ROLE,
+                self.sched.t_s(k),
+                self.sched.t_s(from)
+            );
+        }
     }
 
     /// The loop figures for `timing` in `metrics.json` (`wall`: the loop's wall time).
@@ -253,6 +341,7 @@ impl<S: Stage> Runner<S> {
                 "busy_s": wall.saturating_sub(self.lockstep.wait).as_secs_f64(),
                 "step_s": self.lockstep.step.as_secs_f64(),
                 "stale_ticks": self.lockstep.stale,
+                "hold_ticks": self.hold_ticks,
             }),
             Some(st) => {
                 let t = st.loop_stats.summary();
@@ -277,6 +366,7 @@ impl<S: Stage> Runner<S> {
                     "send_to_use_p99_s": t.latency_p99_s,
                     "send_to_use_max_s": t.latency_max_s,
                     "stale_ticks": st.stale,
+                    "hold_ticks": self.hold_ticks,
                 })
             }
         }

@@ -21,6 +21,9 @@
 //! be at most its subscriber buffer ahead of the recorder) — and the run's last tick in
 //! realtime (where a starved recorder may legitimately jump ahead: lost samples).
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use anyhow::{Result, anyhow};
 use rcdpr_bridge::{Command, Estimate, Measurement, Message, Plan, TopicKind, Truth};
 use serde_json::{Value, json};
@@ -52,6 +55,32 @@ pub trait RecordSink {
 /// subscriber buffers hold 1024 samples; module docs).
 pub const RECORDER_WINDOW_TICKS: u64 = 1024;
 
+/// The newest stamp the join accepted on each stream, shared with a watcher (the launcher
+/// names what a hung process last completed from it).
+#[derive(Debug)]
+pub struct Published([AtomicU64; 5]);
+
+impl Published {
+    /// Nothing accepted yet.
+    pub fn new() -> Arc<Published> {
+        Arc::new(Published(core::array::from_fn(|_| AtomicU64::new(u64::MAX))))
+    }
+    fn index(topic: TopicKind) -> usize {
+        match topic {
+            TopicKind::Truth => 0,
+            TopicKind::Measurement => 1,
+            TopicKind::Estimate => 2,
+            TopicKind::Command => 3,
+            _ => 4,
+        }
+    }
+    /// The newest stamp accepted on `topic` (ns).
+    pub fn newest(&self, topic: TopicKind) -> Option<u64> {
+        let v = self.0[Self::index(topic)].load(Ordering::Relaxed);
+        (v != u64::MAX).then_some(v)
+    }
+}
+
 /// The recorder's checks, one per stream.
 struct Checks {
     truth: SampleCheck,
@@ -79,6 +108,7 @@ pub struct Joiner<R: RecordSink> {
     checks: Checks,
     realtime: bool,
     window_ns: u64,
+    board: Option<Arc<Published>>,
 }
 
 /// What the join hands back at the end: the sink, ready to finish, and its figures.
@@ -116,7 +146,13 @@ impl<R: RecordSink> Joiner<R> {
             },
             realtime: s.file.run.clock == crate::scenario::ClockKind::Realtime,
             window_ns: sched.t_ns(RECORDER_WINDOW_TICKS) + lead_ns(&sched),
+            board: None,
         })
+    }
+
+    /// Keeps `board` up to date with the newest accepted stamp of each stream.
+    pub fn publish_to(&mut self, board: Arc<Published>) {
+        self.board = Some(board);
     }
 
     /// The latest plausible stamp now (module docs).
@@ -138,7 +174,11 @@ impl<R: RecordSink> Joiner<R> {
         }
         .map_err(|e| anyhow::Error::new(e).context("the recorder"))?;
         if ok {
-            c.newest = c.newest.max(sample.header().t_sim_ns);
+            let t = sample.header().t_sim_ns;
+            c.newest = c.newest.max(t);
+            if let Some(b) = &self.board {
+                b.0[Published::index(sample.topic())].store(t, Ordering::Relaxed);
+            }
         }
         Ok(ok)
     }
@@ -243,6 +283,25 @@ impl<R: RecordSink> Joiner<R> {
         Ok(())
     }
 
+    /// Hands the recorder back as it is, for a run that ended early: the ticks complete so
+    /// far are what the outputs hold (no fill to the final tick). `timing` as [`Self::end`].
+    pub fn abort(mut self) -> Recording<R> {
+        // Best effort: a sink that cannot flush says so when it is finished.
+        let _ = self.flush();
+        let timing = self.timing();
+        Recording { recorder: self.rec, timing }
+    }
+
+    fn timing(&self) -> Value {
+        json!({
+            "samples": self.samples,
+            "filled_truth_ticks": self.filled_truth,
+            "filled_measurement_ticks": self.filled_meas,
+            "filled_estimate_ticks": self.filled_est,
+            "rejected": self.rejected(),
+        })
+    }
+
     /// Completes every stream up to the final tick and hands the recorder back; an error
     /// if the plant's streams stop short of it.
     pub fn end(mut self) -> Result<Recording<R>> {
@@ -255,13 +314,7 @@ impl<R: RecordSink> Joiner<R> {
             ));
         }
         self.fill_estimates(n + 1)?;
-        let timing = json!({
-            "samples": self.samples,
-            "filled_truth_ticks": self.filled_truth,
-            "filled_measurement_ticks": self.filled_meas,
-            "filled_estimate_ticks": self.filled_est,
-            "rejected": self.rejected(),
-        });
+        let timing = self.timing();
         Ok(Recording { recorder: self.rec, timing })
     }
 }

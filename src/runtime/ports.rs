@@ -118,10 +118,12 @@ impl<T: Message> Inbox<T> for MemInbox<T> {
         Ok(())
     }
     fn wait_for(&mut self, t_ns: u64, what: &dyn Fn() -> String) -> Result<()> {
+        let before = self.gate.check().implausible();
         self.gate.admit(&mut self.q.borrow_mut())?;
-        match self.gate.progress() {
-            Some(p) if p >= t_ns => Ok(()),
-            _ => Err(anyhow!("schedule violation: {} was not published before it was needed", what())),
+        if self.gate.waited(t_ns, before) {
+            Ok(())
+        } else {
+            Err(anyhow!("schedule violation: {} was not published before it was needed", what()))
         }
     }
     fn take_newest_upto(&mut self, t_ns: u64) -> Result<Option<T>> {

@@ -86,6 +86,13 @@ pub trait Stage {
     /// the last one again); `None` only with [`OnStale::Hold`]. Every sample produced goes
     /// to `emit`, in publication order.
     fn step(&mut self, k: u64, input: Option<&Self::Input>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()>;
+    /// Tick `k` without a usable input where the driver asks for a hold (a lockstep tick
+    /// whose input was rejected, for an [`OnStale::Skip`] stage; a realtime controller tick
+    /// whose estimate stream has gone silent): emit what the stage holds. Returns `false`
+    /// if the stage has no hold (the driver then does what [`Stage::ON_STALE`] says).
+    fn hold(&mut self, _k: u64, _emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<bool> {
+        Ok(false)
+    }
 }
 
 fn header(s: &Schedule, role: Role, seq: u64, k: u64) -> Header {
@@ -296,6 +303,14 @@ impl Stage for EstimatorStage {
         self.seq += 1;
         emit(Sample::Estimate(e))
     }
+    /// The current estimate again, stamped `k` (nothing new incorporated; the next step's
+    /// `dt` spans the gap).
+    fn hold(&mut self, k: u64, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<bool> {
+        let e = self.to_wire(self.seq, k);
+        self.seq += 1;
+        emit(Sample::Estimate(e))?;
+        Ok(true)
+    }
 }
 
 /// The controller stage: at its ticks, from the newest estimate, the command (and at
@@ -305,6 +320,8 @@ pub struct ControllerStage {
     ctrl: Controller,
     seq_cmd: u64,
     seq_plan: u64,
+    /// The last commanded joints (what a safe hold holds).
+    last_q: [f64; 8],
 }
 
 impl ControllerStage {
@@ -316,7 +333,7 @@ impl ControllerStage {
         cfg.ff_period_s = 1.0 / s.file.rates.ff_hz;
         let ctrl = Controller::new(s.robot(), cfg, path, s.file.path.speed_mps, &init.pose, &init.joints)
             .context("controller")?;
-        Ok(Self { sched, ctrl, seq_cmd: 0, seq_plan: 0 })
+        Ok(Self { sched, ctrl, seq_cmd: 0, seq_plan: 0, last_q: init.joints.to_array() })
     }
 }
 
@@ -360,6 +377,22 @@ impl Stage for ControllerStage {
             flags: if g.is_some() { rcdpr_bridge::samples::command_flags::CARROT } else { 0 },
         };
         self.seq_cmd += 1;
+        self.last_q = cmd.q;
         emit(Sample::Command(cmd))
+    }
+    /// A safe hold: the last commanded (feasible) joints, so the sliders stop; no desired
+    /// velocity, no carrot, flag `HOLD`.
+    fn hold(&mut self, k: u64, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<bool> {
+        let cmd = Command {
+            header: header(&self.sched, Role::Controller, self.seq_cmd, k),
+            q: self.last_q,
+            v_des: [0.0; 2],
+            carrot: [0.0; 2],
+            path_done: self.ctrl.is_completed() as u32,
+            flags: rcdpr_bridge::samples::command_flags::HOLD,
+        };
+        self.seq_cmd += 1;
+        emit(Sample::Command(cmd))?;
+        Ok(true)
     }
 }

@@ -69,7 +69,7 @@ impl Running {
                 let stderr = self.err.join().unwrap_or_default();
                 panic!("watchdog: `{}` did not finish within {WATCHDOG:?}\n{stderr}", self.what);
             }
-            std::thread::sleep(Duration::from_millis(20));
+            std::thread::sleep(Duration::from_millis(5));
         };
         Output { status, stdout: self.out.join().unwrap_or_default(), stderr: self.err.join().unwrap_or_default() }
     }
