@@ -26,7 +26,7 @@ const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml")
 /// `<role>:<tick>:<what>` with `what` one of `abort` (SIGABRT), `hang` (spin without
 /// publishing), `stop` (SIGSTOP to itself), and the bad samples from that tick on: `nan`
 /// (every sample), `nan-once` (one sample), `seq-repeat`, `seq-back`, `stamp-back`,
-/// `stamp-ahead`, `wrong-source`; `<role>:start` (error at start-up), `<role>:protocol:<v>`
+/// `stamp-ahead`, `wrong-source`; `slow` (3 ms of wall time before each of 40 ticks); `<role>:start` (error at start-up), `<role>:protocol:<v>`
 /// (announce protocol version `v` and nothing else).
 const FAULT: &str = "RCDPR_TEST_FAULT";
 /// Where the faulty role writes the `CLOCK_MONOTONIC` time (ns) it injected the fault at.
@@ -48,9 +48,25 @@ enum Corrupt {
 enum Fault {
     None,
     AtStart,
-    AtTick { tick: u64, abort: bool },
-    Hang { tick: u64, stop: bool },
-    Samples { tick: u64, how: Corrupt, now: u64, last_seq: Option<u64>, done: bool },
+    AtTick {
+        tick: u64,
+        abort: bool,
+    },
+    Hang {
+        tick: u64,
+        stop: bool,
+    },
+    /// Sleep 3 ms of wall time before each of 40 ticks from `tick` on (still beating).
+    Slow {
+        tick: u64,
+    },
+    Samples {
+        tick: u64,
+        how: Corrupt,
+        now: u64,
+        last_seq: Option<u64>,
+        done: bool,
+    },
     Protocol(u32),
 }
 
@@ -70,6 +86,7 @@ impl Fault {
             [t, "abort"] => Fault::AtTick { tick: tick(t), abort: true },
             [t, "hang"] => Fault::Hang { tick: tick(t), stop: false },
             [t, "stop"] => Fault::Hang { tick: tick(t), stop: true },
+            [t, "slow"] => Fault::Slow { tick: tick(t) },
             [t, "nan"] => samples(t, Corrupt::Nan { once: false }),
             [t, "nan-once"] => samples(t, Corrupt::Nan { once: true }),
             [t, "seq-repeat"] => samples(t, Corrupt::SeqRepeat),
@@ -156,6 +173,11 @@ impl RoleHooks for Fault {
                 loop {
                     std::hint::spin_loop();
                 }
+            }
+            Fault::Slow { tick } if (*tick..*tick + 40).contains(&k) => {
+                mark_injection();
+                std::thread::sleep(Duration::from_millis(3));
+                Ok(())
             }
             Fault::Samples { now, .. } => {
                 *now = k;
@@ -473,6 +495,24 @@ fn a_wrong_source_is_rejected() -> Result<(), String> {
     )
 }
 
+fn a_silent_estimate_stream_makes_the_realtime_controller_hold_safely() -> Result<(), String> {
+    let (o, dir, _) =
+        launch_with("hold", Role::Estimator, "estimator:3000:slow", &["--clock", "realtime", "--speed", "2"]);
+    check(o.status.success(), "the run completes (the estimator only fell behind)", &o)?;
+    check(
+        o.stderr.contains("controller: at t = ") && o.stderr.contains("(sim) (newest: t = "),
+        "the hold is said",
+        &o,
+    )?;
+    check(o.stderr.contains("holding") && o.stderr.contains("the hold from t = "), "when it starts and ends", &o)?;
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("metrics.json")).map_err(|e| e.to_string())?)
+            .map_err(|e| e.to_string())?;
+    let held = m["timing"]["controller"]["hold_ticks"].as_u64().unwrap_or(0);
+    check(held >= 1, &format!("and counted (hold_ticks = {held})"), &o)?;
+    check(m["timing"]["plant"]["hold_ticks"] == 0, "the plant only holds its last command", &o)
+}
+
 fn one_nan_sample_is_rejected_counted_and_survived() -> Result<(), String> {
     let (o, dir, _) = launch_with("nan-once", Role::Estimator, "estimator:700:nan-once", &[]);
     check(o.status.success(), "the run completes", &o)?;
@@ -519,6 +559,10 @@ const CASES: &[Case] = &[
     ("a_stamp_far_ahead_is_rejected", a_stamp_far_ahead_is_rejected),
     ("a_wrong_source_is_rejected", a_wrong_source_is_rejected),
     ("one_nan_sample_is_rejected_counted_and_survived", one_nan_sample_is_rejected_counted_and_survived),
+    (
+        "a_silent_estimate_stream_makes_the_realtime_controller_hold_safely",
+        a_silent_estimate_stream_makes_the_realtime_controller_hold_safely,
+    ),
 ];
 
 fn main() -> std::process::ExitCode {
