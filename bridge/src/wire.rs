@@ -291,6 +291,12 @@ fn tie_free(v: f64) -> bool {
     e <= -27 || (e >= 0 && v.abs() < 9_007_199_254_740_992.0)
 }
 
+/// Whether every value of `v` is finite, without a branch per value (the fold vectorises).
+#[inline]
+pub fn finite(v: &[f64]) -> bool {
+    v.iter().fold(true, |ok, x| ok & x.is_finite())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -353,10 +359,4 @@ mod tests {
             assert_eq!(s, format!("{v}"), "bits {:#x}", v.to_bits());
         }
     }
-}
-
-/// Whether every value of `v` is finite, without a branch per value (the fold vectorises).
-#[inline]
-pub fn finite(v: &[f64]) -> bool {
-    v.iter().fold(true, |ok, x| ok & x.is_finite())
 }

@@ -268,7 +268,7 @@ fn check_combined<const K: usize>(mu: &[f64; K], xc: &Vector6, pc: &Matrix6, ful
     if let Some((index, &value)) = xc.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(EstimatorError::NonFiniteEstimate { index, value });
     }
-    if !finite(pc.as_slice()) || (0..6).any(|i| !(pc[(i, i)] > 0.0)) {
+    if !finite(pc.as_slice()) || (0..6).any(|i| pc[(i, i)] <= 0.0) {
         return Err(EstimatorError::NotPositiveDefinite {
             mode: K,
             what: "combined covariance P+ (non-finite or diagonal ≤ 0)",

@@ -207,7 +207,7 @@ fn write_fault_outputs(
     s: &Scenario,
     e: &ExitError,
     start: Instant,
-    rec: crate::runtime::Recording<crate::record::Recorder>,
+    rec: Box<crate::runtime::Recording<crate::record::Recorder>>,
 ) {
     let sched = crate::runtime::Schedule::of(s).ok();
     let fault = match &l.fault {

@@ -33,7 +33,7 @@ pub(super) struct Launch<'a> {
     pub(super) children: Vec<ChildProc>,
     pub(super) recorder: Option<JoinHandle<Result<Recording<Recorder>, RecordFailure>>>,
     /// The recorder's partial recording, once its thread has been joined after a failure.
-    pub(super) partial: Option<Recording<Recorder>>,
+    pub(super) partial: Option<Box<Recording<Recorder>>>,
     pub(super) stop: Arc<AtomicBool>,
     pub(super) placement: Option<Placement>,
     /// The silence after which a running role counts as hung ([`crate::timeouts::Timeouts::silence_for`]).
@@ -399,7 +399,7 @@ impl Launch<'_> {
     /// Tells everyone to stop, then makes sure every child is gone and reaped; a silent
     /// (hung) one is killed at once (a stopped process cannot act on SIGTERM). Returns the
     /// recording up to the fault, if the recorder had one.
-    pub(super) fn teardown(&mut self) -> Option<Recording<Recorder>> {
+    pub(super) fn teardown(&mut self) -> Option<Box<Recording<Recorder>>> {
         // Best effort: the children are stopped by signal below whatever they saw.
         let _ = self.status.set(RunState::Failed, rcdpr_bridge::samples::error_code::PEER_TIMEOUT);
         self.stop.store(true, Ordering::Relaxed);
@@ -415,7 +415,7 @@ impl Launch<'_> {
         match self.recorder.take().map(|h| h.join()) {
             Some(Ok(Err(f))) => f.partial,
             // Stopped after a complete recording: it is the run so far all the same.
-            Some(Ok(Ok(rec))) => Some(rec),
+            Some(Ok(Ok(rec))) => Some(Box::new(rec)),
             _ => self.partial.take(),
         }
     }

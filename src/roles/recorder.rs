@@ -205,7 +205,7 @@ pub fn record_run(
             let _ = streams.drain(&mut joiner);
             let mut partial = joiner.abort();
             partial.timing["seq_gaps"] = json!(streams.seq_gaps());
-            Err(RecordFailure { error, partial: Some(partial) })
+            Err(RecordFailure { error, partial: Some(Box::new(partial)) })
         }
     }
 }
@@ -216,7 +216,7 @@ pub struct RecordFailure {
     /// Why it stopped.
     pub error: anyhow::Error,
     /// The recording so far.
-    pub partial: Option<Recording<Recorder>>,
+    pub partial: Option<Box<Recording<Recorder>>>,
 }
 
 /// `rcdpr recorder`: the recorder as a process of its own, e.g. a second recording of a

@@ -393,8 +393,8 @@ mod tests {
     fn every_reason_is_detected_and_counted() {
         let mut c = SampleCheck::new(TopicKind::Command);
         let far = 1_000_000_000;
-        assert_eq!(c.admit(&cmd(0, 0), far).unwrap(), true);
-        assert_eq!(c.admit(&cmd(1, 20), far).unwrap(), true);
+        assert!(c.admit(&cmd(0, 0), far).unwrap());
+        assert!(c.admit(&cmd(1, 20), far).unwrap());
         let mut bad = cmd(2, 40);
         bad.header.protocol = 2;
         assert_eq!(c.verdict(&bad, far), Some(Reject::WrongProtocol));
@@ -409,13 +409,13 @@ mod tests {
         let mut bad = cmd(2, 40);
         bad.q[3] = f64::NAN;
         assert_eq!(c.verdict(&bad, far), Some(Reject::NonFinite));
-        assert_eq!(c.admit(&bad, far).unwrap(), false);
+        assert!(!c.admit(&bad, far).unwrap());
         assert!(c.describe(&bad, Reject::NonFinite, far).contains("non-finite value q[3] = NaN"));
         assert_eq!(c.progress(), Some(40_000_000), "a NaN sample still shows the producer's progress");
         let mut bad = cmd(3, 60);
         bad.carrot[1] = f64::INFINITY;
-        assert_eq!(c.admit(&bad, far).unwrap(), false);
-        assert_eq!(c.admit(&cmd(4, 80), far).unwrap(), true, "good again");
+        assert!(!c.admit(&bad, far).unwrap());
+        assert!(c.admit(&cmd(4, 80), far).unwrap(), "good again");
         let j = c.to_json();
         assert_eq!(
             (j["total"].as_u64(), j["non_finite"].as_u64(), j["publisher"].as_str()),
@@ -428,7 +428,7 @@ mod tests {
         let mut c = SampleCheck::new(TopicKind::Command);
         c.admit(&cmd(0, 0), u64::MAX).unwrap();
         for i in 1..REJECT_IN_A_ROW {
-            assert_eq!(c.admit(&cmd(0, i as u64), u64::MAX).unwrap(), false);
+            assert!(!c.admit(&cmd(0, i as u64), u64::MAX).unwrap());
         }
         let e = c.admit(&cmd(0, 99), u64::MAX).unwrap_err();
         assert_eq!(e.publisher, Role::Controller);
@@ -442,11 +442,9 @@ mod tests {
         assert!(msg.contains("seq_repeated"), "{msg}");
         // Alternating good and bad: the total limit.
         let mut c = SampleCheck::new(TopicKind::Command);
-        let mut seq = 0;
         let mut failed = None;
         for i in 0..2 * REJECT_TOTAL {
-            let mut s = cmd(seq, i);
-            seq += 1;
+            let mut s = cmd(i, i);
             if i % 2 == 1 {
                 s.v_des[0] = f64::NAN;
             }
