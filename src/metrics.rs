@@ -415,6 +415,11 @@ pub struct Metrics {
     /// FMU without tension outputs): metric name → the reason.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub unavailable: std::collections::BTreeMap<String, String>,
+    /// What ended the run early, when something did: which process, how, at what tick
+    /// (`rcdpr launch` writes it after any fault; the rest of the file covers the run up
+    /// to the fault). Absent after a complete run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault: Option<serde_json::Value>,
 }
 
 #[cfg(test)]

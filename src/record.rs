@@ -246,7 +246,8 @@ impl Recorder {
         let mp = (e.most_probable as usize).clamp(1, 7) - 1;
         let (kappa, lambda) = plan.map_or((f64::NAN, f64::NAN), |p| (p.kappa[mp], p.lambda[mp]));
         let q = cmd.map_or([f64::NAN; 8], |c| c.q);
-        let carrot = cmd.map_or([f64::NAN; 2], |c| c.carrot);
+        // "No carrot" is a flag on the wire (protocol 3) and NaN in the CSV, as before.
+        let carrot = cmd.and_then(|c| c.carrot()).unwrap_or([f64::NAN; 2]);
         let vdes = cmd.map_or([f64::NAN; 2], |c| c.v_des);
         let value = |c: Column| -> f64 {
             match c {
@@ -288,7 +289,19 @@ impl Recorder {
     }
 
     /// Judge the run and write `metrics.json`, finish `run.mcap` and write `report.html`.
-    pub fn finish(mut self, wall_time_s: f64, timing: Option<serde_json::Value>) -> Result<(Metrics, PathBuf)> {
+    pub fn finish(self, wall_time_s: f64, timing: Option<serde_json::Value>) -> Result<(Metrics, PathBuf)> {
+        self.finish_with(wall_time_s, timing, None)
+    }
+
+    /// [`Recorder::finish`] of a run that ended early: every tick that is complete is
+    /// written (whole lines only), `metrics.json` judges the run up to there and carries
+    /// `fault`, `run.mcap` is finished with its summary.
+    pub fn finish_with(
+        mut self,
+        wall_time_s: f64,
+        timing: Option<serde_json::Value>,
+        fault: Option<serde_json::Value>,
+    ) -> Result<(Metrics, PathBuf)> {
         self.flush(u64::MAX)?;
         self.csv.flush()?;
         let r = &self.scenario.file.rates;
@@ -314,6 +327,7 @@ impl Recorder {
             unavailable: unavailable(&judgement),
             judgement,
             timing,
+            fault,
         };
         std::fs::write(self.dir.join("metrics.json"), serde_json::to_string_pretty(&metrics)? + "\n")
             .context("write metrics.json")?;
@@ -427,6 +441,7 @@ mod tests {
             timing: Some(serde_json::json!({ "controller": { "mean_us": 41.5 } })),
             impairments: None,
             unavailable: [("min_tension_healthy_n".to_owned(), "no tensions".to_owned())].into(),
+            fault: None,
         };
         let json = serde_json::to_string(&m).unwrap();
         let back: Metrics = serde_json::from_str(&json).unwrap();

@@ -74,10 +74,14 @@ fn a_fixed_delay_shifts_the_channel_by_exactly_that_many_ms() {
     for k in 0..=2000u64 {
         let mut e = Estimate::default();
         e.header.t_sim_ns = sched.t_ns(k);
+        e.header.seq = k;
+        e.header.protocol = rcdpr_bridge::PROTOCOL_VERSION;
+        e.header.source = rcdpr_bridge::Role::Estimator.code();
         bus.send(Sample::Estimate(e), true).unwrap();
         if k % 20 == 0 {
             port.wait_for(sched.t_ns(k), &|| format!("estimate {k}")).unwrap();
-            let got = port.take_newest_upto(sched.t_ns(k)).map(|e| sched.tick_of(e.header.t_sim_ns));
+            port.set_horizon(sched.t_ns(k));
+            let got = port.take_newest_upto(sched.t_ns(k)).unwrap().map(|e| sched.tick_of(e.header.t_sim_ns));
             let want = if k == 0 {
                 Some(0)
             } else if k < 40 {

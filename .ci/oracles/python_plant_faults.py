@@ -8,7 +8,7 @@ Usage: python_plant_faults.py SCENARIO INITIAL_JSON   (a resolved scenario and i
 state, e.g. from an `rcdpr launch` output directory)
 
 - bad input: a negative mass → exit 2, the key named, no node created;
-- protocol: a peer announcing protocol version 3 → exit 3, both versions named, status
+- protocol: a peer announcing protocol version 4 → exit 3, both versions named, status
   `Failed` error 1;
 - peer timeout: no launcher (`--peer-timeout-s 1`) → exit 4 within a few seconds, status
   `Failed` error 2;
@@ -114,9 +114,9 @@ def main() -> None:
     # A peer of another protocol version.
     run = f"{tag}-proto"
     watch = Watch(run)
-    watch.hello_as = (3, P.ROLE_CODES["estimator"])
+    watch.hello_as = (4, P.ROLE_CODES["estimator"])
     code, err, _ = finish(start(scenario, run, "--initial", str(initial)), 30, watch)
-    expect("protocol", code, err, 3, ["protocol version 3", "version 2", "estimator"], watch, P.ERR_PROTOCOL)
+    expect("protocol", code, err, 3, ["protocol version 4", "version 3", "estimator"], watch, P.ERR_PROTOCOL)
 
     # No launcher: the wait for Running times out.
     run = f"{tag}-timeout"

@@ -56,7 +56,7 @@ except ImportError as e:  # pragma: no cover - a clear message instead of a trac
         "pip install -r examples/python_plant/requirements.txt"
     )
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 HELLO_MAGIC = int.from_bytes(b"RCDPRHEL", "little")
 ROLE_CODES = {"plant": 1, "estimator": 2, "controller": 3, "recorder": 4, "launcher": 5}
 ROLE_NAMES = {v: k for k, v in ROLE_CODES.items()}
@@ -66,7 +66,7 @@ PLANT = ROLE_CODES["plant"]
 STARTING, READY, RUNNING, DONE, FAILED = 1, 2, 3, 4, 5
 ERR_NONE, ERR_PROTOCOL, ERR_PEER_TIMEOUT, ERR_TRANSPORT, ERR_STAGE, ERR_TERMINATED = 0, 1, 2, 3, 4, 5
 
-HEARTBEAT_NS = 100_000_000  # re-publish the status at least this often
+HEARTBEAT_NS = 100_000_000  # re-publish the status at least this often (realtime: 10 ms, set in main)
 LINGER_S = 30.0  # after Done, how long to wait for the launcher's Done/Failed
 
 
@@ -144,7 +144,7 @@ class Measurement(ctypes.Structure):
 
     @staticmethod
     def type_name():
-        return "rcdpr::plant::Measurement::v2"
+        return "rcdpr::plant::Measurement::v3"
 
 
 class Truth(ctypes.Structure):
@@ -160,7 +160,7 @@ class Truth(ctypes.Structure):
 
     @staticmethod
     def type_name():
-        return "rcdpr::plant::Truth::v2"
+        return "rcdpr::plant::Truth::v3"
 
 
 class Command(ctypes.Structure):
@@ -170,12 +170,12 @@ class Command(ctypes.Structure):
         ("v_des", f64 * 2),
         ("carrot", f64 * 2),
         ("path_done", u32),
-        ("_pad", u32),
+        ("flags", u32),
     ]
 
     @staticmethod
     def type_name():
-        return "rcdpr::controller::Command::v2"
+        return "rcdpr::controller::Command::v3"
 
 
 class Hello(ctypes.Structure):
@@ -199,7 +199,7 @@ class Status(ctypes.Structure):
 
     @staticmethod
     def type_name():
-        return "rcdpr::control::Status::v2"
+        return "rcdpr::control::Status::v3"
 
 
 SIZES = {Header: 32, Measurement: 120, Truth: 272, Command: 136, Hello: 48, Status: 64}
@@ -871,6 +871,8 @@ def main(argv=None) -> int:
         if args.launcher_pid is not None:
             die_with_launcher(args.launcher_pid)
         cfg = Config(args.scenario)
+        global HEARTBEAT_NS
+        HEARTBEAT_NS = 10_000_000 if cfg.clock == "realtime" else 100_000_000
         pose, joints = load_initial(cfg, args.initial)
         plant = Plant(cfg, pose, joints)
         wire = Wire(args.run_id, lossless=cfg.clock == "lockstep")

@@ -4,17 +4,20 @@
 //! [`Inbox`] / [`Outbox`], so a role drives exactly the runner `rcdpr simulate` drives.
 
 use core::time::Duration;
+use std::cell::RefCell;
 use std::collections::VecDeque;
+use std::rc::Rc;
 use std::time::Instant;
 
 use anyhow::{Result, anyhow};
 use rcdpr_bridge::services::{self, Topic};
 use rcdpr_bridge::{
-    BridgeError, Command, Estimate, Measurement, Message, Node, Plan, Publisher, Role, Subscriber, TopicKind, Truth,
-    Waiter, WakeReason,
+    BridgeError, Command, Estimate, Measurement, Message, Node, Plan, Publisher, Role, StatusReporter, Subscriber,
+    TopicKind, Truth, Waiter, WakeReason,
 };
 
-use crate::runtime::ports::{Inbox, Outbox, take_newest_upto, take_next_upto};
+use crate::runtime::check::{Gate, SampleCheck};
+use crate::runtime::ports::{Inbox, Outbox};
 use crate::runtime::{Sample, Stage};
 
 /// A subscriber with an unbounded local FIFO in front of it: `poll` moves everything
@@ -27,6 +30,10 @@ pub struct IpcInbox<'w, T: Message> {
     timeout: Duration,
     /// The role that publishes the topic (named in a timeout).
     peer: Option<Role>,
+    gate: Gate,
+    /// The role's status, beaten while a lockstep wait blocks (so only a stopped or stuck
+    /// process goes silent).
+    status: Option<Rc<RefCell<StatusReporter>>>,
 }
 
 impl<'w, T: Message> IpcInbox<'w, T> {
@@ -45,7 +52,20 @@ impl<'w, T: Message> IpcInbox<'w, T> {
             TopicKind::Hello => None,
             TopicKind::Status(r) => Some(r),
         };
-        Ok(Self { sub: node.subscriber(topic, capacity)?, q: VecDeque::with_capacity(capacity), waiter, timeout, peer })
+        Ok(Self {
+            sub: node.subscriber(topic, capacity)?,
+            q: VecDeque::with_capacity(capacity),
+            waiter,
+            timeout,
+            peer,
+            gate: Gate::new(topic.kind()),
+            status: None,
+        })
+    }
+
+    /// Re-publishes `status` every heartbeat while a wait blocks.
+    pub fn beat_with(&mut self, status: Rc<RefCell<StatusReporter>>) {
+        self.status = Some(status);
     }
 }
 
@@ -54,6 +74,7 @@ impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
         loop {
             self.sub.poll()?;
             if self.sub.is_empty() {
+                self.gate.admit(&mut self.q)?;
                 return Ok(());
             }
             self.q.extend(self.sub.drain());
@@ -62,30 +83,45 @@ impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
 
     fn wait_for(&mut self, t_ns: u64, what: &dyn Fn() -> String) -> Result<()> {
         let start = Instant::now();
+        let before = self.gate.check().implausible();
         loop {
-            if self.q.back().is_some_and(|v| v.header().t_sim_ns >= t_ns) {
+            if self.gate.waited(t_ns, before) {
                 return Ok(());
             }
             self.poll()?;
-            if self.q.back().is_some_and(|v| v.header().t_sim_ns >= t_ns) {
+            if self.gate.waited(t_ns, before) {
                 return Ok(());
             }
             let waited = start.elapsed();
             if waited >= self.timeout {
                 return Err(BridgeError::Timeout { what: what(), waited, peer: self.peer }.into());
             }
-            if self.waiter.wait(&[&self.sub], self.timeout - waited)? == WakeReason::Terminated {
+            let mut slice = self.timeout - waited;
+            if let Some(st) = &self.status {
+                let mut st = st.borrow_mut();
+                st.beat()?;
+                slice = slice.min(st.until_beat());
+            }
+            if self.waiter.wait(&[&self.sub], slice)? == WakeReason::Terminated {
                 return Err(BridgeError::Terminated.into());
             }
         }
     }
 
-    fn take_newest_upto(&mut self, t_ns: u64) -> Option<T> {
-        take_newest_upto(&mut self.q, t_ns)
+    fn take_newest_upto(&mut self, t_ns: u64) -> Result<Option<T>> {
+        Ok(self.gate.take_newest_upto(&mut self.q, t_ns)?)
     }
 
-    fn take_next_upto(&mut self, t_ns: u64) -> Option<T> {
-        take_next_upto(&mut self.q, t_ns)
+    fn set_horizon(&mut self, horizon_ns: u64) {
+        self.gate.set_horizon(horizon_ns);
+    }
+
+    fn rejected(&self) -> &SampleCheck {
+        self.gate.check()
+    }
+
+    fn take_next_upto(&mut self, t_ns: u64) -> Result<Option<T>> {
+        Ok(self.gate.take_next_upto(&mut self.q, t_ns)?)
     }
 }
 
@@ -116,6 +152,27 @@ impl IpcOutbox {
             _ => {}
         }
         Ok(o)
+    }
+}
+
+fn put_as_is<T: Message>(p: &mut Option<Publisher<T>>, mut s: T, topic: &str) -> Result<()> {
+    let p = p.as_mut().ok_or_else(|| anyhow!("this role has no publisher on {topic}"))?;
+    s.header_mut().t_wall_send_ns = rcdpr_bridge::wall_now_ns();
+    p.send_raw(s)?;
+    Ok(())
+}
+
+impl IpcOutbox {
+    /// Sends `sample` with its header as it is (only the wall stamp set), notified: what a
+    /// test's misbehaving role uses to send a header of its own making.
+    pub fn send_as_is(&mut self, sample: Sample) -> Result<()> {
+        match sample {
+            Sample::Measurement(s) => put_as_is(&mut self.measurement, s, "plant/measurement"),
+            Sample::Truth(s) => put_as_is(&mut self.truth, s, "plant/truth"),
+            Sample::Estimate(s) => put_as_is(&mut self.estimate, s, "estimator/estimate"),
+            Sample::Command(s) => put_as_is(&mut self.command, s, "controller/command"),
+            Sample::Plan(s) => put_as_is(&mut self.plan, s, "controller/plan"),
+        }
     }
 }
 

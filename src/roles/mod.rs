@@ -40,11 +40,12 @@ use serde_json::{Value, json};
 use self::ipc::{IpcInbox, IpcOutbox};
 use self::session::Session;
 use crate::exit::{ExitCode, ExitError};
+use crate::runtime::check::BadSamples;
 use crate::runtime::driver::phase_ns;
 use crate::runtime::impair::Port;
 use crate::runtime::{
-    ControllerStage, EstimatorStage, HostedPlant, Impairments, Initial, Pacing, PlantStage, ReleaseClock, Runner,
-    Schedule, Stage,
+    ControllerStage, EstimatorStage, HostedPlant, Impairments, Initial, Outbox, Pacing, PlantStage, ReleaseClock,
+    Runner, Sample, Schedule, Stage,
 };
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
@@ -84,6 +85,29 @@ pub trait RoleHooks {
     fn before_tick(&mut self, _role: Role, _k: u64) -> anyhow::Result<()> {
         Ok(())
     }
+    /// Before each sample the role sends (the fault tests corrupt samples here). Returns
+    /// `true` to send the sample as it is, header included (else the publisher stamps the
+    /// header's `seq`, `protocol` and `source` itself).
+    fn on_send(&mut self, _role: Role, _sample: &mut Sample) -> bool {
+        false
+    }
+}
+
+/// The role's outbox with its hooks' [`RoleHooks::on_send`] in front.
+struct HookedOutbox<'h> {
+    inner: IpcOutbox,
+    hooks: &'h mut dyn RoleHooks,
+    role: Role,
+}
+
+impl Outbox for HookedOutbox<'_> {
+    fn send(&mut self, mut sample: Sample, notify: bool) -> anyhow::Result<()> {
+        if self.hooks.on_send(self.role, &mut sample) {
+            self.inner.send_as_is(sample)
+        } else {
+            self.inner.send(sample, notify)
+        }
+    }
 }
 
 /// The hooks of the shipped binary: none.
@@ -113,7 +137,8 @@ pub fn run_stage_role(
     }
     let node = Node::new(&opts.run, role, delivery_of(s))?;
     let waiter = node.waiter()?;
-    let mut session = Session::open(&node, opts.timeouts)?;
+    let realtime = s.file.run.clock == ClockKind::Realtime;
+    let mut session = Session::open(&node, opts.timeouts, realtime)?;
     let result = (|| {
         hooks.at_start(role)?;
         let sched = Schedule::of(s)?;
@@ -150,7 +175,12 @@ pub fn run_stage_role(
         }
         Err(e) => {
             let code = ExitCode::of(&e);
-            session.fail(code);
+            // A consumer that kept receiving bad samples names their publisher in its status.
+            let error = match e.chain().find_map(|c| c.downcast_ref::<BadSamples>()) {
+                Some(b) => rcdpr_bridge::samples::error_code::BAD_SAMPLES_FROM + b.publisher.code(),
+                None => code.status_error(),
+            };
+            session.fail(error);
             Err(ExitError::new(code, e.context(format!("{role}"))))
         }
     }
@@ -168,8 +198,9 @@ fn drive<S: Stage>(
     opts: &RoleOptions,
     hooks: &mut dyn RoleHooks,
 ) -> anyhow::Result<Value> {
-    let mut out = IpcOutbox::for_stage::<S>(node)?;
+    let out = IpcOutbox::for_stage::<S>(node)?;
     let mut ipc_in = IpcInbox::new(node, waiter, S::INPUT, 512, opts.timeouts.peer)?;
+    ipc_in.beat_with(session.status());
     let pacing = match session.ready_and_wait_start(s, opts, waiter)? {
         None => Pacing::Lockstep,
         Some(clock) => Pacing::Realtime { clock, phase_ns: phase_ns(&sched, S::ROLE) },
@@ -185,8 +216,9 @@ fn drive<S: Stage>(
     let realtime = matches!(pacing, Pacing::Realtime { .. });
     let mut runner = Runner::new(stage, sched, pacing, true).notify_all(imp.is_some());
     let wall = Instant::now();
+    let mut out = HookedOutbox { inner: out, hooks, role: S::ROLE };
     for k in runner.ticks() {
-        hooks.before_tick(S::ROLE, k)?;
+        out.hooks.before_tick(S::ROLE, k)?;
         if let Some(t) = runner.tick(k, inbox.get(), &mut out)? {
             session.tick(t)?;
         }
@@ -197,6 +229,7 @@ fn drive<S: Stage>(
         }
     }
     let mut timing = runner.timing(wall.elapsed());
+    timing["rejected"] = inbox.get().rejected().to_json();
     if let Some(c) = inbox.counts_json() {
         timing["impairment"] = c;
     }

@@ -12,12 +12,23 @@
 //!
 //! The samples a step emits are collected and then published, each notified as the
 //! schedule says (in realtime: every one).
+//!
+//! **Holds** ([`Stage::hold`]): at a lockstep tick whose input was rejected, a stage that
+//! would skip it (the estimator) holds instead — republishes what it has, stamped at the
+//! tick, so its consumers are not left waiting; in realtime a stage that would reuse its
+//! last input (the controller) holds once that input is older than [`hold_after_ns`] (a
+//! safe hold). Each hold is said on stderr when it starts and ends, and counted
+//! (`hold_ticks`).
+//!
+//! Before each tick the runner tells the inbox its horizon ([`lead_ns`], the module docs of
+//! [`super::check`]). A tick whose input was rejected by the inbox's checks goes stale in
+//! lockstep too (counted in `stale_ticks`), and the stage does what its [`OnStale`] says.
 
 use core::time::Duration;
 use std::time::Instant;
 
 use anyhow::{Result, anyhow};
-use rcdpr_bridge::clock::wall_now_ns;
+use rcdpr_bridge::clock::{mono_now_ns, wall_now_ns};
 use rcdpr_bridge::{LoopStats, Message, RealtimeClock, Role, TopicKind};
 use serde_json::{Value, json};
 
@@ -52,6 +63,23 @@ pub fn phase_ns(sched: &Schedule, role: Role) -> u64 {
     }
 }
 
+/// How far beyond a consumer's tick (lockstep) or the sim time due now (realtime) a
+/// sample's stamp may plausibly be: four LQR periods and two estimator periods (the
+/// schedule lets a producer run at most one LQR period and one tick ahead of its consumer;
+/// two LQR periods while the controller's ticks go stale on rejected estimates).
+pub fn lead_ns(sched: &Schedule) -> u64 {
+    4 * sched.t_ns(sched.every(Role::Controller)) + 2 * sched.t_ns(sched.every(Role::Estimator))
+}
+
+/// Realtime: a controller whose newest estimate is older than this (sim ns) commands a
+/// safe hold ([`Stage::hold`]: the last commanded joints, sliders stopped) until estimates
+/// come again: two LQR periods, or 25 ms of wall time if that is longer (at speed 5:
+/// 125 ms sim), so scheduling noise does not trigger it.
+pub fn hold_after_ns(sched: &Schedule, speed: f64) -> u64 {
+    let wall = (25e6 * speed).round() as u64;
+    (2 * sched.t_ns(sched.every(Role::Controller))).max(wall)
+}
+
 /// A human name of a sample of `topic` for messages ("the controller's command").
 pub fn describe(topic: TopicKind) -> &'static str {
     match topic {
@@ -73,6 +101,8 @@ struct LockstepStats {
     wait: Duration,
     /// Inside the stage's own step code.
     step: Duration,
+    /// Ticks whose input was rejected by the inbox's checks.
+    stale: u64,
 }
 
 /// Realtime loop figures.
@@ -93,6 +123,12 @@ pub struct Runner<S: Stage> {
     timed: bool,
     lockstep: LockstepStats,
     realtime: Option<RealtimeStats>,
+    lead_ns: u64,
+    /// Realtime: an input older than this (sim ns) makes a holding stage hold ([`hold_after_ns`]).
+    hold_after_ns: u64,
+    /// Since when the stage holds.
+    holding: Option<u64>,
+    hold_ticks: u64,
     /// Notify every sample, not only those the schedule says a consumer blocks on (a run
     /// with impairments: consumers then wait for other stamps).
     notify_all: bool,
@@ -117,6 +153,13 @@ impl<S: Stage> Runner<S> {
             timed,
             lockstep: LockstepStats::default(),
             realtime,
+            lead_ns: lead_ns(&sched),
+            hold_after_ns: match pacing {
+                Pacing::Realtime { clock, .. } => hold_after_ns(&sched, clock.speed()),
+                Pacing::Lockstep => u64::MAX,
+            },
+            holding: None,
+            hold_ticks: 0,
             notify_all: false,
         }
     }
@@ -142,9 +185,11 @@ impl<S: Stage> Runner<S> {
     pub fn tick(&mut self, k: u64, inbox: &mut dyn Inbox<S::Input>, out: &mut dyn Outbox) -> Result<Option<u64>> {
         let need = self.sched.need(S::ROLE, k);
         let mut input = None;
+        let mut rejected_stale = false;
         match self.pacing {
             Pacing::Lockstep => {
                 if let Some(need) = need {
+                    inbox.set_horizon(self.sched.t_ns(k) + self.lead_ns);
                     if let Some(w) = need.wait_for {
                         let w_ns = self.sched.t_ns(w);
                         if inbox.impaired() || self.last.is_none_or(|l| l.header().t_sim_ns < w_ns) {
@@ -157,13 +202,18 @@ impl<S: Stage> Runner<S> {
                             }
                         }
                     }
-                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto));
+                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto))?;
                     if let Some(w) = need.wait_for
                         && !inbox.impaired()
                     {
                         let got =
                             input.as_ref().or(self.last.as_ref()).map(|v| self.sched.tick_of(v.header().t_sim_ns));
-                        if got.is_none_or(|g| g < w) {
+                        if got.is_none_or(|g| g < w) && inbox.rejected().total() > 0 {
+                            // Its sample came and was rejected (now or at an earlier
+                            // poll): a stale tick.
+                            self.lockstep.stale += 1;
+                            rejected_stale = true;
+                        } else if got.is_none_or(|g| g < w) {
                             return Err(anyhow!(
                                 "lockstep violated: at tick {k} the {} needs {} of tick {w}, the newest stamped ≤ tick {} is {}",
                                 S::ROLE,
@@ -181,8 +231,9 @@ impl<S: Stage> Runner<S> {
                 let st = self.realtime.as_mut().expect("realtime stats");
                 st.loop_stats.record(due);
                 if let Some(need) = need {
+                    inbox.set_horizon(clock.sim_at(mono_now_ns()) + self.lead_ns);
                     inbox.poll()?;
-                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto));
+                    input = inbox.take_newest_upto(self.sched.t_ns(need.upto))?;
                     if let Some(v) = &input {
                         let h = v.header();
                         st.loop_stats.record_age(self.sched.t_ns(k).saturating_sub(h.t_sim_ns));
@@ -201,6 +252,30 @@ impl<S: Stage> Runner<S> {
         if let Some(v) = input {
             self.last = Some(v);
         }
+        let hold = match self.pacing {
+            Pacing::Lockstep => rejected_stale && S::ON_STALE == OnStale::Skip,
+            Pacing::Realtime { .. } => {
+                S::ON_STALE == OnStale::Reuse
+                    && self
+                        .last
+                        .as_ref()
+                        .is_some_and(|l| self.sched.t_ns(k).saturating_sub(l.header().t_sim_ns) > self.hold_after_ns)
+            }
+        };
+        if hold != self.holding.is_some() {
+            self.note_hold(k, hold);
+        }
+        if hold {
+            let emitted = &mut self.emitted;
+            if self.stage.hold(k, &mut |s| {
+                emitted.push(s);
+                Ok(())
+            })? {
+                self.hold_ticks += 1;
+                self.publish(out)?;
+                return Ok(Some(self.sched.t_ns(k)));
+            }
+        }
         let arg = match (fresh, S::ON_STALE) {
             (true, _) | (false, OnStale::Reuse) => match &self.last {
                 Some(v) => Some(v),
@@ -218,12 +293,46 @@ impl<S: Stage> Runner<S> {
         if let Some(t) = t {
             self.lockstep.step += t.elapsed();
         }
+        self.publish(out)?;
+        Ok(Some(self.sched.t_ns(k)))
+    }
+
+    /// Publishes what the step emitted, each notified as the schedule says (in realtime:
+    /// every one).
+    fn publish(&mut self, out: &mut dyn Outbox) -> Result<()> {
         let realtime = matches!(self.pacing, Pacing::Realtime { .. }) || self.notify_all;
         for s in self.emitted.drain(..) {
             let notify = realtime || self.sched.notifies(s.topic(), self.sched.tick_of(s.header().t_sim_ns));
             out.send(s, notify)?;
         }
-        Ok(Some(self.sched.t_ns(k)))
+        Ok(())
+    }
+
+    /// Says when a hold starts and ends (stderr), and remembers since when.
+    #[cold]
+    fn note_hold(&mut self, k: u64, hold: bool) {
+        let what = describe(S::INPUT.kind());
+        let newest = self
+            .last
+            .as_ref()
+            .map_or("none".to_string(), |l| format!("t = {:.3} s", l.header().t_sim_ns as f64 * 1e-9));
+        if hold {
+            let why = match self.pacing {
+                Pacing::Lockstep => "was rejected".to_string(),
+                Pacing::Realtime { .. } => {
+                    format!("has been silent more than {:.3} s (sim)", self.hold_after_ns as f64 * 1e-9)
+                }
+            };
+            eprintln!("{}: at t = {:.3} s {what} {why} (newest: {newest}): holding", S::ROLE, self.sched.t_s(k));
+            self.holding = Some(k);
+        } else if let Some(from) = self.holding.take() {
+            eprintln!(
+                "{}: at t = {:.3} s {what} is back (newest: {newest}): the hold from t = {:.3} s ends",
+                S::ROLE,
+                self.sched.t_s(k),
+                self.sched.t_s(from)
+            );
+        }
     }
 
     /// The loop figures for `timing` in `metrics.json` (`wall`: the loop's wall time).
@@ -243,6 +352,8 @@ impl<S: Stage> Runner<S> {
                 "blocked_s": self.lockstep.wait.as_secs_f64(),
                 "busy_s": wall.saturating_sub(self.lockstep.wait).as_secs_f64(),
                 "step_s": self.lockstep.step.as_secs_f64(),
+                "stale_ticks": self.lockstep.stale,
+                "hold_ticks": self.hold_ticks,
             }),
             Some(st) => {
                 let t = st.loop_stats.summary();
@@ -267,6 +378,7 @@ impl<S: Stage> Runner<S> {
                     "send_to_use_p99_s": t.latency_p99_s,
                     "send_to_use_max_s": t.latency_max_s,
                     "stale_ticks": st.stale,
+                    "hold_ticks": self.hold_ticks,
                 })
             }
         }

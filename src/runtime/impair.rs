@@ -372,9 +372,9 @@ impl<'a, T: Message> Impaired<'a, T> {
 
     /// Moves every sample the inner port holds stamped ≤ `upto_ns` (lockstep: all of them)
     /// into `held`, deciding each one's fate.
-    fn admit(&mut self, upto_ns: u64) {
+    fn admit(&mut self, upto_ns: u64) -> Result<()> {
         let sched = &self.model.sched;
-        while let Some(v) = self.inner.take_next_upto(upto_ns) {
+        while let Some(v) = self.inner.take_next_upto(upto_ns)? {
             self.counts.received += 1;
             let k = sched.tick_of(v.header().t_sim_ns);
             let fate = self.model.fate(self.topic, k);
@@ -394,6 +394,7 @@ impl<'a, T: Message> Impaired<'a, T> {
             };
             self.held.push_back((v, release));
         }
+        Ok(())
     }
 }
 
@@ -420,10 +421,10 @@ impl<T: Message> Inbox<T> for Impaired<'_, T> {
         self.inner.wait_for(progress, what)
     }
 
-    fn take_newest_upto(&mut self, t_ns: u64) -> Option<T> {
+    fn take_newest_upto(&mut self, t_ns: u64) -> Result<Option<T>> {
         // Lockstep releases by the consumer's sim time; every sample the producer has sent
         // by then is stamped ≤ it. Realtime releases by the wall clock.
-        self.admit(t_ns);
+        self.admit(t_ns)?;
         let now = match self.clock {
             ReleaseClock::Sim => t_ns,
             ReleaseClock::Wall { .. } => self.epoch.elapsed().as_nanos() as u64,
@@ -450,11 +451,19 @@ impl<T: Message> Inbox<T> for Impaired<'_, T> {
             self.newest = Some(b.header().t_sim_ns);
             self.counts.used += 1;
         }
-        best
+        Ok(best)
     }
 
-    fn take_next_upto(&mut self, t_ns: u64) -> Option<T> {
+    fn take_next_upto(&mut self, t_ns: u64) -> Result<Option<T>> {
         self.take_newest_upto(t_ns)
+    }
+
+    fn set_horizon(&mut self, horizon_ns: u64) {
+        self.inner.set_horizon(horizon_ns);
+    }
+
+    fn rejected(&self) -> &crate::runtime::check::SampleCheck {
+        self.inner.rejected()
     }
 
     fn impaired(&self) -> bool {

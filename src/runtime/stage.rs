@@ -86,6 +86,13 @@ pub trait Stage {
     /// the last one again); `None` only with [`OnStale::Hold`]. Every sample produced goes
     /// to `emit`, in publication order.
     fn step(&mut self, k: u64, input: Option<&Self::Input>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()>;
+    /// Tick `k` without a usable input where the driver asks for a hold (a lockstep tick
+    /// whose input was rejected, for an [`OnStale::Skip`] stage; a realtime controller tick
+    /// whose estimate stream has gone silent): emit what the stage holds. Returns `false`
+    /// if the stage has no hold (the driver then does what [`Stage::ON_STALE`] says).
+    fn hold(&mut self, _k: u64, _emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<bool> {
+        Ok(false)
+    }
 }
 
 fn header(s: &Schedule, role: Role, seq: u64, k: u64) -> Header {
@@ -296,6 +303,14 @@ impl Stage for EstimatorStage {
         self.seq += 1;
         emit(Sample::Estimate(e))
     }
+    /// The current estimate again, stamped `k` (nothing new incorporated; the next step's
+    /// `dt` spans the gap).
+    fn hold(&mut self, k: u64, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<bool> {
+        let e = self.to_wire(self.seq, k);
+        self.seq += 1;
+        emit(Sample::Estimate(e))?;
+        Ok(true)
+    }
 }
 
 /// The controller stage: at its ticks, from the newest estimate, the command (and at
@@ -307,6 +322,8 @@ pub struct ControllerStage {
     seq_plan: u64,
     /// `delay_compensation = "predict"`: the state predicted over the estimate's age.
     predictor: Option<Predictor>,
+    /// The last commanded joints (what a safe hold holds).
+    last_q: [f64; 8],
 }
 
 /// The oldest estimate the predictor predicts over in full, s (older ones: from the oldest
@@ -327,7 +344,7 @@ impl ControllerStage {
         });
         let ctrl = Controller::new(s.robot(), cfg, path, s.file.path.speed_mps, &init.pose, &init.joints)
             .context("controller")?;
-        Ok(Self { sched, ctrl, seq_cmd: 0, seq_plan: 0, predictor })
+        Ok(Self { sched, ctrl, seq_cmd: 0, seq_plan: 0, predictor, last_q: init.joints.to_array() })
     }
 }
 
@@ -373,11 +390,28 @@ impl Stage for ControllerStage {
             header: header(&self.sched, Role::Controller, self.seq_cmd, k),
             q: q.to_array(),
             v_des: g.map_or([0.0; 2], |g| g.v),
-            carrot: g.map_or([f64::NAN; 2], |g| g.to),
+            // No carrot: a finite [0, 0] and the flag clear (protocol 3: no NaN on the wire).
+            carrot: g.map_or([0.0; 2], |g| g.to),
             path_done: self.ctrl.is_completed() as u32,
-            _pad: 0,
+            flags: if g.is_some() { rcdpr_bridge::samples::command_flags::CARROT } else { 0 },
         };
         self.seq_cmd += 1;
+        self.last_q = cmd.q;
         emit(Sample::Command(cmd))
+    }
+    /// A safe hold: the last commanded (feasible) joints, so the sliders stop; no desired
+    /// velocity, no carrot, flag `HOLD`.
+    fn hold(&mut self, k: u64, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<bool> {
+        let cmd = Command {
+            header: header(&self.sched, Role::Controller, self.seq_cmd, k),
+            q: self.last_q,
+            v_des: [0.0; 2],
+            carrot: [0.0; 2],
+            path_done: self.ctrl.is_completed() as u32,
+            flags: rcdpr_bridge::samples::command_flags::HOLD,
+        };
+        self.seq_cmd += 1;
+        emit(Sample::Command(cmd))?;
+        Ok(true)
     }
 }
