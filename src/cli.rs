@@ -59,6 +59,15 @@ pub enum Command {
         #[arg(long, default_value = "out/simulate")]
         out: PathBuf,
     },
+    /// Run a scenario over a grid of scenario values and seeds (the cross product), each run
+    /// an `rcdpr simulate` in a child process of its own, in parallel; judge every run
+    /// against the scenario's [requirements]; write sweep.csv and sweep.html into --out and
+    /// print the verdict table. Finished runs are not redone.
+    Sweep(SweepArgs),
+    /// A sweep over a channel impairment and the controller designs: per design, the
+    /// largest impairment at which every requirement held in every seed; stress.csv and
+    /// stress.html in --out.
+    Stress(StressArgs),
     /// Run a scenario as separate processes over iceoryx2 (plant, estimator, controller,
     /// recorder); write the same outputs as `simulate` into --out.
     Launch(LaunchArgs),
@@ -81,6 +90,81 @@ pub enum Command {
         #[arg(long, default_value = "out/recorder")]
         out: PathBuf,
     },
+}
+
+/// Where and how a sweep runs (`rcdpr sweep`, `rcdpr stress`).
+#[derive(Debug, clap::Args)]
+pub struct ExecArgs {
+    /// Output directory: one sub-directory per run, named from its grid values and seed.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Runs at a time (default: the number of CPUs).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub jobs: Option<u32>,
+    /// Run only the I-th of N deterministic slices (I/N, I from 1) and write its rows to
+    /// <stem>.shard-I-of-N.csv; the same command without --shard on a directory holding
+    /// every shard's runs runs nothing more and writes the whole table.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<crate::sweep::Shard>,
+    /// Exit with status 1 when a requirement is not met in some run.
+    #[arg(long)]
+    pub check: bool,
+}
+
+/// Arguments of `rcdpr sweep`.
+#[derive(Debug, clap::Args)]
+pub struct SweepArgs {
+    /// The scenario, and overrides every run gets before the grid's.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Seeds: N (seeds 1 to N), A..B (both included: 1..10 is ten seeds) or A,B,C
+    /// (default: the scenario's run.seed).
+    #[arg(long)]
+    pub seeds: Option<String>,
+    /// A grid axis: any scenario key in --set syntax and its values, KEY=V1,V2,… (commas
+    /// inside [..] or quotes do not split; repeatable: the runs are the cross product).
+    #[arg(long = "grid", value_name = "KEY=V1,V2,…")]
+    pub grid: Vec<String>,
+    /// Output, parallelism, slice.
+    #[command(flatten)]
+    pub exec: ExecArgs,
+}
+
+/// Arguments of `rcdpr stress`.
+#[derive(Debug, clap::Args)]
+pub struct StressArgs {
+    /// The scenario, and overrides every run gets.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// The channel impaired.
+    #[arg(long, default_value = "estimate", value_parser = crate::sweep::stress::CHANNELS)]
+    pub channel: String,
+    /// Fixed delays, ms (ascending list).
+    #[arg(long, default_value = "0")]
+    pub delay_ms: String,
+    /// Extra delays drawn per sample, ms (ascending list): uniform on [0, j] or
+    /// exponential with mean j (--jitter).
+    #[arg(long, default_value = "0")]
+    pub jitter_ms: String,
+    /// The distribution of the extra delay.
+    #[arg(long, default_value = "uniform", value_parser = crate::sweep::stress::JITTERS)]
+    pub jitter: String,
+    /// Probabilities that a sample is lost (ascending list).
+    #[arg(long, default_value = "0")]
+    pub drop: String,
+    /// Decimation: only every n-th sample passes.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub every: u32,
+    /// The controller designs: paper (the paper's LQR, delay_compensation = "none") and
+    /// predict (the delay-tolerant one).
+    #[arg(long, default_value = "paper,predict")]
+    pub designs: String,
+    /// Seeds: N (seeds 1 to N), A..B (both included) or A,B,C.
+    #[arg(long)]
+    pub seeds: String,
+    /// Output, parallelism, slice.
+    #[command(flatten)]
+    pub exec: ExecArgs,
 }
 
 /// `rcdpr fmu …`.
@@ -281,6 +365,34 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             println!("report: {}", report.display());
             Ok(())
         }
+        Command::Sweep(a) => {
+            let axes = a.grid.iter().map(|g| crate::sweep::parse_grid(g)).collect::<anyhow::Result<Vec<_>>>();
+            let seeds = a.seeds.as_deref().map(crate::sweep::parse_seeds).transpose().map_err(bad_input)?;
+            let spec = crate::sweep::SweepSpec {
+                scenario: a.scenario.scenario.clone(),
+                sets: a.scenario.overrides.clone(),
+                axes: axes.map_err(bad_input)?,
+                seeds,
+            };
+            run_sweep(&spec, &a.exec, false)
+        }
+        Command::Stress(a) => {
+            use crate::sweep::stress;
+            let spec = stress::StressSpec {
+                scenario: a.scenario.scenario.clone(),
+                sets: a.scenario.overrides.clone(),
+                channel: a.channel.clone(),
+                delay_ms: stress::parse_numbers("--delay-ms", &a.delay_ms, (0.0, 1e4)).map_err(bad_input)?,
+                jitter_ms: stress::parse_numbers("--jitter-ms", &a.jitter_ms, (0.0, 1e4)).map_err(bad_input)?,
+                jitter: a.jitter.clone(),
+                drop_prob: stress::parse_numbers("--drop", &a.drop, (0.0, 1.0)).map_err(bad_input)?,
+                every: a.every,
+                designs: stress::parse_designs(&a.designs).map_err(bad_input)?,
+                seeds: crate::sweep::parse_seeds(&a.seeds).map_err(bad_input)?,
+            };
+            let sweep = spec.sweep_spec(&a.exec.out).map_err(bad_input)?;
+            run_sweep(&sweep, &a.exec, true)
+        }
         Command::Launch(a) => {
             let overrides = a.clock.overrides(&a.scenario.overrides);
             let s = scenario::load(&a.scenario.scenario, &overrides)?;
@@ -361,6 +473,49 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
         Command::Controller(a) => run_role(Role::Controller, &a, None),
         Command::Recorder { role, out } => run_role(Role::Recorder, &role, Some(&out)),
     }
+}
+
+/// Plan, run (what is not done already), judge, write the table and print the verdict;
+/// `stress`: the stress test's files and verdict.
+fn run_sweep(spec: &crate::sweep::SweepSpec, a: &ExecArgs, stress: bool) -> Result<(), ExitError> {
+    use crate::sweep::{self, stress as st};
+    let plan = sweep::Plan::new(spec).map_err(bad_input)?;
+    let jobs = a.jobs.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |j| j as usize);
+    let opts = sweep::ExecOptions { out: a.out.clone(), jobs, shard: a.shard, exe: None, verbose: true };
+    let outcome = sweep::execute(&plan, &opts)?;
+    let stem = if stress { "stress" } else { "sweep" };
+    let name = spec.scenario.file_stem().map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
+    let t = &outcome.table;
+    let write = |file: String, text: String| -> Result<PathBuf, ExitError> {
+        let p = a.out.join(file);
+        std::fs::write(&p, text).map_err(|e| anyhow::anyhow!("write {}: {e}", p.display()))?;
+        Ok(p)
+    };
+    let csv = write(sweep::csv_name(stem, a.shard), t.to_csv())?;
+    print!("{}", t.verdict());
+    if stress {
+        print!("{}", st::verdict(t));
+    }
+    println!(
+        "{stem}: {} runs in {:.2} s wall ({} done already, {} jobs)",
+        outcome.ran, outcome.wall_s, outcome.done_already, jobs
+    );
+    println!("table: {}", csv.display());
+    if a.shard.is_none() {
+        let html = if stress { crate::report::stress_html(t, &name) } else { crate::report::sweep_html(t, &name) };
+        println!("report: {}", write(format!("{stem}.html"), html)?.display());
+    }
+    if outcome.failed > 0 {
+        return Err(ExitError::msg(
+            ExitCode::Failed,
+            format!("{} runs failed (their simulate.log in {} says why)", outcome.failed, a.out.display()),
+        ));
+    }
+    let unmet = t.rows.iter().filter(|r| !r.all_met()).count();
+    if a.check && unmet > 0 {
+        return Err(ExitError::msg(ExitCode::Failed, format!("--check: requirements not met in {unmet} runs")));
+    }
+    Ok(())
 }
 
 fn run_role(role: Role, a: &RoleArgs, out: Option<&std::path::Path>) -> Result<(), ExitError> {

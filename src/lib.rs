@@ -8,6 +8,8 @@
 //! - [`roles`]: the core over iceoryx2, one process per role, and the recorder role;
 //! - [`launch`]: the launcher that starts, supervises and tears down a multi-process run;
 //! - [`record`], [`columns`], [`metrics`], [`report`]: the outputs;
+//! - [`requirements`]: the bounds a run is judged against, and the judging;
+//! - [`sweep`]: `rcdpr sweep` and `rcdpr stress`, many runs judged against their requirements;
 //! - [`exit`], [`timeouts`], [`summary`]: leaves every command uses;
 //! - [`cli`]: the command line, which uses everything and is used by nothing but `main`.
 
@@ -18,9 +20,11 @@ pub mod launch;
 pub mod metrics;
 pub mod record;
 pub mod report;
+pub mod requirements;
 pub mod roles;
 pub mod runtime;
 pub mod scenario;
 pub mod simulate;
 pub mod summary;
+pub mod sweep;
 pub mod timeouts;

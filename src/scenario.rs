@@ -331,6 +331,92 @@ impl FmuMap {
     }
 }
 
+/// `[requirements]` as written: every bound optional, defaults and meaning in
+/// [`crate::requirements`] (which judges a run against them).
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)] // each field is the key of the table in the module docs, same name
+pub struct RequirementsSection {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection_delay_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recovery_time_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rejoin_offset_spacings: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wrong_mode_fraction: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cross_track_rms_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cross_track_max_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cross_track_smoothed_max_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_rms_error_mps: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_tension_healthy_n: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimation_rms_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path_completed: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ff_only: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ff_only_cross_track_rms_ratio: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ff_only_set: Option<Vec<String>>,
+}
+
+impl RequirementsSection {
+    /// Nothing written: every bound its default (the resolved scenario leaves the table out).
+    pub fn is_unset(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Range checks, keys under `prefix` (`requirements`): every bound a number (not NaN;
+    /// `inf` leaves the check out), upper bounds ≥ 0, the ratio > 0, the overrides
+    /// `key=value` with a non-empty key.
+    pub fn validate(&self, prefix: &str, errs: &mut Vec<ParamError>) {
+        let key = |name: &str| format!("{prefix}.{name}");
+        for (name, v) in [
+            ("detection_delay_s", self.detection_delay_s),
+            ("recovery_time_s", self.recovery_time_s),
+            ("rejoin_offset_spacings", self.rejoin_offset_spacings),
+            ("wrong_mode_fraction", self.wrong_mode_fraction),
+            ("cross_track_rms_m", self.cross_track_rms_m),
+            ("cross_track_max_m", self.cross_track_max_m),
+            ("cross_track_smoothed_max_m", self.cross_track_smoothed_max_m),
+            ("speed_rms_error_mps", self.speed_rms_error_mps),
+            ("estimation_rms_m", self.estimation_rms_m),
+        ] {
+            if let Some(v) = v
+                && !(v >= 0.0)
+            {
+                errs.push(ParamError::new(key(name), v, "an upper bound ≥ 0 (inf: not judged)".into()));
+            }
+        }
+        if let Some(v) = self.min_tension_healthy_n
+            && v.is_nan()
+        {
+            errs.push(ParamError::new(key("min_tension_healthy_n"), v, "a lower bound, N (-inf: not judged)".into()));
+        }
+        if let Some(v) = self.ff_only_cross_track_rms_ratio
+            && !(v > 0.0)
+        {
+            errs.push(ParamError::new(key("ff_only_cross_track_rms_ratio"), v, "a ratio > 0 (inf: not judged)".into()));
+        }
+        for (i, o) in self.ff_only_set.iter().flatten().enumerate() {
+            if o.split_once('=').is_none_or(|(k, _)| k.trim().is_empty()) {
+                errs.push(ParamError::new(
+                    format!("{prefix}.ff_only_set[{i}]"),
+                    format!("\"{o}\""),
+                    "an override key=value, e.g. \"controller.lqr=false\"".into(),
+                ));
+            }
+        }
+    }
+}
+
 /// The file as written (after overrides), before cross-checks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -357,6 +443,10 @@ pub struct ScenarioFile {
     /// `[metrics]`.
     #[serde(default)]
     pub metrics: MetricsSection,
+    /// `[requirements]`: the bounds a run is judged against ([`crate::requirements`]; not
+    /// written out when every bound is its default).
+    #[serde(default, skip_serializing_if = "RequirementsSection::is_unset")]
+    pub requirements: RequirementsSection,
     /// `[plant]` (not written out when it is the default, the native plant).
     #[serde(default, skip_serializing_if = "PlantSection::is_native_default")]
     pub plant: PlantSection,
@@ -761,6 +851,7 @@ fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
     }
 
     validate_plant(&file.plant, &mut errs);
+    file.requirements.validate("requirements", &mut errs);
 
     let mut failures = Vec::new();
     let mut failed = CableSet::EMPTY;

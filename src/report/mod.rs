@@ -17,11 +17,13 @@
 //! This module holds the entry points and the page around the parts: `data` reads the
 //! run's files, `tables` renders the metrics and the scenario, `figures` builds the nine
 //! figures from the primitives of `svg`, and `text` is the escaping and number format they
-//! share.
+//! share. `sweep` draws the pages of `rcdpr sweep` and `rcdpr stress` with the same
+//! primitives.
 
 mod data;
 mod figures;
 mod svg;
+mod sweep;
 mod tables;
 mod text;
 
@@ -37,6 +39,7 @@ use tables::{metrics_tables, scenario_table};
 use text::{esc, fmt_num};
 
 pub use svg::MAX_POINTS;
+pub use sweep::{stress_html, sweep_html};
 
 /// The figure titles, in page order (each caption starts with `Figure n. <title>.`).
 pub const FIGURE_TITLES: [&str; 9] = [

@@ -99,6 +99,8 @@ pub(super) struct Panel {
     pub(super) equal_aspect: bool,
     pub(super) xlim: Option<(f64, f64)>,
     pub(super) ylim: Option<(f64, f64)>,
+    /// Categorical x axis: a tick with this label at x = 0, 1, … (instead of numbers).
+    pub(super) xcats: Vec<String>,
 }
 
 impl Panel {
@@ -114,6 +116,7 @@ impl Panel {
             equal_aspect: false,
             xlim: None,
             ylim: None,
+            xcats: Vec::new(),
         }
     }
 }
@@ -231,9 +234,9 @@ fn thin(x: &[f64], y: &[f64], max: usize, stride: bool) -> Vec<(f64, f64)> {
 }
 
 fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
-    // Legend entries: series, then distinct band labels.
+    // Legend entries: named series, then distinct band labels.
     let mut legend: Vec<(String, &str, Option<Style>)> =
-        p.series.iter().map(|x| (x.name.clone(), x.color, Some(x.style))).collect();
+        p.series.iter().filter(|x| !x.name.is_empty()).map(|x| (x.name.clone(), x.color, Some(x.style))).collect();
     for b in &p.bands {
         if !legend.iter().any(|(l, _, _)| *l == b.label) {
             legend.push((b.label.clone(), b.color, None));
@@ -294,7 +297,11 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
     );
 
     // Ticks and grid.
-    let (xt, xd) = ticks(xr.0, xr.1, ((pw / 85.0) as usize).max(3));
+    let (xt, xd) = if p.xcats.is_empty() {
+        ticks(xr.0, xr.1, ((pw / 85.0) as usize).max(3))
+    } else {
+        ((0..p.xcats.len()).map(|i| i as f64).collect(), 0)
+    };
     let (yt, yd) = ticks(yr.0, yr.1, ((ph / 45.0) as usize).max(3));
     for v in &xt {
         let xx = mx(*v);
@@ -303,7 +310,10 @@ fn draw_panel(s: &mut String, p: &Panel, [ox, oy, w, h]: [f64; 4], clip: &str) {
             "<line x1=\"{xx:.1}\" y1=\"{py:.1}\" x2=\"{xx:.1}\" y2=\"{:.1}\" stroke=\"#eee\"/><text x=\"{xx:.1}\" y=\"{:.1}\" text-anchor=\"middle\" fill=\"#444\">{}</text>",
             py + ph,
             py + ph + 14.0,
-            tick_label(*v, xd)
+            match p.xcats.get(*v as usize) {
+                Some(c) if !p.xcats.is_empty() => esc(c),
+                _ => tick_label(*v, xd),
+            }
         );
     }
     for v in &yt {

@@ -1,0 +1,217 @@
+//! `sweep.html` and `stress.html`: self-contained pages (inline CSS and SVG, no script) of
+//! a sweep's rows — each requirement against each grid axis, pass/fail per run — and, for
+//! a stress test, the figures against the impairment with one line per design.
+
+use std::fmt::Write as _;
+
+use super::svg::{Panel, Rule, Series, figure};
+use super::text::{esc, fmt_num};
+use crate::requirements::Relation;
+use crate::sweep::stress;
+use crate::sweep::table::{RunStatus, Table};
+
+const MET: &str = "#2a9d3f";
+const UNMET: &str = "#d62728";
+const LINES: [&str; 6] = ["#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#17becf", "#7f7f7f"];
+
+fn head(html: &mut String, title: &str, sub: &str) {
+    let _ = write!(
+        html,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{t}</title>\n\
+         <style>{css}td.ok{{background:#e8f5e9}}td.no{{background:#fdecea}}pre{{font-size:12px}}</style>\n\
+         </head>\n<body>\n<h1>{t}</h1>\n<p class=\"sub\">{sub}</p>\n",
+        t = esc(title),
+        css = super::CSS,
+    );
+}
+
+/// An axis of the page: its name and each row's position on it (numeric when every value
+/// is a number, else categories at 0, 1, …).
+struct XAxis {
+    name: String,
+    x: Vec<f64>,
+    cats: Vec<String>,
+}
+
+fn x_axes(t: &Table) -> Vec<XAxis> {
+    let mut out = Vec::new();
+    for (i, a) in t.axes.iter().enumerate() {
+        let nums: Option<Vec<f64>> = a.values.iter().map(|v| v.label.parse::<f64>().ok()).collect();
+        let (x, cats) = match nums {
+            Some(n) => (t.rows.iter().map(|r| n[r.point[i]]).collect(), Vec::new()),
+            None => (
+                t.rows.iter().map(|r| r.point[i] as f64).collect(),
+                a.values.iter().map(|v| v.label.clone()).collect(),
+            ),
+        };
+        out.push(XAxis { name: a.column.clone(), x, cats });
+    }
+    out.push(XAxis { name: "seed".into(), x: t.rows.iter().map(|r| r.seed as f64).collect(), cats: Vec::new() });
+    out
+}
+
+/// The verdict as a table: requirements against grid points, met in how many seeds.
+fn verdict_table(html: &mut String, t: &Table) {
+    let pts = t.points();
+    html.push_str("<table class=\"grid\"><caption>Requirements met (runs meeting it / runs) per grid point</caption><tr><th>requirement</th>");
+    for p in &pts {
+        let _ = write!(html, "<th>{}</th>", esc(&t.point_label(p)));
+    }
+    html.push_str("</tr>\n");
+    for (id, what) in t.requirement_ids() {
+        let _ = write!(html, "<tr><th style=\"text-align:left\">{}</th>", esc(&what));
+        for p in &pts {
+            let rows: Vec<_> = t.rows.iter().filter(|r| r.point == *p).collect();
+            let met = rows.iter().filter(|r| r.checks.iter().any(|c| c.id == id && c.ok)).count();
+            let class = if met == rows.len() { "ok" } else { "no" };
+            let _ = write!(html, "<td class=\"{class}\">{met}/{}</td>", rows.len());
+        }
+        html.push_str("</tr>\n");
+    }
+    html.push_str("</table>\n");
+    let failed: Vec<_> = t.rows.iter().filter(|r| r.status != RunStatus::Ok).collect();
+    if !failed.is_empty() {
+        html.push_str("<p>Runs that failed (counted as not meeting any requirement):</p><ul>");
+        for r in failed {
+            if let RunStatus::Failed(e) = &r.status {
+                let _ = write!(html, "<li><code>{}</code>: {}</li>", esc(&r.name), esc(e));
+            }
+        }
+        html.push_str("</ul>\n");
+    }
+}
+
+/// Each requirement against each axis: one figure per axis, a panel per requirement, a
+/// dot per run (green met, red not met), the bound as a rule.
+fn requirement_figures(html: &mut String, t: &Table) {
+    let reqs = t.requirement_ids();
+    if reqs.is_empty() {
+        return;
+    }
+    for ax in x_axes(t) {
+        let _ = writeln!(html, "<h2>Requirements against {}</h2>", esc(&ax.name));
+        let (cols, w, h) = (3usize, 375.0, 230.0);
+        let mut panels = Vec::new();
+        for (k, (id, what)) in reqs.iter().enumerate() {
+            let (mut xm, mut ym, mut xu, mut yu) = (vec![], vec![], vec![], vec![]);
+            let (mut never, mut bound, mut unit, mut rel) = (0, f64::NAN, ("", 1.0), Relation::AtMost);
+            for (r, &x) in t.rows.iter().zip(&ax.x) {
+                let Some(c) = r.checks.iter().find(|c| c.id == *id) else { continue };
+                (bound, unit, rel) = (c.bound, c.unit, c.relation);
+                match c.value {
+                    Some(v) if v.is_finite() => {
+                        let (xs, ys) = if c.ok { (&mut xm, &mut ym) } else { (&mut xu, &mut yu) };
+                        xs.push(x);
+                        ys.push(v * c.unit.1);
+                    }
+                    _ => never += 1,
+                }
+            }
+            let title = if never > 0 { format!("{what} ({never} never)") } else { what.clone() };
+            let ylabel = if unit.0.is_empty() { "value".to_string() } else { unit.0.to_string() };
+            let mut p = Panel::new(&title, &ax.name, &ylabel);
+            p.series.push(Series::line("met", MET, xm, ym).dots(3.5));
+            p.series.push(Series::line("not met", UNMET, xu, yu).dots(3.5));
+            if matches!(rel, Relation::AtMost | Relation::AtLeast) && bound.is_finite() {
+                let label = format!("{} {}", rel.symbol(), fmt_num(bound * unit.1));
+                p.rules.push(Rule { vertical: false, at: bound * unit.1, color: "#555", label });
+            }
+            if !ax.cats.is_empty() {
+                p.xcats = ax.cats.clone();
+                p.xlim = Some((-0.5, ax.cats.len() as f64 - 0.5));
+            }
+            let at = [(k % cols) as f64 * w, (k / cols) as f64 * h, w, h];
+            panels.push((p, at));
+        }
+        let rows = reqs.len().div_ceil(cols);
+        let id = format!("ax{}", ax.name.replace(|c: char| !c.is_ascii_alphanumeric(), ""));
+        let _ = writeln!(
+            html,
+            "<figure>{}<figcaption>Each requirement against <code>{}</code>, one dot per run (green: met, red: not met; \
+             dashed: the bound; \"never\": no value, e.g. no recovery).</figcaption></figure>",
+            figure(&id, cols as f64 * w, rows as f64 * h, &panels),
+            esc(&ax.name)
+        );
+    }
+}
+
+/// `sweep.html` of a sweep's rows.
+pub fn sweep_html(t: &Table, name: &str) -> String {
+    let mut html = String::with_capacity(1 << 16);
+    let all = t.rows.iter().filter(|r| r.all_met()).count();
+    let sub = format!("{} runs, {all} meeting every requirement", t.rows.len());
+    head(&mut html, &format!("rcdpr sweep: {name}"), &sub);
+    verdict_table(&mut html, t);
+    requirement_figures(&mut html, t);
+    html.push_str("<footer>Written by <code>rcdpr sweep</code>; the numbers are in sweep.csv.</footer>\n</body>\n</html>\n");
+    html
+}
+
+/// `stress.html` of a stress test's rows: the verdict, then detection delay, worst
+/// cross-track error, recovery time and the share of recovered failures against the
+/// primary impairment, one line per design (worst over seeds), then the requirements
+/// against each axis.
+pub fn stress_html(t: &Table, name: &str) -> String {
+    let mut html = String::with_capacity(1 << 16);
+    let p = stress::primary(t);
+    let axis = &t.axes[p];
+    head(&mut html, &format!("rcdpr stress: {name}"), &format!("{} runs; the impairment axis: {}", t.rows.len(), axis.column));
+    let _ = writeln!(html, "<h2>Verdict</h2>\n<pre>{}</pre>", esc(&stress::verdict(t)));
+    let xs: Vec<f64> = axis.values.iter().map(|v| v.label.parse().unwrap_or(f64::NAN)).collect();
+    let titles = [
+        ("Detection delay (worst)", "s"),
+        ("Worst cross-track error", "mm"),
+        ("Recovery time (worst recovered)", "s"),
+        ("Recovered failures", "%"),
+    ];
+    let mut panels: Vec<(Panel, [f64; 4])> = titles
+        .iter()
+        .enumerate()
+        .map(|(k, (title, unit))| (Panel::new(title, &axis.column, unit), [(k % 2) as f64 * 560.0, (k / 2) as f64 * 270.0, 560.0, 270.0]))
+        .collect();
+    for (li, l) in stress::lines(t).iter().enumerate() {
+        let mut label = t.axes[0].values[l.design].label.clone();
+        for (a, &v) in t.axes.iter().zip(&l.rest) {
+            if v != usize::MAX && a.values.len() > 1 {
+                let _ = write!(label, ", {}={}", a.column, a.values[v].label);
+            }
+        }
+        let mut ys = [vec![], vec![], vec![], vec![]];
+        let mut x = vec![];
+        for &(v, _, _) in &l.points {
+            let rows = t.rows.iter().filter(|r| {
+                r.point[0] == l.design && r.point[p] == v && r.point.iter().zip(&l.rest).all(|(a, b)| *b == usize::MAX || a == b)
+            });
+            let (mut det, mut ct, mut rec, mut got, mut total) = (f64::NAN, f64::NAN, f64::NAN, 0, 0);
+            for r in rows {
+                if let Some((d, c, re, g, n)) = stress::run_figures(r) {
+                    (det, ct, rec) = (det.max(d), ct.max(c), rec.max(re));
+                    (got, total) = (got + g, total + n);
+                }
+            }
+            x.push(xs[v]);
+            ys[0].push(det);
+            ys[1].push(ct * 1e3);
+            ys[2].push(rec);
+            ys[3].push(if total > 0 { 100.0 * got as f64 / total as f64 } else { f64::NAN });
+        }
+        let color = LINES[li % LINES.len()];
+        for (k, y) in ys.into_iter().enumerate() {
+            panels[k].0.series.push(Series::line(&label, color, x.clone(), y.clone()));
+            panels[k].0.series.push(Series::line("", color, x.clone(), y).dots(3.0));
+        }
+    }
+    let _ = writeln!(
+        html,
+        "<h2>Against the impairment</h2>\n<figure>{}<figcaption>Worst over the seeds (and failures) at each {}: \
+         detection delay (a failure never detected counts infinite), largest cross-track error outside the recovery \
+         windows, the longest recovery of the failures that recovered, and the share of failures that recovered.\
+         </figcaption></figure>",
+        figure("stress", 1120.0, 540.0, &panels),
+        esc(&axis.column)
+    );
+    verdict_table(&mut html, t);
+    requirement_figures(&mut html, t);
+    html.push_str("<footer>Written by <code>rcdpr stress</code>; the numbers are in stress.csv.</footer>\n</body>\n</html>\n");
+    html
+}

@@ -1,0 +1,418 @@
+//! The rows of a sweep: `sweep.csv` (grid values, seed, every metric, each requirement's
+//! pass/fail) and the verdict table printed at the end.
+
+use std::fmt::Write as _;
+
+use super::Axis;
+use crate::metrics::Metrics;
+use crate::requirements::Check;
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunStatus {
+    /// It finished and was judged.
+    Ok,
+    /// It (or its feedforward-only run) failed: why.
+    Failed(String),
+}
+
+/// One grid run.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// The value index on each axis.
+    pub point: Vec<usize>,
+    /// Its seed.
+    pub seed: u64,
+    /// Its directory name.
+    pub name: String,
+    /// How it ended.
+    pub status: RunStatus,
+    /// Its metrics.
+    pub metrics: Option<Metrics>,
+    /// The directory of its feedforward-only run, if judged against one.
+    pub ff_only_name: Option<String>,
+    /// That run's metrics.
+    pub ff_only: Option<Metrics>,
+    /// Its requirements, judged.
+    pub checks: Vec<Check>,
+}
+
+impl Row {
+    /// Every requirement held (a failed run holds none).
+    pub fn all_met(&self) -> bool {
+        self.status == RunStatus::Ok && self.checks.iter().all(|c| c.ok)
+    }
+    /// The checks not met.
+    pub fn unmet(&self) -> usize {
+        self.checks.iter().filter(|c| !c.ok).count()
+    }
+}
+
+/// A sweep's rows with its axes.
+#[derive(Clone, Debug)]
+pub struct Table {
+    /// The grid axes.
+    pub axes: Vec<Axis>,
+    /// One row per run.
+    pub rows: Vec<Row>,
+}
+
+/// `metrics.json` flattened to `(column, value)`: the top-level numbers, each failure's
+/// fields as `<cable>.<field>`; `stretches`, `timing` and `unavailable` left out (they are
+/// in the run's `metrics.json`). `null` is the empty string.
+pub fn flatten(m: &Metrics) -> Vec<(String, String)> {
+    let v = serde_json::to_value(m).unwrap_or_default();
+    let mut out = Vec::new();
+    let text = |v: &serde_json::Value| match v {
+        serde_json::Value::Null => String::new(),
+        serde_json::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    };
+    let Some(obj) = v.as_object() else { return out };
+    for (k, v) in obj {
+        match k.as_str() {
+            "stretches" | "timing" | "unavailable" => {}
+            "failures" => {
+                for f in v.as_array().into_iter().flatten() {
+                    let cable = f.get("cable").and_then(|c| c.as_str()).unwrap_or("?");
+                    for (fk, fv) in f.as_object().into_iter().flatten().filter(|(fk, _)| *fk != "cable") {
+                        out.push((format!("{cable}.{fk}"), text(fv)));
+                    }
+                }
+            }
+            _ => out.push((k.clone(), text(v))),
+        }
+    }
+    out
+}
+
+/// A CSV field, quoted when it must be.
+fn field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
+}
+
+/// Columns in order of first appearance over the rows.
+fn union(lists: impl Iterator<Item = Vec<String>>) -> Vec<String> {
+    let mut seen = std::collections::HashSet::new();
+    let mut out = Vec::new();
+    for l in lists {
+        for c in l {
+            if seen.insert(c.clone()) {
+                out.push(c);
+            }
+        }
+    }
+    out
+}
+
+impl Table {
+    /// The requirement ids over every row (first appearance order) with the words of the
+    /// first row that has each.
+    pub fn requirement_ids(&self) -> Vec<(String, String)> {
+        let ids = union(self.rows.iter().map(|r| r.checks.iter().map(|c| c.id.clone()).collect()));
+        ids.into_iter()
+            .map(|id| {
+                let what = self.rows.iter().flat_map(|r| &r.checks).find(|c| c.id == id).map(|c| c.what.clone());
+                (id, what.unwrap_or_default())
+            })
+            .collect()
+    }
+
+    /// `sweep.csv`: a header, then one line per row.
+    pub fn to_csv(&self) -> String {
+        let metric_cols = union(self.rows.iter().map(|r| {
+            r.metrics.as_ref().map(|m| flatten(m).into_iter().map(|(k, _)| k).collect()).unwrap_or_default()
+        }));
+        let ff_cols = union(self.rows.iter().map(|r| {
+            r.ff_only.as_ref().map(|m| flatten(m).into_iter().map(|(k, _)| k).collect()).unwrap_or_default()
+        }));
+        let reqs = self.requirement_ids();
+        let mut header: Vec<String> = self.axes.iter().map(|a| a.column.clone()).collect();
+        header.extend(["seed", "run", "status"].map(String::from));
+        header.extend(metric_cols.iter().cloned());
+        header.push("ff_only.run".into());
+        header.extend(ff_cols.iter().map(|c| format!("ff_only.{c}")));
+        header.extend(reqs.iter().map(|(id, _)| format!("req.{id}")));
+        header.push("all_met".into());
+        let mut s = header.iter().map(|h| field(h)).collect::<Vec<_>>().join(",");
+        s.push('\n');
+        for r in &self.rows {
+            let mut line: Vec<String> = self.axes.iter().zip(&r.point).map(|(a, &v)| a.values[v].label.clone()).collect();
+            line.push(r.seed.to_string());
+            line.push(r.name.clone());
+            line.push(match &r.status {
+                RunStatus::Ok => "ok".into(),
+                RunStatus::Failed(e) => format!("failed: {e}"),
+            });
+            let lookup = |m: &Option<Metrics>, cols: &[String]| -> Vec<String> {
+                let flat = m.as_ref().map(flatten).unwrap_or_default();
+                cols.iter().map(|c| flat.iter().find(|(k, _)| k == c).map(|(_, v)| v.clone()).unwrap_or_default()).collect()
+            };
+            line.extend(lookup(&r.metrics, &metric_cols));
+            line.push(r.ff_only_name.clone().unwrap_or_default());
+            line.extend(lookup(&r.ff_only, &ff_cols));
+            for (id, _) in &reqs {
+                line.push(match r.checks.iter().find(|c| c.id == *id) {
+                    Some(c) if c.ok => "pass".into(),
+                    Some(_) => "fail".into(),
+                    None if r.status != RunStatus::Ok => "fail".into(),
+                    None => String::new(),
+                });
+            }
+            line.push(r.all_met().to_string());
+            s.push_str(&line.iter().map(|f| field(f)).collect::<Vec<_>>().join(","));
+            s.push('\n');
+        }
+        s
+    }
+
+    /// The distinct grid points of the rows, in row order.
+    pub fn points(&self) -> Vec<Vec<usize>> {
+        let mut pts: Vec<Vec<usize>> = Vec::new();
+        for r in &self.rows {
+            if !pts.contains(&r.point) {
+                pts.push(r.point.clone());
+            }
+        }
+        pts
+    }
+
+    /// A grid point as printed: `key=value` joined by commas (`all` without a grid).
+    pub fn point_label(&self, p: &[usize]) -> String {
+        if self.axes.is_empty() {
+            return "all".into();
+        }
+        self.axes.iter().zip(p).map(|(a, &v)| format!("{}={}", a.column, a.values[v].label)).collect::<Vec<_>>().join(",")
+    }
+
+    /// The verdict table: each requirement against each grid point, met in how many seeds
+    /// (`*` when not in all); without a grid, each seed's value (`*` = not met). Then the
+    /// failed runs and the totals.
+    pub fn verdict(&self) -> String {
+        let mut s = String::new();
+        let reqs = self.requirement_ids();
+        let w = reqs.iter().map(|(_, w)| w.chars().count()).max().unwrap_or(10).max(24) + 2;
+        let pad = |s: &str, n: usize| format!("{s}{}", " ".repeat(n.saturating_sub(s.chars().count())));
+        let lpad = |s: &str, n: usize| format!("{}{s}", " ".repeat(n.saturating_sub(s.chars().count())));
+        if self.axes.is_empty() {
+            let _ = write!(s, "{}", pad("requirement (value per seed, * = not met)", w));
+            for r in &self.rows {
+                let _ = write!(s, "{}", lpad(&format!("seed {}", r.seed), 10));
+            }
+            let _ = writeln!(s, "{}", lpad("met", 8));
+            for (id, what) in &reqs {
+                let _ = write!(s, "{}", pad(what, w));
+                let mut met = 0;
+                for r in &self.rows {
+                    let cell = match r.checks.iter().find(|c| c.id == *id) {
+                        Some(c) => {
+                            met += usize::from(c.ok);
+                            format!("{}{}", c.value_text(), if c.ok { " " } else { "*" })
+                        }
+                        None => "— ".into(),
+                    };
+                    let _ = write!(s, "{}", lpad(&cell, 10));
+                }
+                let _ = writeln!(s, "{}", lpad(&format!("{met}/{}", self.rows.len()), 8));
+            }
+        } else {
+            let pts = self.points();
+            let labels: Vec<String> = pts.iter().map(|p| self.point_label(p)).collect();
+            let _ = writeln!(s, "grid points (met in how many seeds, * = not in all):");
+            for (i, l) in labels.iter().enumerate() {
+                let _ = writeln!(s, "  [{}] {l}", i + 1);
+            }
+            let _ = write!(s, "{}", pad("requirement", w));
+            for i in 0..pts.len() {
+                let _ = write!(s, "{}", lpad(&format!("[{}]", i + 1), 9));
+            }
+            s.push('\n');
+            for (id, what) in &reqs {
+                let _ = write!(s, "{}", pad(what, w));
+                for p in &pts {
+                    let rows: Vec<&Row> = self.rows.iter().filter(|r| r.point == *p).collect();
+                    let met = rows.iter().filter(|r| r.checks.iter().any(|c| c.id == *id && c.ok)).count();
+                    let cell = format!("{met}/{}{}", rows.len(), if met == rows.len() { " " } else { "*" });
+                    let _ = write!(s, "{}", lpad(&cell, 9));
+                }
+                s.push('\n');
+            }
+        }
+        for r in &self.rows {
+            if let RunStatus::Failed(e) = &r.status {
+                let _ = writeln!(s, "run {} failed: {e}", r.name);
+            }
+        }
+        let all = self.rows.iter().filter(|r| r.all_met()).count();
+        let unmet: usize = self.rows.iter().map(|r| r.unmet()).sum();
+        let _ = writeln!(
+            s,
+            "{all} of {} runs met every requirement; {unmet} requirement checks not met{}",
+            self.rows.len(),
+            if self.rows.iter().any(|r| r.status != RunStatus::Ok) { " (failed runs count as not met)" } else { "" }
+        );
+        s
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::metrics::{FailureMetrics, Judgement};
+    use crate::requirements::{Requirements, judge};
+    use crate::sweep::{AxisValue, parse_grid};
+
+    /// A plausible paper-seed `metrics.json` (cross-track rms 0.9 mm × `scale`).
+    pub(crate) fn metrics(scale: u32) -> Metrics {
+        let s = f64::from(scale);
+        Metrics {
+            scenario: "paper".into(),
+            seed: 1,
+            clock: "lockstep".into(),
+            noise_scale: 1.0,
+            sim_time_s: 150.0,
+            wall_time_s: 1.3,
+            realtime_factor: 115.0,
+            judgement: Judgement {
+                failures: vec![FailureMetrics {
+                    cable: "A".into(),
+                    at_s: 40.0,
+                    mode: 2,
+                    detected_at_s: Some(40.08),
+                    detection_delay_s: Some(0.08),
+                    recovery_time_s: Some(4.0 * s),
+                    rejoin_offset_m: None,
+                    post_failure_max_cross_track_m: 0.048,
+                }],
+                wrong_mode_fraction: 0.0,
+                cross_track_rms_m: 0.0009 * s,
+                cross_track_max_m: 0.003,
+                cross_track_smoothed_max_m: 0.0015,
+                speed_rms_error_mps: 0.0013,
+                min_tension_healthy_n: 0.44,
+                estimation_rms_m: 0.0006,
+                path_completed: true,
+                completion_time_s: Some(121.0),
+                stretches: vec![],
+            },
+            timing: None,
+            unavailable: Default::default(),
+        }
+    }
+
+    pub(crate) fn row(axes: &[Axis], point: Vec<usize>, seed: u64, m: Metrics) -> Row {
+        let req = Requirements::defaults(1.0, 0.01);
+        let mut ff = metrics(3);
+        ff.judgement.failures[0].rejoin_offset_m = Some(0.01);
+        let checks = judge(&req, &m, Some(&ff));
+        let parts: Vec<(String, String)> = axes
+            .iter()
+            .zip(&point)
+            .map(|(a, &v)| (a.column.clone(), a.values[v].label.clone()))
+            .chain([("seed".to_string(), seed.to_string())])
+            .collect();
+        Row {
+            point,
+            seed,
+            name: crate::sweep::run_name(&parts),
+            status: RunStatus::Ok,
+            metrics: Some(m),
+            ff_only_name: Some("ff".into()),
+            ff_only: Some(ff),
+            checks,
+        }
+    }
+
+    #[test]
+    fn csv_has_grid_values_seed_every_metric_and_each_requirement() {
+        let axes = vec![parse_grid("model.noise_scale=0.5,1").unwrap()];
+        let mut m = metrics(1);
+        m.judgement.failures[0].rejoin_offset_m = Some(0.001);
+        let mut t = Table { axes: axes.clone(), rows: vec![row(&axes, vec![0], 1, m.clone()), row(&axes, vec![1], 2, metrics(3))] };
+        t.rows.push(Row {
+            status: RunStatus::Failed("exit status: 101: panicked, at x, y".into()),
+            metrics: None,
+            ff_only: None,
+            checks: vec![],
+            ..row(&axes, vec![1], 3, m)
+        });
+        let csv = t.to_csv();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 4);
+        let header: Vec<&str> = lines[0].split(',').collect();
+        for col in [
+            "model.noise_scale",
+            "seed",
+            "run",
+            "status",
+            "A.detection_delay_s",
+            "A.rejoin_offset_m",
+            "cross_track_rms_m",
+            "path_completed",
+            "ff_only.run",
+            "ff_only.cross_track_rms_m",
+            "req.A.detection_delay_s",
+            "req.A.ff_only.recovery_time_s",
+            "req.ff_only.cross_track_rms_ratio",
+            "all_met",
+        ] {
+            assert!(header.contains(&col), "no column {col} in {header:?}");
+        }
+        let cell = |line: usize, col: &str| -> String {
+            let i = header.iter().position(|h| *h == col).unwrap();
+            split_csv(lines[line])[i].clone()
+        };
+        assert_eq!(cell(1, "model.noise_scale"), "0.5");
+        assert_eq!(cell(1, "run"), "model.noise_scale=0.5,seed=1");
+        assert_eq!(cell(1, "A.rejoin_offset_m"), "0.001");
+        assert_eq!(cell(1, "cross_track_rms_m"), "0.0009");
+        assert_eq!(cell(1, "all_met"), "true");
+        // Seed 2: recovery 12 s (> 10 s, and not faster than FF-only's 12 s), rejoin never.
+        assert_eq!(cell(2, "A.rejoin_offset_m"), "");
+        assert_eq!(cell(2, "req.A.recovery_time_s"), "fail");
+        assert_eq!(cell(2, "req.A.detection_delay_s"), "pass");
+        assert_eq!(cell(2, "all_met"), "false");
+        assert_eq!(cell(3, "status"), "failed: exit status: 101: panicked, at x, y");
+        assert_eq!(cell(3, "req.path_completed"), "fail");
+        assert_eq!(cell(3, "cross_track_rms_m"), "");
+        let v = t.verdict();
+        assert!(v.contains("[2] model.noise_scale=1"), "{v}");
+        assert!(v.contains("1 of 3 runs met every requirement"), "{v}");
+        assert!(v.contains("run model.noise_scale=1,seed=3 failed"), "{v}");
+    }
+
+    #[test]
+    fn verdict_without_grid_lists_each_seeds_value() {
+        let mut good = metrics(1);
+        good.judgement.failures[0].rejoin_offset_m = Some(0.00072);
+        let t = Table { axes: vec![], rows: vec![row(&[], vec![], 1, good.clone()), row(&[], vec![], 2, good)] };
+        let v = t.verdict();
+        let line = v.lines().find(|l| l.starts_with("A rejoin ≤ 20 mm")).expect(&v);
+        assert!(line.contains("0.720") && line.ends_with("2/2"), "{line}");
+        assert!(v.contains("2 of 2 runs met every requirement; 0 requirement checks not met"), "{v}");
+    }
+
+    /// Split one CSV line (quoted fields as `field` writes them).
+    pub(crate) fn split_csv(line: &str) -> Vec<String> {
+        let (mut out, mut cur, mut q, mut chars) = (Vec::new(), String::new(), false, line.chars().peekable());
+        while let Some(c) = chars.next() {
+            match c {
+                '"' if q && chars.peek() == Some(&'"') => {
+                    cur.push('"');
+                    chars.next();
+                }
+                '"' => q = !q,
+                ',' if !q => out.push(std::mem::take(&mut cur)),
+                c => cur.push(c),
+            }
+        }
+        out.push(cur);
+        out
+    }
+
+    #[test]
+    fn axis_value_labels_drop_quotes() {
+        assert_eq!(AxisValue::of(" \"none\" ").label, "none");
+        assert_eq!(AxisValue::of(" \"none\" ").set, "\"none\"");
+    }
+}
