@@ -482,7 +482,10 @@ fn run_sweep(spec: &crate::sweep::SweepSpec, a: &ExecArgs, stress: bool) -> Resu
     let plan = sweep::Plan::new(spec).map_err(bad_input)?;
     let jobs = a.jobs.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |j| j as usize);
     let opts = sweep::ExecOptions { out: a.out.clone(), jobs, shard: a.shard, exe: None, verbose: true };
-    let outcome = sweep::execute(&plan, &opts)?;
+    let outcome = sweep::execute(&plan, &opts).map_err(|e| {
+        let code = if e.downcast_ref::<sweep::ForeignRun>().is_some() { ExitCode::BadInput } else { ExitCode::Failed };
+        ExitError::new(code, e)
+    })?;
     let stem = if stress { "stress" } else { "sweep" };
     let name = spec.scenario.file_stem().map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
     let t = &outcome.table;

@@ -36,7 +36,7 @@ fn ok(o: Output) -> Output {
     o
 }
 
-/// The sweep of the tests over `out`, with extra arguments (e.g. `--shard 1/2`).
+/// The sweep of the tests over `out`, with extra arguments (e.g. `--shard 1/2`, `--jobs 2`).
 fn sweep_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut a = vec![
         "sweep",
@@ -49,8 +49,6 @@ fn sweep_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
         "1..2",
         "--out",
         out,
-        "--jobs",
-        "2",
     ];
     a.extend_from_slice(extra);
     a
@@ -69,7 +67,7 @@ fn whole() -> &'static (PathBuf, Output) {
     static RUN: OnceLock<(PathBuf, Output)> = OnceLock::new();
     RUN.get_or_init(|| {
         let out = scratch("whole");
-        let o = ok(start(&sweep_args(out.to_str().unwrap(), &[])).finish());
+        let o = ok(start(&sweep_args(out.to_str().unwrap(), &["--jobs", "2"])).finish());
         (out, o)
     })
 }
@@ -135,10 +133,17 @@ fn two_values_and_two_seeds_give_four_rows_and_a_rerun_runs_nothing() {
 
     let stamp = |p: &Path| std::fs::metadata(p.join("metrics.json")).unwrap().modified().unwrap();
     let before = stamp(&run);
-    let again = ok(start(&sweep_args(out.to_str().unwrap(), &[])).finish());
+    let again = ok(start(&sweep_args(out.to_str().unwrap(), &["--jobs", "2"])).finish());
     assert!(again.stdout.contains("6 runs, 6 done already, 0 to run"), "{}", again.stdout);
     assert_eq!(stamp(&run), before, "a finished run is not redone");
     assert_eq!(csv(&out.join("sweep.csv")), (header, rows), "the same table");
+    // The same directory with another configuration is refused (exit 2), nothing run.
+    let mut other = sweep_args(out.to_str().unwrap(), &[]);
+    other[3] = "run.duration_s=13";
+    let r = start(&other).finish();
+    assert_eq!(r.status.code(), Some(2), "{}", r.describe());
+    assert!(r.stderr.contains("another configuration"), "{}", r.describe());
+    assert_eq!(stamp(&run), before);
 }
 
 #[test]

@@ -53,18 +53,21 @@ fn x_axes(t: &Table) -> Vec<XAxis> {
 /// The verdict as a table: requirements against grid points, met in how many seeds.
 fn verdict_table(html: &mut String, t: &Table) {
     let pts = t.points();
-    html.push_str("<table class=\"grid\"><caption>Requirements met (runs meeting it / runs) per grid point</caption><tr><th>requirement</th>");
+    html.push_str("<table class=\"grid\"><caption>Requirements met per grid point (runs meeting it / runs judged by it; —: not judged there)</caption><tr><th>requirement</th>");
     for p in &pts {
         let _ = write!(html, "<th>{}</th>", esc(&t.point_label(p)));
     }
     html.push_str("</tr>\n");
-    for (id, what) in t.requirement_ids() {
+    for what in t.requirement_labels() {
         let _ = write!(html, "<tr><th style=\"text-align:left\">{}</th>", esc(&what));
         for p in &pts {
-            let rows: Vec<_> = t.rows.iter().filter(|r| r.point == *p).collect();
-            let met = rows.iter().filter(|r| r.checks.iter().any(|c| c.id == id && c.ok)).count();
-            let class = if met == rows.len() { "ok" } else { "no" };
-            let _ = write!(html, "<td class=\"{class}\">{met}/{}</td>", rows.len());
+            match t.met_at(p, &what) {
+                Some((met, n)) => {
+                    let class = if met == n { "ok" } else { "no" };
+                    let _ = write!(html, "<td class=\"{class}\">{met}/{n}</td>");
+                }
+                None => html.push_str("<td>—</td>"),
+            }
         }
         html.push_str("</tr>\n");
     }
@@ -84,7 +87,7 @@ fn verdict_table(html: &mut String, t: &Table) {
 /// Each requirement against each axis: one figure per axis, a panel per requirement, a
 /// dot per run (green met, red not met), the bound as a rule.
 fn requirement_figures(html: &mut String, t: &Table) {
-    let reqs = t.requirement_ids();
+    let reqs = t.requirement_labels();
     if reqs.is_empty() {
         return;
     }
@@ -92,11 +95,11 @@ fn requirement_figures(html: &mut String, t: &Table) {
         let _ = writeln!(html, "<h2>Requirements against {}</h2>", esc(&ax.name));
         let (cols, w, h) = (3usize, 375.0, 230.0);
         let mut panels = Vec::new();
-        for (k, (id, what)) in reqs.iter().enumerate() {
+        for (k, what) in reqs.iter().enumerate() {
             let (mut xm, mut ym, mut xu, mut yu) = (vec![], vec![], vec![], vec![]);
             let (mut never, mut bound, mut unit, mut rel) = (0, f64::NAN, ("", 1.0), Relation::AtMost);
             for (r, &x) in t.rows.iter().zip(&ax.x) {
-                let Some(c) = r.checks.iter().find(|c| c.id == *id) else { continue };
+                let Some(c) = r.checks.iter().find(|c| c.what == *what) else { continue };
                 (bound, unit, rel) = (c.bound, c.unit, c.relation);
                 match c.value {
                     Some(v) if v.is_finite() => {

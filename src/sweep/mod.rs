@@ -363,6 +363,15 @@ pub enum Done {
     No,
 }
 
+/// A run directory holding a finished run of another configuration (bad input: `--out`).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{} holds a finished run of another configuration than this sweep's (its scenario.toml differs): use another \
+     --out, or remove that directory",
+    .0.display()
+)]
+pub struct ForeignRun(pub PathBuf);
+
 /// Whether `dir` holds a finished run of `task`: its `metrics.json` parses. An error if it
 /// does but its `scenario.toml` is another configuration.
 pub fn done(dir: &Path, task: &Task) -> Result<Done> {
@@ -370,11 +379,7 @@ pub fn done(dir: &Path, task: &Task) -> Result<Done> {
     let Ok(m) = serde_json::from_str::<Metrics>(&text) else { return Ok(Done::No) };
     let written = std::fs::read_to_string(dir.join("scenario.toml")).unwrap_or_default();
     if written != task.expected {
-        bail!(
-            "{} holds a finished run of another configuration than this sweep's (its scenario.toml differs): \
-             use another --out, or remove that directory",
-            dir.display()
-        );
+        return Err(ForeignRun(dir.to_path_buf()).into());
     }
     Ok(Done::Yes(Box::new(m)))
 }

@@ -106,16 +106,17 @@ fn union(lists: impl Iterator<Item = Vec<String>>) -> Vec<String> {
 }
 
 impl Table {
-    /// The requirement ids over every row (first appearance order) with the words of the
-    /// first row that has each.
-    pub fn requirement_ids(&self) -> Vec<(String, String)> {
-        let ids = union(self.rows.iter().map(|r| r.checks.iter().map(|c| c.id.clone()).collect()));
-        ids.into_iter()
-            .map(|id| {
-                let what = self.rows.iter().flat_map(|r| &r.checks).find(|c| c.id == id).map(|c| c.what.clone());
-                (id, what.unwrap_or_default())
-            })
-            .collect()
+    /// The requirement ids over every row, in order of first appearance (the columns of
+    /// `sweep.csv`: each run judged against its own bound).
+    pub fn requirement_ids(&self) -> Vec<String> {
+        union(self.rows.iter().map(|r| r.checks.iter().map(|c| c.id.clone()).collect()))
+    }
+
+    /// The requirements as worded with their bounds, in order of first appearance: one
+    /// line of the verdict each (a grid that changes a bound, e.g. over the noise, gives
+    /// one line per bound).
+    pub fn requirement_labels(&self) -> Vec<String> {
+        union(self.rows.iter().map(|r| r.checks.iter().map(|c| c.what.clone()).collect()))
     }
 
     /// `sweep.csv`: a header, then one line per row.
@@ -132,7 +133,7 @@ impl Table {
         header.extend(metric_cols.iter().cloned());
         header.push("ff_only.run".into());
         header.extend(ff_cols.iter().map(|c| format!("ff_only.{c}")));
-        header.extend(reqs.iter().map(|(id, _)| format!("req.{id}")));
+        header.extend(reqs.iter().map(|id| format!("req.{id}")));
         header.push("all_met".into());
         let mut s = header.iter().map(|h| field(h)).collect::<Vec<_>>().join(",");
         s.push('\n');
@@ -151,7 +152,7 @@ impl Table {
             line.extend(lookup(&r.metrics, &metric_cols));
             line.push(r.ff_only_name.clone().unwrap_or_default());
             line.extend(lookup(&r.ff_only, &ff_cols));
-            for (id, _) in &reqs {
+            for id in &reqs {
                 line.push(match r.checks.iter().find(|c| c.id == *id) {
                     Some(c) if c.ok => "pass".into(),
                     Some(_) => "fail".into(),
@@ -164,6 +165,19 @@ impl Table {
             s.push('\n');
         }
         s
+    }
+
+    /// At grid point `p`, how many runs met the requirement worded `what`, of how many
+    /// judged by it (a failed run counts as judged and not met); `None` if none was.
+    pub fn met_at(&self, p: &[usize], what: &str) -> Option<(usize, usize)> {
+        let rows: Vec<&Row> = self.rows.iter().filter(|r| r.point == p).collect();
+        let failed = rows.iter().filter(|r| r.status != RunStatus::Ok).count();
+        let judged: Vec<bool> =
+            rows.iter().filter_map(|r| r.checks.iter().find(|c| c.what == what).map(|c| c.ok)).collect();
+        if judged.is_empty() {
+            return None;
+        }
+        Some((judged.iter().filter(|ok| **ok).count(), judged.len() + failed))
     }
 
     /// The distinct grid points of the rows, in row order.
@@ -190,35 +204,37 @@ impl Table {
     /// failed runs and the totals.
     pub fn verdict(&self) -> String {
         let mut s = String::new();
-        let reqs = self.requirement_ids();
-        let w = reqs.iter().map(|(_, w)| w.chars().count()).max().unwrap_or(10).max(24) + 2;
+        let reqs = self.requirement_labels();
+        const SEED_HEAD: &str = "requirement (value per seed, * = not met)";
+        let w = reqs.iter().map(|w| w.chars().count()).max().unwrap_or(10).max(SEED_HEAD.len()) + 2;
         let pad = |s: &str, n: usize| format!("{s}{}", " ".repeat(n.saturating_sub(s.chars().count())));
         let lpad = |s: &str, n: usize| format!("{}{s}", " ".repeat(n.saturating_sub(s.chars().count())));
         if self.axes.is_empty() {
-            let _ = write!(s, "{}", pad("requirement (value per seed, * = not met)", w));
+            let _ = write!(s, "{}", pad(SEED_HEAD, w));
             for r in &self.rows {
                 let _ = write!(s, "{}", lpad(&format!("seed {}", r.seed), 10));
             }
             let _ = writeln!(s, "{}", lpad("met", 8));
-            for (id, what) in &reqs {
+            for what in &reqs {
                 let _ = write!(s, "{}", pad(what, w));
-                let mut met = 0;
+                let (mut met, mut judged) = (0, 0);
                 for r in &self.rows {
-                    let cell = match r.checks.iter().find(|c| c.id == *id) {
+                    let cell = match r.checks.iter().find(|c| c.what == *what) {
                         Some(c) => {
                             met += usize::from(c.ok);
+                            judged += 1;
                             format!("{}{}", c.value_text(), if c.ok { " " } else { "*" })
                         }
                         None => "— ".into(),
                     };
                     let _ = write!(s, "{}", lpad(&cell, 10));
                 }
-                let _ = writeln!(s, "{}", lpad(&format!("{met}/{}", self.rows.len()), 8));
+                let _ = writeln!(s, "{}", lpad(&format!("{met}/{judged}"), 8));
             }
         } else {
             let pts = self.points();
             let labels: Vec<String> = pts.iter().map(|p| self.point_label(p)).collect();
-            let _ = writeln!(s, "grid points (met in how many seeds, * = not in all):");
+            let _ = writeln!(s, "grid points (runs meeting it / runs judged by it, * = not all; — = not judged there):");
             for (i, l) in labels.iter().enumerate() {
                 let _ = writeln!(s, "  [{}] {l}", i + 1);
             }
@@ -227,12 +243,13 @@ impl Table {
                 let _ = write!(s, "{}", lpad(&format!("[{}]", i + 1), 9));
             }
             s.push('\n');
-            for (id, what) in &reqs {
+            for what in &reqs {
                 let _ = write!(s, "{}", pad(what, w));
                 for p in &pts {
-                    let rows: Vec<&Row> = self.rows.iter().filter(|r| r.point == *p).collect();
-                    let met = rows.iter().filter(|r| r.checks.iter().any(|c| c.id == *id && c.ok)).count();
-                    let cell = format!("{met}/{}{}", rows.len(), if met == rows.len() { " " } else { "*" });
+                    let cell = match self.met_at(p, what) {
+                        Some((met, n)) => format!("{met}/{n}{}", if met == n { " " } else { "*" }),
+                        None => "— ".into(),
+                    };
                     let _ = write!(s, "{}", lpad(&cell, 9));
                 }
                 s.push('\n');
