@@ -178,7 +178,14 @@ fn compare(value: Option<f64>, relation: Relation, bound: f64) -> bool {
     }
 }
 
-fn check(id: String, what: String, value: Option<f64>, relation: Relation, bound: f64, unit: (&'static str, f64)) -> Check {
+fn check(
+    id: String,
+    what: String,
+    value: Option<f64>,
+    relation: Relation,
+    bound: f64,
+    unit: (&'static str, f64),
+) -> Check {
     let ok = compare(value, relation, bound);
     Check { id, what, value, bound, relation, ok, unit }
 }

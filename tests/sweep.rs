@@ -125,10 +125,17 @@ fn two_values_and_two_seeds_give_four_rows_and_a_rerun_runs_nothing() {
     // Each run is an `rcdpr simulate` of the resolved scenario in its own directory.
     let run = out.join("model.noise_scale=1,seed=2");
     let m: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("metrics.json")).unwrap()).unwrap();
-    assert_eq!((m["seed"].as_u64(), m["noise_scale"].as_f64(), m["sim_time_s"].as_f64()), (Some(2), Some(1.0), Some(12.0)));
+    assert_eq!(
+        (m["seed"].as_u64(), m["noise_scale"].as_f64(), m["sim_time_s"].as_f64()),
+        (Some(2), Some(1.0), Some(12.0))
+    );
     assert!(out.join("ff-only,model.noise_scale=1,seed=2/metrics.json").is_file());
     let html = std::fs::read_to_string(out.join("sweep.html")).unwrap();
-    assert!(html.contains("<svg") && html.contains("Requirements against model.noise_scale") && html.contains("Requirements against seed"));
+    assert!(
+        html.contains("<svg")
+            && html.contains("Requirements against model.noise_scale")
+            && html.contains("Requirements against seed")
+    );
     assert!(first.stdout.contains("runs met every requirement"), "{}", first.stdout);
 
     let stamp = |p: &Path| std::fs::metadata(p.join("metrics.json")).unwrap().modified().unwrap();
@@ -154,7 +161,12 @@ fn two_shards_give_the_rows_of_the_whole_sweep() {
     let a = start(&sweep_args(o, &["--shard", "1/2", "--jobs", "1"]));
     let b = start(&sweep_args(o, &["--shard", "2/2", "--jobs", "1"]));
     let (a, b) = (ok(a.finish()), ok(b.finish()));
-    assert!(a.stdout.contains("(shard 1/2): 3 runs") && b.stdout.contains("(shard 2/2): 3 runs"), "{}\n{}", a.stdout, b.stdout);
+    assert!(
+        a.stdout.contains("(shard 1/2): 3 runs") && b.stdout.contains("(shard 2/2): 3 runs"),
+        "{}\n{}",
+        a.stdout,
+        b.stdout
+    );
     let (h1, r1) = csv(&out.join("sweep.shard-1-of-2.csv"));
     let (h2, r2) = csv(&out.join("sweep.shard-2-of-2.csv"));
     assert_eq!(h1, h2);
@@ -194,7 +206,10 @@ fn bad_sweep_and_stress_input_is_refused_by_name_before_anything_runs() {
         (vec!["sweep", SHORT, "--grid", "model.noise_scale=0,-1", "--out", o], "noise_scale"),
         (vec!["sweep", SHORT, "--grid", "model.noise_scale", "--out", o], "--grid"),
         (vec!["sweep", SHORT, "--seeds", "3..1", "--out", o], "--seeds"),
-        (vec!["sweep", SHORT, "--set", "requirements.speed_rms_error_mps=-1", "--out", o], "requirements.speed_rms_error_mps"),
+        (
+            vec!["sweep", SHORT, "--set", "requirements.speed_rms_error_mps=-1", "--out", o],
+            "requirements.speed_rms_error_mps",
+        ),
         (vec!["stress", SHORT, "--delay-ms", "0,x", "--seeds", "2", "--out", o], "--delay-ms"),
         (vec!["stress", SHORT, "--designs", "paper,lqr", "--seeds", "2", "--out", o], "--designs"),
         (vec!["stress", SHORT, "--drop", "0,1.5", "--seeds", "2", "--out", o], "--drop"),

@@ -39,10 +39,9 @@ fn x_axes(t: &Table) -> Vec<XAxis> {
         let nums: Option<Vec<f64>> = a.values.iter().map(|v| v.label.parse::<f64>().ok()).collect();
         let (x, cats) = match nums {
             Some(n) => (t.rows.iter().map(|r| n[r.point[i]]).collect(), Vec::new()),
-            None => (
-                t.rows.iter().map(|r| r.point[i] as f64).collect(),
-                a.values.iter().map(|v| v.label.clone()).collect(),
-            ),
+            None => {
+                (t.rows.iter().map(|r| r.point[i] as f64).collect(), a.values.iter().map(|v| v.label.clone()).collect())
+            }
         };
         out.push(XAxis { name: a.column.clone(), x, cats });
     }
@@ -146,7 +145,9 @@ pub fn sweep_html(t: &Table, name: &str) -> String {
     head(&mut html, &format!("rcdpr sweep: {name}"), &sub);
     verdict_table(&mut html, t);
     requirement_figures(&mut html, t);
-    html.push_str("<footer>Written by <code>rcdpr sweep</code>; the numbers are in sweep.csv.</footer>\n</body>\n</html>\n");
+    html.push_str(
+        "<footer>Written by <code>rcdpr sweep</code>; the numbers are in sweep.csv.</footer>\n</body>\n</html>\n",
+    );
     html
 }
 
@@ -158,7 +159,11 @@ pub fn stress_html(t: &Table, name: &str) -> String {
     let mut html = String::with_capacity(1 << 16);
     let p = stress::primary(t);
     let axis = &t.axes[p];
-    head(&mut html, &format!("rcdpr stress: {name}"), &format!("{} runs; the impairment axis: {}", t.rows.len(), axis.column));
+    head(
+        &mut html,
+        &format!("rcdpr stress: {name}"),
+        &format!("{} runs; the impairment axis: {}", t.rows.len(), axis.column),
+    );
     let _ = writeln!(html, "<h2>Verdict</h2>\n<pre>{}</pre>", esc(&stress::verdict(t)));
     let xs: Vec<f64> = axis.values.iter().map(|v| v.label.parse().unwrap_or(f64::NAN)).collect();
     let titles = [
@@ -170,7 +175,9 @@ pub fn stress_html(t: &Table, name: &str) -> String {
     let mut panels: Vec<(Panel, [f64; 4])> = titles
         .iter()
         .enumerate()
-        .map(|(k, (title, unit))| (Panel::new(title, &axis.column, unit), [(k % 2) as f64 * 560.0, (k / 2) as f64 * 270.0, 560.0, 270.0]))
+        .map(|(k, (title, unit))| {
+            (Panel::new(title, &axis.column, unit), [(k % 2) as f64 * 560.0, (k / 2) as f64 * 270.0, 560.0, 270.0])
+        })
         .collect();
     for (li, l) in stress::lines(t).iter().enumerate() {
         let mut label = t.axes[0].values[l.design].label.clone();
@@ -183,7 +190,9 @@ pub fn stress_html(t: &Table, name: &str) -> String {
         let mut x = vec![];
         for &(v, _, _) in &l.points {
             let rows = t.rows.iter().filter(|r| {
-                r.point[0] == l.design && r.point[p] == v && r.point.iter().zip(&l.rest).all(|(a, b)| *b == usize::MAX || a == b)
+                r.point[0] == l.design
+                    && r.point[p] == v
+                    && r.point.iter().zip(&l.rest).all(|(a, b)| *b == usize::MAX || a == b)
             });
             let (mut det, mut ct, mut rec, mut got, mut total) = (f64::NAN, f64::NAN, f64::NAN, 0, 0);
             for r in rows {
@@ -215,6 +224,8 @@ pub fn stress_html(t: &Table, name: &str) -> String {
     );
     verdict_table(&mut html, t);
     requirement_figures(&mut html, t);
-    html.push_str("<footer>Written by <code>rcdpr stress</code>; the numbers are in stress.csv.</footer>\n</body>\n</html>\n");
+    html.push_str(
+        "<footer>Written by <code>rcdpr stress</code>; the numbers are in stress.csv.</footer>\n</body>\n</html>\n",
+    );
     html
 }

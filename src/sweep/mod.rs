@@ -90,7 +90,8 @@ fn split_list(s: &str) -> Vec<String> {
 
 /// `--grid key=v1,v2,…`: one axis (commas inside `[…]` or quotes do not split).
 pub fn parse_grid(spec: &str) -> Result<Axis> {
-    let bad = || anyhow!("--grid {spec:?}: expected KEY=V1,V2,… with a dotted scenario key, e.g. model.noise_scale=0,1");
+    let bad =
+        || anyhow!("--grid {spec:?}: expected KEY=V1,V2,… with a dotted scenario key, e.g. model.noise_scale=0,1");
     let (key, values) = spec.split_once('=').ok_or_else(bad)?;
     let key = key.trim();
     if key.is_empty() || key.split('.').any(str::is_empty) {
@@ -292,13 +293,16 @@ impl Plan {
                 sets.push(format!("run.seed={seed}"));
                 parts.push(("seed".into(), seed.to_string()));
                 let name = run_name(&parts);
-                let (expected, requirements) =
-                    resolve(&spec.scenario, &sets).with_context(|| format!("run {name} (--set {})", sets.join(" --set ")))?;
+                let (expected, requirements) = resolve(&spec.scenario, &sets)
+                    .with_context(|| format!("run {name} (--set {})", sets.join(" --set ")))?;
                 let ff = if requirements.ff_only {
                     let mut ff_sets = sets.clone();
                     ff_sets.extend(requirements.ff_only_set.iter().cloned());
                     let (ff_expected, _) = resolve(&spec.scenario, &ff_sets).with_context(|| {
-                        format!("the feedforward-only run of {name} (requirements.ff_only_set; --set {})", ff_sets.join(" --set "))
+                        format!(
+                            "the feedforward-only run of {name} (requirements.ff_only_set; --set {})",
+                            ff_sets.join(" --set ")
+                        )
                     })?;
                     let k = *ff_index.entry(ff_expected.clone()).or_insert_with(|| {
                         ff_only.push(Task { name: format!("ff-only,{name}"), sets: ff_sets, expected: ff_expected });
@@ -308,7 +312,13 @@ impl Plan {
                 } else {
                     None
                 };
-                runs.push(PlannedRun { point: point.clone(), seed, task: Task { name, sets, expected }, requirements, ff_only: ff });
+                runs.push(PlannedRun {
+                    point: point.clone(),
+                    seed,
+                    task: Task { name, sets, expected },
+                    requirements,
+                    ff_only: ff,
+                });
             }
         }
         let mut names: Vec<&str> = runs.iter().map(|r| r.task.name.as_str()).collect();
@@ -507,7 +517,8 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome> {
             Err(e) => Err(format!("{e:#}")),
         }
     };
-    let ff_metrics: HashMap<usize, Result<Metrics, String>> = ffs.iter().map(|&k| (k, read(&plan.ff_only[k]))).collect();
+    let ff_metrics: HashMap<usize, Result<Metrics, String>> =
+        ffs.iter().map(|&k| (k, read(&plan.ff_only[k]))).collect();
     let mut rows = Vec::new();
     for &i in &runs {
         let r = &plan.runs[i];

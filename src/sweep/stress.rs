@@ -104,7 +104,8 @@ impl StressSpec {
         if self.every == 0 {
             bail!("--every 0: expected a decimation ≥ 1 (1 = every sample)");
         }
-        for (flag, v) in [("--delay-ms", &self.delay_ms), ("--jitter-ms", &self.jitter_ms), ("--drop", &self.drop_prob)] {
+        for (flag, v) in [("--delay-ms", &self.delay_ms), ("--jitter-ms", &self.jitter_ms), ("--drop", &self.drop_prob)]
+        {
             if v.is_empty() {
                 bail!("{flag}: give at least one value");
             }

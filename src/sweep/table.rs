@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 
 use super::Axis;
 use crate::metrics::Metrics;
-use crate::requirements::Check;
+use crate::requirements::{Check, Relation};
 
 /// How a run ended.
 #[derive(Clone, Debug, PartialEq)]
@@ -121,15 +121,19 @@ impl Table {
 
     /// `sweep.csv`: a header, then one line per row.
     pub fn to_csv(&self) -> String {
-        let metric_cols = union(self.rows.iter().map(|r| {
-            r.metrics.as_ref().map(|m| flatten(m).into_iter().map(|(k, _)| k).collect()).unwrap_or_default()
-        }));
-        let ff_cols = union(self.rows.iter().map(|r| {
-            r.ff_only.as_ref().map(|m| flatten(m).into_iter().map(|(k, _)| k).collect()).unwrap_or_default()
-        }));
+        let metric_cols =
+            union(self.rows.iter().map(|r| {
+                r.metrics.as_ref().map(|m| flatten(m).into_iter().map(|(k, _)| k).collect()).unwrap_or_default()
+            }));
+        let ff_cols =
+            union(self.rows.iter().map(|r| {
+                r.ff_only.as_ref().map(|m| flatten(m).into_iter().map(|(k, _)| k).collect()).unwrap_or_default()
+            }));
         let reqs = self.requirement_ids();
         let mut header: Vec<String> = self.axes.iter().map(|a| a.column.clone()).collect();
         header.extend(["seed", "run", "status"].map(String::from));
+        // `seed` is in metrics.json too: one column of a name.
+        let metric_cols: Vec<String> = metric_cols.into_iter().filter(|c| !header.contains(c)).collect();
         header.extend(metric_cols.iter().cloned());
         header.push("ff_only.run".into());
         header.extend(ff_cols.iter().map(|c| format!("ff_only.{c}")));
@@ -138,7 +142,8 @@ impl Table {
         let mut s = header.iter().map(|h| field(h)).collect::<Vec<_>>().join(",");
         s.push('\n');
         for r in &self.rows {
-            let mut line: Vec<String> = self.axes.iter().zip(&r.point).map(|(a, &v)| a.values[v].label.clone()).collect();
+            let mut line: Vec<String> =
+                self.axes.iter().zip(&r.point).map(|(a, &v)| a.values[v].label.clone()).collect();
             line.push(r.seed.to_string());
             line.push(r.name.clone());
             line.push(match &r.status {
@@ -147,7 +152,9 @@ impl Table {
             });
             let lookup = |m: &Option<Metrics>, cols: &[String]| -> Vec<String> {
                 let flat = m.as_ref().map(flatten).unwrap_or_default();
-                cols.iter().map(|c| flat.iter().find(|(k, _)| k == c).map(|(_, v)| v.clone()).unwrap_or_default()).collect()
+                cols.iter()
+                    .map(|c| flat.iter().find(|(k, _)| k == c).map(|(_, v)| v.clone()).unwrap_or_default())
+                    .collect()
             };
             line.extend(lookup(&r.metrics, &metric_cols));
             line.push(r.ff_only_name.clone().unwrap_or_default());
@@ -196,7 +203,12 @@ impl Table {
         if self.axes.is_empty() {
             return "all".into();
         }
-        self.axes.iter().zip(p).map(|(a, &v)| format!("{}={}", a.column, a.values[v].label)).collect::<Vec<_>>().join(",")
+        self.axes
+            .iter()
+            .zip(p)
+            .map(|(a, &v)| format!("{}={}", a.column, a.values[v].label))
+            .collect::<Vec<_>>()
+            .join(",")
     }
 
     /// The verdict table: each requirement against each grid point, met in how many seeds
@@ -230,11 +242,26 @@ impl Table {
                     let _ = write!(s, "{}", lpad(&cell, 10));
                 }
                 let _ = writeln!(s, "{}", lpad(&format!("{met}/{judged}"), 8));
+                // A comparison's bound differs per run (the feedforward-only run's value).
+                fn below<'r>(r: &'r Row, what: &str) -> Option<&'r Check> {
+                    r.checks.iter().find(|c| c.what == what && c.relation == Relation::Below)
+                }
+                if self.rows.iter().any(|r| below(r, what).is_some()) {
+                    let _ = write!(s, "{}", pad("  the FF-only run's", w));
+                    for r in &self.rows {
+                        let cell = below(r, what).map_or("—".into(), |c| {
+                            if c.bound.is_finite() { format!("{:.3} ", c.bound * c.unit.1) } else { "never ".into() }
+                        });
+                        let _ = write!(s, "{}", lpad(&cell, 10));
+                    }
+                    s.push('\n');
+                }
             }
         } else {
             let pts = self.points();
             let labels: Vec<String> = pts.iter().map(|p| self.point_label(p)).collect();
-            let _ = writeln!(s, "grid points (runs meeting it / runs judged by it, * = not all; — = not judged there):");
+            let _ =
+                writeln!(s, "grid points (runs meeting it / runs judged by it, * = not all; — = not judged there):");
             for (i, l) in labels.iter().enumerate() {
                 let _ = writeln!(s, "  [{}] {l}", i + 1);
             }
@@ -345,7 +372,10 @@ pub(crate) mod tests {
         let axes = vec![parse_grid("model.noise_scale=0.5,1").unwrap()];
         let mut m = metrics(1);
         m.judgement.failures[0].rejoin_offset_m = Some(0.001);
-        let mut t = Table { axes: axes.clone(), rows: vec![row(&axes, vec![0], 1, m.clone()), row(&axes, vec![1], 2, metrics(3))] };
+        let mut t = Table {
+            axes: axes.clone(),
+            rows: vec![row(&axes, vec![0], 1, m.clone()), row(&axes, vec![1], 2, metrics(3))],
+        };
         t.rows.push(Row {
             status: RunStatus::Failed("exit status: 101: panicked, at x, y".into()),
             metrics: None,
@@ -357,6 +387,9 @@ pub(crate) mod tests {
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 4);
         let header: Vec<&str> = lines[0].split(',').collect();
+        for (i, h) in header.iter().enumerate() {
+            assert!(!header[..i].contains(h), "column {h} twice");
+        }
         for col in [
             "model.noise_scale",
             "seed",
@@ -364,6 +397,7 @@ pub(crate) mod tests {
             "status",
             "A.detection_delay_s",
             "A.rejoin_offset_m",
+            "sim_time_s",
             "cross_track_rms_m",
             "path_completed",
             "ff_only.run",
@@ -407,6 +441,9 @@ pub(crate) mod tests {
         let line = v.lines().find(|l| l.starts_with("A rejoin ≤ 20 mm")).expect(&v);
         assert!(line.contains("0.720") && line.ends_with("2/2"), "{line}");
         assert!(v.contains("2 of 2 runs met every requirement; 0 requirement checks not met"), "{v}");
+        let i = v.lines().position(|l| l.starts_with("A recovers faster than FF-only")).expect(&v);
+        let ff = v.lines().nth(i + 1).unwrap();
+        assert!(ff.starts_with("  the FF-only run's") && ff.contains("12.000"), "{ff}");
     }
 
     /// Split one CSV line (quoted fields as `field` writes them).
