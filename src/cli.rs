@@ -109,6 +109,10 @@ pub struct ExecArgs {
     /// Exit with status 1 when a requirement is not met in some run.
     #[arg(long)]
     pub check: bool,
+    /// Keep each run's run.mcap (by default removed when the run has finished; the paper
+    /// run's is ≈ 190 MB).
+    #[arg(long)]
+    pub keep_mcap: bool,
 }
 
 /// Arguments of `rcdpr sweep`.
@@ -481,7 +485,14 @@ fn run_sweep(spec: &crate::sweep::SweepSpec, a: &ExecArgs, stress: bool) -> Resu
     use crate::sweep::{self, stress as st};
     let plan = sweep::Plan::new(spec).map_err(bad_input)?;
     let jobs = a.jobs.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |j| j as usize);
-    let opts = sweep::ExecOptions { out: a.out.clone(), jobs, shard: a.shard, exe: None, verbose: true };
+    let opts = sweep::ExecOptions {
+        out: a.out.clone(),
+        jobs,
+        shard: a.shard,
+        exe: None,
+        verbose: true,
+        keep_mcap: a.keep_mcap,
+    };
     let outcome = sweep::execute(&plan, &opts).map_err(|e| {
         let code = if e.downcast_ref::<sweep::ForeignRun>().is_some() { ExitCode::BadInput } else { ExitCode::Failed };
         ExitError::new(code, e)

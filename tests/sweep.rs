@@ -130,6 +130,7 @@ fn two_values_and_two_seeds_give_four_rows_and_a_rerun_runs_nothing() {
         (Some(2), Some(1.0), Some(12.0))
     );
     assert!(out.join("ff-only,model.noise_scale=1,seed=2/metrics.json").is_file());
+    assert!(run.join("timeseries.csv").is_file() && !run.join("run.mcap").exists(), "run.mcap removed by default");
     let html = std::fs::read_to_string(out.join("sweep.html")).unwrap();
     assert!(
         html.contains("<svg")
@@ -196,6 +197,7 @@ fn two_shards_give_the_rows_of_the_whole_sweep() {
         fields(r).into_iter().enumerate().filter(|(i, _)| !skip.contains(i)).map(|(_, f)| f).collect()
     };
     assert_eq!(rows.iter().map(strip).collect::<Vec<_>>(), wrows.iter().map(strip).collect::<Vec<_>>());
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]

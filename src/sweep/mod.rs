@@ -15,6 +15,10 @@
 //! configuration share one (e.g. a grid over `rates.lqr_hz`), in a directory named
 //! `ff-only,<the first such run's name>`.
 //!
+//! Each run directory keeps what `rcdpr simulate` wrote but `run.mcap`, removed once the
+//! run has finished unless `keep_mcap` (`--keep-mcap`): ten paper seeds with their
+//! feedforward-only runs would otherwise write ≈ 4 GB of recordings.
+//!
 //! Resumable: a run directory with a complete `metrics.json` (one that parses) is not run
 //! again — unless its `scenario.toml` is not the configuration the sweep would run there,
 //! which is refused (another sweep's directory). `--shard i/n` runs the i-th of n
@@ -190,6 +194,9 @@ pub struct ExecOptions {
     pub exe: Option<PathBuf>,
     /// Print a line per finished run.
     pub verbose: bool,
+    /// Keep each run's `run.mcap` (by default removed once the run has finished: the
+    /// table needs `metrics.json` only, and the paper run's recording is ≈ 190 MB).
+    pub keep_mcap: bool,
 }
 
 /// One planned run: where it goes, what it sets, what it must resolve to.
@@ -488,7 +495,11 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome> {
                     };
                     let Some(t) = todo.get(i) else { break };
                     let started = Instant::now();
-                    let r = run_child(&exe, &plan.scenario, t, &opts.out.join(&t.name));
+                    let dir = opts.out.join(&t.name);
+                    let r = run_child(&exe, &plan.scenario, t, &dir);
+                    if r.is_ok() && !opts.keep_mcap {
+                        let _ = std::fs::remove_file(dir.join("run.mcap"));
+                    }
                     let mut k = finished.lock().unwrap_or_else(|e| e.into_inner());
                     *k += 1;
                     let took = started.elapsed().as_secs_f64();
