@@ -390,7 +390,7 @@ impl RequirementsSection {
             ("estimation_rms_m", self.estimation_rms_m),
         ] {
             if let Some(v) = v
-                && !(v >= 0.0)
+                && (v.is_nan() || v < 0.0)
             {
                 errs.push(ParamError::new(key(name), v, "an upper bound ≥ 0 (inf: not judged)".into()));
             }
@@ -401,7 +401,7 @@ impl RequirementsSection {
             errs.push(ParamError::new(key("min_tension_healthy_n"), v, "a lower bound, N (-inf: not judged)".into()));
         }
         if let Some(v) = self.ff_only_cross_track_rms_ratio
-            && !(v > 0.0)
+            && (v.is_nan() || v <= 0.0)
         {
             errs.push(ParamError::new(key("ff_only_cross_track_rms_ratio"), v, "a ratio > 0 (inf: not judged)".into()));
         }
