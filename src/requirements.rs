@@ -506,4 +506,27 @@ mod tests {
         assert_eq!(by_id(&c, "path_completed").value_text(), "yes");
         assert_eq!(by_id(&c, "wrong_mode_fraction").what, "wrong mode ≤ 1 %");
     }
+
+    #[test]
+    fn the_scenario_table_overrides_a_bound_and_is_checked_by_key_and_line() {
+        let short = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml")).unwrap();
+        let s = crate::scenario::parse(&short, "short.toml", "short", &[]).unwrap();
+        assert_eq!(Requirements::of(&s), Requirements::defaults(1.0, 0.01), "nothing written: the defaults");
+        let text = format!("{short}\n[requirements]\nspeed_rms_error_mps = 0.002\nff_only = false\n");
+        let s = crate::scenario::parse(&text, "t.toml", "t", &["model.noise_scale=0".into()]).unwrap();
+        let r = Requirements::of(&s);
+        assert_eq!((r.speed_rms_error_mps, r.ff_only, r.cross_track_rms_m), (0.002, false, 0.0005));
+        assert!(s.to_toml().contains("[requirements]\nspeed_rms_error_mps = 0.002"), "written out as given");
+        let line = text.lines().count() - 1;
+        let bad = text.replace("speed_rms_error_mps = 0.002", "speed_rms_error_mps = -0.002");
+        let e = crate::scenario::parse(&bad, "t.toml", "t", &[]).unwrap_err().to_string();
+        assert!(e.contains(&format!("line {line}: `requirements.speed_rms_error_mps` = -0.002")), "{e}");
+        let e = crate::scenario::parse(&short, "t.toml", "t", &["requirements.ff_only_set=[\"lqr\"]".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("requirements.ff_only_set[0]"), "{e}");
+        let e =
+            crate::scenario::parse(&short, "t.toml", "t", &["requirements.speed=1".into()]).unwrap_err().to_string();
+        assert!(e.contains("unknown field `speed`"), "{e}");
+    }
 }
