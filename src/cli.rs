@@ -61,7 +61,7 @@ pub enum Command {
     },
     /// Run a scenario over a grid of scenario values and seeds (the cross product), each run
     /// an `rcdpr simulate` in a child process of its own, in parallel; judge every run
-    /// against the scenario's [requirements]; write sweep.csv and sweep.html into --out and
+    /// against the scenario's requirements table; write sweep.csv and sweep.html into --out and
     /// print the verdict table. Finished runs are not redone.
     Sweep(SweepArgs),
     /// A sweep over a channel impairment and the controller designs: per design, the
@@ -102,7 +102,7 @@ pub struct ExecArgs {
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub jobs: Option<u32>,
     /// Run only the I-th of N deterministic slices (I/N, I from 1) and write its rows to
-    /// <stem>.shard-I-of-N.csv; the same command without --shard on a directory holding
+    /// sweep.shard-I-of-N.csv (stress.shard-…); the same command without --shard on a directory holding
     /// every shard's runs runs nothing more and writes the whole table.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<crate::sweep::Shard>,
