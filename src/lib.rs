@@ -9,6 +9,8 @@
 //! - [`launch`]: the launcher that starts, supervises and tears down a multi-process run;
 //! - [`record`], [`columns`], [`metrics`], [`report`]: the outputs;
 //! - [`bench_ipc`]: `rcdpr bench ipc`, the transport's latencies against plain iceoryx2;
+//! - [`requirements`]: the bounds a run is judged against, and the judging;
+//! - [`sweep`]: `rcdpr sweep` and `rcdpr stress`, many runs judged against their requirements;
 //! - [`exit`], [`timeouts`], [`summary`]: leaves every command uses;
 //! - [`cli`]: the command line, which uses everything and is used by nothing but `main`.
 
@@ -20,9 +22,11 @@ pub mod launch;
 pub mod metrics;
 pub mod record;
 pub mod report;
+pub mod requirements;
 pub mod roles;
 pub mod runtime;
 pub mod scenario;
 pub mod simulate;
 pub mod summary;
+pub mod sweep;
 pub mod timeouts;
