@@ -355,12 +355,10 @@ fn an_fmu_hanging_in_do_step_is_stopped_within_the_silence_timeout() {
     // names it. Its peers wait in lockstep up to `--peer-timeout-s`, longer here, so the
     // launcher is the one that sees it.
     let f = faulty_launch("hang", "hang_at_step", 3000, &["--peer-timeout-s", "10", "--max-silence-s", "1"]);
-    check_fault(&f.o, &f.out, "silent for");
-    assert!(
-        f.o.stderr.contains("last status (heartbeat) reported sim time t = "),
-        "how far it got: {}",
-        f.o.describe()
-    );
+    check_fault(&f.o, &f.out, "is hung: no status for");
+    assert!(f.o.stderr.contains("it last completed tick 2999 (t = 2.999 s"), "how far it got: {}", f.o.describe());
+    let m: serde_json::Value = serde_json::from_slice(&read(&f.out, "metrics.json")).expect("metrics.json");
+    assert_eq!(m["fault"]["process"], "plant", "the fault object names the plant: {}", m["fault"]);
     eprintln!("FMU hang at step 3000: launch wall {:.2} s (max silence 1 s)", f.wall_s);
     assert!(f.wall_s < 30.0, "stopped by the silence timeout, not the watchdog: {} s", f.wall_s);
 }

@@ -79,8 +79,9 @@ fn a_fixed_delay_shifts_the_channel_by_exactly_that_many_ms() {
         e.header.source = rcdpr_bridge::Role::Estimator.code();
         bus.send(Sample::Estimate(e), true).unwrap();
         if k % 20 == 0 {
+            // As the driver does: the latest plausible stamp, a little ahead of the tick.
+            port.set_horizon(sched.t_ns(k + 100));
             port.wait_for(sched.t_ns(k), &|| format!("estimate {k}")).unwrap();
-            port.set_horizon(sched.t_ns(k));
             let got = port.take_newest_upto(sched.t_ns(k)).unwrap().map(|e| sched.tick_of(e.header.t_sim_ns));
             let want = if k == 0 {
                 Some(0)

@@ -11,7 +11,7 @@
 #   2. replay.py: the native plant's commanded joints and health of a noise-free short run,
 #      replayed open loop through the model, give nearly the native pose (a plausible
 #      plant for our controller; bounds 20 mm, 0.1 rad).
-#   3. `rcdpr launch` of scenarios/thirdparty-fmi{2,3}.toml ([plant] kind = "fmu"), judged
+#   3. `rcdpr launch` of fmi-host/tests/thirdparty/thirdparty-fmi{2,3}.toml ([plant] kind = "fmu"), judged
 #      by launch_check.py (completed, failure detected within 0.3 s, the pose is the FMU's)
 #      and the two runs byte-identical (after `rcdpr validate` opened each FMU).
 # Both FMUs embed Python without linking libpython: every host process runs with
@@ -72,12 +72,12 @@ target/release/rcdpr simulate scenarios/short.toml --set model.noise_scale=0 --o
 
 echo "== 3. rcdpr launch with each FMU as the plant"
 for v in 2 3; do
-  LD_PRELOAD="$libpython" target/release/rcdpr validate "scenarios/thirdparty-fmi$v.toml" >"$tmp/validate$v.log" 2>&1 \
-    || { cat "$tmp/validate$v.log"; echo "FAIL: rcdpr validate scenarios/thirdparty-fmi$v.toml"; exit 1; }
+  LD_PRELOAD="$libpython" target/release/rcdpr validate "fmi-host/tests/thirdparty/thirdparty-fmi$v.toml" >"$tmp/validate$v.log" 2>&1 \
+    || { cat "$tmp/validate$v.log"; echo "FAIL: rcdpr validate fmi-host/tests/thirdparty/thirdparty-fmi$v.toml"; exit 1; }
 done
 target/release/rcdpr simulate scenarios/short.toml --out "$tmp/native" >/dev/null
 for v in 2 3; do
-  LD_PRELOAD="$libpython" target/release/rcdpr launch "scenarios/thirdparty-fmi$v.toml" --out "$tmp/launch$v" \
+  LD_PRELOAD="$libpython" target/release/rcdpr launch "fmi-host/tests/thirdparty/thirdparty-fmi$v.toml" --out "$tmp/launch$v" \
     >"$tmp/launch$v.log" 2>&1 || { cat "$tmp/launch$v.log"; echo "FAIL: rcdpr launch of thirdparty-fmi$v.toml"; exit 1; }
   "$venv/bin/python" "$src/launch_check.py" "FMI $v ($([ $v = 2 ] && echo pythonfmu || echo pythonfmu3))" \
     "$tmp/launch$v" "$tmp/native" 20 0.3
