@@ -23,7 +23,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 use std::time::Instant;
 
-use common::{Output, Running};
+use common::{Output, Running, assert_same_csv, is_zombie, metrics, ok, read};
 
 const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
 const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");
@@ -45,19 +45,6 @@ fn run(args: &[&str]) -> Output {
     start(args).finish()
 }
 
-fn ok(o: Output) -> Output {
-    assert!(o.status.success(), "expected success, got {}", o.describe());
-    o
-}
-
-fn read(dir: &Path, file: &str) -> Vec<u8> {
-    std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("read {}/{file}: {e}", dir.display()))
-}
-
-fn metrics(dir: &Path) -> serde_json::Value {
-    serde_json::from_slice(&read(dir, "metrics.json")).expect("metrics.json is JSON")
-}
-
 fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
@@ -75,18 +62,6 @@ fn our_fmu(v: u8) -> PathBuf {
         })
     });
     fmus[(v - 2) as usize].clone()
-}
-
-fn assert_same(a: &[u8], b: &[u8], what: &str) {
-    if a != b {
-        let (sa, sb) = (String::from_utf8_lossy(a), String::from_utf8_lossy(b));
-        let first = sa.lines().zip(sb.lines()).enumerate().find(|(_, (x, y))| x != y);
-        panic!(
-            "{what}: timeseries.csv differs ({} vs {} lines); first difference: {first:?}",
-            sa.lines().count(),
-            sb.lines().count()
-        );
-    }
 }
 
 /// `rcdpr simulate` of the short scenario with the native plant, once.
@@ -114,7 +89,7 @@ fn our_exported_fmu_is_the_native_plant_bit_for_bit_in_simulate_and_launch() {
         args.extend_from_slice(&plant);
         args.push(&set_fmu);
         ok(run(&args));
-        assert_same(&reference, &read(&dir, "timeseries.csv"), &format!("simulate, FMI {v} FMU vs native plant"));
+        assert_same_csv(&reference, &read(&dir, "timeseries.csv"), &format!("simulate, FMI {v} FMU vs native plant"));
         let m = metrics(&dir);
         for key in ["failures", "cross_track_rms_m", "estimation_rms_m", "min_tension_healthy_n"] {
             assert_eq!(m[key], m_native[key], "FMI {v}: {key}");
@@ -133,7 +108,7 @@ fn our_exported_fmu_is_the_native_plant_bit_for_bit_in_simulate_and_launch() {
         args.extend_from_slice(&plant);
         args.push(&set_fmu);
         ok(run(&args));
-        assert_same(&reference, &read(&dir, "timeseries.csv"), &format!("launch, FMI {v} FMU vs native plant"));
+        assert_same_csv(&reference, &read(&dir, "timeseries.csv"), &format!("launch, FMI {v} FMU vs native plant"));
         let resolved = String::from_utf8(read(&dir, "scenario.toml")).unwrap();
         assert!(resolved.contains("kind = \"fmu\"") && resolved.contains(s(&fmu)), "resolved scenario: {resolved}");
     }
@@ -252,12 +227,6 @@ fn role_pid(id: &str, role: &str) -> Option<u32> {
     None
 }
 
-/// Exited (a zombie waiting for its parent) or gone.
-fn ended(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .map_or(true, |s| s.rsplit_once(')').is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')))
-}
-
 /// A launch of the short scenario with the springs FMU that faults at step `at` (a
 /// `[plant.start]` parameter: `crash_at_step`, `fail_at_step`, `hang_at_step`).
 fn faulty_launch(name: &str, fault: &str, at: u32, extra: &[&str]) -> Faulted {
@@ -290,7 +259,7 @@ fn faulty_launch(name: &str, fault: &str, at: u32, extra: &[&str]) -> Faulted {
         }
         match plant {
             None => plant = role_pid(&id, "plant"),
-            Some(pid) if plant_end.is_none() && ended(pid) => plant_end = Some(Instant::now()),
+            Some(pid) if plant_end.is_none() && is_zombie(pid) => plant_end = Some(Instant::now()),
             _ => {}
         }
         std::thread::sleep(std::time::Duration::from_millis(2));

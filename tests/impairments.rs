@@ -12,7 +12,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::Output;
+use common::{Output, metrics};
 use rcdpr::runtime::{Fate, Impaired, Impairments, Inbox, MemBus, Outbox, ReleaseClock, Sample, Schedule};
 use rcdpr_bridge::{Estimate, TopicKind};
 
@@ -48,10 +48,6 @@ fn load(p: &Path, sets: &[String]) -> rcdpr::scenario::Scenario {
 
 fn csv(dir: &Path) -> String {
     String::from_utf8(std::fs::read(dir.join("timeseries.csv")).unwrap()).unwrap()
-}
-
-fn metrics(dir: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(dir.join("metrics.json")).unwrap()).unwrap()
 }
 
 #[test]

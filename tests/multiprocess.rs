@@ -16,7 +16,7 @@ use std::process::Command;
 use std::sync::{Mutex, OnceLock, RwLock};
 use std::time::{Duration, Instant};
 
-use common::{Output, Running, WATCHDOG};
+use common::{Output, Running, WATCHDOG, assert_same_csv, is_zombie, metrics, ok, read};
 
 const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
 const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");
@@ -45,19 +45,6 @@ fn start(args: &[&str], env: &[(&str, &str)]) -> Running {
 
 fn run(args: &[&str], env: &[(&str, &str)]) -> Output {
     start(args, env).finish()
-}
-
-fn ok(o: Output) -> Output {
-    assert!(o.status.success(), "expected success, got {}", o.describe());
-    o
-}
-
-fn read(dir: &Path, file: &str) -> Vec<u8> {
-    std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("read {}/{file}: {e}", dir.display()))
-}
-
-fn metrics(dir: &Path) -> serde_json::Value {
-    serde_json::from_slice(&read(dir, "metrics.json")).expect("metrics.json is JSON")
 }
 
 /// A run's `timeseries.csv` bytes and `metrics.json`.
@@ -91,18 +78,6 @@ fn launch_args<'a>(dir: &'a Path, run: &'a str, extra: &[&'a str]) -> Vec<&'a st
     let mut v = vec!["launch", SHORT, "--out", dir.to_str().expect("utf-8"), "--run-id", run];
     v.extend_from_slice(extra);
     v
-}
-
-fn assert_same_csv(a: &[u8], b: &[u8], what: &str) {
-    if a != b {
-        let (sa, sb) = (String::from_utf8_lossy(a), String::from_utf8_lossy(b));
-        let first = sa.lines().zip(sb.lines()).enumerate().find(|(_, (x, y))| x != y);
-        panic!(
-            "{what}: timeseries.csv differs ({} vs {} lines); first difference: {first:?}",
-            sa.lines().count(),
-            sb.lines().count()
-        );
-    }
 }
 
 #[test]
@@ -397,10 +372,4 @@ fn a_killed_launcher_takes_its_roles_with_it_and_the_next_launch_needs_no_clean_
     let again = scratch("kill9-again");
     ok(run(&launch_args(&again, &run_id("kill9-again"), &[]), &[]));
     assert_same_csv(&reference, &read(&again, "timeseries.csv"), "the launch after a killed one");
-}
-
-/// A process that has exited and waits to be reaped (by init, once its parent is gone).
-fn is_zombie(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .map_or(true, |s| s.rsplit_once(')').is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')))
 }

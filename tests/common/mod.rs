@@ -1,6 +1,8 @@
 //! Running `rcdpr` processes from a test: output collected in the background, a watchdog
 //! that turns a hang into a failure (never a hung test), the process's output in every
-//! failure message.
+//! failure message; and the checks of a run's output files several test binaries share.
+
+#![allow(dead_code)] // each test binary uses part of it
 
 use std::io::Read;
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -73,4 +75,40 @@ impl Running {
         };
         Output { status, stdout: self.out.join().unwrap_or_default(), stderr: self.err.join().unwrap_or_default() }
     }
+}
+
+/// `o`, which must have succeeded.
+pub fn ok(o: Output) -> Output {
+    assert!(o.status.success(), "expected success, got {}", o.describe());
+    o
+}
+
+/// The bytes of `dir/file`.
+pub fn read(dir: &std::path::Path, file: &str) -> Vec<u8> {
+    std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("read {}/{file}: {e}", dir.display()))
+}
+
+/// `dir/metrics.json`.
+pub fn metrics(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_slice(&read(dir, "metrics.json")).expect("metrics.json is JSON")
+}
+
+/// Two `timeseries.csv` contents are the same bytes; else a panic naming the first row
+/// that differs.
+pub fn assert_same_csv(a: &[u8], b: &[u8], what: &str) {
+    if a != b {
+        let (sa, sb) = (String::from_utf8_lossy(a), String::from_utf8_lossy(b));
+        let first = sa.lines().zip(sb.lines()).enumerate().find(|(_, (x, y))| x != y);
+        panic!(
+            "{what}: timeseries.csv differs ({} vs {} lines); first difference: {first:?}",
+            sa.lines().count(),
+            sb.lines().count()
+        );
+    }
+}
+
+/// A process that has exited and waits to be reaped, or is gone.
+pub fn is_zombie(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map_or(true, |s| s.rsplit_once(')').is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')))
 }
