@@ -219,8 +219,11 @@ fn drive<S: Stage>(
     let mut out = HookedOutbox { inner: out, hooks, role: S::ROLE };
     for k in runner.ticks() {
         out.hooks.before_tick(S::ROLE, k)?;
-        if let Some(t) = runner.tick(k, inbox.get(), &mut out)? {
-            session.tick(t)?;
+        match runner.tick(k, inbox.get(), &mut out)? {
+            Some(t) => session.tick(t)?,
+            // Skipped (its producer went quiet): still alive, so the launcher names the
+            // process that stopped, not this one waiting for it.
+            None => session.beat()?,
         }
         // A realtime role checks for SIGINT/SIGTERM every tick; a lockstep one every 64
         // (its waits wake on the signal themselves).

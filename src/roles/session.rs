@@ -56,6 +56,13 @@ impl Session {
         Ok(())
     }
 
+    /// A tick the stage skipped (realtime, no new input): the process is alive, so its
+    /// heartbeat goes on, with its last completed tick unchanged.
+    pub fn beat(&mut self) -> anyhow::Result<()> {
+        self.status.borrow_mut().beat()?;
+        Ok(())
+    }
+
     /// The status reporter, for the waits of the role's inbox to beat from.
     pub fn status(&self) -> Rc<RefCell<StatusReporter>> {
         self.status.clone()
