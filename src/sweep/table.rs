@@ -106,6 +106,11 @@ fn union(lists: impl Iterator<Item = Vec<String>>) -> Vec<String> {
     out
 }
 
+/// Without a grid, up to this many seeds get a column each in the verdict; more, a summary.
+const SEED_COLUMNS: usize = 12;
+/// How many seeds the many-seed summary lists where a requirement was not met.
+const UNMET_SEEDS_LISTED: usize = 12;
+
 impl Table {
     /// The requirement ids over every row, in order of first appearance (the columns of
     /// `sweep.csv`: each run judged against its own bound).
@@ -212,9 +217,73 @@ impl Table {
             .join(",")
     }
 
+    /// Without a grid and more than [`SEED_COLUMNS`] seeds, one line per requirement instead
+    /// of a column per seed: met in how many, the median and the worst value with its seed,
+    /// and the seeds where it was not met (the first [`UNMET_SEEDS_LISTED`]).
+    fn seed_summary(&self, reqs: &[String], w: usize) -> String {
+        let mut s = String::new();
+        let pad = |s: &str, n: usize| format!("{s}{}", " ".repeat(n.saturating_sub(s.chars().count())));
+        let lpad = |s: &str, n: usize| format!("{}{s}", " ".repeat(n.saturating_sub(s.chars().count())));
+        let _ = writeln!(
+            s,
+            "{}{}{}{}{}  not met in seeds",
+            pad(&format!("requirement ({} seeds)", self.rows.len()), w),
+            lpad("met", 9),
+            lpad("median", 10),
+            lpad("worst", 10),
+            lpad("(seed)", 8)
+        );
+        for what in reqs {
+            let checks: Vec<(u64, &Check)> = self
+                .rows
+                .iter()
+                .filter_map(|r| r.checks.iter().find(|c| c.what == *what).map(|c| (r.seed, c)))
+                .collect();
+            let met = checks.iter().filter(|(_, c)| c.ok).count();
+            let unmet: Vec<String> = checks.iter().filter(|(_, c)| !c.ok).map(|(seed, _)| seed.to_string()).collect();
+            // Worst: the largest value of an upper bound, the smallest of a lower bound; a
+            // value that never happened (`None`) is worse than any.
+            let relation = checks.first().map(|(_, c)| c.relation);
+            let key = |c: &Check| -> f64 {
+                match (c.value.filter(|v| v.is_finite()), relation) {
+                    (None, _) => f64::INFINITY,
+                    (Some(v), Some(Relation::AtLeast)) => -v,
+                    (Some(v), _) => v,
+                }
+            };
+            let worst = checks.iter().rev().max_by(|a, b| key(a.1).total_cmp(&key(b.1)));
+            let mut values: Vec<f64> = checks.iter().filter_map(|(_, c)| c.value.filter(|v| v.is_finite())).collect();
+            values.sort_by(f64::total_cmp);
+            let unit = checks.first().map_or(1.0, |(_, c)| c.unit.1);
+            let median = match (relation, values.len()) {
+                (Some(Relation::Holds), _) | (_, 0) => "—".to_string(),
+                (_, n) => format!(
+                    "{:.3}",
+                    if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) } * unit
+                ),
+            };
+            let (worst_text, worst_seed) =
+                worst.map_or(("—".into(), String::new()), |(seed, c)| (c.value_text(), format!("({seed})")));
+            let listed = unmet.iter().take(UNMET_SEEDS_LISTED).cloned().collect::<Vec<_>>().join(",");
+            let more =
+                if unmet.len() > UNMET_SEEDS_LISTED { format!(" … ({} in all)", unmet.len()) } else { String::new() };
+            let _ = writeln!(
+                s,
+                "{}{}{}{}{}  {listed}{more}",
+                pad(what, w),
+                lpad(&format!("{met}/{}{}", checks.len(), if met == checks.len() { " " } else { "*" }), 9),
+                lpad(&median, 10),
+                lpad(&worst_text, 10),
+                lpad(&worst_seed, 8)
+            );
+        }
+        s
+    }
+
     /// The verdict table: each requirement against each grid point, met in how many seeds
-    /// (`*` when not in all); without a grid, each seed's value (`*` = not met). Then the
-    /// failed runs and the totals.
+    /// (`*` when not in all); without a grid, each seed's value (`*` = not met), or for
+    /// more than [`SEED_COLUMNS`] seeds a summary line per requirement. Then the failed runs
+    /// and the totals.
     pub fn verdict(&self) -> String {
         let mut s = String::new();
         let reqs = self.requirement_labels();
@@ -222,7 +291,9 @@ impl Table {
         let w = reqs.iter().map(|w| w.chars().count()).max().unwrap_or(10).max(SEED_HEAD.len()) + 2;
         let pad = |s: &str, n: usize| format!("{s}{}", " ".repeat(n.saturating_sub(s.chars().count())));
         let lpad = |s: &str, n: usize| format!("{}{s}", " ".repeat(n.saturating_sub(s.chars().count())));
-        if self.axes.is_empty() {
+        if self.axes.is_empty() && self.rows.len() > SEED_COLUMNS {
+            s.push_str(&self.seed_summary(&reqs, w));
+        } else if self.axes.is_empty() {
             let _ = write!(s, "{}", pad(SEED_HEAD, w));
             for r in &self.rows {
                 let _ = write!(s, "{}", lpad(&format!("seed {}", r.seed), 10));
@@ -447,6 +518,31 @@ pub(crate) mod tests {
         let i = v.lines().position(|l| l.starts_with("A recovers faster than FF-only")).expect(&v);
         let ff = v.lines().nth(i + 1).unwrap();
         assert!(ff.starts_with("  the FF-only run's") && ff.contains("12.000"), "{ff}");
+    }
+
+    #[test]
+    fn verdict_of_many_seeds_summarises_each_requirement() {
+        let rows = (1..=13)
+            .map(|seed| {
+                let mut m = metrics(1);
+                m.judgement.failures[0].rejoin_offset_m = Some(if seed == 7 { 0.030 } else { 0.001 * seed as f64 });
+                row(&[], vec![], seed, m)
+            })
+            .collect();
+        let v = Table { axes: vec![], rows }.verdict();
+        assert!(v.starts_with("requirement (13 seeds)"), "{v}");
+        assert!(!v.contains("seed 13"), "no column per seed: {v}");
+        let line = v.lines().find(|l| l.starts_with("A rejoin ≤ 20 mm")).expect(&v);
+        // 1..13 mm with 30 for 7: sorted 1..6, 8..13, 30; the median (7th) is 8 mm.
+        assert!(
+            line.contains("12/13*") && line.contains("8.000") && line.contains("30.000") && line.contains("(7)"),
+            "{line}"
+        );
+        assert!(line.trim_end().ends_with(" 7"), "the seed not met is listed: {line}");
+        assert!(
+            v.contains("A detection ≤ 0.3 s                           13/13      0.080     0.080     (1)"),
+            "ties name the first seed: {v}"
+        );
     }
 
     /// Split one CSV line (quoted fields as `field` writes them).
