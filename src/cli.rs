@@ -44,6 +44,13 @@ pub enum Command {
         #[arg(long)]
         initial: bool,
     },
+    /// Make the outputs of a run whose recorder was killed readable: a finished run.mcap from
+    /// every whole chunk of the cut one (kept as run.mcap.partial), timeseries.csv without a
+    /// torn last line; print what was kept.
+    Recover {
+        /// The run's output directory.
+        dir: PathBuf,
+    },
     /// Rebuild report.html from a run's timeseries.csv, metrics.json and scenario.toml.
     Report {
         /// The run's output directory.
@@ -383,6 +390,10 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
                     println!("# plant FMU: opened, instantiated and initialised:\n{text}");
                 }
             }
+            Ok(())
+        }
+        Command::Recover { dir } => {
+            print!("{}", crate::recover::recover(&dir)?.report());
             Ok(())
         }
         Command::Report { dir } => {

@@ -21,6 +21,7 @@ pub mod exit;
 pub mod launch;
 pub mod metrics;
 pub mod record;
+pub mod recover;
 pub mod report;
 pub mod requirements;
 pub mod roles;
