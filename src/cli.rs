@@ -403,6 +403,8 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
         }
         Command::Simulate { scenario: a, out } => {
             let s = scenario::load(&a.scenario, &a.overrides)?;
+            // Bad input (exit 2) when --out cannot take the run; `simulate` checks it too.
+            crate::outdir::check(&out, &s)?;
             let (m, report) = crate::simulate::simulate(&s, &out)?;
             print_summary(&m);
             println!("report: {}", report.display());

@@ -20,6 +20,7 @@ pub mod columns;
 pub mod exit;
 pub mod launch;
 pub mod metrics;
+pub mod outdir;
 pub mod record;
 pub mod recover;
 pub mod report;

@@ -66,7 +66,9 @@ pub struct Recorder {
     dir: PathBuf,
     path: rcdpr_controller::Path,
     onsets: Vec<Onset>,
-    csv: BufWriter<File>,
+    /// `None` once a write to it failed (the rows after are not written; the ticks still
+    /// count in the metrics).
+    csv: Option<BufWriter<File>>,
     mcap: McapWriter<BufWriter<File>>,
     /// Which data channels go into `run.mcap` (`[record] channels`), by [`TopicKind`].
     in_mcap: InMcap,
@@ -115,7 +117,7 @@ impl Recorder {
             dir: dir.to_path_buf(),
             path,
             onsets,
-            csv,
+            csv: Some(csv),
             mcap,
             in_mcap: InMcap::of(scenario),
             decimate,
@@ -152,7 +154,7 @@ impl Recorder {
     /// A plant truth sample.
     pub fn truth(&mut self, s: &Truth) -> Result<()> {
         if self.in_mcap.truth {
-            self.mcap.write(TopicKind::Truth, s)?;
+            self.mcap.write(TopicKind::Truth, s).with_context(|| mcap_failed(&self.dir))?;
         }
         if let Some(slot) = self.slot(s.header.t_sim_ns)? {
             slot.truth = Some(*s);
@@ -162,7 +164,7 @@ impl Recorder {
     /// A measurement.
     pub fn measurement(&mut self, s: &Measurement) -> Result<()> {
         if self.in_mcap.meas {
-            self.mcap.write(TopicKind::Measurement, s)?;
+            self.mcap.write(TopicKind::Measurement, s).with_context(|| mcap_failed(&self.dir))?;
         }
         if let Some(slot) = self.slot(s.header.t_sim_ns)? {
             slot.meas = Some(*s);
@@ -172,7 +174,7 @@ impl Recorder {
     /// An estimate.
     pub fn estimate(&mut self, s: &Estimate) -> Result<()> {
         if self.in_mcap.est {
-            self.mcap.write(TopicKind::Estimate, s)?;
+            self.mcap.write(TopicKind::Estimate, s).with_context(|| mcap_failed(&self.dir))?;
         }
         if let Some(slot) = self.slot(s.header.t_sim_ns)? {
             slot.est = Some(*s);
@@ -182,7 +184,7 @@ impl Recorder {
     /// A command.
     pub fn command(&mut self, s: &Command) -> Result<()> {
         if self.in_mcap.cmd {
-            self.mcap.write(TopicKind::Command, s)?;
+            self.mcap.write(TopicKind::Command, s).with_context(|| mcap_failed(&self.dir))?;
         }
         self.commands.push(*s);
         Ok(())
@@ -190,7 +192,7 @@ impl Recorder {
     /// A plan.
     pub fn plan(&mut self, s: &Plan) -> Result<()> {
         if self.in_mcap.plan {
-            self.mcap.write(TopicKind::Plan, s)?;
+            self.mcap.write(TopicKind::Plan, s).with_context(|| mcap_failed(&self.dir))?;
         }
         self.plans.push(*s);
         Ok(())
@@ -203,8 +205,9 @@ impl Recorder {
             let k = self.next;
             let Some(&Slot { truth: Some(tr), meas: Some(m), est: Some(e) }) = self.pending.front() else { break };
             self.pending.pop_front();
-            self.row(k, &tr, &m, &e)?;
+            let written = self.row(k, &tr, &m, &e);
             self.next += 1;
+            written?;
         }
         Ok(())
     }
@@ -284,8 +287,26 @@ impl Recorder {
             rcdpr_bridge::wire::push_f64_display(l, value(c));
         }
         l.push('\n');
-        self.csv.write_all(self.line.as_bytes())?;
+        if let Some(csv) = &mut self.csv
+            && let Err(e) = csv.write_all(self.line.as_bytes())
+        {
+            self.csv_failed();
+            return Err(anyhow::Error::new(e).context(format!("write {}", self.dir.join("timeseries.csv").display())));
+        }
         Ok(())
+    }
+
+    /// After a failed write to `timeseries.csv`: drop the rows still buffered (never
+    /// written later, behind a cut) and cut the file after its last whole line.
+    fn csv_failed(&mut self) {
+        if let Some(csv) = self.csv.take() {
+            let (file, _unwritten) = csv.into_parts();
+            drop(file);
+            let path = self.dir.join("timeseries.csv");
+            if let Err(e) = crate::recover::cut_torn_line(&path) {
+                eprintln!("warning: cannot cut the torn last line of {}: {e}", path.display());
+            }
+        }
     }
 
     /// Judge the run and write `metrics.json`, finish `run.mcap` and write `report.html`.
@@ -302,8 +323,22 @@ impl Recorder {
         timing: Option<serde_json::Value>,
         fault: Option<serde_json::Value>,
     ) -> Result<(Metrics, PathBuf)> {
-        self.flush(u64::MAX)?;
-        self.csv.flush()?;
+        // Every output is attempted even when one fails (a full disk, a file-size limit):
+        // what can be written is, and the error lists what could not.
+        let mut failed: Vec<anyhow::Error> = Vec::new();
+        if let Err(e) = self.flush(u64::MAX) {
+            failed.push(e);
+            // The CSV is off now: the rest of the ticks still reach the metrics.
+            if let Err(e) = self.flush(u64::MAX) {
+                failed.push(e);
+            }
+        }
+        if let Some(csv) = &mut self.csv
+            && let Err(e) = csv.flush()
+        {
+            self.csv_failed();
+            failed.push(anyhow::Error::new(e).context(format!("write {}", self.dir.join("timeseries.csv").display())));
+        }
         let r = &self.scenario.file.rates;
         let dt = 1.0 / r.plant_hz;
         let judgement = judge(
@@ -329,12 +364,41 @@ impl Recorder {
             timing,
             fault,
         };
-        std::fs::write(self.dir.join("metrics.json"), serde_json::to_string_pretty(&metrics)? + "\n")
-            .context("write metrics.json")?;
-        self.mcap.finish().context("finish run.mcap")?;
-        let report = crate::report::write_report(&self.dir).context("write report.html")?;
-        Ok((metrics, report))
+        let metrics_path = self.dir.join("metrics.json");
+        if let Err(e) = serde_json::to_string_pretty(&metrics)
+            .map_err(anyhow::Error::from)
+            .and_then(|t| Ok(std::fs::write(&metrics_path, t + "\n")?))
+        {
+            // A half-written metrics.json would read as a broken run: none is clearer.
+            let _ = std::fs::remove_file(&metrics_path);
+            failed.push(e.context(format!("write {}", metrics_path.display())));
+        }
+        if let Err(e) = self.mcap.finish() {
+            failed.push(anyhow::Error::new(e).context(format!(
+                "finish {} (it holds what was written before; `rcdpr recover {}` makes a finished file of \
+                 its whole chunks once there is space)",
+                self.dir.join("run.mcap").display(),
+                self.dir.display()
+            )));
+        }
+        let report = crate::report::write_report(&self.dir).context("write report.html");
+        match (failed.len(), report) {
+            (0, Ok(report)) => Ok((metrics, report)),
+            (_, report) => {
+                if let Err(e) = report {
+                    failed.push(e);
+                }
+                let mut list = failed.iter().map(|e| format!("{e:#}")).collect::<Vec<_>>();
+                list.dedup();
+                anyhow::bail!("{}", list.join("; "))
+            }
+        }
     }
+}
+
+/// The context of a failed write to `run.mcap` in `dir`.
+fn mcap_failed(dir: &Path) -> String {
+    format!("write {}", dir.join("run.mcap").display())
 }
 
 /// The metrics that are `null` because the plant's truth lacks what they need, with the

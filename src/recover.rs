@@ -59,6 +59,9 @@ pub enum McapRecovery {
         damage: Option<String>,
         /// Whole chunks kept.
         chunks: u64,
+        /// Records (messages, channels, schemas) kept from the written part of a chunk the
+        /// end of the file cut.
+        salvaged: u64,
         /// What each channel kept, in channel id order.
         channels: Vec<KeptChannel>,
         /// Where the original now is.
@@ -180,7 +183,12 @@ struct Scan<'a> {
     compression: Option<String>,
     profile: String,
     damage: Option<String>,
+    /// Records taken from the written part of a chunk cut by the end of the file.
+    salvaged: u64,
 }
+
+/// The MCAP chunk record's opcode.
+const CHUNK_OPCODE: u8 = 0x06;
 
 fn scan(bytes: &[u8]) -> Result<Scan<'_>> {
     if bytes.len() < mcap::MAGIC.len() || &bytes[..mcap::MAGIC.len()] != mcap::MAGIC {
@@ -196,6 +204,7 @@ fn scan(bytes: &[u8]) -> Result<Scan<'_>> {
         compression: None,
         profile: String::new(),
         damage: None,
+        salvaged: 0,
     };
     let mut at = mcap::MAGIC.len();
     loop {
@@ -210,8 +219,18 @@ fn scan(bytes: &[u8]) -> Result<Scan<'_>> {
         let op = rest[0];
         let len = u64::from_le_bytes(rest[1..9].try_into().expect("8 bytes"));
         let Some(body) = usize::try_from(len).ok().and_then(|l| rest.get(9..9usize.checked_add(l)?)) else {
-            s.damage =
-                Some(format!("a record (opcode {op:#04x}) at byte {at} claims {len} bytes; the file ends before"));
+            s.damage = Some(if op == CHUNK_OPCODE && len == u64::MAX {
+                // The `mcap` writer fills in a chunk's length when it closes the chunk.
+                format!("an unfinished chunk at byte {at}, {} bytes long so far", rest.len())
+            } else {
+                format!("a record (opcode {op:#04x}) at byte {at} claims {len} bytes; the file ends before")
+            });
+            if op == CHUNK_OPCODE {
+                // What the cut chunk holds before the cut: its stream decodes up to there.
+                let before = s.records.len();
+                salvage_cut_chunk(&rest[9..], &mut s);
+                s.salvaged = (s.records.len() - before) as u64;
+            }
             break;
         };
         let record = match mcap::parse_record(op, body) {
@@ -261,6 +280,59 @@ fn scan(bytes: &[u8]) -> Result<Scan<'_>> {
         at = end;
     }
     Ok(s)
+}
+
+/// The records whole in the written part of a chunk the end of the file cut (`body`: the
+/// chunk record after its opcode and length): its header (start and end time, sizes, CRC,
+/// compression, records length; placeholders if the writer never closed it), then the
+/// compressed stream's beginning, which decodes to a prefix of the chunk's records. A cut
+/// stream is exact up to the cut (a decoder errs there, it does not guess), and the records
+/// are read up to the first incomplete one.
+fn salvage_cut_chunk(body: &[u8], s: &mut Scan<'_>) {
+    let u32_at = |p: usize| body.get(p..p + 4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")));
+    let Some(name_len) = u32_at(8 + 8 + 8 + 4) else { return };
+    let name_start = 8 + 8 + 8 + 4 + 4;
+    let Some(name) = body.get(name_start..name_start + name_len as usize) else { return };
+    let Some(data) = body.get(name_start + name_len as usize + 8..) else { return };
+    let decoded = match name {
+        b"" => data.to_vec(),
+        b"zstd" => match zstd::stream::read::Decoder::with_buffer(data) {
+            Ok(d) => read_prefix(d),
+            Err(_) => return,
+        },
+        b"lz4" => match lz4::Decoder::new(data) {
+            Ok(d) => read_prefix(d),
+            Err(_) => return,
+        },
+        _ => return,
+    };
+    let mut at = 0usize;
+    while let Some(head) = decoded.get(at..at + 9) {
+        let op = head[0];
+        let len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
+        let Some(rec) = usize::try_from(len).ok().and_then(|l| decoded.get(at + 9..(at + 9).checked_add(l)?)) else {
+            break;
+        };
+        let Ok(r) = mcap::parse_record(op, rec) else { break };
+        if matches!(r, Record::Schema { .. } | Record::Channel(_) | Record::Metadata(_) | Record::Message { .. }) {
+            s.records.push(r.into_owned());
+        }
+        at += 9 + rec.len();
+    }
+    s.compression.get_or_insert(String::from_utf8_lossy(name).into_owned());
+}
+
+/// Everything `r` gives before its end or its first error.
+fn read_prefix(mut r: impl std::io::Read) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut buf = vec![0u8; 64 << 10];
+    loop {
+        match r.read(&mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+        }
+    }
+    out
 }
 
 /// Writes `records` as a finished MCAP file at `path` (module docs).
@@ -347,6 +419,7 @@ fn recover_mcap(path: &Path) -> Result<McapRecovery, BadFileOr> {
         readable_bytes: scan.readable,
         damage: scan.damage,
         chunks: scan.chunks,
+        salvaged: scan.salvaged,
         channels,
         original: partial,
     })
@@ -370,6 +443,30 @@ fn recover_csv(path: &Path) -> Result<CsvRecovery, BadFileOr> {
     Ok(CsvRecovery::Cut { rows: rows(&bytes[..whole]), torn_bytes: (bytes.len() - whole) as u64, original: partial })
 }
 
+/// Cuts `path` after its last newline (a torn last line, left by a write that failed); the
+/// bytes cut, if any. Reads only the file's tail.
+pub fn cut_torn_line(path: &Path) -> std::io::Result<u64> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = std::fs::OpenOptions::new().read(true).write(true).open(path)?;
+    let len = f.metadata()?.len();
+    let mut end = len;
+    let mut buf = vec![0u8; 64 << 10];
+    while end > 0 {
+        let start = end.saturating_sub(buf.len() as u64);
+        let chunk = &mut buf[..(end - start) as usize];
+        f.seek(SeekFrom::Start(start))?;
+        f.read_exact(chunk)?;
+        if let Some(i) = chunk.iter().rposition(|&b| b == b'\n') {
+            let whole = start + i as u64 + 1;
+            f.set_len(whole)?;
+            return Ok(len - whole);
+        }
+        end = start;
+    }
+    f.set_len(0)?;
+    Ok(len)
+}
+
 impl Recovery {
     /// The report `rcdpr recover` prints.
     pub fn report(&self) -> String {
@@ -385,10 +482,18 @@ impl Recovery {
                 out.push_str("run.mcap: finished already (summary and every message read); left as it is\n");
                 channels(&mut out, cs);
             }
-            McapRecovery::Recovered { original_bytes, readable_bytes, damage, chunks, channels: cs, original } => {
+            McapRecovery::Recovered {
+                original_bytes,
+                readable_bytes,
+                damage,
+                chunks,
+                salvaged,
+                channels: cs,
+                original,
+            } => {
                 out.push_str(&format!(
                     "run.mcap: recovered {chunks} whole chunks, the first {readable_bytes} of {original_bytes} bytes \
-                     ({}); the original is {}\n",
+                     ({}), and {salvaged} records from the written part of the chunk cut there; the original is {}\n",
                     damage.as_deref().unwrap_or("the rest is the end of the file"),
                     original.display()
                 ));

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use rcdpr_bridge::{Role, RunId, TopicKind};
 
 use crate::record::{Metrics, Recorder};
@@ -49,7 +49,7 @@ pub fn simulate(s: &Scenario, out: &Path) -> Result<(Metrics, PathBuf)> {
     let mut est_in = bus.measurement.subscribe();
     let mut ctrl_in = bus.estimate.subscribe();
     // An FMU plant is unpacked in the output directory (removed when the plant is dropped).
-    std::fs::create_dir_all(out).with_context(|| format!("create {}", out.display()))?;
+    crate::outdir::check(out, s).map_err(|e| e.error)?;
     let (model, _) = HostedPlant::new(s, &init, Some(out))?;
     let mut plant = Runner::new(PlantStage::new(sched, model, &init), sched, Pacing::Lockstep, false);
     let mut est = Runner::new(EstimatorStage::new(s, sched, &init)?, sched, Pacing::Lockstep, false);
@@ -63,19 +63,40 @@ pub fn simulate(s: &Scenario, out: &Path) -> Result<(Metrics, PathBuf)> {
     let mut bus = SimBus { bus, joiner: Joiner::new(s, sched, Recorder::create(s, out, &run)?)? };
     let hz = s.file.rates.plant_hz.round() as u64;
     let pb = progress(sched.last_tick() / hz.max(1), &format!("simulate {}", s.name));
-    for k in sched.ticks(Role::Plant) {
-        plant.tick(k, plant_in.get(), &mut bus)?;
-        if sched.steps(Role::Estimator, k) {
-            est.tick(k, est_in.get(), &mut bus)?;
+    let mut at = 0;
+    let stepped = (|| -> Result<()> {
+        for k in sched.ticks(Role::Plant) {
+            at = k;
+            plant.tick(k, plant_in.get(), &mut bus)?;
+            if sched.steps(Role::Estimator, k) {
+                est.tick(k, est_in.get(), &mut bus)?;
+            }
+            if sched.steps(Role::Controller, k) {
+                ctrl.tick(k, ctrl_in.get(), &mut bus)?;
+            }
+            bus.joiner.flush()?;
+            if k.is_multiple_of(hz) {
+                pb.set_position(k / hz);
+            }
         }
-        if sched.steps(Role::Controller, k) {
-            ctrl.tick(k, ctrl_in.get(), &mut bus)?;
-        }
-        bus.joiner.flush()?;
-        if k.is_multiple_of(hz) {
-            pb.set_position(k / hz);
-        }
-    }
+        Ok(())
+    })();
     pb.finish_and_clear();
+    if let Err(e) = stepped {
+        // A stage error or an output that cannot be written (a full disk): the outputs up
+        // to here, with the `fault` object, as `launch` writes them.
+        let fault = serde_json::json!({
+            "process": "simulate",
+            "kind": "failed",
+            "last_completed_tick": at.checked_sub(1),
+            "last_completed_t_s": at.checked_sub(1).map(|k| sched.t_ns(k) as f64 * 1e-9),
+            "message": format!("{e:#}"),
+        });
+        match bus.joiner.abort().recorder.finish_with(wall.elapsed().as_secs_f64(), None, Some(fault)) {
+            Ok(_) => eprintln!("the outputs up to the fault are in {} (metrics.json has the fault)", out.display()),
+            Err(err) => eprintln!("could not write every output up to the fault into {}: {err:#}", out.display()),
+        }
+        return Err(e);
+    }
     bus.joiner.end()?.recorder.finish(wall.elapsed().as_secs_f64(), None)
 }

@@ -133,6 +133,8 @@ pub struct McapWriter<W: Write + Seek + Send + 'static> {
     options: RecordOptions,
     batch: Batch,
     messages: u64,
+    /// The writer thread's error, once it has been returned (later calls repeat it).
+    failure: Option<String>,
 }
 
 impl<W: Write + Seek + Send + 'static> core::fmt::Debug for McapWriter<W> {
@@ -247,6 +249,7 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
             options,
             batch: Batch { data: Vec::with_capacity(BATCH_BYTES + 4096), entries: Vec::with_capacity(1024) },
             messages: 0,
+            failure: None,
         })
     }
 
@@ -262,12 +265,23 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
 
     /// The error the writer thread stopped with.
     fn stopped(&mut self) -> BridgeError {
+        let stopped = |why: String| BridgeError::Record { what: "write run.mcap".into(), source: why.into() };
         match self.thread.take().map(JoinHandle::join) {
-            Some(Ok(Err(e))) => e,
-            Some(Err(_)) => {
-                BridgeError::Record { what: "write run.mcap".into(), source: "the MCAP writer thread panicked".into() }
+            Some(Ok(Err(e))) => {
+                let mut why = e.to_string();
+                let mut cause = std::error::Error::source(&e);
+                while let Some(c) = cause {
+                    why.push_str(&format!(": {c}"));
+                    cause = c.source();
+                }
+                self.failure = Some(format!("the MCAP writer stopped earlier: {why}"));
+                e
             }
-            _ => BridgeError::Record { what: "write run.mcap".into(), source: "the MCAP writer has stopped".into() },
+            Some(Err(_)) => {
+                self.failure = Some("the MCAP writer thread panicked".into());
+                stopped("the MCAP writer thread panicked".into())
+            }
+            _ => stopped(self.failure.clone().unwrap_or_else(|| "the MCAP writer has stopped".into())),
         }
     }
 

@@ -126,9 +126,8 @@ fn failure(code: ExitCode, msg: String) -> ExitError {
 /// Runs the launch; on success returns the metrics and the report path.
 pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), ExitError> {
     let wall = Instant::now();
-    std::fs::create_dir_all(&opts.out).map_err(|e| {
-        failure(ExitCode::Failed, format!("cannot create the output directory {}: {e}", opts.out.display()))
-    })?;
+    // Creatable, writable and with room for the run's outputs, before anything starts.
+    crate::outdir::check(&opts.out, s)?;
     println!("run id: {}", opts.run);
     // The resolved scenario and the initial state, before any role starts: every role loads
     // this file, so the launcher's overrides reach them all.
