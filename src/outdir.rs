@@ -35,7 +35,11 @@ pub fn estimate_bytes(s: &Scenario) -> u64 {
     let r = &s.file.rates;
     let rec = &s.file.record;
     let stream = |kind: TopicKind, hz: f64, size: usize| -> f64 {
-        if rec.records(&kind.short_name()) { (d * hz).ceil() * (size as u64 + MCAP_OVERHEAD_PER_MESSAGE) as f64 } else { 0.0 }
+        if rec.records(&kind.short_name()) {
+            (d * hz).ceil() * (size as u64 + MCAP_OVERHEAD_PER_MESSAGE) as f64
+        } else {
+            0.0
+        }
     };
     let raw = stream(TopicKind::Truth, r.plant_hz, size_of::<Truth>())
         + stream(TopicKind::Measurement, r.plant_hz, size_of::<Measurement>())
@@ -71,7 +75,9 @@ pub fn check_room(dir: &Path, need: u64) -> Result<(), ExitError> {
     let written = std::fs::File::create(&probe).and_then(|mut f| f.write_all(b"rcdpr\n").and_then(|()| f.sync_all()));
     let _ = std::fs::remove_file(&probe);
     written.map_err(|e| {
-        bad(format!("the output directory {shown} is not writable: creating a file in it failed: {e} (choose another --out)"))
+        bad(format!(
+            "the output directory {shown} is not writable: creating a file in it failed: {e} (choose another --out)"
+        ))
     })?;
     let st = rustix::fs::statvfs(dir)
         .map_err(|e| bad(format!("cannot read the free space of the output directory {shown}: {e}")))?;

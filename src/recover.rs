@@ -163,7 +163,8 @@ fn finished(bytes: &[u8]) -> Option<Vec<KeptChannel>> {
         .iter()
         .map(|(&id, c)| (id, KeptChannel { topic: c.topic.clone(), messages: 0, last_log_time_ns: None }))
         .collect();
-    for m in mcap::MessageStream::new(bytes).ok()? {
+    // With the chunk CRCs checked: a finished file damaged inside a chunk is recovered too.
+    for m in mcap::MessageStream::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into()).ok()? {
         let m = m.ok()?;
         let k = kept.get_mut(&m.channel.id)?;
         k.messages += 1;
@@ -255,7 +256,10 @@ fn scan(bytes: &[u8]) -> Result<Scan<'_>> {
                         for r in inner {
                             if matches!(
                                 r,
-                                Record::Schema { .. } | Record::Channel(_) | Record::Metadata(_) | Record::Message { .. }
+                                Record::Schema { .. }
+                                    | Record::Channel(_)
+                                    | Record::Metadata(_)
+                                    | Record::Message { .. }
                             ) {
                                 s.records.push(r.into_owned());
                             }
