@@ -23,7 +23,7 @@ use rcdpr_bridge::{Header, Hello, Node, Role, RunId, Signals, services};
 const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
 const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");
 /// The fault the role processes of a case inject: `<role>:<tick>` (error),
-/// `<role>:<tick>:<what>` with `what` one of `abort` (SIGABRT), `hang` (spin without
+/// `<role>:<tick>:<what>` with `what` one of `abort` (SIGABRT), `kill` (SIGKILL to itself), `hang` (spin without
 /// publishing), `stop` (SIGSTOP to itself), and the bad samples from that tick on: `nan`
 /// (every sample), `nan-once` (one sample), `seq-repeat`, `seq-back`, `stamp-back`,
 /// `stamp-ahead`, `wrong-source`; `slow` (3 ms of wall time before each of 40 ticks); `<role>:start` (error at start-up), `<role>:protocol:<v>`
@@ -51,6 +51,10 @@ enum Fault {
     AtTick {
         tick: u64,
         abort: bool,
+    },
+    /// SIGKILL to itself before the tick (no last words: no status, no flush).
+    Kill {
+        tick: u64,
     },
     Hang {
         tick: u64,
@@ -84,6 +88,7 @@ impl Fault {
             ["protocol", v] => Fault::Protocol(v.parse().expect("protocol version")),
             [t] => Fault::AtTick { tick: tick(t), abort: false },
             [t, "abort"] => Fault::AtTick { tick: tick(t), abort: true },
+            [t, "kill"] => Fault::Kill { tick: tick(t) },
             [t, "hang"] => Fault::Hang { tick: tick(t), stop: false },
             [t, "stop"] => Fault::Hang { tick: tick(t), stop: true },
             [t, "slow"] => Fault::Slow { tick: tick(t) },
@@ -161,6 +166,12 @@ impl RoleHooks for Fault {
                     std::process::abort();
                 }
                 anyhow::bail!("injected fault ({FAULT}) at tick {k}")
+            }
+            Fault::Kill { tick } if *tick == k => {
+                mark_injection();
+                let me = rustix::process::getpid();
+                rustix::process::kill_process(me, rustix::process::Signal::KILL).expect("SIGKILL myself");
+                unreachable!("SIGKILL cannot be caught")
             }
             Fault::Hang { tick, stop } if *tick == k => {
                 mark_injection();
@@ -531,6 +542,49 @@ fn one_nan_sample_is_rejected_counted_and_survived() -> Result<(), String> {
     check(csv.lines().count() == 2001 + 1, "every row recorded", &o)
 }
 
+/// SIGKILL of `role` at plant tick `tick` of a realtime run at speed 2: the launcher sees
+/// the exit at once (the child's pidfd), names the role and the signal, exits within 1 s,
+/// and the recording up to there is finished.
+fn sigkill(case: &'static str, role: Role, tick: u64) -> Result<(), String> {
+    let name = format!("kill-{}-{tick}", role.name());
+    let fault = format!("{}:{tick}:kill", role.name());
+    let (o, dir, t) = launch_with(&name, role, &fault, &["--clock", "realtime", "--speed", "2"]);
+    check(o.status.code() == Some(1), "exit code 1", &o)?;
+    check(o.stderr.contains(&format!("the {role} (pid")), "names the role", &o)?;
+    check(o.stderr.contains("was killed by signal 9 (SIGKILL)"), "says how", &o)?;
+    let f = recording_up_to_the_fault(&dir, &o)?;
+    check(f["process"] == role.name() && f["kind"] == "killed by signal", "the fault object", &o)?;
+    let _ = std::fs::remove_dir_all(&dir);
+    timed(case, &t, &f, 0.1, &o)
+}
+
+macro_rules! sigkill_cases {
+    ($($f:ident: $role:ident at $tick:literal, $case:literal;)*) => {
+        $(fn $f() -> Result<(), String> { sigkill($case, Role::$role, $tick) })*
+    };
+}
+
+sigkill_cases! {
+    sigkill_plant_at_0_3_s: Plant at 300, "SIGKILL of the plant at 0.3 s, realtime ×2";
+    sigkill_plant_at_1_s: Plant at 1000, "SIGKILL of the plant at 1 s, realtime ×2";
+    sigkill_plant_at_2_s: Plant at 2000, "SIGKILL of the plant at 2 s, realtime ×2";
+    sigkill_estimator_at_0_3_s: Estimator at 300, "SIGKILL of the estimator at 0.3 s, realtime ×2";
+    sigkill_estimator_at_1_s: Estimator at 1000, "SIGKILL of the estimator at 1 s, realtime ×2";
+    sigkill_estimator_at_2_s: Estimator at 2000, "SIGKILL of the estimator at 2 s, realtime ×2";
+    sigkill_controller_at_0_3_s: Controller at 300, "SIGKILL of the controller at 0.3 s, realtime ×2";
+    sigkill_controller_at_1_s: Controller at 1000, "SIGKILL of the controller at 1 s, realtime ×2";
+    sigkill_controller_at_2_s: Controller at 2000, "SIGKILL of the controller at 2 s, realtime ×2";
+}
+
+/// After every kill above (and the other faults), a launch with no clean-up in between.
+fn the_next_launch_after_the_kills_needs_no_clean_up() -> Result<(), String> {
+    let (o, dir, _) =
+        launch_with("after-kills", Role::Plant, "nobody", &["--set", "run.duration_s=2", "--set", "failure[0].at_s=1"]);
+    check(o.status.success(), "the run completes", &o)?;
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
 const CASES: &[Case] = &[
     ("an_error_exit_mid_run_names_the_role_how_and_why", an_error_exit_mid_run_names_the_role_how_and_why),
     ("a_crash_names_the_role_and_the_signal", a_crash_names_the_role_and_the_signal),
@@ -563,6 +617,16 @@ const CASES: &[Case] = &[
         "a_silent_estimate_stream_makes_the_realtime_controller_hold_safely",
         a_silent_estimate_stream_makes_the_realtime_controller_hold_safely,
     ),
+    ("sigkill_plant_at_0_3_s", sigkill_plant_at_0_3_s),
+    ("sigkill_plant_at_1_s", sigkill_plant_at_1_s),
+    ("sigkill_plant_at_2_s", sigkill_plant_at_2_s),
+    ("sigkill_estimator_at_0_3_s", sigkill_estimator_at_0_3_s),
+    ("sigkill_estimator_at_1_s", sigkill_estimator_at_1_s),
+    ("sigkill_estimator_at_2_s", sigkill_estimator_at_2_s),
+    ("sigkill_controller_at_0_3_s", sigkill_controller_at_0_3_s),
+    ("sigkill_controller_at_1_s", sigkill_controller_at_1_s),
+    ("sigkill_controller_at_2_s", sigkill_controller_at_2_s),
+    ("the_next_launch_after_the_kills_needs_no_clean_up", the_next_launch_after_the_kills_needs_no_clean_up),
 ];
 
 fn main() -> std::process::ExitCode {
