@@ -514,6 +514,8 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             Ok(())
         }
         Command::Bench(BenchCommand::Ipc { out, samples }) => {
+            // Before the minutes of measuring: --out must take ipc.json and ipc.svg.
+            crate::outdir::check_room(&out, 1 << 20)?;
             let path = crate::bench_ipc::bench_ipc(&out, samples)?;
             println!("wrote {}", path.display());
             Ok(())
@@ -530,6 +532,9 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
 fn run_sweep(spec: &crate::sweep::SweepSpec, a: &ExecArgs, stress: bool) -> Result<(), ExitError> {
     use crate::sweep::{self, stress as st};
     let plan = sweep::Plan::new(spec).map_err(bad_input)?;
+    // Creatable and writable before any run starts (each run's `rcdpr simulate` checks the
+    // room for its own outputs).
+    crate::outdir::check_room(&a.out, crate::outdir::OTHER_OUTPUTS_BYTES)?;
     let jobs = a.jobs.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |j| j as usize);
     let opts = sweep::ExecOptions {
         out: a.out.clone(),
