@@ -360,17 +360,17 @@ fn write_recovered(path: &Path, scan: &Scan<'_>) -> Result<Vec<KeptChannel>> {
     let mut dropped = 0u64;
     for r in &scan.records {
         match r {
-            Record::Schema { header, data } => {
-                if header.id != 0 {
-                    w.add_schema_with_id(header.id, &header.name, &header.encoding, data)
-                        .with_context(|| format!("schema {} ({})", header.id, header.name))?;
-                }
+            // Schema id 0 means "no schema": never a record of its own.
+            Record::Schema { header, data } if header.id != 0 => {
+                w.add_schema_with_id(header.id, &header.name, &header.encoding, data)
+                    .with_context(|| format!("schema {} ({})", header.id, header.name))?;
             }
             Record::Channel(c) => {
-                if !kept.contains_key(&c.id) {
+                // A channel repeated (in a later chunk) is written once.
+                if let std::collections::btree_map::Entry::Vacant(e) = kept.entry(c.id) {
                     w.add_channel_with_id(c.id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata)
                         .with_context(|| format!("channel {} ({})", c.id, c.topic))?;
-                    kept.insert(c.id, KeptChannel { topic: c.topic.clone(), messages: 0, last_log_time_ns: None });
+                    e.insert(KeptChannel { topic: c.topic.clone(), messages: 0, last_log_time_ns: None });
                 }
             }
             Record::Metadata(m) => w.write_metadata(m).with_context(|| format!("metadata {}", m.name))?,
@@ -379,7 +379,7 @@ fn write_recovered(path: &Path, scan: &Scan<'_>) -> Result<Vec<KeptChannel>> {
                     dropped += 1; // its channel record was lost: nothing could decode it
                     continue;
                 };
-                let h = header.clone();
+                let h = *header;
                 w.write_to_known_channel(&h, data).with_context(|| format!("write to {}", path.display()))?;
                 k.messages += 1;
                 k.last_log_time_ns = Some(k.last_log_time_ns.map_or(h.log_time, |t| t.max(h.log_time)));
