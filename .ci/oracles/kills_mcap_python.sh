@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# SIGKILL of each role (plant, estimator, controller) at 0.3, 1 and 2 s of a realtime run,
+# SIGKILL of each role (plant, estimator, controller) at 0.5, 1 and 2 s of a realtime run,
 # and of the launcher itself, done from outside with the built binary; every recording is
 # read by the Python `mcap` package, the killed launcher's after `rcdpr recover`
 # (tests/reference/kill_roles.py says what is checked; it prints the measured detection and

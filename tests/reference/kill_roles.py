@@ -3,15 +3,17 @@
 the Python `mcap` package (the format's reference reader), independently of the Rust code
 (issue 20: "run.mcap readable by the Python mcap package up to the fault").
 
-For each of plant, estimator and controller, at 0.3 s, 1 s and 2 s of sim time of
-scenarios/short.toml at speed 2 (the sim time is read from timeseries.csv's rows, written
-in 8 KiB blocks, so the kill lands up to ~0.1 s of sim later): the role's process (a child
+For each of plant, estimator and controller, at 0.5 s, 1 s and 2 s of sim time of
+scenarios/short.toml at speed 2 (the sim time is estimated from timeseries.csv's first
+block of rows, about 0.5 s of sim, and the wall time since: `wait_for_sim`; the
+recording's last stamp says when the kill landed; the exact 0.3, 1 and 2 s kills from
+inside the role are tests/faults.rs's): the role's process (a child
 of the launcher, found through /proc) gets SIGKILL; the launcher must exit 1 naming the
 role and the signal, detect it within 100 ms (metrics.json's fault.detected_mono_ns against
 our CLOCK_MONOTONIC at the kill) and exit within 1 s of the detection; run.mcap must be
 finished (summary present) and every message must read, up to the kill.
 
-Then the launcher itself gets SIGKILL mid-run: its roles must be gone within 2 s, `rcdpr
+Then the launcher itself gets SIGKILL mid-run (2 s): its roles must be gone within 2 s, `rcdpr
 recover` must make a finished run.mcap (the original kept as run.mcap.partial) that reads
 completely, and the next launch must succeed with no clean-up.
 
@@ -29,10 +31,16 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 SHORT = "scenarios/short.toml"
+# The launches started here: stopped on a failure, so none outlives the check.
+STARTED = []
 
 
 def fail(msg):
     print(f"kill_roles.py: {msg}", file=sys.stderr)
+    for proc in STARTED:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     sys.exit(1)
 
 
@@ -73,18 +81,33 @@ def start(binary, out, run_id, extra=()):
     log = open(out.parent / f"{out.name}.log", "w+")
     cmd = [binary, "launch", SHORT, "--clock", "realtime", "--speed", "2", "--run-id", run_id,
            "--out", str(out), *extra]
-    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), log
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+    STARTED.append(proc)
+    return proc, log
 
 
-def wait_for_sim(proc, out, sim_s, deadline_s=60):
+def wait_for_sim(proc, out, sim_s, speed=2.0, deadline_s=60):
+    """Waits until the run has reached `sim_s` of sim time; returns the estimate then.
+
+    timeseries.csv's rows show up in blocks (about 0.5 s of sim each), so the sim time is
+    the first block's last row plus the wall time since it appeared × the speed (the run is
+    paced by the wall clock): a lower bound, off by the block's write latency only."""
     t = time.monotonic()
-    while rows(out / "timeseries.csv") < sim_s * 100:
+    first = None
+    while True:
+        now = time.monotonic()
+        n = rows(out / "timeseries.csv")
+        if first is None and n > 0:
+            first = (now, n / 100)
+        if first is not None:
+            est = first[1] + (now - first[0]) * speed
+            if est >= sim_s:
+                return est
         if proc.poll() is not None:
             fail(f"the launch ended before {sim_s} s of sim (exit {proc.returncode})")
-        if time.monotonic() - t > deadline_s:
-            proc.kill()
+        if now - t > deadline_s:
             fail(f"no {sim_s} s of sim within {deadline_s} s")
-        time.sleep(0.002)
+        time.sleep(0.001)
 
 
 def read_mcap(path, what):
@@ -107,11 +130,11 @@ def kill_role(binary, scratch, role, at_s):
     name = f"{role}-{at_s}"
     out = scratch / name
     proc, log = start(binary, out, f"kr{os.getpid()}-{role}-{int(at_s * 10)}")
-    wait_for_sim(proc, out, at_s)
+    sim_at_kill = wait_for_sim(proc, out, at_s)
     pids = [p for p, argv in children_of(proc.pid) if len(argv) > 1 and argv[1] == role]
     if len(pids) != 1:
-        fail(f"{name}: the {role} process of the launch: {children_of(proc.pid)}")
-    sim_at_kill = rows(out / "timeseries.csv") / 100
+        log.seek(0)
+        fail(f"{name}: no {role} process of the launch: {children_of(proc.pid)}\n{log.read()}")
     killed = time.monotonic_ns()
     os.kill(pids[0], signal.SIGKILL)
     rc = proc.wait(timeout=30)
@@ -140,7 +163,7 @@ def kill_role(binary, scratch, role, at_s):
 def kill_launcher(binary, scratch):
     out = scratch / "launcher"
     proc, log = start(binary, out, f"kl{os.getpid()}")
-    wait_for_sim(proc, out, 1.5)
+    wait_for_sim(proc, out, 2.0)
     roles = [p for p, _ in children_of(proc.pid)]
     if len(roles) != 3:
         fail(f"launcher: expected its three roles, found {children_of(proc.pid)}")
@@ -159,7 +182,9 @@ def kill_launcher(binary, scratch):
     if not (out / "run.mcap.partial").is_file():
         fail("launcher: the original run.mcap is not kept as run.mcap.partial")
     counts, last = read_mcap(out / "run.mcap", "the recovered recording")
-    if counts.get("/plant/truth", 0) < 1000:
+    # A chunk holds 1 MiB of messages (≈ 0.85 s of this scenario): what was not in a whole
+    # chunk at the kill may be lost, the chunks before are not.
+    if counts.get("/plant/truth", 0) < 500:
         fail(f"launcher: the recovered recording holds too little: {counts}")
     csv = (out / "timeseries.csv").read_bytes()
     if not csv.endswith(b"\n"):
@@ -177,14 +202,14 @@ def main():
     if len(sys.argv) != 3:
         fail(__doc__)
     binary, scratch = sys.argv[1], Path(sys.argv[2])
-    print("| role killed | at (sim, s) | detection | launcher exit after detection | messages read | last stamp |")
+    print("| role killed | at (sim s, estimated) | detection | launcher exit after detection | messages read | last stamp |")
     print("|---|---:|---:|---:|---:|---:|")
     for role in ["plant", "estimator", "controller"]:
-        for at_s in [0.3, 1.0, 2.0]:
+        for at_s in [0.5, 1.0, 2.0]:
             sim, det, ex, n, last = kill_role(binary, scratch, role, at_s)
             print(f"| {role} | {sim:.2f} | {det * 1e3:.1f} ms | {ex * 1e3:.1f} ms | {n} | {last:.3f} s |")
     gone, n, last, report = kill_launcher(binary, scratch)
-    print(f"\nkill -9 of the launcher at 1.5 s: its roles gone {gone * 1e3:.1f} ms later; "
+    print(f"\nkill -9 of the launcher at 2 s: its roles gone {gone * 1e3:.1f} ms later; "
           f"rcdpr recover kept {n} messages up to {last:.3f} s (read by the Python mcap package):")
     print(report, end="")
     print("the next launch succeeded with no clean-up")
