@@ -44,6 +44,13 @@ pub enum Command {
         #[arg(long)]
         initial: bool,
     },
+    /// Make the outputs of a run whose recorder was killed readable: a finished run.mcap from
+    /// every whole chunk of the cut one (kept as run.mcap.partial), timeseries.csv without a
+    /// torn last line; print what was kept.
+    Recover {
+        /// The run's output directory.
+        dir: PathBuf,
+    },
     /// Rebuild report.html from a run's timeseries.csv, metrics.json and scenario.toml.
     Report {
         /// The run's output directory.
@@ -385,6 +392,10 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             }
             Ok(())
         }
+        Command::Recover { dir } => {
+            print!("{}", crate::recover::recover(&dir)?.report());
+            Ok(())
+        }
         Command::Report { dir } => {
             let path = crate::report::write_report(&dir).map_err(bad_input)?;
             println!("report: {}", path.display());
@@ -392,6 +403,8 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
         }
         Command::Simulate { scenario: a, out } => {
             let s = scenario::load(&a.scenario, &a.overrides)?;
+            // Bad input (exit 2) when --out cannot take the run; `simulate` checks it too.
+            crate::outdir::check(&out, &s)?;
             let (m, report) = crate::simulate::simulate(&s, &out)?;
             print_summary(&m);
             println!("report: {}", report.display());
@@ -501,6 +514,8 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             Ok(())
         }
         Command::Bench(BenchCommand::Ipc { out, samples }) => {
+            // Before the minutes of measuring: --out must take ipc.json and ipc.svg.
+            crate::outdir::check_room(&out, 1 << 20)?;
             let path = crate::bench_ipc::bench_ipc(&out, samples)?;
             println!("wrote {}", path.display());
             Ok(())
@@ -517,6 +532,9 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
 fn run_sweep(spec: &crate::sweep::SweepSpec, a: &ExecArgs, stress: bool) -> Result<(), ExitError> {
     use crate::sweep::{self, stress as st};
     let plan = sweep::Plan::new(spec).map_err(bad_input)?;
+    // Creatable and writable before any run starts (each run's `rcdpr simulate` checks the
+    // room for its own outputs).
+    crate::outdir::check_room(&a.out, crate::outdir::OTHER_OUTPUTS_BYTES)?;
     let jobs = a.jobs.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |j| j as usize);
     let opts = sweep::ExecOptions {
         out: a.out.clone(),
