@@ -144,7 +144,7 @@ pub struct ExecArgs {
     #[arg(long)]
     pub check: bool,
     /// Keep each run's run.mcap (by default removed when the run has finished; the paper
-    /// run's is ≈ 190 MB).
+    /// run's is ≈ 143 MB with zstd chunks).
     #[arg(long)]
     pub keep_mcap: bool,
 }

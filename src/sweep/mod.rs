@@ -195,7 +195,7 @@ pub struct ExecOptions {
     /// Print a line per finished run.
     pub verbose: bool,
     /// Keep each run's `run.mcap` (by default removed once the run has finished: the
-    /// table needs `metrics.json` only, and the paper run's recording is ≈ 190 MB).
+    /// table needs `metrics.json` only, and the paper run's recording is ≈ 143 MB).
     pub keep_mcap: bool,
 }
 
