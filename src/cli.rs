@@ -531,7 +531,7 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
 /// `stress`: the stress test's files and verdict.
 fn run_sweep(spec: &crate::sweep::SweepSpec, a: &ExecArgs, stress: bool) -> Result<(), ExitError> {
     use crate::sweep::{self, stress as st};
-    let plan = sweep::Plan::new(spec).map_err(bad_input)?;
+    let plan = sweep::Plan::new(&sweep::without_recording_unless(spec, a.keep_mcap)).map_err(bad_input)?;
     // Creatable and writable before any run starts (each run's `rcdpr simulate` checks the
     // room for its own outputs).
     crate::outdir::check_room(&a.out, crate::outdir::OTHER_OUTPUTS_BYTES)?;

@@ -49,6 +49,9 @@ use crate::{BridgeError, PROTOCOL_VERSION};
 /// start-up cost nothing).
 pub const CHUNK_SIZE: u64 = 1 << 20;
 
+/// The file writer's buffer, bytes (see [`McapWriter::create`]).
+const WRITE_BUFFER: usize = 64 << 10;
+
 /// zstd level of [`ChunkCompression::Zstd`]: 1, the fastest positive level. Higher levels
 /// buy almost nothing on this data (noisy `f64`s: the paper run's 30 MB head compresses to
 /// 70.6 % at level 1, 70.4 % at 3, 68.0 % at 19) and cost 1.5× (level 3) to 130× the time.
@@ -153,8 +156,11 @@ impl McapWriter<BufWriter<File>> {
     pub fn create(path: &Path, options: RecordOptions) -> Result<Self, BridgeError> {
         let file = File::create(path)
             .map_err(|e| BridgeError::Record { what: format!("create {}", path.display()), source: Box::new(e) })?;
-        // 1 MiB: a few hundred large write(2) calls for a run instead of tens of thousands.
-        McapWriter::new(BufWriter::with_capacity(1 << 20, file), options)
+        // 64 KiB: a few thousand write(2) calls for the paper run instead of hundreds of
+        // thousands, and what a killed recorder loses is at most this much of what it had
+        // compressed (the chunk being built streams into the file: `rcdpr recover` salvages
+        // its written part). 1 MiB buffered up to a whole chunk and more.
+        McapWriter::new(BufWriter::with_capacity(WRITE_BUFFER, file), options)
     }
 }
 

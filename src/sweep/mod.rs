@@ -15,8 +15,9 @@
 //! configuration share one (e.g. a grid over `rates.lqr_hz`), in a directory named
 //! `ff-only,<the first such run's name>`.
 //!
-//! Each run directory keeps what `rcdpr simulate` wrote but `run.mcap`, removed once the
-//! run has finished unless `keep_mcap` (`--keep-mcap`): ten paper seeds with their
+//! Each run directory keeps what `rcdpr simulate` wrote but `run.mcap`: without
+//! `--keep-mcap` the runs record no channel ([`without_recording_unless`]) and the empty
+//! file is removed once the run has finished (`keep_mcap`): ten paper seeds with their
 //! feedforward-only runs would otherwise write ≈ 4 GB of recordings.
 //!
 //! Resumable: a run directory with a complete `metrics.json` (one that parses) is not run
@@ -179,6 +180,21 @@ pub struct SweepSpec {
     pub axes: Vec<Axis>,
     /// Seeds (`None`: the scenario's own).
     pub seeds: Option<Vec<u64>>,
+}
+
+/// The override that leaves every channel out of a run's `run.mcap`.
+pub const NO_RECORDING: &str = "record.channels=[]";
+
+/// `spec` with its runs recording no channel, unless `keep_mcap`: a sweep removes each
+/// run's `run.mcap` anyway, and writing it (the compression) costs as much CPU as a third
+/// of the run (the paper run: 2.7 s of CPU against 1.7 s without). The resolved
+/// `scenario.toml` says so; a `--set record.channels=…` of the user's still wins.
+pub fn without_recording_unless(spec: &SweepSpec, keep_mcap: bool) -> SweepSpec {
+    let mut s = spec.clone();
+    if !keep_mcap {
+        s.sets.insert(0, NO_RECORDING.to_string());
+    }
+    s
 }
 
 /// How to run it.
