@@ -132,11 +132,19 @@ impl RealtimeClock {
     /// Sleeps (no spinning) until `t_sim_ns` is due, to an absolute `CLOCK_MONOTONIC`
     /// deadline; returns at once if it already is. A signal does not cut the sleep short.
     pub fn sleep_until(&self, t_sim_ns: u64) -> Tick {
+        self.wait_until(t_sim_ns, 0).tick
+    }
+    /// Waits until `t_sim_ns` is due: sleeps to an absolute `CLOCK_MONOTONIC` deadline
+    /// `spin_ns` before it, then spins on `CLOCK_MONOTONIC` to the deadline itself, so the
+    /// wake-up latency of the sleep (timer interrupt, scheduler, a VM's timer emulation:
+    /// tens of µs) is paid before the deadline instead of after it. `spin_ns = 0`: sleep
+    /// only. Returns at once if the tick is already due.
+    pub fn wait_until(&self, t_sim_ns: u64, spin_ns: u64) -> Wait {
         let scheduled = self.mono_at(t_sim_ns);
-        let deadline =
-            Timespec { tv_sec: (scheduled / 1_000_000_000) as i64, tv_nsec: (scheduled % 1_000_000_000) as _ };
+        let wake = scheduled.saturating_sub(spin_ns);
+        let deadline = Timespec { tv_sec: (wake / 1_000_000_000) as i64, tv_nsec: (wake % 1_000_000_000) as _ };
         let mut now = mono_now_ns();
-        while now < scheduled {
+        while now < wake {
             // EINTR: sleep again to the same deadline; other errors cannot happen with a
             // valid clock and timespec, but would only end the sleep early.
             if let Err(e) = rustix::thread::clock_nanosleep_absolute(ClockId::Monotonic, &deadline)
@@ -146,8 +154,29 @@ impl RealtimeClock {
             }
             now = mono_now_ns();
         }
-        Tick { scheduled_mono_ns: scheduled, actual_mono_ns: now }
+        let woke = now;
+        while now < scheduled {
+            core::hint::spin_loop();
+            now = mono_now_ns();
+        }
+        Wait {
+            tick: Tick { scheduled_mono_ns: scheduled, actual_mono_ns: now },
+            spun_ns: now - woke,
+            overslept: spin_ns > 0 && woke > scheduled,
+        }
     }
+}
+
+/// What [`RealtimeClock::wait_until`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Wait {
+    /// When the tick was due and when the loop got there.
+    pub tick: Tick,
+    /// Time spent spinning after the sleep, ns.
+    pub spun_ns: u64,
+    /// With a spin window: the sleep itself ended after the deadline (the window was
+    /// shorter than the wake-up latency, or the thread was preempted).
+    pub overslept: bool,
 }
 
 /// A log-linear histogram of non-negative integers (ns) with 64 sub-buckets per power of

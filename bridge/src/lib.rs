@@ -8,7 +8,10 @@
 //! - [`services`]: run ids, service names `rcdpr/<run>/…`, quality of service;
 //! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`], [`ChildWatch`];
 //! - [`control`]: hello handshake with version check, status reporting, peer watching;
-//! - [`clock`]: lockstep and realtime pacing, loop statistics;
+//! - [`clock`]: lockstep and realtime pacing (optionally busy-waiting the last µs), loop
+//!   statistics;
+//! - [`rt`]: real-time thread settings (`SCHED_FIFO` when permitted, locked memory) and
+//!   what a thread actually runs with;
 //! - [`termination`]: the process-wide, sticky SIGINT/SIGTERM (or self-requested) stop flag;
 //! - [`mcap`]: MCAP writer (CDR messages with ROS 2 message definitions), every service of
 //!   the contract including hello and the status of every role.
@@ -20,6 +23,7 @@ pub mod clock;
 pub mod control;
 mod error;
 pub mod mcap;
+pub mod rt;
 pub mod samples;
 pub mod services;
 pub mod termination;
@@ -27,7 +31,7 @@ pub mod transport;
 pub mod wire;
 
 pub use crate::mcap::{ChunkCompression, McapWriter, RecordOptions};
-pub use clock::{Clock, LoopStats, RealtimeClock, Tick, TimingSummary, mono_now_ns, wall_now_ns};
+pub use clock::{Clock, LoopStats, RealtimeClock, Tick, TimingSummary, Wait, mono_now_ns, wall_now_ns};
 pub use control::{Handshake, PeerMonitor, StatusReporter, check_hello};
 pub use error::BridgeError;
 pub use samples::{Command, Estimate, Header, Hello, Measurement, Plan, Role, RunState, Status, Truth};

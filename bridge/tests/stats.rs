@@ -116,3 +116,26 @@ fn realtime_pacing_hits_absolute_monotonic_deadlines() {
     let inst = before.elapsed().as_nanos() as u64;
     assert!(mono <= inst && inst - mono < 5_000_000, "mono {mono} ns vs Instant {inst} ns");
 }
+
+/// A busy-wait window: the sleep ends `spin` before each deadline and the rest is spun, so
+/// a tick still starts at or after its deadline, never before, and what was spun is at
+/// most the window plus the spin past the deadline.
+#[test]
+fn busy_waiting_ends_at_the_deadline_not_before() {
+    let t0 = mono_now_ns() + 5_000_000;
+    let clock = RealtimeClock::from_mono(t0, 1.0).unwrap();
+    let spin = 200_000; // 200 µs
+    let mut spun_any = false;
+    for k in 0..20u64 {
+        let w = clock.wait_until(k * 1_000_000, spin);
+        assert_eq!(w.tick.scheduled_mono_ns, t0 + k * 1_000_000);
+        assert!(w.tick.actual_mono_ns >= w.tick.scheduled_mono_ns, "tick {k} started early: {w:?}");
+        assert!(w.spun_ns <= spin + w.tick.lateness_ns(), "tick {k} spun more than its window: {w:?}");
+        spun_any |= w.spun_ns > 0;
+    }
+    // 20 sleeps that each end 200 µs early: unless every one overslept, some spinning happened.
+    assert!(spun_any, "no tick spun");
+    // Without a window nothing is spun.
+    let w = clock.wait_until(25_000_000, 0);
+    assert_eq!((w.spun_ns, w.overslept), (0, false));
+}
