@@ -339,9 +339,10 @@ pub struct LaunchArgs {
     #[arg(long)]
     pub run_id: Option<String>,
     /// CPU placement: `auto` (lockstep: the stage roles share one CPU, the recorder gets
-    /// the others; realtime: none), `off`, or the CPU number for the stage roles.
-    #[arg(long, default_value = "auto")]
-    pub affinity: crate::launch::Affinity,
+    /// the others; realtime: none), `off`, or the CPU number for the stage roles. Default:
+    /// the scenario's `realtime.affinity` (itself `auto` by default).
+    #[arg(long)]
+    pub affinity: Option<crate::launch::Affinity>,
 }
 
 /// Run the command line.
@@ -467,7 +468,7 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
                 external,
                 timeouts,
                 role_exec,
-                affinity: a.affinity,
+                affinity: a.affinity.unwrap_or_else(|| crate::launch::Affinity::of_setting(&s.file.realtime.affinity)),
             };
             let (m, report) = crate::launch::launch(&s, &opts)?;
             print_summary(&m);

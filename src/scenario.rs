@@ -438,6 +438,125 @@ impl RecordSection {
     }
 }
 
+/// The stage roles' scheduling policy (`[realtime] scheduler`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SchedulerKind {
+    /// `SCHED_OTHER`, the kernel's default time sharing.
+    #[default]
+    Other,
+    /// `SCHED_FIFO` at `[realtime] priority`, when the process is permitted it.
+    Fifo,
+}
+
+/// `[realtime] affinity`: `"auto"`, `"off"` or a CPU number, as `rcdpr launch --affinity`
+/// takes it (the flag, when given, wins).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum AffinitySetting {
+    /// The stage roles on this CPU.
+    Cpu(u64),
+    /// `"auto"` or `"off"` (anything else is refused by the validation, with its line).
+    Name(String),
+}
+
+impl Default for AffinitySetting {
+    fn default() -> Self {
+        AffinitySetting::Name("auto".into())
+    }
+}
+
+impl fmt::Display for AffinitySetting {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            AffinitySetting::Cpu(c) => write!(f, "{c}"),
+            AffinitySetting::Name(n) => write!(f, "{n}"),
+        }
+    }
+}
+
+/// The highest `busy_wait_us`, µs (and never a whole plant period, see [`RealtimeSection`]).
+pub const MAX_BUSY_WAIT_US: u64 = 10_000;
+
+/// `[realtime]`: how the stage roles of a realtime launch (`run.clock = "realtime"`) are
+/// scheduled. Every option is off by default; in lockstep only `affinity` acts (the others
+/// are checked and ignored: a lockstep run has no deadlines). What each role actually got
+/// is in `metrics.json` under `timing.<role>.realtime`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeSection {
+    /// Sleep until this many µs before each tick's deadline, then spin on
+    /// `CLOCK_MONOTONIC` to it (0: sleep only). At most [`MAX_BUSY_WAIT_US`] and less than
+    /// one plant period of wall time (`1 / (plant_hz · speed)`).
+    pub busy_wait_us: u64,
+    /// `"other"` (default) or `"fifo"`: `SCHED_FIFO` at `priority` for each stage role's
+    /// loop thread (the recorder and the launcher stay at normal priority).
+    pub scheduler: SchedulerKind,
+    /// The `SCHED_FIFO` priority of the plant, 1–99; the estimator runs one below it, the
+    /// controller two below (at least 1), so a long controller step never delays a 1 kHz tick.
+    pub priority: u64,
+    /// An option that cannot be had (`SCHED_FIFO` not permitted, memory not lockable) fails
+    /// the role instead of a warning and running without it.
+    pub require: bool,
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)` in each stage role.
+    pub lock_memory: bool,
+    /// CPU placement (`rcdpr launch --affinity`, which overrides it when given).
+    pub affinity: AffinitySetting,
+}
+
+impl Default for RealtimeSection {
+    fn default() -> Self {
+        Self {
+            busy_wait_us: 0,
+            scheduler: SchedulerKind::Other,
+            priority: 10,
+            require: false,
+            lock_memory: false,
+            affinity: AffinitySetting::default(),
+        }
+    }
+}
+
+impl RealtimeSection {
+    /// Every option at its default (then the section is not written out).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    fn validate(&self, rates: &RatesSection, speed: f64, errs: &mut Vec<ParamError>) {
+        let period_us = 1e6 / (rates.plant_hz * speed);
+        if self.busy_wait_us > MAX_BUSY_WAIT_US
+            || (period_us.is_finite() && period_us > 0.0 && self.busy_wait_us as f64 >= period_us)
+        {
+            errs.push(ParamError::new(
+                "realtime.busy_wait_us".into(),
+                self.busy_wait_us,
+                format!(
+                    "a whole number of µs from 0 to {MAX_BUSY_WAIT_US}, less than one plant period of wall time \
+                     (1 / (plant_hz · speed) = {period_us} µs)"
+                ),
+            ));
+        }
+        if !(1..=99).contains(&self.priority) {
+            errs.push(ParamError::new(
+                "realtime.priority".into(),
+                self.priority,
+                "a SCHED_FIFO priority from 1 to 99".into(),
+            ));
+        }
+        if let AffinitySetting::Name(n) = &self.affinity
+            && n != "auto"
+            && n != "off"
+        {
+            errs.push(ParamError::new(
+                "realtime.affinity".into(),
+                format!("\"{n}\""),
+                "\"auto\", \"off\" or a CPU number".into(),
+            ));
+        }
+    }
+}
+
 /// `[requirements]` as written: every bound optional, defaults and meaning in
 /// [`crate::requirements`] (which judges a run against them).
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
@@ -563,6 +682,9 @@ pub struct ScenarioFile {
     /// `[record]`.
     #[serde(default)]
     pub record: RecordSection,
+    /// `[realtime]` (not written out when every option is off).
+    #[serde(default, skip_serializing_if = "RealtimeSection::is_default")]
+    pub realtime: RealtimeSection,
 }
 
 /// A validated scenario: everything a run needs, every value in range.
@@ -952,6 +1074,7 @@ fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
     file.estimator.validate("estimator", &mut errs);
     ParamError::positive(&mut errs, "metrics", "recovery_threshold_m", file.metrics.recovery_threshold_m);
     file.record.validate(&mut errs);
+    file.realtime.validate(&file.rates, run.speed, &mut errs);
 
     let p = &file.path;
     if !(p.spacing_m.is_finite() && p.spacing_m >= MIN_SPACING_M) {

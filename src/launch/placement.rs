@@ -23,7 +23,8 @@ pub enum Affinity {
     Auto,
     /// No pinning: the scheduler places everything.
     Off,
-    /// The stage roles on this CPU, the recorder on the other allowed ones (both clocks).
+    /// The stage roles on this CPU; the recorder on the other allowed ones in lockstep, on
+    /// every allowed one in realtime.
     Cpu(usize),
 }
 
@@ -34,6 +35,17 @@ impl core::str::FromStr for Affinity {
             "auto" => Ok(Affinity::Auto),
             "off" => Ok(Affinity::Off),
             n => n.parse().map(Affinity::Cpu).map_err(|_| format!("expected auto, off or a CPU number, got {n:?}")),
+        }
+    }
+}
+
+impl Affinity {
+    /// The scenario's `[realtime] affinity` (validated: `"auto"`, `"off"` or a CPU number).
+    pub fn of_setting(a: &crate::scenario::AffinitySetting) -> Affinity {
+        match a {
+            crate::scenario::AffinitySetting::Cpu(c) => Affinity::Cpu(usize::try_from(*c).unwrap_or(usize::MAX)),
+            crate::scenario::AffinitySetting::Name(n) if n == "off" => Affinity::Off,
+            crate::scenario::AffinitySetting::Name(_) => Affinity::Auto,
         }
     }
 }
@@ -62,12 +74,18 @@ impl Placement {
             Affinity::Cpu(c) => {
                 return Err(failure(
                     ExitCode::BadInput,
-                    format!("--affinity {c}: CPU {c} is not one this process may run on (allowed: {allowed:?})"),
+                    format!(
+                        "--affinity {c} (or realtime.affinity): CPU {c} is not one this process may run on (allowed: {allowed:?})"
+                    ),
                 ));
             }
         };
         let mut recorder: Vec<usize> = allowed.iter().copied().filter(|&c| c != stages).collect();
-        if recorder.is_empty() {
+        // Realtime: the recorder keeps every allowed CPU. The stages sleep most of each
+        // period (their CPU is nearly idle), and shut out of it on a machine whose other
+        // CPUs are busy the recorder was seen silent past its 50 ms limit at the start of a
+        // run; under `SCHED_FIFO` the stages preempt it there anyway.
+        if recorder.is_empty() || s.file.run.clock == ClockKind::Realtime {
             recorder = allowed;
         }
         Ok(Some(Placement { stages, recorder }))
@@ -148,5 +166,8 @@ mod tests {
             crate::scenario::load(std::path::Path::new("scenarios/paper.toml"), &["run.clock=realtime".to_string()])
                 .expect("realtime scenario");
         assert!(Placement::resolve(Affinity::Auto, &realtime, &node).unwrap().is_none());
+        // Realtime and pinned: the stages on their CPU, the recorder keeps every CPU.
+        let p = Placement::resolve(Affinity::Cpu(allowed[0]), &realtime, &node).unwrap().expect("pinned");
+        assert_eq!((p.stages, p.recorder), (allowed[0], allowed.clone()));
     }
 }

@@ -5,7 +5,9 @@
 //!
 //! - [`session`]: hello, status and the launcher's start/done;
 //! - [`ipc`]: the iceoryx2 implementation of the core's ports;
-//! - [`recorder`]: the recorder role (a thread of the launcher, or `rcdpr recorder`).
+//! - [`recorder`]: the recorder role (a thread of the launcher, or `rcdpr recorder`);
+//! - [`realtime`]: the `[realtime]` options (`SCHED_FIFO`, locked memory, busy-wait)
+//!   applied to a stage role's loop thread, and what it got.
 //!
 //! Lockstep and realtime differ only in the runner's pacing ([`crate::runtime::driver`]);
 //! in realtime `t0` (on `CLOCK_MONOTONIC`, which every process of the machine shares) is
@@ -27,6 +29,7 @@
 //! binary passes [`NoHooks`].
 
 pub mod ipc;
+pub mod realtime;
 pub mod recorder;
 pub mod session;
 
@@ -201,6 +204,10 @@ fn drive<S: Stage>(
     let out = IpcOutbox::for_stage::<S>(node)?;
     let mut ipc_in = IpcInbox::new(node, waiter, S::INPUT, 512, opts.timeouts.peer)?;
     ipc_in.beat_with(session.status());
+    // Before `Ready`: memory locked with everything mapped so far, the policy set on this
+    // (the loop's) thread.
+    let rt_opts = &s.file.realtime;
+    let applied = realtime::apply(S::ROLE, rt_opts, s.file.run.clock == ClockKind::Realtime)?;
     let pacing = match session.ready_and_wait_start(s, opts, waiter)? {
         None => Pacing::Lockstep,
         Some(clock) => Pacing::Realtime { clock, phase_ns: phase_ns(&sched, S::ROLE) },
@@ -214,7 +221,8 @@ fn drive<S: Stage>(
     let imp = Impairments::of(s, sched);
     let mut inbox = Port::new(&mut ipc_in, imp.as_ref(), S::INPUT.kind(), release);
     let realtime = matches!(pacing, Pacing::Realtime { .. });
-    let mut runner = Runner::new(stage, sched, pacing, true).notify_all(imp.is_some());
+    let mut runner =
+        Runner::new(stage, sched, pacing, true).notify_all(imp.is_some()).busy_wait(applied.busy_wait_ns);
     let wall = Instant::now();
     let mut out = HookedOutbox { inner: out, hooks, role: S::ROLE };
     for k in runner.ticks() {
@@ -233,6 +241,7 @@ fn drive<S: Stage>(
     }
     let mut timing = runner.timing(wall.elapsed());
     timing["rejected"] = inbox.get().rejected().to_json();
+    timing["realtime"] = realtime::report(S::ROLE, rt_opts, &applied, realtime);
     if let Some(c) = inbox.counts_json() {
         timing["impairment"] = c;
     }

@@ -110,6 +110,12 @@ struct RealtimeStats {
     loop_stats: LoopStats,
     speed: f64,
     stale: u64,
+    /// Time spun before deadlines (busy-wait), ns.
+    spun_ns: u64,
+    /// Ticks whose sleep ended after the deadline despite a busy-wait window.
+    overslept: u64,
+    /// The latest tick start (lateness, ns) and its sim time (ns).
+    worst: (u64, u64),
 }
 
 /// Steps one stage through its ticks (module docs).
@@ -132,6 +138,8 @@ pub struct Runner<S: Stage> {
     /// Notify every sample, not only those the schedule says a consumer blocks on (a run
     /// with impairments: consumers then wait for other stamps).
     notify_all: bool,
+    /// Realtime: sleep to this long (wall ns) before each deadline, then spin.
+    busy_wait_ns: u64,
 }
 
 impl<S: Stage> Runner<S> {
@@ -141,7 +149,14 @@ impl<S: Stage> Runner<S> {
             Pacing::Lockstep => None,
             Pacing::Realtime { clock, .. } => {
                 let period_wall = (sched.t_ns(sched.every(S::ROLE)) as f64 / clock.speed()).round() as u64;
-                Some(RealtimeStats { loop_stats: LoopStats::new(period_wall.max(1)), speed: clock.speed(), stale: 0 })
+                Some(RealtimeStats {
+                    loop_stats: LoopStats::new(period_wall.max(1)),
+                    speed: clock.speed(),
+                    stale: 0,
+                    spun_ns: 0,
+                    overslept: 0,
+                    worst: (0, 0),
+                })
             }
         };
         Runner {
@@ -161,7 +176,15 @@ impl<S: Stage> Runner<S> {
             holding: None,
             hold_ticks: 0,
             notify_all: false,
+            busy_wait_ns: 0,
         }
+    }
+
+    /// Realtime: sleep until `ns` of wall time before each deadline and spin the rest
+    /// ([`RealtimeClock::wait_until`]; `[realtime] busy_wait_us`); returns the runner.
+    pub fn busy_wait(mut self, ns: u64) -> Self {
+        self.busy_wait_ns = ns;
+        self
     }
 
     /// Notify every sample published (see the field); returns the runner.
@@ -227,9 +250,14 @@ impl<S: Stage> Runner<S> {
                 self.lockstep.ticks += 1;
             }
             Pacing::Realtime { clock, phase_ns } => {
-                let due = clock.sleep_until(self.sched.t_ns(k) + phase_ns);
+                let wait = clock.wait_until(self.sched.t_ns(k) + phase_ns, self.busy_wait_ns);
                 let st = self.realtime.as_mut().expect("realtime stats");
-                st.loop_stats.record(due);
+                st.loop_stats.record(wait.tick);
+                st.spun_ns += wait.spun_ns;
+                st.overslept += u64::from(wait.overslept);
+                if wait.tick.lateness_ns() > st.worst.0 {
+                    st.worst = (wait.tick.lateness_ns(), self.sched.t_ns(k));
+                }
                 if let Some(need) = need {
                     inbox.set_horizon(clock.sim_at(mono_now_ns()) + self.lead_ns);
                     inbox.poll()?;
@@ -342,7 +370,9 @@ impl<S: Stage> Runner<S> {
     /// `ticks`, `jitter_*`, `lateness_*`, `deadline_misses`, `samples_used`,
     /// `sample_age_sim_*` (tick − stamp of each new input, sim s), `send_to_use_*` (wall
     /// time from its send to that use), `stale_ticks` (ticks whose lockstep input had not
-    /// arrived), `wall_s`.
+    /// arrived), `wall_s`, `busy_wait_us` (the window), `busy_wait_spun_s` (time spun in
+    /// it), `busy_wait_overslept_ticks` (ticks whose sleep ended past the deadline despite
+    /// the window), `lateness_max_at_s` (the sim time of the latest tick).
     pub fn timing(&self, wall: Duration) -> Value {
         match &self.realtime {
             None => json!({
@@ -379,6 +409,10 @@ impl<S: Stage> Runner<S> {
                     "send_to_use_max_s": t.latency_max_s,
                     "stale_ticks": st.stale,
                     "hold_ticks": self.hold_ticks,
+                    "busy_wait_us": self.busy_wait_ns as f64 * 1e-3,
+                    "busy_wait_spun_s": st.spun_ns as f64 * 1e-9,
+                    "busy_wait_overslept_ticks": st.overslept,
+                    "lateness_max_at_s": st.worst.1 as f64 * 1e-9,
                 })
             }
         }
