@@ -140,6 +140,14 @@ pub fn record_run(
         let lockstep = s.file.run.clock == ClockKind::Lockstep;
         let mut last_beat = Instant::now();
         loop {
+            // Beaten here, before draining: a recorder catching up on a backlog (after the
+            // scheduler kept it off the CPU on a loaded machine) drains for as long as
+            // samples keep arriving, and is busy, not hung (a realtime run whose recorder
+            // drained 56 ms without a beat was failed as hung at its start).
+            if last_beat.elapsed() >= status.heartbeat() {
+                status.tick(0)?;
+                last_beat = Instant::now();
+            }
             if streams.drain(&mut joiner)? > 0 {
                 continue; // keep draining while samples come in
             }
@@ -154,10 +162,6 @@ pub fn record_run(
             }
             if stop.load(Ordering::Relaxed) {
                 return Err(anyhow!("recorder stopped by the launcher"));
-            }
-            if last_beat.elapsed() >= status.heartbeat() {
-                status.tick(0)?;
-                last_beat = Instant::now();
             }
             // Lockstep: drain every LOCKSTEP_DRAIN of wall time, woken early only by the
             // stage roles' status. No data stream wakes us, so no stage pays a system call
