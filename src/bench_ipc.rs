@@ -17,6 +17,9 @@
 //!   ping the size of a [`Measurement`], pong the size of an [`Estimate`], stamped the same
 //!   way.
 //!
+//! The parties are pinned ([`placement`]): event-driven all on one CPU, busy-polling the
+//! sender and the answerer on two, ours and the reference alike (`ipc.json` says which).
+//!
 //! Each in two modes: **event-driven** (the sender notifies, the receiver sleeps: the
 //! project's [`Waiter`] on epoll, the plain one in iceoryx2's `Listener::timed_wait`) and
 //! **busy-polling** (no notification, the receiver spins on `receive`, yielding its CPU
@@ -193,16 +196,45 @@ fn stamp(i: usize) -> u64 {
     i as u64 * 1_000_000
 }
 
-/// A party's thread, its error carried back.
+/// The CPUs the parties of `mode` run on (ours and the plain reference alike), as (the
+/// sending side: plant, controller, ping; the answering side: estimator, pong); `None`
+/// with a single allowed CPU. Where two threads run decides a hand-over's cost more than
+/// anything else (measured here: an event one-way took ≈ 5 µs on one CPU and ≈ 15 µs
+/// across two, for ours and plain iceoryx2 alike; a poll ≈ 1.3 µs across two CPUs and
+/// ≈ 50 µs, a yield's turn, on one), so an unpinned run compared whichever placement each
+/// series happened to get. Event-driven: both on one CPU (as `rcdpr launch` places the
+/// lockstep stages); busy-polling: on two (a spinning receiver needs a CPU of its own).
+pub fn placement(mode: Mode) -> Option<(usize, usize)> {
+    let set = rustix::thread::sched_getaffinity(None).ok()?;
+    let cpus: Vec<usize> = (0..rustix::thread::CpuSet::MAX_CPU).filter(|&c| set.is_set(c)).collect();
+    match (mode, cpus.as_slice()) {
+        (_, [] | [_]) => None,
+        (Mode::Event, [.., last]) => Some((*last, *last)),
+        (Mode::Polling, [.., a, b]) => Some((*a, *b)),
+    }
+}
+
+/// A party's thread, pinned as [`placement`] says, its error carried back.
 fn party<R: Send + 'static>(
     name: &str,
+    mode: Mode,
     failed: &Arc<AtomicBool>,
     f: impl FnOnce() -> Result<R> + Send + 'static,
 ) -> Result<std::thread::JoinHandle<Result<R>>> {
     let failed = failed.clone();
+    let cpu = placement(mode).map(|(send, answer)| if matches!(name, "estimator" | "pong") { answer } else { send });
+    let what = name.to_string();
     std::thread::Builder::new()
         .name(name.into())
         .spawn(move || {
+            if let Some(c) = cpu {
+                let mut set = rustix::thread::CpuSet::new();
+                set.set(c);
+                if let Err(e) = rustix::thread::sched_setaffinity(None, &set) {
+                    failed.store(true, Ordering::Relaxed);
+                    return Err(anyhow!("pin the {what} thread to CPU {c}: {e}"));
+                }
+            }
             let r = f();
             if r.is_err() {
                 failed.store(true, Ordering::Relaxed);
@@ -230,7 +262,7 @@ fn project_one_way(run: &RunId, mode: Mode, samples: usize) -> Result<Vec<u64>> 
     let failed = Arc::new(AtomicBool::new(false));
     let barrier = ready_barrier(2);
     let (b, r) = (barrier.clone(), run.clone());
-    let est = party("estimator", &failed, move || {
+    let est = party("estimator", mode, &failed, move || {
         let node = node(&r, Role::Estimator)?;
         let waiter = node.waiter()?;
         let mut sub = node.subscriber(MEASUREMENT, 16)?;
@@ -245,7 +277,7 @@ fn project_one_way(run: &RunId, mode: Mode, samples: usize) -> Result<Vec<u64>> 
         Ok(lat)
     })?;
     let r = run.clone();
-    let plant = party("plant", &failed, move || {
+    let plant = party("plant", mode, &failed, move || {
         let node = node(&r, Role::Plant)?;
         let waiter = node.waiter()?;
         let mut out = node.publisher(MEASUREMENT)?;
@@ -268,7 +300,7 @@ fn project_round_trip(run: &RunId, mode: Mode, samples: usize) -> Result<Vec<u64
     let failed = Arc::new(AtomicBool::new(false));
     let barrier = ready_barrier(3);
     let (b, r) = (barrier.clone(), run.clone());
-    let est = party("estimator", &failed, move || {
+    let est = party("estimator", mode, &failed, move || {
         let node = node(&r, Role::Estimator)?;
         let waiter = node.waiter()?;
         let mut sub = node.subscriber(MEASUREMENT, 16)?;
@@ -281,7 +313,7 @@ fn project_round_trip(run: &RunId, mode: Mode, samples: usize) -> Result<Vec<u64
         Ok(())
     })?;
     let (b, r) = (barrier.clone(), run.clone());
-    let ctrl = party("controller", &failed, move || {
+    let ctrl = party("controller", mode, &failed, move || {
         let node = node(&r, Role::Controller)?;
         let waiter = node.waiter()?;
         let mut sub = node.subscriber(ESTIMATE, 16)?;
@@ -294,7 +326,7 @@ fn project_round_trip(run: &RunId, mode: Mode, samples: usize) -> Result<Vec<u64
         Ok(())
     })?;
     let r = run.clone();
-    let plant = party("plant", &failed, move || {
+    let plant = party("plant", mode, &failed, move || {
         let node = node(&r, Role::Plant)?;
         let waiter = node.waiter()?;
         let mut out = node.publisher(MEASUREMENT)?;
@@ -408,7 +440,7 @@ fn plain_ping_pong(run: &RunId, mode: Mode, samples: usize) -> Result<(Vec<u64>,
     let failed = Arc::new(AtomicBool::new(false));
     let barrier = ready_barrier(2);
     let (b, p) = (barrier.clone(), prefix.clone());
-    let pong = party("pong", &failed, move || {
+    let pong = party("pong", mode, &failed, move || {
         let ends = Plain::<Pong, Ping>::new(&p, "pong", "ping")?;
         b.wait();
         let mut lat = Vec::with_capacity(total);
@@ -424,7 +456,7 @@ fn plain_ping_pong(run: &RunId, mode: Mode, samples: usize) -> Result<(Vec<u64>,
         }
         Ok(lat)
     })?;
-    let ping = party("ping", &failed, move || {
+    let ping = party("ping", mode, &failed, move || {
         let ends = Plain::<Ping, Pong>::new(&prefix, "ping", "pong")?;
         barrier.wait();
         let mut rtt = Vec::with_capacity(total);
@@ -470,14 +502,17 @@ impl IpcBench {
             for (name, s) in series {
                 m.insert(name.to_string(), s.to_json());
             }
-            let ratio = |a: &str, b: &str| -> Value {
+            let ratio = |a: &str, b: &str, q: fn(&Stats) -> f64| -> Value {
                 match (self.get(*mode, a), self.get(*mode, b)) {
-                    (Some(a), Some(b)) if b.p50_us > 0.0 => json!(a.p50_us / b.p50_us),
+                    (Some(a), Some(b)) if q(b) > 0.0 => json!(q(a) / q(b)),
                     _ => Value::Null,
                 }
             };
-            m.insert("one_way_p50_over_plain".into(), ratio("one_way", "plain_one_way"));
-            m.insert("round_trip_p50_over_plain".into(), ratio("round_trip", "plain_round_trip"));
+            let (p50, p99): (fn(&Stats) -> f64, fn(&Stats) -> f64) = (|s| s.p50_us, |s| s.p99_us);
+            m.insert("one_way_p50_over_plain".into(), ratio("one_way", "plain_one_way", p50));
+            m.insert("one_way_p99_over_plain".into(), ratio("one_way", "plain_one_way", p99));
+            m.insert("round_trip_p50_over_plain".into(), ratio("round_trip", "plain_round_trip", p50));
+            m.insert("round_trip_p99_over_plain".into(), ratio("round_trip", "plain_round_trip", p99));
             modes.insert(mode.name().into(), Value::Object(m));
         }
         json!({
@@ -485,6 +520,10 @@ impl IpcBench {
             "warmup_per_round": WARMUP,
             "rounds": ROUNDS,
             "cpus": std::thread::available_parallelism().map_or(0, |n| n.get()),
+            "placement": {
+                "event": placement(Mode::Event).map(|(a, b)| json!({ "sender": a, "answerer": b })),
+                "polling": placement(Mode::Polling).map(|(a, b)| json!({ "sender": a, "answerer": b })),
+            },
             "payload_bytes": {
                 "measurement": size_of::<Measurement>(),
                 "estimate": size_of::<Estimate>(),
@@ -576,9 +615,15 @@ pub fn bench_ipc(out: &Path, samples: usize) -> Result<PathBuf> {
                 s.max_us
             );
         }
-        let ratio =
-            |a: &str, c: &str| b.get(*mode, a).zip(b.get(*mode, c)).map_or(f64::NAN, |(a, c)| a.p50_us / c.p50_us);
-        println!("{:<8} one-way p50 / plain one-way p50 = {:.2}", mode.name(), ratio("one_way", "plain_one_way"));
+        let ratio = |a: &str, c: &str, q: fn(&Stats) -> f64| {
+            b.get(*mode, a).zip(b.get(*mode, c)).map_or(f64::NAN, |(a, c)| q(a) / q(c))
+        };
+        println!(
+            "{:<8} one-way / plain one-way: p50 {:.2}, p99 {:.2}",
+            mode.name(),
+            ratio("one_way", "plain_one_way", |s| s.p50_us),
+            ratio("one_way", "plain_one_way", |s| s.p99_us)
+        );
     }
     Ok(json_path)
 }

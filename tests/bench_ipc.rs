@@ -15,7 +15,7 @@ fn bench_ipc_writes_a_sane_ipc_json() {
     cmd.args(["bench", "ipc", "--samples", "301", "--out"]).arg(&dir);
     let out = common::spawn(cmd, "rcdpr bench ipc".into()).finish();
     assert!(out.status.success(), "{}", out.describe());
-    assert!(out.stdout.contains("one-way p50 / plain one-way p50"), "{}", out.describe());
+    assert!(out.stdout.contains("one-way / plain one-way: p50 "), "{}", out.describe());
 
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("ipc.json")).unwrap()).expect("ipc.json is JSON");
@@ -45,6 +45,7 @@ fn bench_ipc_writes_a_sane_ipc_json() {
         // A round trip is at least one hand-over longer than a one-way hop, at the median.
         assert!(m["round_trip"]["p50_us"].as_f64() > m["one_way"]["p50_us"].as_f64(), "{mode}: {m}");
         assert!(m["one_way_p50_over_plain"].as_f64().is_some_and(|r| r > 0.0), "{mode}: {m}");
+        assert!(m["one_way_p99_over_plain"].as_f64().is_some_and(|r| r > 0.0), "{mode}: {m}");
     }
     let svg = std::fs::read_to_string(dir.join("ipc.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.ends_with("</svg>") && svg.contains("plain_one_way"));
