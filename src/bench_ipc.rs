@@ -508,7 +508,8 @@ impl IpcBench {
                     _ => Value::Null,
                 }
             };
-            let (p50, p99): (fn(&Stats) -> f64, fn(&Stats) -> f64) = (|s| s.p50_us, |s| s.p99_us);
+            let p50: fn(&Stats) -> f64 = |s| s.p50_us;
+            let p99: fn(&Stats) -> f64 = |s| s.p99_us;
             m.insert("one_way_p50_over_plain".into(), ratio("one_way", "plain_one_way", p50));
             m.insert("one_way_p99_over_plain".into(), ratio("one_way", "plain_one_way", p99));
             m.insert("round_trip_p50_over_plain".into(), ratio("round_trip", "plain_round_trip", p50));

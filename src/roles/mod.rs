@@ -221,8 +221,7 @@ fn drive<S: Stage>(
     let imp = Impairments::of(s, sched);
     let mut inbox = Port::new(&mut ipc_in, imp.as_ref(), S::INPUT.kind(), release);
     let realtime = matches!(pacing, Pacing::Realtime { .. });
-    let mut runner =
-        Runner::new(stage, sched, pacing, true).notify_all(imp.is_some()).busy_wait(applied.busy_wait_ns);
+    let mut runner = Runner::new(stage, sched, pacing, true).notify_all(imp.is_some()).busy_wait(applied.busy_wait_ns);
     let wall = Instant::now();
     let mut out = HookedOutbox { inner: out, hooks, role: S::ROLE };
     for k in runner.ticks() {

@@ -48,8 +48,9 @@ pub fn apply(role: Role, rt: &RealtimeSection, realtime: bool) -> anyhow::Result
             return Err(anyhow!("{option} with realtime.require = true: {why}"));
         }
         let w = format!("{option}: {why}; running without it (realtime.require = true makes this an error)");
-        // One write: the roles of a run share standard error.
-        eprint!("{role}: warning: {w}\n");
+        // One write (`eprintln!` writes the line and its newline separately, and the roles
+        // of a run share standard error).
+        let _ = std::io::Write::write_all(&mut std::io::stderr(), format!("{role}: warning: {w}\n").as_bytes());
         warnings.push(w);
         Ok(())
     };
@@ -104,4 +105,32 @@ pub fn report(role: Role, rt: &RealtimeSection, applied: &Applied, realtime: boo
         "memory_locked": applied.memory_locked,
         "warnings": applied.warnings,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn priorities_are_rate_monotonic_and_stay_in_range() {
+        let of = |p| [Role::Plant, Role::Estimator, Role::Controller].map(|r| priority_of(r, p));
+        assert_eq!(of(10), [10, 9, 8]);
+        assert_eq!(of(99), [99, 98, 97]);
+        assert_eq!(of(2), [2, 1, 1]);
+        assert_eq!(of(1), [1, 1, 1]);
+    }
+
+    #[test]
+    fn lockstep_applies_nothing_and_reports_the_thread_as_it_is() {
+        let rt =
+            RealtimeSection { scheduler: SchedulerKind::Fifo, busy_wait_us: 50, require: true, ..Default::default() };
+        let a = apply(Role::Plant, &rt, false).expect("lockstep never fails");
+        assert_eq!((a.busy_wait_ns, a.memory_locked, a.warnings.len()), (0, false, 0));
+        let r = report(Role::Estimator, &rt, &a, false);
+        assert_eq!(r["applied"], false);
+        assert_eq!(r["requested"]["scheduler"], "fifo");
+        assert_eq!(r["requested"]["priority"], 9);
+        assert_eq!(r["busy_wait_us"], 0);
+        assert!(r["cpus"].as_array().is_some_and(|c| !c.is_empty()), "{r}");
+    }
 }
