@@ -282,7 +282,7 @@ impl Table {
 
     /// The verdict table: each requirement against each grid point, met in how many seeds
     /// (`*` when not in all); without a grid, each seed's value (`*` = not met), or for
-    /// more than [`SEED_COLUMNS`] seeds a summary line per requirement. Then the failed runs
+    /// more than `SEED_COLUMNS` (12) seeds a summary line per requirement. Then the failed runs
     /// and the totals.
     pub fn verdict(&self) -> String {
         let mut s = String::new();
