@@ -29,7 +29,8 @@
 //! estimate), and the recorder fills it like a lost realtime sample.
 //!
 //! A rejected sample still shows the producer's progress (for a lockstep wait): its stamp
-//! when that was not what was wrong (`non_finite`, `seq_repeated`, `seq_backwards`); a
+//! when that was not what was wrong (`non_finite`, `seq_repeated`, `seq_backwards`, and
+//! `wrong_source` with a stamp after the last accepted one and within the horizon); a
 //! lockstep wait that sees any other rejection returns at once (the sample it waited for
 //! came, with a stamp that means nothing: the tick goes stale) — so bad samples never
 //! deadlock a lockstep run.
@@ -161,6 +162,9 @@ pub struct SampleCheck {
     counts: [u64; Reject::ALL.len()],
     in_a_row: u32,
     total: u64,
+    /// Rejections whose stamp shows nothing of the producer's progress (they end a
+    /// lockstep wait at once, see the module docs).
+    implausible: u64,
 }
 
 impl SampleCheck {
@@ -175,6 +179,7 @@ impl SampleCheck {
             counts: [0; Reject::ALL.len()],
             in_a_row: 0,
             total: 0,
+            implausible: 0,
         }
     }
 
@@ -227,8 +232,20 @@ impl SampleCheck {
     #[cold]
     fn reject<T: Message>(&mut self, v: &T, why: Reject, horizon_ns: u64) -> Result<(), BadSamples> {
         let h = v.header();
-        if why.stamp_plausible() {
+        // A wrong source's stamp paces a wait too when it is one the stream could carry
+        // (after the last accepted, within the horizon): ending the wait at every such
+        // sample instead let a consumer run ahead of a publisher sending nothing but wrong
+        // sources (the controller stepped an LQR period per rejected 1 kHz estimate, the
+        // plant followed its commands, and the faulty estimator saw the plant's measurements
+        // beyond its horizon and failed first, naming the plant).
+        let paces = why.stamp_plausible()
+            || (why == Reject::WrongSource
+                && h.t_sim_ns <= horizon_ns
+                && self.last.is_none_or(|(_, t)| h.t_sim_ns > t));
+        if paces {
             self.progress = Some(self.progress.map_or(h.t_sim_ns, |p| p.max(h.t_sim_ns)));
+        } else {
+            self.implausible += 1;
         }
         self.counts[why as usize] += 1;
         self.in_a_row += 1;
@@ -292,7 +309,7 @@ impl SampleCheck {
     }
     /// Rejections so far of samples whose stamp means nothing.
     pub fn implausible(&self) -> u64 {
-        Reject::ALL.iter().filter(|r| !r.stamp_plausible()).map(|r| self.counts[*r as usize]).sum()
+        self.implausible
     }
     /// The topic.
     pub fn topic(&self) -> TopicKind {
