@@ -106,6 +106,16 @@ fn union(lists: impl Iterator<Item = Vec<String>>) -> Vec<String> {
     out
 }
 
+/// `s` padded on the right to `n` characters (the verdict's columns).
+fn pad(s: &str, n: usize) -> String {
+    format!("{s}{}", " ".repeat(n.saturating_sub(s.chars().count())))
+}
+
+/// `s` padded on the left to `n` characters.
+fn lpad(s: &str, n: usize) -> String {
+    format!("{}{s}", " ".repeat(n.saturating_sub(s.chars().count())))
+}
+
 /// Without a grid, up to this many seeds get a column each in the verdict; more, a summary.
 const SEED_COLUMNS: usize = 12;
 /// How many seeds the many-seed summary lists where a requirement was not met.
@@ -222,8 +232,6 @@ impl Table {
     /// and the seeds where it was not met (the first [`UNMET_SEEDS_LISTED`]).
     fn seed_summary(&self, reqs: &[String], w: usize) -> String {
         let mut s = String::new();
-        let pad = |s: &str, n: usize| format!("{s}{}", " ".repeat(n.saturating_sub(s.chars().count())));
-        let lpad = |s: &str, n: usize| format!("{}{s}", " ".repeat(n.saturating_sub(s.chars().count())));
         let _ = writeln!(
             s,
             "{}{}{}{}{}  not met in seeds",
@@ -289,8 +297,6 @@ impl Table {
         let reqs = self.requirement_labels();
         const SEED_HEAD: &str = "requirement (value per seed, * = not met)";
         let w = reqs.iter().map(|w| w.chars().count()).max().unwrap_or(10).max(SEED_HEAD.len()) + 2;
-        let pad = |s: &str, n: usize| format!("{s}{}", " ".repeat(n.saturating_sub(s.chars().count())));
-        let lpad = |s: &str, n: usize| format!("{}{s}", " ".repeat(n.saturating_sub(s.chars().count())));
         if self.axes.is_empty() && self.rows.len() > SEED_COLUMNS {
             s.push_str(&self.seed_summary(&reqs, w));
         } else if self.axes.is_empty() {
