@@ -68,6 +68,10 @@ pub struct Timeouts {
     /// After a role reports `Failed`, how long the launcher waits for it to exit so it can
     /// say how (2 s).
     pub failed_exit: Duration,
+    /// How long a role stays after its `Failed`, until the launcher reports `Done` or
+    /// `Failed` (100 ms): a subscriber that has not yet received from the role would lose
+    /// the `Failed` with the role's ports.
+    pub failed_linger: Duration,
     /// After SIGTERM to the children, how long until SIGKILL (3 s).
     pub terminate_grace: Duration,
     /// After a run completes, how long the children have to exit before they are killed
@@ -90,6 +94,7 @@ impl Default for Timeouts {
             heartbeat_realtime: Duration::from_millis(10),
             linger: Duration::from_secs(30),
             failed_exit: Duration::from_secs(2),
+            failed_linger: Duration::from_millis(100),
             terminate_grace: Duration::from_secs(3),
             exit_grace: Duration::from_secs(10),
             start_lead: Duration::from_millis(200),

@@ -373,3 +373,39 @@ fn a_killed_launcher_takes_its_roles_with_it_and_the_next_launch_needs_no_clean_
     ok(run(&launch_args(&again, &run_id("kill9-again"), &[]), &[]));
     assert_same_csv(&reference, &read(&again, "timeseries.csv"), "the launch after a killed one");
 }
+
+#[test]
+fn a_failing_role_keeps_its_failed_status_published_until_the_launcher_answers() {
+    use rcdpr_bridge::samples::error_code;
+    use rcdpr_bridge::{Delivery, Node, PeerMonitor, Role, RunId, RunState};
+    let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
+    // A monitor of the run (no launcher): the estimator waits for a `Running` that never
+    // comes, times out, reports `Failed` (error 2) and, with no launcher to answer, stays
+    // the whole 100 ms with it published ("Heartbeat and shut-down").
+    let id = run_id("failed-linger");
+    let node = Node::new(&RunId::new(&id).expect("run id"), Role::Recorder, Delivery::Lossless).expect("node");
+    let mut monitor = PeerMonitor::new(&node, &[Role::Estimator]).expect("monitor");
+    let mut cmd = Command::new(BIN);
+    cmd.args(["estimator", SHORT, "--run-id", &id, "--peer-timeout-s", "0.5"]);
+    let mut child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().expect("start");
+    let t0 = Instant::now();
+    let mut failed_seen = None;
+    let exited = loop {
+        monitor.poll().expect("poll");
+        if let Some(st) = monitor.status(Role::Estimator)
+            && st.run_state() == Some(RunState::Failed)
+        {
+            assert_eq!(st.error, error_code::PEER_TIMEOUT, "the Failed names the peer timeout");
+            failed_seen.get_or_insert_with(Instant::now);
+        }
+        if let Some(st) = child.try_wait().expect("try_wait") {
+            break (st, Instant::now());
+        }
+        assert!(t0.elapsed() < WATCHDOG, "the estimator did not exit");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    assert_eq!(exited.0.code(), Some(4), "exit code 4 (peer timeout)");
+    let seen = failed_seen.expect("the monitor saw the estimator's Failed while it lived");
+    let stayed = exited.1.duration_since(seen);
+    assert!(stayed >= Duration::from_millis(60), "it stayed with Failed published (exited {stayed:?} after it)");
+}

@@ -68,6 +68,7 @@ ERR_NONE, ERR_PROTOCOL, ERR_PEER_TIMEOUT, ERR_TRANSPORT, ERR_STAGE, ERR_TERMINAT
 
 HEARTBEAT_NS = 100_000_000  # re-publish the status at least this often (realtime: 10 ms, set in main)
 LINGER_S = 30.0  # after Done, how long to wait for the launcher's Done/Failed
+FAILED_LINGER_S = 0.1  # after Failed, at most this long (a monitor may not have received yet)
 
 
 # --------------------------------------------------------------------------------------
@@ -841,6 +842,21 @@ def linger(sess: Session) -> None:
         sess.launcher.wait(min(sess.until_beat_s(), 0.05))
 
 
+def linger_failed(sess: Session, error: int) -> None:
+    """After Failed: stay (ports open, re-sending it every 10 ms: each send also hands the
+    history to a subscriber that connected since) until the launcher reports Done or
+    Failed, at most FAILED_LINGER_S. iceoryx2 hands a sample of a publisher that is gone
+    only to a subscriber that had received from it while it lived ("Heartbeat and
+    shut-down")."""
+    start = time.monotonic()
+    while (left := FAILED_LINGER_S - (time.monotonic() - start)) > 0:
+        sess.poll_launcher()
+        if sess.launcher_state in (DONE, FAILED):
+            return
+        sess.launcher.wait(min(left, 0.01))
+        sess.set(FAILED, error)
+
+
 def parse_args(argv):
     p = argparse.ArgumentParser(
         prog="plant.py", description="The rCDPR plant role in Python (numpy + iceoryx2), per bridge/README.md."
@@ -888,6 +904,7 @@ def main(argv=None) -> int:
         if sess is not None:
             try:
                 sess.set(FAILED, e.status_error)
+                linger_failed(sess, e.status_error)
             except PlantError:
                 pass  # best effort: the exit code says how it ended
         print(f"error: plant (python): {e}", file=sys.stderr)
@@ -896,6 +913,7 @@ def main(argv=None) -> int:
         if sess is not None:
             try:
                 sess.set(FAILED, ERR_STAGE)
+                linger_failed(sess, ERR_STAGE)
             except Exception:
                 pass
         print(f"error: plant (python): unexpected {type(e).__name__}: {e}", file=sys.stderr)

@@ -183,7 +183,7 @@ pub fn run_stage_role(
                 Some(b) => rcdpr_bridge::samples::error_code::BAD_SAMPLES_FROM + b.publisher.code(),
                 None => code.status_error(),
             };
-            session.fail(error);
+            session.fail(error, &waiter);
             Err(ExitError::new(code, e.context(format!("{role}"))))
         }
     }

@@ -6,7 +6,11 @@
 //! launcher's `Running`, refusing a mismatched hello up to then. After its last tick a
 //! role reports `Done` and keeps its ports open until the launcher is done (or failed, or
 //! [`Timeouts::linger`] passes), so no subscriber can lose a sample because its publisher
-//! went away.
+//! went away. A failing role likewise keeps its `Failed` status published until the
+//! launcher reports `Done` or `Failed`, for at most [`Timeouts::failed_linger`]: iceoryx2
+//! delivers a sample of a publisher that is gone only to a subscriber that had received
+//! from it while it lived, so a monitor polling every 20 ms could otherwise miss the
+//! `Failed` of a role that fails within a few milliseconds of its start.
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -22,6 +26,10 @@ use rcdpr_bridge::{
 use super::RoleOptions;
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
+
+/// How often a failing role re-publishes its `Failed` while it waits for the launcher's
+/// ([`Session::fail`]).
+const FAILED_RESEND: std::time::Duration = std::time::Duration::from_millis(10);
 
 /// One process's hello, status and view of the launcher.
 pub struct Session {
@@ -157,9 +165,28 @@ impl Session {
         Ok(())
     }
 
-    /// Reports `Failed` with the status error code `error`.
-    pub fn fail(&mut self, error: u32) {
-        // Best effort: the role is failing anyway, and its exit code says how.
-        let _ = self.status.borrow_mut().set(RunState::Failed, error);
+    /// Reports `Failed` with the status error code `error`, then stays (re-publishing it
+    /// every [`FAILED_RESEND`]: each send also hands the history to a subscriber that
+    /// connected since) until the launcher reports `Done` or `Failed`, at most
+    /// [`Timeouts::failed_linger`].
+    pub fn fail(&mut self, error: u32, waiter: &Waiter) {
+        let start = Instant::now();
+        loop {
+            // Best effort: the role is failing anyway, and its exit code says how.
+            let _ = self.status.borrow_mut().set(RunState::Failed, error);
+            let left = self.timeouts.failed_linger.saturating_sub(start.elapsed());
+            if left.is_zero()
+                || self.poll_launcher().is_err()
+                || matches!(self.launcher_state, Some(RunState::Done | RunState::Failed))
+            {
+                break;
+            }
+            let sources: [&dyn WakeSource; 1] = [&self.launcher];
+            match waiter.wait(&sources, left.min(FAILED_RESEND)) {
+                // A pending SIGINT/SIGTERM ends every wait at once: sleep instead.
+                Ok(WakeReason::Terminated) | Err(_) => std::thread::sleep(left.min(FAILED_RESEND)),
+                Ok(_) => {}
+            }
+        }
     }
 }
