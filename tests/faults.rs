@@ -352,7 +352,27 @@ fn timed(case: &'static str, t: &Timed, fault: &serde_json::Value, bound_s: f64,
     MEASURED.lock().unwrap().push(Measured { case, detection_s, exit_after_detection_s: exit_s });
     check(detected >= injected, "detected after it was injected", o)?;
     check(detection_s <= bound_s, &format!("detected within {bound_s} s (took {detection_s:.3} s)"), o)?;
-    check(exit_s <= 1.0, &format!("the launcher exits within 1 s of the detection (took {exit_s:.3} s)"), o)
+    let exited_at = fault["children_exited_mono_ns"].as_u64();
+    let stopped_at = fault["recorder_stopped_mono_ns"].as_u64();
+    check(
+        exited_at.zip(stopped_at).is_some_and(|(e, r)| detected <= e && e <= r && r <= t.exited),
+        "the fault says when every role had exited and when the recorder had stopped (in that order)",
+        o,
+    )?;
+    // Where the time went, for a slow exit: the roles' exits, the recorder's stop, the outputs.
+    let after = |key: &str| {
+        fault[key].as_u64().map_or("?".to_string(), |t| format!("{:.3} s", t.saturating_sub(detected) as f64 * 1e-9))
+    };
+    check(
+        exit_s <= 1.0,
+        &format!(
+            "the launcher exits within 1 s of the detection (took {exit_s:.3} s; every role had exited after {}, \
+             the recorder had stopped after {}, then the outputs)",
+            after("children_exited_mono_ns"),
+            after("recorder_stopped_mono_ns")
+        ),
+        o,
+    )
 }
 
 type Case = (&'static str, fn() -> Result<(), String>);

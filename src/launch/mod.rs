@@ -190,6 +190,8 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
         last_completed: None,
         run_start: None,
         partial: None,
+        stopped_mono_ns: None,
+        failed_seen: None,
     };
     let result = run_launch(&mut l, s, wall);
     if let Err(e) = &result {
@@ -233,6 +235,8 @@ fn write_fault_outputs(
                 "ticks_completed": last.map_or(0, |st| st.ticks),
                 "detected_after_s": f.at.duration_since(start).as_secs_f64(),
                 "detected_mono_ns": f.at_mono_ns,
+                "children_exited_mono_ns": l.stopped_mono_ns.map(|s| s.0),
+                "recorder_stopped_mono_ns": l.stopped_mono_ns.map(|s| s.1),
                 "exit_code": e.code.code(),
                 "message": format!("{:#}", e.error),
             })

@@ -50,6 +50,13 @@ pub(super) struct Launch<'a> {
     pub(super) last_completed: Option<u64>,
     /// When the run started (`Running` sent), if it did.
     pub(super) run_start: Option<Instant>,
+    /// After a failure, on `CLOCK_MONOTONIC` (ns): when every child had exited, and when the
+    /// recorder's thread had then stopped too ([`Self::teardown`]); the `fault` object
+    /// reports both, so a slow exit says which part was slow.
+    pub(super) stopped_mono_ns: Option<(u64, u64)>,
+    /// When a role's `Failed` status was seen ([`Self::reported_failure`]): the fault is
+    /// detected then, not when the process exits after it.
+    pub(super) failed_seen: Option<(Instant, u64)>,
 }
 
 /// What went wrong, as the launcher saw it: the faulty process, how, and what it had last
@@ -126,6 +133,11 @@ impl Launch<'_> {
     /// A role reported `Failed`: give its process a moment to exit, to say how; our
     /// recorder thread, to return its error (what failed, not just that it did).
     fn reported_failure(&mut self, role: Role, s: rcdpr_bridge::Status) -> ExitError {
+        self.failed_seen.get_or_insert_with(|| (Instant::now(), rcdpr_bridge::mono_now_ns()));
+        // Answer at once: a failing role keeps its `Failed` published until the launcher
+        // reports `Failed` (bridge/README.md, "Heartbeat and shut-down"). Best effort, as
+        // in the tear-down, which reports it again.
+        let _ = self.status.set(RunState::Failed, rcdpr_bridge::samples::error_code::PEER_TIMEOUT);
         let deadline = Instant::now() + self.opts.timeouts.failed_exit;
         while Instant::now() < deadline {
             if let Some(c) = self.child_of(role)
@@ -174,7 +186,7 @@ impl Launch<'_> {
     /// Notes the fault (the first one only).
     fn note(&mut self, role: Role, pid: u32, kind: &'static str, how: String, detected_by: Option<Role>) {
         if self.fault.is_none() {
-            let (at, at_mono_ns) = (Instant::now(), rcdpr_bridge::mono_now_ns());
+            let (at, at_mono_ns) = self.failed_seen.unwrap_or_else(|| (Instant::now(), rcdpr_bridge::mono_now_ns()));
             self.fault = Some(FaultNote { role, pid, kind, how, detected_by, at, at_mono_ns });
         }
     }
@@ -422,12 +434,15 @@ impl Launch<'_> {
             }
         }
         self.reap(self.opts.timeouts.terminate_grace);
-        match self.recorder.take().map(|h| h.join()) {
+        let children_exited = rcdpr_bridge::mono_now_ns();
+        let rec = match self.recorder.take().map(|h| h.join()) {
             Some(Ok(Err(f))) => f.partial,
             // Stopped after a complete recording: it is the run so far all the same.
             Some(Ok(Ok(rec))) => Some(Box::new(rec)),
             _ => self.partial.take(),
-        }
+        };
+        self.stopped_mono_ns = Some((children_exited, rcdpr_bridge::mono_now_ns()));
+        rec
     }
 
     /// Waits up to `grace` for every child to exit (woken by each exit), then kills and
