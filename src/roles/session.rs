@@ -166,7 +166,7 @@ impl Session {
     }
 
     /// Reports `Failed` with the status error code `error`, then stays (re-publishing it
-    /// every [`FAILED_RESEND`]: each send also hands the history to a subscriber that
+    /// every `FAILED_RESEND`, 10 ms: each send also hands the history to a subscriber that
     /// connected since) until the launcher reports `Done` or `Failed`, at most
     /// [`Timeouts::failed_linger`].
     pub fn fail(&mut self, error: u32, waiter: &Waiter) {
