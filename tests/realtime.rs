@@ -24,11 +24,7 @@ const SHORT_TEXT: &str = include_str!("../scenarios/short.toml");
 static MACHINE: Mutex<()> = Mutex::new(());
 
 fn refused(overrides: &[&str]) -> String {
-    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    match scenario::parse(SHORT_TEXT, "short.toml", "short", &o) {
-        Ok(_) => panic!("accepted {overrides:?}"),
-        Err(e) => e.to_string(),
-    }
+    common::refused_scenario(SHORT_TEXT, "short.toml", overrides)
 }
 
 #[test]

@@ -2,6 +2,8 @@
 //! before anything runs, with a message naming the key (and its line), and `rcdpr
 //! validate` maps that to exit code 2 without a panic.
 
+mod common;
+
 use std::process::Command;
 
 use rcdpr::scenario::{self, ScenarioError};
@@ -146,11 +148,7 @@ fn validate_command_exit_codes() {
 // was accepted and then panicked, overflowed or never finished while building the run.
 
 fn refused_with(overrides: &[&str]) -> String {
-    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    match scenario::parse(PAPER, "test.toml", "test", &overrides) {
-        Ok(_) => panic!("accepted {overrides:?}"),
-        Err(e) => e.to_string(),
-    }
+    common::refused_scenario(PAPER, "test.toml", overrides)
 }
 
 #[test]

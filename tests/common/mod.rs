@@ -112,3 +112,14 @@ pub fn is_zombie(pid: u32) -> bool {
     std::fs::read_to_string(format!("/proc/{pid}/stat"))
         .map_or(true, |s| s.rsplit_once(')').is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')))
 }
+
+/// The message that refuses the scenario `text` (as the file `file`, e.g. `short.toml`)
+/// with `overrides` (`--set` syntax); panics if it is accepted.
+pub fn refused_scenario(text: &str, file: &str, overrides: &[&str]) -> String {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let name = file.strip_suffix(".toml").unwrap_or(file);
+    match rcdpr::scenario::parse(text, file, name, &o) {
+        Ok(_) => panic!("accepted {overrides:?}"),
+        Err(e) => e.to_string(),
+    }
+}
