@@ -375,7 +375,7 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
         Command::Validate { scenario: a, initial } => {
             let s = scenario::load(&a.scenario, &a.overrides)?;
             if initial {
-                let init = crate::runtime::Initial::of(&s)?;
+                let init = rcdpr_core::Assembly::initial(&s.run_config())?;
                 println!("{}", serde_json::to_string_pretty(&init.to_json()).map_err(anyhow::Error::from)?);
             } else {
                 print!("# {} — valid; resolved configuration:\n{}", a.scenario.display(), s.to_toml());
@@ -383,8 +383,9 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             if s.file.plant.kind == scenario::PlantKind::Fmu {
                 // Open the FMU as the plant role will (unpack, map, instantiate, start values,
                 // initialise), so a bad FMU or map is found before any run.
-                let init = crate::runtime::Initial::of(&s)?;
-                let (_, summary) = crate::runtime::HostedPlant::new(&s, &init, None).map_err(bad_input)?;
+                let run = s.run_config();
+                let init = rcdpr_core::Assembly::initial(&run)?;
+                let (_, summary) = rcdpr_core::HostedPlant::new(&run, &init, None).map_err(bad_input)?;
                 if let Some(f) = summary {
                     let j = serde_json::to_string_pretty(&f.to_json()).map_err(anyhow::Error::from)?;
                     let text = j.lines().map(|l| format!("# {l}")).collect::<Vec<_>>().join("\n");

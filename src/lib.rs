@@ -1,13 +1,14 @@
 //! `rcdpr`: the command-line package. The math lives in the member crates (`plant`,
-//! `estimator`, `controller`); the wire contract and transport in `bridge`. This library
+//! `estimator`, `controller`), the run-time core in `core` (`rcdpr_core`); the wire contract
+//! and transport in `bridge`. This library
 //! holds what the binary's process roles share:
 //!
 //! - [`scenario`]: loading and validating a scenario file;
-//! - [`runtime`]: the run-time core — schedule, stages, ports, driver, join;
 //! - [`simulate`]: the core over in-memory ports in one thread;
 //! - [`roles`]: the core over iceoryx2, one process per role, and the recorder role;
 //! - [`launch`]: the launcher that starts, supervises and tears down a multi-process run;
-//! - [`record`], [`columns`], [`metrics`], [`report`]: the outputs;
+//! - [`record`], [`columns`], [`report`]: the outputs (the judged numbers are
+//!   `rcdpr_core::metrics`);
 //! - [`bench_ipc`]: `rcdpr bench ipc`, the transport's latencies against plain iceoryx2;
 //! - [`requirements`]: the bounds a run is judged against, and the judging;
 //! - [`sweep`]: `rcdpr sweep` and `rcdpr stress`, many runs judged against their requirements;
@@ -19,14 +20,12 @@ pub mod cli;
 pub mod columns;
 pub mod exit;
 pub mod launch;
-pub mod metrics;
 pub mod outdir;
 pub mod record;
 pub mod recover;
 pub mod report;
 pub mod requirements;
 pub mod roles;
-pub mod runtime;
 pub mod scenario;
 pub mod simulate;
 pub mod summary;

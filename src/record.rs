@@ -7,7 +7,6 @@
 //! tick if the plant runs at ≤ 100 Hz), its columns those of [`crate::columns`]; the metrics
 //! use every tick.
 
-use std::collections::VecDeque;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -18,22 +17,13 @@ use rcdpr_bridge::{
 };
 
 use crate::columns::{self, Column};
-use crate::metrics::{Onset, TickSample, judge};
-use crate::runtime::{RecordSink, Schedule};
 use crate::scenario::{RecordCompression, Scenario};
+use rcdpr_core::ticks::{Joined, TickJoin};
+use rcdpr_core::{RecordSink, Schedule};
 
-pub use crate::metrics::Metrics;
+pub use rcdpr_core::metrics::Metrics;
 
-/// How many ticks the recorder holds while waiting for a tick's last sample (65.5 s at
-/// 1 kHz, about 80 MB).
-pub const MAX_PENDING_TICKS: u64 = 1 << 16;
-
-#[derive(Default, Clone, Copy)]
-struct Slot {
-    truth: Option<Truth>,
-    meas: Option<Measurement>,
-    est: Option<Estimate>,
-}
+pub use rcdpr_core::ticks::MAX_PENDING_TICKS;
 
 /// The data channels `run.mcap` records.
 #[derive(Clone, Copy)]
@@ -65,7 +55,6 @@ pub struct Recorder {
     sched: Schedule,
     dir: PathBuf,
     path: rcdpr_controller::Path,
-    onsets: Vec<Onset>,
     /// `None` once a write to it failed (the rows after are not written; the ticks still
     /// count in the metrics).
     csv: Option<BufWriter<File>>,
@@ -73,12 +62,8 @@ pub struct Recorder {
     /// Which data channels go into `run.mcap` (`[record] channels`), by [`TopicKind`].
     in_mcap: InMcap,
     decimate: u64,
-    /// The ticks from `next` on that are not complete yet: `pending[i]` is tick `next + i`.
-    pending: VecDeque<Slot>,
-    commands: Vec<Command>,
-    plans: Vec<Plan>,
-    ticks: Vec<TickSample>,
-    next: u64,
+    /// The streams joined by tick: the metrics' ticks, and each complete tick for its row.
+    join: TickJoin,
     line: String,
 }
 
@@ -102,53 +87,23 @@ impl Recorder {
         let mcap =
             McapWriter::create(&dir.join("run.mcap"), RecordOptions { run: run.clone(), deterministic, compression })
                 .context("create run.mcap")?;
-        let onsets = scenario
-            .failures
-            .iter()
-            .map(|f| Onset { cable: f.cable.letter(), at_s: f.at_s, mode: scenario.true_mode(f.at_s).number() })
-            .collect();
         let path = rcdpr_controller::Path::from_polyline(&scenario.file.path.points, scenario.file.path.spacing_m)
             .context("the scenario's path")?;
         let r = &scenario.file.rates;
         let decimate = ((r.plant_hz / 100.0).round() as u64).max(1);
+        let sched = Schedule::of(&scenario.run_config())?;
         Ok(Self {
             scenario: scenario.clone(),
-            sched: Schedule::of(scenario)?,
+            sched,
             dir: dir.to_path_buf(),
             path,
-            onsets,
             csv: Some(csv),
             mcap,
             in_mcap: InMcap::of(scenario),
             decimate,
-            pending: VecDeque::new(),
-            commands: Vec::new(),
-            plans: Vec::new(),
-            ticks: Vec::new(),
-            next: 0,
+            join: TickJoin::new(sched, &scenario.failures),
             line: String::with_capacity(2048),
         })
-    }
-
-    /// The slot of the tick a sample stamped `t_ns` belongs to; `None` for a tick already
-    /// written (a repeated sample: its tick's row is out). Errors for a tick so far ahead of
-    /// the oldest incomplete one that holding every tick between would take more than
-    /// [`MAX_PENDING_TICKS`] slots (a bad stamp, or a stream that stopped long ago).
-    fn slot(&mut self, t_ns: u64) -> Result<Option<&mut Slot>> {
-        let k = self.sched.tick_of(t_ns);
-        let Some(i) = k.checked_sub(self.next) else { return Ok(None) };
-        if i >= MAX_PENDING_TICKS {
-            anyhow::bail!(
-                "a sample stamped tick {k} is {i} ticks ahead of tick {}, the oldest one still missing a \
-                 sample (at most {MAX_PENDING_TICKS} ticks are held)",
-                self.next
-            );
-        }
-        let i = i as usize;
-        if i >= self.pending.len() {
-            self.pending.resize_with(i + 1, Slot::default);
-        }
-        Ok(Some(&mut self.pending[i]))
     }
 
     /// A plant truth sample.
@@ -156,102 +111,78 @@ impl Recorder {
         if self.in_mcap.truth {
             self.mcap.write(TopicKind::Truth, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        if let Some(slot) = self.slot(s.header.t_sim_ns)? {
-            slot.truth = Some(*s);
-        }
-        Ok(())
+        self.join.truth(s)
     }
     /// A measurement.
     pub fn measurement(&mut self, s: &Measurement) -> Result<()> {
         if self.in_mcap.meas {
             self.mcap.write(TopicKind::Measurement, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        if let Some(slot) = self.slot(s.header.t_sim_ns)? {
-            slot.meas = Some(*s);
-        }
-        Ok(())
+        self.join.measurement(s)
     }
     /// An estimate.
     pub fn estimate(&mut self, s: &Estimate) -> Result<()> {
         if self.in_mcap.est {
             self.mcap.write(TopicKind::Estimate, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        if let Some(slot) = self.slot(s.header.t_sim_ns)? {
-            slot.est = Some(*s);
-        }
-        Ok(())
+        self.join.estimate(s)
     }
     /// A command.
     pub fn command(&mut self, s: &Command) -> Result<()> {
         if self.in_mcap.cmd {
             self.mcap.write(TopicKind::Command, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        self.commands.push(*s);
-        Ok(())
+        self.join.command(s)
     }
     /// A plan.
     pub fn plan(&mut self, s: &Plan) -> Result<()> {
         if self.in_mcap.plan {
             self.mcap.write(TopicKind::Plan, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        self.plans.push(*s);
-        Ok(())
+        self.join.plan(s)
     }
 
     /// Write every complete tick up to `upto` (inclusive). Commands and plans stamped ≤ a
     /// tick must have been fed before it is flushed.
     pub fn flush(&mut self, upto: u64) -> Result<()> {
-        while self.next <= upto {
-            let k = self.next;
-            let Some(&Slot { truth: Some(tr), meas: Some(m), est: Some(e) }) = self.pending.front() else { break };
-            self.pending.pop_front();
-            let written = self.row(k, &tr, &m, &e);
-            self.next += 1;
-            written?;
-        }
-        Ok(())
+        let Self { join, csv, line, path, decimate, dir, .. } = self;
+        join.flush(upto, |j| {
+            if !j.k.is_multiple_of(*decimate) {
+                return Ok(());
+            }
+            Self::row(line, path, j);
+            if let Some(w) = csv.as_mut()
+                && let Err(e) = w.write_all(line.as_bytes())
+            {
+                return Err(anyhow::Error::new(e).context(format!("write {}", dir.join("timeseries.csv").display())));
+            }
+            Ok(())
+        })
+        .inspect_err(|_| {
+            if self.csv.is_some() {
+                self.csv_failed();
+            }
+        })
     }
 
     /// Number of ticks written so far.
     pub fn ticks_done(&self) -> u64 {
-        self.next
+        self.join.ticks_done()
     }
 
-    fn latest<T: Copy>(list: &[T], t_ns: u64, stamp: impl Fn(&T) -> u64) -> Option<T> {
-        let i = list.partition_point(|c| stamp(c) <= t_ns);
-        (i > 0).then(|| list[i - 1])
-    }
-
-    fn row(&mut self, k: u64, tr: &Truth, m: &Measurement, e: &Estimate) -> Result<()> {
-        let t_ns = self.sched.t_ns(k);
-        let t = k as f64 / self.scenario.file.rates.plant_hz;
-        let cmd = Self::latest(&self.commands, t_ns, |c| c.header.t_sim_ns);
-        let plan = Self::latest(&self.plans, t_ns, |p| p.header.t_sim_ns);
-        let pos = [tr.state[0], tr.state[1]];
-        let true_mode = self.scenario.true_mode(t).number();
-        let failed: [bool; 4] =
-            core::array::from_fn(|c| self.scenario.failures.iter().any(|f| f.cable.index() == c && f.at_s <= t));
-        let path_done = cmd.is_some_and(|c| c.path_done != 0);
-        self.ticks.push(TickSample {
-            t,
-            pos,
-            est: [e.x[0], e.x[1]],
-            most_probable: e.most_probable as u8,
-            true_mode,
-            tension: tr.tension,
-            failed,
-            path_done,
-        });
-        if !k.is_multiple_of(self.decimate) {
-            return Ok(());
-        }
-        let (s, ct) = self.path.nearest_arc(pos);
+    /// The CSV row of a joined tick into `l`.
+    fn row(l: &mut String, path: &rcdpr_controller::Path, j: &Joined) {
+        let Joined { t, truth: tr, meas: m, est: e, cmd, plan, sample, .. } = j;
+        let (t, tr, m, e) = (*t, tr, m, e);
+        let (s, ct) = path.nearest_arc(sample.pos);
         let mp = (e.most_probable as usize).clamp(1, 7) - 1;
         let (kappa, lambda) = plan.map_or((f64::NAN, f64::NAN), |p| (p.kappa[mp], p.lambda[mp]));
         let q = cmd.map_or([f64::NAN; 8], |c| c.q);
         // "No carrot" is a flag on the wire (protocol 3) and NaN in the CSV, as before.
         let carrot = cmd.and_then(|c| c.carrot()).unwrap_or([f64::NAN; 2]);
         let vdes = cmd.map_or([f64::NAN; 2], |c| c.v_des);
+        let true_mode = sample.true_mode;
+        let path_done = sample.path_done;
         let value = |c: Column| -> f64 {
             match c {
                 Column::Time => t,
@@ -277,7 +208,6 @@ impl Recorder {
                 Column::PathDone => f64::from(u8::from(path_done)),
             }
         };
-        let l = &mut self.line;
         l.clear();
         // Byte for byte what `write!(l, "{v}")` writes, without `core::fmt`'s cost.
         for (i, c) in Column::ALL.into_iter().enumerate() {
@@ -287,13 +217,6 @@ impl Recorder {
             rcdpr_bridge::wire::push_f64_display(l, value(c));
         }
         l.push('\n');
-        if let Some(csv) = &mut self.csv
-            && let Err(e) = csv.write_all(self.line.as_bytes())
-        {
-            self.csv_failed();
-            return Err(anyhow::Error::new(e).context(format!("write {}", self.dir.join("timeseries.csv").display())));
-        }
-        Ok(())
     }
 
     /// After a failed write to `timeseries.csv`: drop the rows still buffered (never
@@ -339,17 +262,12 @@ impl Recorder {
             self.csv_failed();
             failed.push(anyhow::Error::new(e).context(format!("write {}", self.dir.join("timeseries.csv").display())));
         }
-        let r = &self.scenario.file.rates;
-        let dt = 1.0 / r.plant_hz;
-        let judgement = judge(
-            &self.ticks,
-            dt,
+        let judgement = self.join.judge(
             &self.path,
-            &self.onsets,
             self.scenario.file.path.speed_mps,
             self.scenario.file.metrics.recovery_threshold_m,
         );
-        let sim_time_s = self.ticks.last().map_or(0.0, |t| t.t);
+        let sim_time_s = self.join.ticks().last().map_or(0.0, |t| t.t);
         let metrics = Metrics {
             scenario: self.scenario.name.clone(),
             seed: self.scenario.file.run.seed,
@@ -358,7 +276,12 @@ impl Recorder {
             sim_time_s,
             wall_time_s,
             realtime_factor: if wall_time_s > 0.0 { sim_time_s / wall_time_s } else { 0.0 },
-            impairments: crate::runtime::Impairments::of(&self.scenario, self.sched).map(|m| m.counts()),
+            impairments: rcdpr_core::Impairments::of(
+                &self.scenario.file.impairment,
+                self.scenario.file.run.seed,
+                self.sched,
+            )
+            .map(|m| m.counts()),
             unavailable: unavailable(&judgement),
             judgement,
             timing,
@@ -403,7 +326,7 @@ fn mcap_failed(dir: &Path) -> String {
 
 /// The metrics that are `null` because the plant's truth lacks what they need, with the
 /// reason.
-fn unavailable(j: &crate::metrics::Judgement) -> std::collections::BTreeMap<String, String> {
+fn unavailable(j: &rcdpr_core::metrics::Judgement) -> std::collections::BTreeMap<String, String> {
     let mut u = std::collections::BTreeMap::new();
     if j.min_tension_healthy_n.is_nan() {
         u.insert(
@@ -415,7 +338,7 @@ fn unavailable(j: &crate::metrics::Judgement) -> std::collections::BTreeMap<Stri
     u
 }
 
-/// The recorder is where the run-time core's join ([`crate::runtime::Joiner`]) delivers.
+/// The recorder is where the run-time core's join ([`rcdpr_core::Joiner`]) delivers.
 impl RecordSink for Recorder {
     fn truth(&mut self, s: &Truth) -> Result<()> {
         Recorder::truth(self, s)
@@ -450,7 +373,7 @@ mod tests {
 
     fn stamped<T: rcdpr_bridge::Message>(s: &Scenario, k: u64) -> T {
         let mut v = T::default();
-        v.header_mut().t_sim_ns = Schedule::of(s).expect("schedule").t_ns(k);
+        v.header_mut().t_sim_ns = Schedule::of(&s.run_config()).expect("schedule").t_ns(k);
         v
     }
 
@@ -480,7 +403,7 @@ mod tests {
 
     #[test]
     fn metrics_json_reads_back_as_written() {
-        let judgement = crate::metrics::judge(
+        let judgement = rcdpr_core::metrics::judge(
             &[],
             1e-3,
             &rcdpr_controller::Path::from_polyline(&[[0.0, 0.0], [1.0, 0.0]], 0.1).unwrap(),
@@ -497,7 +420,7 @@ mod tests {
             // A run whose position went non-finite: serde_json writes NaN and ∞ as null.
             wall_time_s: f64::NAN,
             realtime_factor: f64::INFINITY,
-            judgement: crate::metrics::Judgement {
+            judgement: rcdpr_core::metrics::Judgement {
                 cross_track_rms_m: f64::NAN,
                 completion_time_s: Some(12.5),
                 ..judgement

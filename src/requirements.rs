@@ -32,8 +32,8 @@
 
 use serde::Serialize;
 
-use crate::metrics::{FailureMetrics, Metrics};
 pub use crate::scenario::RequirementsSection;
+use rcdpr_core::metrics::{FailureMetrics, Metrics};
 
 /// The overrides that turn a scenario into its §6.3 comparison: the feedforward alone, no
 /// LQR, planned at 50 Hz (`scenarios/paper-ff-only.toml`'s difference from `paper.toml`;
@@ -366,7 +366,7 @@ fn trim(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::metrics::Judgement;
+    use rcdpr_core::metrics::Judgement;
 
     fn failure(cable: &str, det: Option<f64>, rec: Option<f64>, rejoin: Option<f64>) -> FailureMetrics {
         FailureMetrics {

@@ -23,24 +23,13 @@ use rcdpr_plant::{
 };
 use serde::{Deserialize, Serialize};
 
-/// How time advances in a run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ClockKind {
-    /// Deterministic sim time, as fast as the slowest stage allows.
-    Lockstep,
-    /// Wall-clock paced at `speed` × real time.
-    Realtime,
-}
-
-impl fmt::Display for ClockKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            ClockKind::Lockstep => "lockstep",
-            ClockKind::Realtime => "realtime",
-        })
-    }
-}
+// The sections whose types the run-time core owns (its configuration is their schema).
+pub use rcdpr_core::config::{
+    ClockKind, FmuMap, FmuNoise, FmuParameters, ImpairmentEntry, JitterKind, MAX_IMPAIRMENT_MS, PlantKind,
+    PlantSection, StartValue,
+};
+use rcdpr_core::config::{PathConfig, RunConfig};
+use rcdpr_core::schedule::Rates;
 
 /// `[run]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -185,197 +174,6 @@ impl Default for MetricsSection {
         Self { recovery_threshold_m: 0.001 }
     }
 }
-
-/// `[plant]`: which plant the run hosts. Default: the native plant (`rcdpr-plant`); with
-/// `kind = "fmu"` an FMI 2.0 / 3.0 Co-Simulation FMU hosted in the plant process
-/// ([`crate::runtime::FmuPlant`]).
-#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlantSection {
-    /// `"native"` or `"fmu"`.
-    #[serde(default)]
-    pub kind: PlantKind,
-    /// The `.fmu` file (`kind = "fmu"`). Written relative to the scenario file's directory;
-    /// resolved to an absolute path when the scenario is loaded from a file (so the resolved
-    /// scenario a launch writes names it absolutely).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fmu: Option<String>,
-    /// Where the FMU's parameters come from: `"scenario"` — the FMU is configured as this
-    /// scenario's plant through the parameter names of rcdpr's own plant FMU (geometry,
-    /// body, actuators, noise, `seed`, `dt`, the initial state, and the failure schedule as
-    /// `failure_at_*` / `failure_ramp`); `"none"` — only `[plant.start]` (the failure
-    /// schedule drives the FMU's cable-health inputs); `"auto"` (default) — `"scenario"` when
-    /// the FMU has every one of those parameters, else `"none"`.
-    #[serde(default)]
-    pub parameters: FmuParameters,
-    /// Where the measurement's noise comes from: `"fmu"` — the FMU's own measured outputs
-    /// (`meas_pose_*`, `meas_*` joints); `"host"` — the host adds the scenario's measurement
-    /// noise (`[model.noise]` × `noise_scale`, seeded by `run.seed`) to the FMU's true
-    /// outputs; `"auto"` (default) — `"fmu"` when the FMU has measured outputs, else `"host"`.
-    #[serde(default)]
-    pub noise: FmuNoise,
-    /// Start values by FMU variable name (parameters or inputs; numbers, integers or
-    /// booleans), set after those `parameters` implies, so they win.
-    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
-    pub start: std::collections::BTreeMap<String, StartValue>,
-    /// FMU variable names of the plant's signals; defaults: the names of rcdpr's own FMU.
-    #[serde(default, skip_serializing_if = "FmuMap::is_empty")]
-    pub map: FmuMap,
-}
-
-impl PlantSection {
-    fn is_native_default(&self) -> bool {
-        *self == PlantSection::default()
-    }
-}
-
-/// `plant.kind`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PlantKind {
-    /// `rcdpr-plant`, in the plant process.
-    #[default]
-    Native,
-    /// An FMU, hosted in the plant process.
-    Fmu,
-}
-
-/// `plant.parameters`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FmuParameters {
-    /// `scenario` if the FMU has all of rcdpr's plant parameters, else `none`.
-    #[default]
-    Auto,
-    /// From the scenario, by rcdpr's plant FMU parameter names.
-    Scenario,
-    /// Only `[plant.start]`.
-    None,
-}
-
-/// `plant.noise`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FmuNoise {
-    /// `fmu` if the FMU has measured outputs, else `host`.
-    #[default]
-    Auto,
-    /// The FMU's measured outputs.
-    Fmu,
-    /// The host's noise on the FMU's true outputs.
-    Host,
-}
-
-/// A start value of `[plant.start]`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum StartValue {
-    /// A boolean.
-    Bool(bool),
-    /// An integer (also accepted for a real variable).
-    Int(i64),
-    /// A real.
-    Real(f64),
-}
-
-/// `[plant.map]`: FMU variable names per plant signal (each, when given, with exactly its
-/// length; order as on the wire: cables A..D, joints sliders then cable lengths, pose x, y, φ).
-#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-#[allow(missing_docs)] // each field is a signal of `rcdpr_fmi_host::VariableNames`, same name
-pub struct FmuMap {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub q: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub health: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pose: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub velocity: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub joints: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub slider_vel: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tension: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stiffness: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub health_out: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub meas_pose: Option<Vec<String>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub meas_joints: Option<Vec<String>>,
-}
-
-impl FmuMap {
-    fn is_empty(&self) -> bool {
-        *self == FmuMap::default()
-    }
-
-    /// Each signal: its key, its length, and the names given.
-    pub fn entries(&self) -> [(&'static str, usize, Option<&Vec<String>>); 11] {
-        [
-            ("q", 8, self.q.as_ref()),
-            ("health", 4, self.health.as_ref()),
-            ("pose", 3, self.pose.as_ref()),
-            ("velocity", 3, self.velocity.as_ref()),
-            ("joints", 8, self.joints.as_ref()),
-            ("slider_vel", 4, self.slider_vel.as_ref()),
-            ("tension", 4, self.tension.as_ref()),
-            ("stiffness", 4, self.stiffness.as_ref()),
-            ("health_out", 4, self.health_out.as_ref()),
-            ("meas_pose", 3, self.meas_pose.as_ref()),
-            ("meas_joints", 8, self.meas_joints.as_ref()),
-        ]
-    }
-}
-
-/// One `[[impairment]]` entry: what a channel of the wire does to its samples on the way
-/// to its consumer (issue 19). In lockstep it acts in sim time, decided per sample from the
-/// run's seed, the channel and the sample's stamp alone ([`crate::runtime::impair`]), so a
-/// stressed run is reproducible and `launch` ≡ `simulate`; in realtime it acts in wall time.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ImpairmentEntry {
-    /// `"measurement"` (plant → estimator), `"estimate"` (estimator → controller) or
-    /// `"command"` (controller → plant).
-    pub channel: String,
-    /// Fixed delay, ms of sim time (realtime: of wall time at speed 1).
-    #[serde(default)]
-    pub delay_ms: f64,
-    /// Extra delay drawn per sample, ms: its scale (see `jitter`).
-    #[serde(default)]
-    pub jitter_ms: f64,
-    /// Distribution of the extra delay: `"uniform"` on `[0, jitter_ms]` or `"exponential"`
-    /// with mean `jitter_ms`.
-    #[serde(default)]
-    pub jitter: JitterKind,
-    /// Probability a sample is lost, `0 ≤ p < 1`.
-    #[serde(default)]
-    pub drop_prob: f64,
-    /// Decimation: only every n-th of the producer's samples passes (by stamp), `n ≥ 1`.
-    #[serde(default = "one_u64")]
-    pub every: u64,
-}
-
-fn one_u64() -> u64 {
-    1
-}
-
-/// `impairment[i].jitter`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum JitterKind {
-    /// Uniform on `[0, jitter_ms]`.
-    #[default]
-    Uniform,
-    /// Exponential with mean `jitter_ms`.
-    Exponential,
-}
-
-/// The longest delay or jitter scale of an impairment, ms (a minute of sim time).
-pub const MAX_IMPAIRMENT_MS: f64 = 60_000.0;
 
 /// The data channels a recording can hold, by the short name of their service (the MCAP
 /// topic without its leading `/`), in the order `[record] channels` defaults to.
@@ -718,6 +516,29 @@ impl Scenario {
     pub fn true_mode(&self, t: f64) -> Mode {
         let failed = self.failures.iter().filter(|f| f.at_s <= t).fold(CableSet::EMPTY, |s, f| s.with(f.cable));
         Mode::from_failed(failed).unwrap_or(Mode::ALL[0])
+    }
+    /// What the run-time core needs of it: the typed run configuration.
+    pub fn run_config(&self) -> RunConfig {
+        let f = &self.file;
+        let r = &f.rates;
+        RunConfig {
+            name: self.name.clone(),
+            rates: Rates { plant_hz: r.plant_hz, estimator_hz: r.estimator_hz, lqr_hz: r.lqr_hz, ff_hz: r.ff_hz },
+            duration_s: f.run.duration_s,
+            seed: f.run.seed,
+            clock: f.run.clock,
+            robot: self.robot(),
+            plant: self.plant_params(),
+            plant_model: f.plant.clone(),
+            path: PathConfig {
+                points: f.path.points.clone(),
+                spacing_m: f.path.spacing_m,
+                speed_mps: f.path.speed_mps,
+            },
+            estimator: f.estimator.clone(),
+            controller: f.controller.clone(),
+            impairments: f.impairment.clone(),
+        }
     }
     /// The resolved configuration as TOML (defaults filled in).
     pub fn to_toml(&self) -> String {

@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 use common::{Output, WATCHDOG};
 
 use rcdpr::roles::{RoleHooks, RoleOptions};
-use rcdpr::runtime::Sample;
 use rcdpr_bridge::{Header, Hello, Node, Role, RunId, Signals, services};
+use rcdpr_core::Sample;
 
 const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
 const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");

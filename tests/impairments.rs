@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::{Output, metrics};
-use rcdpr::runtime::{Fate, Impaired, Impairments, Inbox, MemBus, Outbox, ReleaseClock, Sample, Schedule};
 use rcdpr_bridge::{Estimate, TopicKind};
+use rcdpr_core::{Fate, Impaired, Impairments, Inbox, MemBus, Outbox, ReleaseClock, Sample, Schedule};
 
 const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
 const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");
@@ -56,8 +56,8 @@ fn a_fixed_delay_shifts_the_channel_by_exactly_that_many_ms() {
     // 20 ms on the estimate channel.
     let p = scenario_with(&dir, "[[impairment]]\nchannel = \"estimate\"\ndelay_ms = 20.0\n");
     let s = load(&p, &[]);
-    let sched = Schedule::of(&s).unwrap();
-    let imp = Impairments::of(&s, sched).expect("impaired");
+    let sched = Schedule::of(&s.run_config()).unwrap();
+    let imp = Impairments::of(&s.file.impairment, s.file.run.seed, sched).expect("impaired");
     for k in [20, 40, 1000, 20000] {
         assert_eq!(imp.release_ns(TopicKind::Estimate, k), Some(sched.t_ns(k) + 20_000_000), "tick {k}");
         assert_eq!(imp.release_ns(TopicKind::Measurement, k), Some(sched.t_ns(k)), "not impaired");
@@ -106,8 +106,8 @@ fn the_delay_is_exact_in_what_the_consumer_sees() {
     let dir = scratch("model");
     let p = scenario_with(&dir, "[[impairment]]\nchannel = \"measurement\"\ndelay_ms = 7.0\n");
     let s = load(&p, &[]);
-    let sched = Schedule::of(&s).unwrap();
-    let imp = Impairments::of(&s, sched).unwrap();
+    let sched = Schedule::of(&s.run_config()).unwrap();
+    let imp = Impairments::of(&s.file.impairment, s.file.run.seed, sched).unwrap();
     for j in [7, 8, 100, 19_999] {
         assert_eq!(imp.estimate_stamp_at(j), j - 7, "tick {j}");
     }
@@ -122,7 +122,7 @@ fn drops_are_binomial_and_fixed_by_the_seed() {
     let p = scenario_with(&dir, "[[impairment]]\nchannel = \"measurement\"\ndrop_prob = 0.1\n");
     let fates = |seed: u64| -> Vec<bool> {
         let s = load(&p, &[format!("run.seed={seed}")]);
-        let imp = Impairments::of(&s, Schedule::of(&s).unwrap()).unwrap();
+        let imp = Impairments::of(&s.file.impairment, s.file.run.seed, Schedule::of(&s.run_config()).unwrap()).unwrap();
         (1..=20_000).map(|k| imp.fate(TopicKind::Measurement, k) == Fate::Dropped).collect()
     };
     let a = fates(1);
@@ -149,7 +149,7 @@ fn decimation_passes_every_nth_sample() {
     let dir = scratch("every");
     let p = scenario_with(&dir, "[[impairment]]\nchannel = \"command\"\nevery = 2\n");
     let s = load(&p, &[]);
-    let imp = Impairments::of(&s, Schedule::of(&s).unwrap()).unwrap();
+    let imp = Impairments::of(&s.file.impairment, s.file.run.seed, Schedule::of(&s.run_config()).unwrap()).unwrap();
     // Commands every 20 ticks: those of ticks 40, 80, … pass, 20, 60, … are decimated.
     assert_eq!(imp.fate(TopicKind::Command, 40), Fate::Delayed(0));
     assert_eq!(imp.fate(TopicKind::Command, 60), Fate::Decimated);

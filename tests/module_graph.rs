@@ -71,7 +71,7 @@ fn the_root_package_modules_have_no_import_cycle() {
         visit(&g, n, &mut state, &mut Vec::new());
     }
     assert!(g.values().all(|d| !d.contains("cli")), "nothing uses cli: {g:?}");
-    for leaf in ["scenario", "metrics", "timeouts"] {
+    for leaf in ["scenario", "timeouts"] {
         assert!(g[leaf].is_empty(), "{leaf} is a leaf: {:?}", g[leaf]);
     }
 }

@@ -20,8 +20,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 
 use proptest::prelude::*;
-use rcdpr::runtime::{ControllerStage, EstimatorStage, Initial, NativePlant, Schedule};
 use rcdpr::scenario::{self, Scenario, ScenarioError};
+use rcdpr_core::{Assembly, NativePlant, Schedule};
 
 /// Cases per run in the default test command.
 const CASES: u32 = 256;
@@ -274,12 +274,13 @@ fn check_accepted(s: &Scenario) -> Result<(), String> {
     }
     let built = catch_unwind(AssertUnwindSafe(|| {
         // The scenario's checks include the schedule's: a validated scenario has one.
-        let sched = Schedule::of(s).map_err(|e| format!("accepted, but it has no schedule: {e}"))?;
+        let run = s.run_config();
+        Schedule::of(&run).map_err(|e| format!("accepted, but it has no schedule: {e}"))?;
         // The rest may refuse (an `Err` names the stage), but never panic.
-        let Ok(init) = Initial::of(s) else { return Ok(()) };
-        let _plant = NativePlant::new(s, &init);
-        let _ = EstimatorStage::new(s, sched, &init);
-        let _ = ControllerStage::new(s, sched, &init);
+        let Ok(parts) = Assembly::of(&run) else { return Ok(()) };
+        let _plant = parts.plant_with(NativePlant::new(run.robot.clone(), run.plant.clone(), &parts.initial, run.seed));
+        let _ = parts.estimator();
+        let _ = parts.controller();
         Ok(())
     }));
     built.map_err(|p| format!("building the run panicked: {}", panic_text(&p)))?

@@ -53,12 +53,12 @@ use crate::exit::{ExitCode, ExitError};
 use crate::record::Metrics;
 use crate::roles::recorder::RecordFailure;
 use crate::roles::{self, delivery_of};
-use crate::runtime::Initial;
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
+use rcdpr_core::Assembly;
 
 /// The stage roles, in start order.
-pub const STAGES: [Role; 3] = [Role::Plant, Role::Estimator, Role::Controller];
+pub const STAGES: [Role; 3] = rcdpr_core::roles::STAGE_ORDER;
 
 /// What `rcdpr launch` was asked to do.
 #[derive(Debug, Clone)]
@@ -131,7 +131,7 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
     println!("run id: {}", opts.run);
     // The resolved scenario and the initial state, before any role starts: every role loads
     // this file, so the launcher's overrides reach them all.
-    let init = Initial::of(s)?;
+    let init = Assembly::initial(&s.run_config())?;
     let write = |path: PathBuf, text: String| {
         std::fs::write(&path, text)
             .map_err(|e| failure(ExitCode::Failed, format!("cannot write {}: {e}", path.display())))
@@ -144,7 +144,7 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
     let node = Node::new(&opts.run, Role::Launcher, delivery)?;
     let setup = || -> anyhow::Result<_> {
         let waiter = node.waiter()?;
-        let monitor = PeerMonitor::new(&node, &[Role::Plant, Role::Estimator, Role::Controller, Role::Recorder])?;
+        let monitor = PeerMonitor::new(&node, &[STAGES[0], STAGES[1], STAGES[2], Role::Recorder])?;
         let hello = Handshake::new(&node)?;
         let status = StatusReporter::new(&node, opts.timeouts.heartbeat_for(realtime))?;
         Ok((waiter, monitor, hello, status))
@@ -152,7 +152,7 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
     let (waiter, monitor, hello, status) = setup().map_err(|e| ExitError::new(ExitCode::Failed, e))?;
     let placement = Placement::resolve(opts.affinity, s, &node)?;
     let stop = Arc::new(AtomicBool::new(false));
-    let board = crate::runtime::join::Published::new();
+    let board = rcdpr_core::join::Published::new();
     let recorder = {
         let (s, run, out, stop, timeouts, board) =
             (s.clone(), opts.run.clone(), opts.out.clone(), stop.clone(), opts.timeouts, board.clone());
@@ -210,9 +210,9 @@ fn write_fault_outputs(
     s: &Scenario,
     e: &ExitError,
     start: Instant,
-    rec: Box<crate::runtime::Recording<crate::record::Recorder>>,
+    rec: Box<rcdpr_core::Recording<crate::record::Recorder>>,
 ) {
-    let sched = crate::runtime::Schedule::of(s).ok();
+    let sched = rcdpr_core::Schedule::of(&s.run_config()).ok();
     let fault = match &l.fault {
         Some(f) => {
             let last = l.monitor.status(f.role).copied();

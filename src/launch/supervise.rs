@@ -18,9 +18,9 @@ use super::{LaunchOptions, STAGES, failure, role_command};
 use crate::exit::{ExitCode, ExitError};
 use crate::record::Recorder;
 use crate::roles::recorder::RecordFailure;
-use crate::runtime::Recording;
-use crate::runtime::check::BadSamples;
 use crate::scenario::Scenario;
+use rcdpr_core::Recording;
+use rcdpr_core::check::BadSamples;
 
 /// The launcher's state while it runs.
 pub(super) struct Launch<'a> {
@@ -43,7 +43,7 @@ pub(super) struct Launch<'a> {
     /// A realtime run.
     pub(super) realtime: bool,
     /// What the recorder has accepted of each stream.
-    pub(super) board: Arc<crate::runtime::join::Published>,
+    pub(super) board: Arc<rcdpr_core::join::Published>,
     /// What went wrong first, for the `fault` object of `metrics.json`.
     pub(super) fault: Option<FaultNote>,
     /// The stamp of the last sample the faulty process published, when known.
@@ -374,7 +374,7 @@ impl Launch<'_> {
         let last = self.monitor.status(role).copied();
         let pid = last.map_or(0, |st| st.pid);
         let clock = if s.file.run.clock == crate::scenario::ClockKind::Realtime { "realtime" } else { "lockstep" };
-        let tick_of = |t: u64| crate::runtime::Schedule::of(s).map_or(0, |sc| sc.tick_of(t));
+        let tick_of = |t: u64| rcdpr_core::Schedule::of(&s.run_config()).map_or(0, |sc| sc.tick_of(t));
         // What it last published (the recorder's view, exact) or else its last status.
         let topic = match role {
             Role::Plant => Some(rcdpr_bridge::TopicKind::Truth),
@@ -388,7 +388,7 @@ impl Launch<'_> {
                 "it last completed tick {} (t = {:.3} s: its last {} sample)",
                 tick_of(ns),
                 ns as f64 * 1e-9,
-                crate::runtime::check::topic_name(t)
+                rcdpr_core::check::topic_name(t)
             ),
             (None, Some(st)) if st.ticks > 0 => format!(
                 "it last completed tick {} (t = {:.3} s, its last status)",

@@ -9,8 +9,8 @@ use rcdpr_plant::Cable;
 use serde_json::{Map, Value};
 
 use crate::columns::{Column, Joint};
-use crate::metrics::Metrics;
 use crate::scenario::Scenario;
+use rcdpr_core::metrics::Metrics;
 
 /// Whether the report reads column `c`: a recording without one of these is refused,
 /// naming it; the others may be missing.

@@ -8,7 +8,7 @@ use super::data::RunData;
 use super::svg::{Band, Marker, Panel, Rule, Series, figure, finite_range, union};
 use super::text::fmt_num;
 use crate::columns::{Axis as A, Column as C, Joint, PoseAxis as P};
-use crate::metrics::moving_average;
+use rcdpr_core::metrics::moving_average;
 
 /// Cable colours A..D (also used for their failed intervals).
 const CABLE_COLOR: [&str; 4] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728"];

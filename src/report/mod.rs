@@ -32,9 +32,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
-use crate::metrics::Metrics;
 use crate::scenario::Scenario;
 use data::{Columns, MetricsFile, RunData};
+use rcdpr_core::metrics::Metrics;
 use tables::{metrics_tables, scenario_table};
 use text::{esc, fmt_num};
 

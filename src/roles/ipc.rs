@@ -16,9 +16,9 @@ use rcdpr_bridge::{
     TopicKind, Truth, Waiter, WakeReason,
 };
 
-use crate::runtime::check::{Gate, SampleCheck};
-use crate::runtime::ports::{Inbox, Outbox};
-use crate::runtime::{Sample, Stage};
+use rcdpr_core::check::{Gate, SampleCheck};
+use rcdpr_core::ports::{Inbox, Outbox};
+use rcdpr_core::{Sample, Stage};
 
 /// A subscriber with an unbounded local FIFO in front of it: `poll` moves everything
 /// iceoryx2 holds into the FIFO, so a lossless publisher never waits on us while we hold
@@ -46,11 +46,8 @@ impl<'w, T: Message> IpcInbox<'w, T> {
         timeout: Duration,
     ) -> Result<Self, BridgeError> {
         let peer = match topic.kind() {
-            TopicKind::Measurement | TopicKind::Truth => Some(Role::Plant),
-            TopicKind::Estimate => Some(Role::Estimator),
-            TopicKind::Command | TopicKind::Plan => Some(Role::Controller),
             TopicKind::Hello => None,
-            TopicKind::Status(r) => Some(r),
+            t => Some(rcdpr_core::check::publisher_of(t)),
         };
         Ok(Self {
             sub: node.subscriber(topic, capacity)?,
@@ -139,17 +136,16 @@ impl IpcOutbox {
     /// The publishers stage `S` emits on.
     pub fn for_stage<S: Stage>(node: &Node) -> Result<IpcOutbox, BridgeError> {
         let mut o = IpcOutbox::default();
-        match S::ROLE {
-            rcdpr_bridge::Role::Plant => {
-                o.measurement = Some(node.publisher(services::MEASUREMENT)?);
-                o.truth = Some(node.publisher(services::TRUTH)?);
+        // What the role table says the stage publishes.
+        for &topic in rcdpr_core::roles::spec(S::ROLE).map_or(&[][..], |r| r.outputs) {
+            match topic {
+                TopicKind::Measurement => o.measurement = Some(node.publisher(services::MEASUREMENT)?),
+                TopicKind::Truth => o.truth = Some(node.publisher(services::TRUTH)?),
+                TopicKind::Estimate => o.estimate = Some(node.publisher(services::ESTIMATE)?),
+                TopicKind::Command => o.command = Some(node.publisher(services::COMMAND)?),
+                TopicKind::Plan => o.plan = Some(node.publisher(services::PLAN)?),
+                TopicKind::Hello | TopicKind::Status(_) => {}
             }
-            rcdpr_bridge::Role::Estimator => o.estimate = Some(node.publisher(services::ESTIMATE)?),
-            rcdpr_bridge::Role::Controller => {
-                o.command = Some(node.publisher(services::COMMAND)?);
-                o.plan = Some(node.publisher(services::PLAN)?);
-            }
-            _ => {}
         }
         Ok(o)
     }

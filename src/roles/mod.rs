@@ -1,5 +1,5 @@
 //! The process roles of `rcdpr launch`: `rcdpr plant`, `rcdpr estimator`, `rcdpr controller`
-//! and the recorder. Each drives its stage of [`crate::runtime`] — the same runner, schedule
+//! and the recorder. Each drives its stage of [`rcdpr_core`] — the same runner, schedule
 //! and stages as `rcdpr simulate` — over the iceoryx2 ports of [`ipc`] (contract:
 //! `bridge/README.md`).
 //!
@@ -9,7 +9,7 @@
 //! - [`realtime`]: the `[realtime]` options (`SCHED_FIFO`, locked memory, busy-wait)
 //!   applied to a stage role's loop thread, and what it got.
 //!
-//! Lockstep and realtime differ only in the runner's pacing ([`crate::runtime::driver`]);
+//! Lockstep and realtime differ only in the runner's pacing ([`rcdpr_core::driver`]);
 //! in realtime `t0` (on `CLOCK_MONOTONIC`, which every process of the machine shares) is
 //! the `t0_mono_ns` of the launcher's (single) `Running` status — [`Timeouts::start_lead`]
 //! after it was sent — so every process paces from the same sample (`--t0-mono-ns`
@@ -19,7 +19,7 @@
 //!
 //! A role started with `--timing-file <path>` (the launcher passes
 //! `<out>/timing-<role>.json`) writes its loop figures there as JSON
-//! ([`crate::runtime::Runner::timing`]) before reporting `Done`; the launcher merges the
+//! ([`rcdpr_core::Runner::timing`]) before reporting `Done`; the launcher merges the
 //! files into `metrics.json` under `timing` ([`merge_timing`]) and removes them.
 //!
 //! # Hooks
@@ -43,15 +43,12 @@ use serde_json::{Value, json};
 use self::ipc::{IpcInbox, IpcOutbox};
 use self::session::Session;
 use crate::exit::{ExitCode, ExitError};
-use crate::runtime::check::BadSamples;
-use crate::runtime::driver::phase_ns;
-use crate::runtime::impair::Port;
-use crate::runtime::{
-    ControllerStage, EstimatorStage, HostedPlant, Impairments, Initial, Outbox, Pacing, PlantStage, ReleaseClock,
-    Runner, Sample, Schedule, Stage,
-};
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
+use rcdpr_core::check::BadSamples;
+use rcdpr_core::driver::phase_ns;
+use rcdpr_core::impair::Port;
+use rcdpr_core::{Assembly, Outbox, Pacing, ReleaseClock, Runner, Sample, Stage};
 
 /// How a role process runs, beyond its scenario.
 #[derive(Debug, Clone)]
@@ -144,27 +141,20 @@ pub fn run_stage_role(
     let mut session = Session::open(&node, opts.timeouts, realtime)?;
     let result = (|| {
         hooks.at_start(role)?;
-        let sched = Schedule::of(s)?;
-        let init = Initial::of(s)?;
+        let parts = Assembly::of(&s.run_config())?;
         let sess = &mut session;
         match role {
             Role::Plant => {
                 // An FMU is unpacked next to the resolved scenario (the run's output
                 // directory), where the launcher removes what a killed plant leaves.
-                let dir = opts.scenario_dir.as_deref();
-                let (model, summary) = HostedPlant::new(s, &init, dir)?;
+                let (stage, summary) = parts.plant(opts.scenario_dir.as_deref())?;
                 if let Some(f) = summary {
                     eprintln!("plant: hosting FMU {}", f.to_json());
                 }
-                let stage = PlantStage::new(sched, model, &init);
-                drive(stage, s, sched, &node, &waiter, sess, opts, hooks)
+                drive(stage, s, &parts, &node, &waiter, sess, opts, hooks)
             }
-            Role::Estimator => {
-                drive(EstimatorStage::new(s, sched, &init)?, s, sched, &node, &waiter, sess, opts, hooks)
-            }
-            Role::Controller => {
-                drive(ControllerStage::new(s, sched, &init)?, s, sched, &node, &waiter, sess, opts, hooks)
-            }
+            Role::Estimator => drive(parts.estimator()?, s, &parts, &node, &waiter, sess, opts, hooks),
+            Role::Controller => drive(parts.controller()?, s, &parts, &node, &waiter, sess, opts, hooks),
             other => Err(anyhow!("{other} is not a stage role")),
         }
     })();
@@ -194,13 +184,14 @@ pub fn run_stage_role(
 fn drive<S: Stage>(
     stage: S,
     s: &Scenario,
-    sched: Schedule,
+    parts: &Assembly,
     node: &Node,
     waiter: &Waiter,
     session: &mut Session,
     opts: &RoleOptions,
     hooks: &mut dyn RoleHooks,
 ) -> anyhow::Result<Value> {
+    let sched = parts.schedule;
     let out = IpcOutbox::for_stage::<S>(node)?;
     let mut ipc_in = IpcInbox::new(node, waiter, S::INPUT, 512, opts.timeouts.peer)?;
     ipc_in.beat_with(session.status());
@@ -218,7 +209,7 @@ fn drive<S: Stage>(
         Pacing::Lockstep => ReleaseClock::Sim,
         Pacing::Realtime { clock, .. } => ReleaseClock::Wall { speed: clock.speed() },
     };
-    let imp = Impairments::of(s, sched);
+    let imp = parts.impairments.clone();
     let mut inbox = Port::new(&mut ipc_in, imp.as_ref(), S::INPUT.kind(), release);
     let realtime = matches!(pacing, Pacing::Realtime { .. });
     let mut runner = Runner::new(stage, sched, pacing, true).notify_all(imp.is_some()).busy_wait(applied.busy_wait_ns);

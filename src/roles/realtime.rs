@@ -8,7 +8,7 @@
 //!    normal priority). On a kernel with the default real-time throttling
 //!    (`sched_rt_runtime_us` 950000 of 1000000) a runaway loop cannot take more than 95 %
 //!    of a CPU;
-//! 3. `busy_wait_us`: handed to the runner ([`crate::runtime::Runner::busy_wait`]).
+//! 3. `busy_wait_us`: handed to the runner ([`rcdpr_core::Runner::busy_wait`]).
 //!
 //! An option that cannot be had is a warning on standard error naming what is missing
 //! (`CAP_SYS_NICE`, the `RLIMIT_RTPRIO` or `RLIMIT_MEMLOCK` limit) and the role runs
@@ -113,7 +113,7 @@ mod tests {
 
     #[test]
     fn priorities_are_rate_monotonic_and_stay_in_range() {
-        let of = |p| [Role::Plant, Role::Estimator, Role::Controller].map(|r| priority_of(r, p));
+        let of = |p| rcdpr_core::roles::STAGE_ORDER.map(|r| priority_of(r, p));
         assert_eq!(of(10), [10, 9, 8]);
         assert_eq!(of(99), [99, 98, 97]);
         assert_eq!(of(2), [2, 1, 1]);

@@ -19,12 +19,12 @@ use serde_json::json;
 use super::{RoleOptions, delivery_of, merge_timing};
 use crate::exit::{ExitCode, ExitError};
 use crate::record::Recorder;
-use crate::runtime::check::BadSamples;
-use crate::runtime::join::Published;
-use crate::runtime::{Joiner, Recording, Sample, Schedule};
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
 use rcdpr_bridge::samples::error_code;
+use rcdpr_core::check::BadSamples;
+use rcdpr_core::join::Published;
+use rcdpr_core::{Assembly, Joiner, Recording, Sample};
 
 /// How often the lockstep recorder drains the streams (wall time; the waiter's timeouts
 /// have millisecond resolution).
@@ -116,10 +116,9 @@ pub fn record_run(
         .map_err(|e| fail(e.into()))?;
     let setup = || -> anyhow::Result<_> {
         let streams = Streams::subscribe(&node)?;
-        let stages = [Role::Plant, Role::Estimator, Role::Controller];
-        let monitor = PeerMonitor::new(&node, &stages)?;
-        let sched = Schedule::of(s)?;
-        let mut joiner = Joiner::new(s, sched, Recorder::create(s, out, run)?)?;
+        let monitor = PeerMonitor::new(&node, &rcdpr_core::roles::STAGE_ORDER)?;
+        let parts = Assembly::of(&s.run_config())?;
+        let mut joiner = parts.joiner(parts.prior()?, Recorder::create(s, out, run)?)?;
         if let Some(b) = board {
             joiner.publish_to(b);
         }
@@ -232,7 +231,7 @@ pub fn run_recorder_role(s: &Scenario, opts: &RoleOptions, out: &Path) -> Result
     let wall = Instant::now();
     let recording =
         record_run(s, &opts.run, out, &stop, opts.timeouts, None).map_err(|f| ExitError::classify(f.error))?;
-    let timing = merge_timing(out, &[Role::Plant, Role::Estimator, Role::Controller], recording.timing, &opts.run);
+    let timing = merge_timing(out, &rcdpr_core::roles::STAGE_ORDER, recording.timing, &opts.run);
     let (metrics, report) = recording.recorder.finish(wall.elapsed().as_secs_f64(), Some(timing))?;
     crate::summary::print_summary(&metrics);
     println!("report: {}", report.display());

@@ -39,9 +39,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 
-use crate::metrics::Metrics;
 use crate::requirements::{Requirements, judge};
 use crate::scenario::{self, ClockKind};
+use rcdpr_core::metrics::Metrics;
 use table::{Row, RunStatus, Table};
 
 /// One grid axis: a scenario key and the values it takes.

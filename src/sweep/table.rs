@@ -4,8 +4,8 @@
 use std::fmt::Write as _;
 
 use super::Axis;
-use crate::metrics::Metrics;
 use crate::requirements::{Check, Relation};
+use rcdpr_core::metrics::Metrics;
 
 /// How a run ended.
 #[derive(Clone, Debug, PartialEq)]
@@ -380,9 +380,9 @@ impl Table {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::metrics::{FailureMetrics, Judgement};
     use crate::requirements::{Requirements, judge};
     use crate::sweep::{AxisValue, parse_grid};
+    use rcdpr_core::metrics::{FailureMetrics, Judgement};
 
     /// A plausible paper-seed `metrics.json` (cross-track rms 0.9 mm × `scale`).
     pub(crate) fn metrics(scale: u32) -> Metrics {

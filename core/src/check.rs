@@ -113,14 +113,12 @@ pub struct BadSamples {
     pub last: String,
 }
 
-/// The publisher of a data topic.
+/// The publisher of a topic: a data topic's stage ([`crate::roles::producer`]), a status's
+/// role, the launcher for hello.
 pub fn publisher_of(topic: TopicKind) -> Role {
     match topic {
-        TopicKind::Measurement | TopicKind::Truth => Role::Plant,
-        TopicKind::Estimate => Role::Estimator,
-        TopicKind::Command | TopicKind::Plan => Role::Controller,
-        TopicKind::Hello => Role::Launcher,
         TopicKind::Status(r) => r,
+        t => crate::roles::producer(t).unwrap_or(Role::Launcher),
     }
 }
 

@@ -55,12 +55,7 @@ pub enum Pacing {
 /// send the sample of the same tick (with a common phase every process would wake at the
 /// same instant and find that sample not yet sent most of the time).
 pub fn phase_ns(sched: &Schedule, role: Role) -> u64 {
-    let dt = sched.dt_ns();
-    match role {
-        Role::Estimator => dt / 2,
-        Role::Controller => 3 * dt / 4,
-        _ => 0,
-    }
+    crate::roles::spec(role).map_or(0, |r| sched.dt_ns() * r.phase.0 / r.phase.1)
 }
 
 /// How far beyond a consumer's tick (lockstep) or the sim time due now (realtime) a

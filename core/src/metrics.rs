@@ -408,7 +408,7 @@ pub struct Metrics {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timing: Option<serde_json::Value>,
     /// What the channel impairments did, per impaired channel
-    /// ([`crate::runtime::Impairments::counts`]).
+    /// ([`crate::Impairments::counts`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub impairments: Option<serde_json::Value>,
     /// Metrics that are `null` because the plant does not provide what they need (e.g. an

@@ -3,7 +3,7 @@
 //! The plant stage stays the same: each tick is "write the held command (and the cable
 //! health) as inputs, `doStep` over one plant period, read the outputs".
 //!
-//! What the scenario decides (`[plant]`, [`crate::scenario::PlantSection`]):
+//! What the run configuration decides (`[plant]`, [`crate::config::PlantSection`]):
 //! - **parameters**: with `parameters = "scenario"` the FMU is configured as the scenario's
 //!   plant through the parameter names of rcdpr's own plant FMU (`rcdpr-fmu`): geometry,
 //!   body, actuators, noise, `seed`, `dt`, the initial state, and the failure schedule as
@@ -33,7 +33,7 @@ use rcdpr_fmi_host::{Fmu, Instance, InstanceOptions, Outputs, StartValue, Variab
 use rcdpr_plant::{CableFailure, PlantState};
 
 use super::stage::{Initial, NativePlant, PlantModel};
-use crate::scenario::{FmuMap, FmuNoise, FmuParameters, PlantKind, Scenario};
+use crate::config::{FmuMap, FmuNoise, FmuParameters, PlantKind, RunConfig};
 
 /// An FMU as the plant (see the module docs).
 pub struct FmuPlant {
@@ -130,15 +130,15 @@ pub fn variable_names(map: &FmuMap) -> VariableNames {
 /// The start values that make an FMU with rcdpr's plant parameters the scenario's plant:
 /// every parameter of `rcdpr-fmu`'s table, computed by that crate's own `configure` (the
 /// one table, so the names and values cannot drift from the FMU's).
-fn scenario_parameters(s: &Scenario, init: &Initial) -> Result<Vec<(String, StartValue)>> {
+fn scenario_parameters(run: &RunConfig, init: &Initial) -> Result<Vec<(String, StartValue)>> {
     use rcdpr_fmu::variables::{Causality, Type, variables};
     let mut cfg = rcdpr_fmu::Instance::new();
     cfg.configure(
-        &s.robot(),
-        &s.plant_params(),
+        &run.robot,
+        &run.plant,
         &PlantState::at_rest(init.pose, init.joints),
-        s.file.run.seed,
-        s.file.rates.plant_dt(),
+        run.seed,
+        1.0 / run.rates.plant_hz,
     )
     .map_err(|e| anyhow!("the scenario cannot be expressed in the FMU's parameters: {e}"))?;
     let mut out = Vec::new();
@@ -162,8 +162,8 @@ fn has_rcdpr_parameters(fmu: &Fmu) -> bool {
         .all(|v| fmu.description().variable(&v.name).is_some())
 }
 
-fn to_start(v: crate::scenario::StartValue) -> StartValue {
-    use crate::scenario::StartValue as S;
+fn to_start(v: crate::config::StartValue) -> StartValue {
+    use crate::config::StartValue as S;
     // The FMU's declared type decides which setter it goes to (and refuses what does not fit).
     match v {
         S::Bool(b) => StartValue::Boolean(b),
@@ -176,8 +176,8 @@ impl FmuPlant {
     /// Loads the scenario's FMU (unpacked in a temporary directory inside `unpack_in`, or
     /// the system's; removed when the plant is dropped), resolves the variable map,
     /// instantiates, sets the start values, writes the initial joints, initialises.
-    pub fn new(s: &Scenario, init: &Initial, unpack_in: Option<&Path>) -> Result<(FmuPlant, FmuSummary)> {
-        let p = &s.file.plant;
+    pub fn new(run: &RunConfig, init: &Initial, unpack_in: Option<&Path>) -> Result<(FmuPlant, FmuSummary)> {
+        let p = &run.plant_model;
         if p.kind != PlantKind::Fmu {
             bail!("plant.kind is not \"fmu\"");
         }
@@ -210,23 +210,23 @@ impl FmuPlant {
                     missing.join(", ")
                 );
             }
-            starts = scenario_parameters(s, init).with_context(what)?;
+            starts = scenario_parameters(run, init).with_context(what)?;
         }
         for (name, v) in &p.start {
             starts.retain(|(n, _)| n != name);
             starts.push((name.clone(), to_start(*v)));
         }
 
-        let failures = if scenario_params || s.failures.is_empty() {
+        let failures = if scenario_params || run.plant.failures.is_empty() {
             None
         } else if map.health.is_some() {
-            Some(s.failures.clone())
+            Some(run.plant.failures.clone())
         } else {
             bail!(
                 "{}: the scenario has {} [[failure]] entries, but the FMU has no cable-health inputs (plant.map.health) \
                  and its parameters are not rcdpr's (plant.parameters), so no failure would reach it",
                 what(),
-                s.failures.len()
+                run.plant.failures.len()
             );
         };
         let host_noise = match p.noise {
@@ -243,16 +243,16 @@ impl FmuPlant {
             FmuNoise::Auto => map.meas_pose.is_none(),
         };
         let noise = host_noise.then(|| {
-            let m = &s.file.model;
+            let m = &run.plant;
             HostNoise {
-                rng: ChaCha8Rng::seed_from_u64(s.file.run.seed),
+                rng: ChaCha8Rng::seed_from_u64(run.seed),
                 pose_sigma: m.noise.pose_var.map(|v| m.noise_scale * v.sqrt()),
                 joint_sigma: m.noise_scale * m.noise.joint_sigma_m,
             }
         });
 
         let options =
-            InstanceOptions { start_time: 0.0, stop_time: Some(s.file.run.duration_s), ..InstanceOptions::default() };
+            InstanceOptions { start_time: 0.0, stop_time: Some(run.duration_s), ..InstanceOptions::default() };
         let start_refs: Vec<(&str, StartValue)> = starts.iter().map(|(n, v)| (n.as_str(), *v)).collect();
         let mut inst = Instance::with_start_values(&fmu, "plant", &start_refs, &options).with_context(what)?;
         let q = init.joints.to_array();
@@ -370,11 +370,13 @@ impl HostedPlant {
     /// The scenario's plant at the initial configuration; an FMU is unpacked inside
     /// `unpack_in` (or the system's temporary directory). The summary: `None` for the
     /// native plant.
-    pub fn new(s: &Scenario, init: &Initial, unpack_in: Option<&Path>) -> Result<(HostedPlant, Option<FmuSummary>)> {
-        Ok(match s.file.plant.kind {
-            PlantKind::Native => (HostedPlant::Native(NativePlant::new(s, init)), None),
+    pub fn new(run: &RunConfig, init: &Initial, unpack_in: Option<&Path>) -> Result<(HostedPlant, Option<FmuSummary>)> {
+        Ok(match run.plant_model.kind {
+            PlantKind::Native => {
+                (HostedPlant::Native(NativePlant::new(run.robot.clone(), run.plant.clone(), init, run.seed)), None)
+            }
             PlantKind::Fmu => {
-                let (p, summary) = FmuPlant::new(s, init, unpack_in)?;
+                let (p, summary) = FmuPlant::new(run, init, unpack_in)?;
                 (HostedPlant::Fmu(Box::new(p)), Some(summary))
             }
         })

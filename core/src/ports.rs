@@ -99,7 +99,8 @@ impl<T: Message> MemTopic<T> {
         self.subscribers.push(q.clone());
         MemInbox { q, gate: Gate::new(topic) }
     }
-    fn publish(&self, v: T) {
+    /// Appends `v` to every subscriber's queue (what the producer's [`Outbox`] does).
+    pub fn publish(&self, v: T) {
         for s in &self.subscribers {
             s.borrow_mut().push_back(v);
         }

@@ -45,7 +45,7 @@ use serde_json::{Value, json};
 
 use super::ports::Inbox;
 use super::schedule::Schedule;
-use crate::scenario::{ImpairmentEntry, JitterKind, Scenario};
+use crate::config::{ImpairmentEntry, JitterKind};
 
 /// One channel's impairment, in ns.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -136,14 +136,15 @@ fn channel_id(topic: TopicKind) -> u64 {
 }
 
 impl Impairments {
-    /// The scenario's impairments; `None` when it has none.
-    pub fn of(s: &Scenario, sched: Schedule) -> Option<Impairments> {
-        if s.file.impairment.is_empty() {
+    /// A run's impairments (`entries`, at most one per channel), drawn from `seed`; `None`
+    /// when there are none.
+    pub fn of(entries: &[ImpairmentEntry], seed: u64, sched: Schedule) -> Option<Impairments> {
+        if entries.is_empty() {
             return None;
         }
-        let get = |c: &str| s.file.impairment.iter().find(|e| e.channel == c).map(ChannelImpairment::of);
+        let get = |c: &str| entries.iter().find(|e| e.channel == c).map(ChannelImpairment::of);
         Some(Impairments {
-            seed: s.file.run.seed,
+            seed,
             sched,
             measurement: get("measurement"),
             estimate: get("estimate"),
@@ -454,15 +455,35 @@ impl<T: Message> Inbox<T> for Impaired<'_, T> {
         Ok(best)
     }
 
+    /// The oldest held sample released by `t_ns` (one older than a sample already used is
+    /// superseded). No run reads an impaired port this way — its consumer is a stage, which
+    /// takes the newest — but a wrapper around it would (the port contract,
+    /// [`crate::conformance`]).
     fn take_next_upto(&mut self, t_ns: u64) -> Result<Option<T>> {
-        self.take_newest_upto(t_ns)
+        self.admit(t_ns)?;
+        let now = match self.clock {
+            ReleaseClock::Sim => t_ns,
+            ReleaseClock::Wall { .. } => self.epoch.elapsed().as_nanos() as u64,
+        };
+        while let Some(i) = self.held.iter().position(|&(_, release)| release <= now) {
+            let Some((v, _)) = self.held.remove(i) else { break };
+            let stamp = v.header().t_sim_ns;
+            if self.newest.is_some_and(|n| stamp <= n) {
+                self.counts.superseded += 1;
+                continue;
+            }
+            self.newest = Some(stamp);
+            self.counts.used += 1;
+            return Ok(Some(v));
+        }
+        Ok(None)
     }
 
     fn set_horizon(&mut self, horizon_ns: u64) {
         self.inner.set_horizon(horizon_ns);
     }
 
-    fn rejected(&self) -> &crate::runtime::check::SampleCheck {
+    fn rejected(&self) -> &crate::check::SampleCheck {
         self.inner.rejected()
     }
 

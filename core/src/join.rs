@@ -31,8 +31,7 @@ use serde_json::{Value, json};
 use super::check::SampleCheck;
 use super::driver::lead_ns;
 use super::schedule::Schedule;
-use super::stage::{EstimatorStage, Initial, Sample};
-use crate::scenario::Scenario;
+use super::stage::Sample;
 
 /// Where the joined streams go: every sample, tick by tick (a tick's truth, measurement and
 /// estimate each exactly once, fills included), and the rows that are complete.
@@ -120,9 +119,10 @@ pub struct Recording<R> {
 }
 
 impl<R: RecordSink> Joiner<R> {
-    /// Feeding `rec`.
-    pub fn new(s: &Scenario, sched: Schedule, rec: R) -> Result<Self> {
-        let prior = EstimatorStage::new(s, sched, &Initial::of(s)?)?.prior();
+    /// Feeding `rec`; `prior` is the estimate of tick 0 (what the estimator publishes first,
+    /// [`crate::EstimatorStage::prior`]), which fills the estimate stream until the first one
+    /// arrives; `realtime`: the run is paced by the wall clock (samples may be missing).
+    pub fn new(sched: Schedule, prior: Estimate, realtime: bool, rec: R) -> Result<Self> {
         Ok(Self {
             sched,
             rec,
@@ -144,7 +144,7 @@ impl<R: RecordSink> Joiner<R> {
                 plan: SampleCheck::new(TopicKind::Plan),
                 newest: 0,
             },
-            realtime: s.file.run.clock == crate::scenario::ClockKind::Realtime,
+            realtime,
             window_ns: sched.t_ns(RECORDER_WINDOW_TICKS) + lead_ns(&sched),
             board: None,
         })

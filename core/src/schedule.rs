@@ -6,7 +6,7 @@
 //! No I/O and no clock: `rcdpr simulate` drives it over in-memory ports in one thread, each
 //! role of `rcdpr launch` drives its own stage over iceoryx2 ports, and the lockstep and
 //! realtime clocks are two ways of pacing the same tick sequence
-//! ([`crate::runtime::driver`]).
+//! ([`crate::driver`]).
 //!
 //! # The rule
 //!
@@ -31,8 +31,9 @@
 
 use rcdpr_bridge::{Role, TopicKind};
 
-/// The stage roles in the order they step within one tick (the data flow).
-pub const STAGE_ORDER: [Role; 3] = [Role::Plant, Role::Estimator, Role::Controller];
+use crate::config::RunConfig;
+
+pub use crate::roles::STAGE_ORDER;
 
 /// Rates and duration a [`Schedule`] is made from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -129,6 +130,7 @@ pub enum Event {
 /// The schedule of one run (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Schedule {
+    rates: Rates,
     dt_ns: u64,
     dt_s: f64,
     last: u64,
@@ -138,6 +140,12 @@ pub struct Schedule {
 }
 
 impl Schedule {
+    /// The schedule of a run.
+    pub fn of(cfg: &RunConfig) -> Result<Schedule, ScheduleError> {
+        // §6.3: feedforward alone re-plans at the LQR rate.
+        Schedule::new(cfg.rates, cfg.duration_s, !cfg.controller.lqr)
+    }
+
     /// The schedule for `rates` over `duration_s`. `plan_at_lqr_rate`: the feedforward
     /// re-plans at every controller tick (§6.3's feedforward-only comparison) instead of at
     /// the feedforward rate.
@@ -162,6 +170,7 @@ impl Schedule {
         let lqr_every = divides("lqr_hz", lqr_hz, "plant_hz", plant_hz)?;
         let ff_per_lqr = divides("ff_hz", ff_hz, "lqr_hz", lqr_hz)?;
         Ok(Schedule {
+            rates,
             dt_ns: period.round() as u64,
             dt_s: 1.0 / plant_hz,
             last: (duration_s * plant_hz).round() as u64,
@@ -171,6 +180,10 @@ impl Schedule {
         })
     }
 
+    /// The rates it was made for.
+    pub fn rates(&self) -> Rates {
+        self.rates
+    }
     /// Plant period, ns.
     pub fn dt_ns(&self) -> u64 {
         self.dt_ns
@@ -295,13 +308,9 @@ impl Schedule {
                 continue;
             }
             v.push(Event::Step { role, need: self.need(role, k) });
-            let topics: &[TopicKind] = match role {
-                Role::Plant => &[TopicKind::Measurement, TopicKind::Truth],
-                Role::Estimator => &[TopicKind::Estimate],
-                _ if self.plans(k) => &[TopicKind::Plan, TopicKind::Command],
-                _ => &[TopicKind::Command],
-            };
-            for &topic in topics {
+            let outputs = crate::roles::spec(role).map_or(&[][..], |r| r.outputs);
+            // The plan only at feedforward ticks.
+            for &topic in outputs.iter().filter(|&&t| t != TopicKind::Plan || self.plans(k)) {
                 v.push(Event::Publish { topic, notify: self.notifies(topic, k) });
             }
         }

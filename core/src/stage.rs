@@ -13,12 +13,13 @@
 use anyhow::{Context, Result, anyhow};
 use rcdpr_bridge::services::{COMMAND, ESTIMATE, MEASUREMENT};
 use rcdpr_bridge::{Command, Estimate, Header, Measurement, Message, Plan, Role, Topic, TopicKind, Truth};
-use rcdpr_controller::{Controller, DelayCompensation, Path, Predictor};
-use rcdpr_estimator::RobotImm;
-use rcdpr_plant::{Joints, N_MODES, Plant, PlantState};
+use rcdpr_controller::{Controller, ControllerConfig, DelayCompensation, FeedforwardConfig, Path, Predictor};
+use rcdpr_estimator::{EstimatorConfig, RobotImm};
+use rcdpr_plant::{Joints, N_MODES, Plant, PlantParams, PlantState, Robot};
 
 use super::schedule::Schedule;
-use crate::scenario::Scenario;
+use crate::config::PathConfig;
+use crate::roles::{RoleSpec, spec};
 
 /// A sample a stage emits (one of the five data topics).
 #[derive(Debug, Clone, Copy)]
@@ -95,6 +96,14 @@ pub trait Stage {
     }
 }
 
+/// The role table's row of a stage role (a compile-time error for any other role).
+const fn row(role: Role) -> &'static RoleSpec {
+    match spec(role) {
+        Some(r) => r,
+        None => panic!("not a stage role"),
+    }
+}
+
 fn header(s: &Schedule, role: Role, seq: u64, k: u64) -> Header {
     Header {
         seq,
@@ -107,7 +116,7 @@ fn header(s: &Schedule, role: Role, seq: u64, k: u64) -> Header {
 
 /// Where every stage starts: the plant at rest at the path start in mode 1's optimal
 /// configuration (`rcdpr_controller::initial_configuration`). Every process computes it from
-/// the resolved scenario alone; `rcdpr validate --initial` prints it.
+/// the run configuration alone; `rcdpr validate --initial` prints it.
 #[derive(Clone, Copy, Debug)]
 pub struct Initial {
     /// Rest pose `[x, y, φ]` (m, m, rad).
@@ -117,11 +126,10 @@ pub struct Initial {
 }
 
 impl Initial {
-    /// Compute it.
-    pub fn of(s: &Scenario) -> Result<Initial> {
-        let robot = s.robot();
-        let start = s.file.path.points[0];
-        let (pose, joints) = rcdpr_controller::initial_configuration(&robot, &s.file.controller.feedforward, start)
+    /// Compute it for `robot` at the path's first point `start`, as the feedforward (`ff`)
+    /// plans it.
+    pub fn of(robot: &Robot, ff: &FeedforwardConfig, start: [f64; 2]) -> Result<Initial> {
+        let (pose, joints) = rcdpr_controller::initial_configuration(robot, ff, start)
             .map_err(|e| anyhow!("no initial configuration at the path start {start:?}: {e}"))?;
         Ok(Initial { pose, joints })
     }
@@ -155,14 +163,10 @@ pub trait PlantModel {
 pub struct NativePlant(Plant);
 
 impl NativePlant {
-    /// At rest at the initial configuration.
-    pub fn new(s: &Scenario, init: &Initial) -> NativePlant {
-        NativePlant(Plant::new(
-            s.robot(),
-            s.plant_params(),
-            PlantState::at_rest(init.pose, init.joints),
-            s.file.run.seed,
-        ))
+    /// `robot` with `params` at rest at the initial configuration, its noise drawn from
+    /// `seed`.
+    pub fn new(robot: Robot, params: PlantParams, init: &Initial, seed: u64) -> NativePlant {
+        NativePlant(Plant::new(robot, params, PlantState::at_rest(init.pose, init.joints), seed))
     }
 }
 
@@ -209,7 +213,7 @@ impl<M: PlantModel> Stage for PlantStage<M> {
     type Input = Command;
     const ROLE: Role = Role::Plant;
     const INPUT: Topic<Command> = COMMAND;
-    const ON_STALE: OnStale = OnStale::Hold;
+    const ON_STALE: OnStale = row(Role::Plant).on_stale;
 
     fn step(&mut self, k: u64, input: Option<&Command>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()> {
         let t_of = |j: u64| j as f64 * self.dt;
@@ -246,11 +250,12 @@ pub struct EstimatorStage {
 }
 
 impl EstimatorStage {
-    /// With the prior at the initial configuration.
-    pub fn new(s: &Scenario, sched: Schedule, init: &Initial) -> Result<Self> {
+    /// The IMM of `cfg` for `robot`, with the prior at the initial configuration, stepping
+    /// at the schedule's estimator rate.
+    pub fn new(robot: Robot, cfg: &EstimatorConfig, sched: Schedule, init: &Initial) -> Result<Self> {
         let x0 = [init.pose[0], init.pose[1], init.pose[2], 0.0, 0.0, 0.0];
-        let imm = RobotImm::new(s.robot(), &s.file.estimator, x0).context("estimator configuration")?;
-        Ok(Self { sched, imm, dt: 1.0 / s.file.rates.estimator_hz, seq: 0, last_tick: None })
+        let imm = RobotImm::new(robot, cfg, x0).context("estimator configuration")?;
+        Ok(Self { sched, imm, dt: 1.0 / sched.rates().estimator_hz, seq: 0, last_tick: None })
     }
 
     /// The estimate of the prior (what the estimator publishes at tick 0).
@@ -282,7 +287,7 @@ impl Stage for EstimatorStage {
     type Input = Measurement;
     const ROLE: Role = Role::Estimator;
     const INPUT: Topic<Measurement> = MEASUREMENT;
-    const ON_STALE: OnStale = OnStale::Skip;
+    const ON_STALE: OnStale = row(Role::Estimator).on_stale;
 
     fn step(&mut self, k: u64, input: Option<&Measurement>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()> {
         let m = input.ok_or_else(|| anyhow!("estimator tick {k} stepped without a measurement"))?;
@@ -331,19 +336,28 @@ pub struct ControllerStage {
 const PREDICT_KEEP_S: f64 = 1.0;
 
 impl ControllerStage {
-    /// Planned from the initial configuration.
-    pub fn new(s: &Scenario, sched: Schedule, init: &Initial) -> Result<Self> {
-        let path = Path::from_polyline(&s.file.path.points, s.file.path.spacing_m).context("path")?;
-        let mut cfg = s.file.controller.clone();
-        cfg.lqr_period_s = 1.0 / s.file.rates.lqr_hz;
-        cfg.ff_period_s = 1.0 / s.file.rates.ff_hz;
+    /// The banks of `cfg` for `robot` along `path`, at the schedule's LQR and feedforward
+    /// rates, planned from the initial configuration. `plant`: what the delay compensation
+    /// (`cfg.delay_compensation = "predict"`) knows of the actuators.
+    pub fn new(
+        robot: Robot,
+        cfg: &ControllerConfig,
+        path: &PathConfig,
+        plant: &PlantParams,
+        sched: Schedule,
+        init: &Initial,
+    ) -> Result<Self> {
+        let polyline = Path::from_polyline(&path.points, path.spacing_m).context("path")?;
+        let mut cfg = cfg.clone();
+        cfg.lqr_period_s = 1.0 / sched.rates().lqr_hz;
+        cfg.ff_period_s = 1.0 / sched.rates().ff_hz;
         let predictor = (cfg.delay_compensation == DelayCompensation::Predict).then(|| {
             let keep = (PREDICT_KEEP_S / sched.dt_s()).round() as u64;
             let initial = PlantState::at_rest(init.pose, init.joints);
-            Predictor::new(s.robot(), &s.plant_params(), initial, sched.dt_s(), keep)
+            Predictor::new(robot.clone(), plant, initial, sched.dt_s(), keep)
         });
-        let ctrl = Controller::new(s.robot(), cfg, path, s.file.path.speed_mps, &init.pose, &init.joints)
-            .context("controller")?;
+        let ctrl =
+            Controller::new(robot, cfg, polyline, path.speed_mps, &init.pose, &init.joints).context("controller")?;
         Ok(Self { sched, ctrl, seq_cmd: 0, seq_plan: 0, predictor, last_q: init.joints.to_array() })
     }
 }
@@ -352,7 +366,7 @@ impl Stage for ControllerStage {
     type Input = Estimate;
     const ROLE: Role = Role::Controller;
     const INPUT: Topic<Estimate> = ESTIMATE;
-    const ON_STALE: OnStale = OnStale::Reuse;
+    const ON_STALE: OnStale = row(Role::Controller).on_stale;
 
     fn step(&mut self, k: u64, input: Option<&Estimate>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()> {
         let e = input.ok_or_else(|| anyhow!("controller tick {k} stepped without an estimate"))?;
@@ -413,5 +427,23 @@ impl Stage for ControllerStage {
         self.seq_cmd += 1;
         emit(Sample::Command(cmd))?;
         Ok(true)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn agrees<S: Stage>() {
+        let r = row(S::ROLE);
+        assert_eq!(S::INPUT.kind(), r.input, "{:?} reads what its row says", S::ROLE);
+        assert_eq!(S::ON_STALE, r.on_stale);
+    }
+
+    #[test]
+    fn every_stage_type_agrees_with_its_row_of_the_role_table() {
+        agrees::<PlantStage<NativePlant>>();
+        agrees::<EstimatorStage>();
+        agrees::<ControllerStage>();
     }
 }

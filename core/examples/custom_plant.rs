@@ -1,0 +1,60 @@
+//! `rcdpr-core` as a library: a plant model of our own, driven by the paper's estimator and
+//! controller from a `RunConfig` built in code — no scenario file, no iceoryx2.
+//!
+//! The plant is `rcdpr-plant`'s simulation with an end-effector 20 % heavier than the one
+//! the estimator and controller are designed for; cable A snaps at 20 s.
+//! `cargo run --release -p rcdpr-core --example custom_plant [duration_s]`
+
+use anyhow::Result;
+use rcdpr_bridge::{Header, Measurement, Truth};
+use rcdpr_core::ticks::TickJoin;
+use rcdpr_core::{Assembly, PathConfig, PlantModel, RunConfig, run_local};
+use rcdpr_plant::{Cable, CableFailure, Joints, Plant, PlantState};
+
+/// Our plant: any `PlantModel` will do — this one wraps the native simulation.
+struct HeavyPlant(Plant);
+
+impl PlantModel for HeavyPlant {
+    fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)> {
+        let (m, tr) = (self.0.measure(t), self.0.truth(t));
+        let meas = Measurement { header: Header::default(), pose: m.pose, joints: m.joints.to_array() };
+        let truth = Truth {
+            header: Header::default(),
+            state: tr.state.x,
+            joints: tr.state.joints.to_array(),
+            slider_vel: tr.state.slider_vel,
+            tension: tr.tension,
+            stiffness: tr.stiffness,
+            health: tr.health,
+        };
+        Ok((meas, truth))
+    }
+    fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<()> {
+        self.0.integrate(t, dt, &Joints::from_array(q));
+        Ok(())
+    }
+}
+
+/// The run, its judged numbers as JSON.
+pub fn run(duration_s: f64) -> Result<serde_json::Value> {
+    let path = PathConfig { points: vec![[0.25, 0.43], [0.40, 0.43]], spacing_m: 0.01, speed_mps: 0.005 };
+    let mut cfg = RunConfig::new("custom-plant", path, duration_s);
+    cfg.plant.failures.push(CableFailure { cable: Cable::A, at_s: 20.0, ramp_s: 0.1 });
+    let parts = Assembly::of(&cfg)?;
+
+    let mut robot = cfg.robot.clone();
+    robot.body.mass_kg *= 1.2;
+    let rest = PlantState::at_rest(parts.initial.pose, parts.initial.joints);
+    let plant = parts.plant_with(HeavyPlant(Plant::new(robot, cfg.plant.clone(), rest, cfg.seed)));
+
+    let sink = || Ok(TickJoin::new(parts.schedule, &cfg.plant.failures));
+    let joined = run_local(&parts, plant, sink, |_| {})?.map_err(|f| f.error)?.recorder;
+    let j = joined.judge(&rcdpr_controller::Path::from_polyline(&cfg.path.points, cfg.path.spacing_m)?, 0.005, 0.001);
+    Ok(serde_json::to_value(j)?)
+}
+
+fn main() -> Result<()> {
+    let duration_s = std::env::args().nth(1).map_or(Ok(40.0), |a| a.parse())?;
+    println!("{}", serde_json::to_string_pretty(&run(duration_s)?)?);
+    Ok(())
+}
