@@ -61,12 +61,14 @@ mod fmu;
 mod instance;
 mod log;
 mod start;
+mod status;
 mod variables;
 
 pub use description::{Causality, DefaultExperiment, FmiVersion, ModelDescription, VarType, Variability, Variable};
-pub use error::{Error, Status};
+pub use error::Error;
 pub use fmu::Fmu;
 pub use instance::{Instance, InstanceOptions, ValueRef};
 pub use log::{LogRecord, LogSink, Origin, stderr_sink};
 pub use start::StartValue;
+pub use status::Status;
 pub use variables::{Outputs, VariableMap, VariableNames};

@@ -7,7 +7,7 @@ use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-use crate::error::Status;
+use crate::status::Status;
 
 /// Who wrote a log record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
