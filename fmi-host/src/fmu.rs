@@ -186,33 +186,6 @@ impl Loaded {
         }
     }
 
-    /// The name of the setter a start value of `kind` needs, if the binary does not export it.
-    pub(crate) fn setter_name_if_missing(&self, kind: crate::start::Kind) -> Option<&'static str> {
-        use crate::start::Kind as K;
-        let (name, present) = match (&self.api, kind) {
-            (_, K::Real) => return None,
-            (Api::V2(a), K::Fmi2Integer) => ("fmi2SetInteger", a.set_integer.is_some()),
-            (Api::V2(a), K::Fmi2Boolean) => ("fmi2SetBoolean", a.set_boolean.is_some()),
-            (Api::V2(_), _) => return None,
-            (Api::V3(a), k) => {
-                let s = &a.setters;
-                match k {
-                    K::Int8 => ("fmi3SetInt8", s.int8.is_some()),
-                    K::Int16 => ("fmi3SetInt16", s.int16.is_some()),
-                    K::Int32 => ("fmi3SetInt32", s.int32.is_some()),
-                    K::Int64 => ("fmi3SetInt64", s.int64.is_some()),
-                    K::UInt8 => ("fmi3SetUInt8", s.uint8.is_some()),
-                    K::UInt16 => ("fmi3SetUInt16", s.uint16.is_some()),
-                    K::UInt32 => ("fmi3SetUInt32", s.uint32.is_some()),
-                    K::UInt64 => ("fmi3SetUInt64", s.uint64.is_some()),
-                    K::Fmi3Boolean => ("fmi3SetBoolean", s.boolean.is_some()),
-                    K::Real | K::Fmi2Integer | K::Fmi2Boolean => return None,
-                }
-            }
-        };
-        (!present).then_some(name)
-    }
-
     /// `resources/` as FMI 2 wants it: a `file://` URI.
     pub(crate) fn resource_uri(&self) -> String {
         file_uri(&self.dir.path().join("resources"))

@@ -8,6 +8,7 @@
 
 use crate::description::{Causality, FmiVersion, VarType, Variability};
 use crate::error::Error;
+use crate::ffi::Api;
 use crate::fmu::Fmu;
 use crate::instance::ValueRef;
 
@@ -131,6 +132,34 @@ impl Kind {
             Kind::Real | Kind::Fmi2Boolean | Kind::Fmi3Boolean => return None,
         })
     }
+
+    /// The name of the setter a start value of this kind needs, if the binary (its
+    /// function table `api`) does not export it.
+    fn setter_name_if_missing(self, api: &Api) -> Option<&'static str> {
+        use Kind as K;
+        let (name, present) = match (api, self) {
+            (_, K::Real) => return None,
+            (Api::V2(a), K::Fmi2Integer) => ("fmi2SetInteger", a.set_integer.is_some()),
+            (Api::V2(a), K::Fmi2Boolean) => ("fmi2SetBoolean", a.set_boolean.is_some()),
+            (Api::V2(_), _) => return None,
+            (Api::V3(a), k) => {
+                let s = &a.setters;
+                match k {
+                    K::Int8 => ("fmi3SetInt8", s.int8.is_some()),
+                    K::Int16 => ("fmi3SetInt16", s.int16.is_some()),
+                    K::Int32 => ("fmi3SetInt32", s.int32.is_some()),
+                    K::Int64 => ("fmi3SetInt64", s.int64.is_some()),
+                    K::UInt8 => ("fmi3SetUInt8", s.uint8.is_some()),
+                    K::UInt16 => ("fmi3SetUInt16", s.uint16.is_some()),
+                    K::UInt32 => ("fmi3SetUInt32", s.uint32.is_some()),
+                    K::UInt64 => ("fmi3SetUInt64", s.uint64.is_some()),
+                    K::Fmi3Boolean => ("fmi3SetBoolean", s.boolean.is_some()),
+                    K::Real | K::Fmi2Integer | K::Fmi2Boolean => return None,
+                }
+            }
+        };
+        (!present).then_some(name)
+    }
 }
 
 /// A start value converted for its variable's setter.
@@ -223,7 +252,7 @@ impl Fmu {
         let kind = Kind::of(self.version(), &v.var_type)
             .ok_or_else(|| bad(format!("is {type_name}: the host sets no start values of that type")))?;
         let value = convert(kind, value).map_err(|why| bad(format!("is {type_name}: the start value {why}")))?;
-        if let Some(function) = self.0.setter_name_if_missing(kind) {
+        if let Some(function) = kind.setter_name_if_missing(&self.0.api) {
             return Err(Error::MissingFunction { path: self.0.path.clone(), binary: self.0.binary.clone(), function });
         }
         Ok(Resolved { vr: ValueRef(v.value_reference), kind, value })
