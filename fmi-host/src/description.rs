@@ -72,6 +72,12 @@ pub enum Variability {
     Continuous,
 }
 
+/// A value reference of a real (FMI 2 `Real`, FMI 3 `Float64`) scalar variable: the
+/// number the FMU's getters and setters know it by (`Variable::value_reference`, typed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(transparent)]
+pub struct ValueRef(pub u32);
+
 /// One model variable.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Variable {

@@ -11,18 +11,13 @@ use std::panic::AssertUnwindSafe;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use crate::description::{FmiVersion, VarType};
+use crate::description::{FmiVersion, ValueRef, VarType};
 use crate::error::Error;
 use crate::ffi::{self, Api, Fmi2CallbackFunctions, Fmi2ShimEnv, Fmi3Set};
 use crate::fmu::{Fmu, Loaded};
 use crate::log::{LogBuffer, LogRecord, LogSink, Origin, stderr_sink};
 use crate::start::{Kind, Resolved, Scalar, StartValue};
 use crate::status::Status;
-
-/// A value reference of a real (FMI 2 `Real`, FMI 3 `Float64`) scalar variable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(transparent)]
-pub struct ValueRef(pub u32);
 
 impl Fmu {
     /// The value reference of the real scalar variable `name`; `Ok(None)` if the FMU has no

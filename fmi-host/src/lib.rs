@@ -64,10 +64,12 @@ mod start;
 mod status;
 mod variables;
 
-pub use description::{Causality, DefaultExperiment, FmiVersion, ModelDescription, VarType, Variability, Variable};
+pub use description::{
+    Causality, DefaultExperiment, FmiVersion, ModelDescription, ValueRef, VarType, Variability, Variable,
+};
 pub use error::Error;
 pub use fmu::Fmu;
-pub use instance::{Instance, InstanceOptions, ValueRef};
+pub use instance::{Instance, InstanceOptions};
 pub use log::{LogRecord, LogSink, Origin, stderr_sink};
 pub use start::StartValue;
 pub use status::Status;

@@ -6,11 +6,10 @@
 //! for a flag, an integer a `Float64` cannot hold exactly) is an error naming the variable,
 //! its type and the value; nothing is rounded or clamped.
 
-use crate::description::{Causality, FmiVersion, VarType, Variability};
+use crate::description::{Causality, FmiVersion, ValueRef, VarType, Variability};
 use crate::error::Error;
 use crate::ffi::Api;
 use crate::fmu::Fmu;
-use crate::instance::ValueRef;
 
 /// A start value as configured. Which FMI setter it goes to is decided by the variable's
 /// declared type, not by the variant: `Integer(2)` may start a `Real` variable (as 2.0) and

@@ -11,10 +11,10 @@
 //!
 //! Plain `f64` arrays, no plant types: the adapter in the root package converts.
 
-use crate::description::Causality;
+use crate::description::{Causality, ValueRef};
 use crate::error::Error;
 use crate::fmu::Fmu;
-use crate::instance::{Instance, ValueRef};
+use crate::instance::Instance;
 
 /// FMU variable names of the plant's signals. [`Default`]: the names of our own exported
 /// plant FMU (`fmu/`, `rcdpr-fmu`): per cable `_A`..`_D`, per pose coordinate
