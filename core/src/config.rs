@@ -17,8 +17,6 @@ use rcdpr_estimator::EstimatorConfig;
 use rcdpr_plant::{Body, CableSet, Geometry, Mode, NoiseParams, PlantParams, Robot, SliderParams, WinchParams};
 use serde::{Deserialize, Serialize};
 
-use crate::schedule::Rates;
-
 /// A run, as the core sees it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunConfig {
@@ -88,6 +86,19 @@ impl RunConfig {
     pub fn is_realtime(&self) -> bool {
         self.clock == ClockKind::Realtime
     }
+}
+
+/// The stages' rates, Hz (what a [`crate::Schedule`] is made from, with the duration).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rates {
+    /// Plant rate, Hz (its period must be a whole number of ns).
+    pub plant_hz: f64,
+    /// Estimator rate, Hz.
+    pub estimator_hz: f64,
+    /// LQR (command) rate, Hz.
+    pub lqr_hz: f64,
+    /// Feedforward (plan) rate, Hz.
+    pub ff_hz: f64,
 }
 
 /// The path (§5.1).

@@ -9,8 +9,19 @@
 
 use rcdpr_bridge::{Role, TopicKind};
 
-use crate::schedule::Rates;
-use crate::stage::OnStale;
+use crate::config::Rates;
+
+/// What a stage does at a tick whose input has not arrived (realtime; in lockstep the input
+/// is always there).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnStale {
+    /// Step without a new input (the plant holds its command).
+    Hold,
+    /// Do not step this tick (the estimator: nothing new to incorporate).
+    Skip,
+    /// Step with the last input again, if there ever was one (the controller).
+    Reuse,
+}
 
 /// Which of the run's rates a stage steps at.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

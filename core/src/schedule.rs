@@ -31,22 +31,10 @@
 
 use rcdpr_bridge::{Role, TopicKind};
 
+pub use crate::config::Rates;
 use crate::config::RunConfig;
 
 pub use crate::roles::STAGE_ORDER;
-
-/// Rates and duration a [`Schedule`] is made from.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rates {
-    /// Plant rate, Hz (its period must be a whole number of ns).
-    pub plant_hz: f64,
-    /// Estimator rate, Hz.
-    pub estimator_hz: f64,
-    /// LQR (command) rate, Hz.
-    pub lqr_hz: f64,
-    /// Feedforward (plan) rate, Hz.
-    pub ff_hz: f64,
-}
 
 /// Why a schedule cannot be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -60,17 +60,7 @@ impl Sample {
     }
 }
 
-/// What a stage does at a tick whose input has not arrived (realtime; in lockstep the input
-/// is always there).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum OnStale {
-    /// Step without a new input (the plant holds its command).
-    Hold,
-    /// Do not step this tick (the estimator: nothing new to incorporate).
-    Skip,
-    /// Step with the last input again, if there ever was one (the controller).
-    Reuse,
-}
+pub use crate::roles::OnStale;
 
 /// One stage of the loop: steps at its ticks (the [`Schedule`] says which) on the newest
 /// input sample stamped ≤ the tick it needs, and emits samples.
