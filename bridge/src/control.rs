@@ -10,11 +10,12 @@
 use core::time::Duration;
 use std::time::Instant;
 
-use crate::clock::mono_now_ns;
-use crate::samples::{HELLO_MAGIC, Hello, Role, RunState, Status};
-use crate::services;
+use crate::error::BridgeError;
 use crate::transport::{Node, Publisher, Subscriber, Waiter, WakeHandle, WakeReason, WakeSource};
-use crate::{BridgeError, PROTOCOL_VERSION};
+use rcdpr_wire::PROTOCOL_VERSION;
+use rcdpr_wire::clock::mono_now_ns;
+use rcdpr_wire::samples::{HELLO_MAGIC, Hello, Role, RunState, Status};
+use rcdpr_wire::services;
 
 /// Checks a received hello: right magic and our protocol version.
 pub fn check_hello(hello: &Hello) -> Result<(), BridgeError> {

@@ -1,4 +1,5 @@
-//! The one error type of the bridge.
+//! The one error type of the bridge: the transport's errors, and the wire contract's
+//! ([`WireError`]) passed through unchanged.
 //!
 //! A variant that names a peer carries its [`Role`] (never only a message naming it), and a
 //! failed iceoryx2 (or system) call carries the underlying error as its
@@ -6,7 +7,7 @@
 
 use core::time::Duration;
 
-use crate::samples::Role;
+use rcdpr_wire::{Role, WireError};
 
 /// The underlying error of a failed operation.
 pub type Source = Box<dyn std::error::Error + Send + Sync + 'static>;
@@ -14,9 +15,10 @@ pub type Source = Box<dyn std::error::Error + Send + Sync + 'static>;
 /// Everything that can go wrong in the bridge.
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
-    /// A run id with characters outside `[A-Za-z0-9_-]`, empty, or longer than 64.
-    #[error("invalid run id {0:?}: use 1 to 64 characters from A-Z a-z 0-9 - _")]
-    InvalidRunId(String),
+    /// An error of the wire contract (an invalid run id, a bad clock parameter, a failed
+    /// recording): its message and source unchanged.
+    #[error(transparent)]
+    Wire(#[from] WireError),
     /// A peer speaks another protocol version.
     #[error(
         "protocol version mismatch: the {} (pid {pid}) speaks protocol version {theirs}, this process speaks version {ours}; rebuild both from the same rcdpr version",
@@ -101,18 +103,6 @@ pub enum BridgeError {
     /// called.
     #[error("termination requested (SIGINT/SIGTERM)")]
     Terminated,
-    /// A bad clock or statistics parameter.
-    #[error("invalid clock parameter: {0}")]
-    InvalidClock(String),
-    /// Writing the MCAP recording failed.
-    #[error("recording: {what}")]
-    Record {
-        /// What failed (e.g. `create /tmp/out/run.mcap`, `write message`).
-        what: String,
-        /// The I/O or MCAP error.
-        #[source]
-        source: Source,
-    },
 }
 
 /// `plant`, or `process with role code 9` for an unknown code.

@@ -30,11 +30,13 @@ use iceoryx2::prelude::{
 };
 use rustix::event::epoll;
 
-use crate::clock::wall_now_ns;
-use crate::samples::Role;
-use crate::services::{Delivery, Qos, RunId, Topic, names};
-use crate::wire::Message;
-use crate::{BridgeError, PROTOCOL_VERSION, termination};
+use crate::error::BridgeError;
+use crate::termination;
+use rcdpr_wire::PROTOCOL_VERSION;
+use rcdpr_wire::clock::wall_now_ns;
+use rcdpr_wire::samples::Role;
+use rcdpr_wire::services::{Delivery, Qos, RunId, Topic, names};
+use rcdpr_wire::wire::Message;
 
 /// Whether the node takes over SIGINT/SIGTERM (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -278,7 +280,7 @@ impl<T: Message> Publisher<T> {
     /// Stamps `sample`'s header (`seq` = next sequence number, `t_sim_ns`, `t_wall_send_ns` =
     /// now, `protocol`, `source` = our role), sends it and notifies. Returns the header sent.
     /// Under [`Delivery::Lossless`] this waits while a subscriber's buffer is full.
-    pub fn send(&mut self, t_sim_ns: u64, sample: T) -> Result<crate::Header, BridgeError> {
+    pub fn send(&mut self, t_sim_ns: u64, sample: T) -> Result<rcdpr_wire::Header, BridgeError> {
         self.send_with(t_sim_ns, sample, true)
     }
 
@@ -286,11 +288,11 @@ impl<T: Message> Publisher<T> {
     /// blocks on (the contract says which, `bridge/README.md` "Notifications"). Waking a
     /// sleeping consumer for a sample it does not wait for costs it a context switch and
     /// the publisher a system call per listener.
-    pub fn send_quiet(&mut self, t_sim_ns: u64, sample: T) -> Result<crate::Header, BridgeError> {
+    pub fn send_quiet(&mut self, t_sim_ns: u64, sample: T) -> Result<rcdpr_wire::Header, BridgeError> {
         self.send_with(t_sim_ns, sample, false)
     }
 
-    fn send_with(&mut self, t_sim_ns: u64, mut sample: T, notify: bool) -> Result<crate::Header, BridgeError> {
+    fn send_with(&mut self, t_sim_ns: u64, mut sample: T, notify: bool) -> Result<rcdpr_wire::Header, BridgeError> {
         let h = sample.header_mut();
         h.seq = self.seq;
         h.t_sim_ns = t_sim_ns;

@@ -6,7 +6,7 @@
 use core::time::Duration;
 
 use rcdpr_bridge::samples::{HELLO_MAGIC, error_code};
-use rcdpr_bridge::services::{self, names};
+use rcdpr_bridge::services;
 use rcdpr_bridge::{
     BridgeError, Command, Delivery, Handshake, Hello, Measurement, Node, PROTOCOL_VERSION, PeerMonitor, PeerState,
     Role, RunId, RunState, StatusReporter, WakeReason,
@@ -20,23 +20,6 @@ const MS: u64 = 1_000_000;
 
 fn measurement(x: f64) -> Measurement {
     Measurement { pose: [x, 0.0, 0.0], ..Measurement::default() }
-}
-
-#[test]
-fn run_ids_are_validated_and_names_namespaced() {
-    assert!(RunId::new("abc-DEF_09").is_ok());
-    for bad in ["", "a/b", "a b", "ü", &"x".repeat(65)] {
-        assert!(matches!(RunId::new(bad), Err(BridgeError::InvalidRunId(_))), "{bad:?}");
-    }
-    let r = RunId::new("r1").unwrap();
-    assert_eq!(names::measurement(&r), "rcdpr/r1/plant/measurement");
-    assert_eq!(names::truth(&r), "rcdpr/r1/plant/truth");
-    assert_eq!(names::estimate(&r), "rcdpr/r1/estimator/estimate");
-    assert_eq!(names::command(&r), "rcdpr/r1/controller/command");
-    assert_eq!(names::plan(&r), "rcdpr/r1/controller/plan");
-    assert_eq!(names::hello(&r), "rcdpr/r1/control/hello");
-    assert_eq!(names::status(&r, Role::Estimator), "rcdpr/r1/estimator/status");
-    assert_eq!(services::COMMAND.service_name(&r), names::command(&r));
 }
 
 #[test]

@@ -8,9 +8,9 @@
 
 use core::mem::{align_of, offset_of, size_of};
 
-use iceoryx2::prelude::ZeroCopySend;
-use rcdpr_bridge::samples::HELLO_MAGIC;
-use rcdpr_bridge::{Command, Estimate, Header, Hello, Measurement, Message, PROTOCOL_VERSION, Plan, Status, Truth};
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use rcdpr_wire::samples::HELLO_MAGIC;
+use rcdpr_wire::{Command, Estimate, Header, Hello, Measurement, Message, PROTOCOL_VERSION, Plan, Status, Truth};
 
 macro_rules! assert_layout {
     ($t:ty, [$($($f:ident).+),+ $(,)?]) => {{
@@ -240,7 +240,7 @@ fn ros2msg_schema_is_the_repr_c_layout_in_cdr() {
 
 #[test]
 fn readme_shows_the_layout_tables() {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../bridge/README.md")).unwrap();
     let tables = [
         ("Measurement", Measurement::layout_markdown()),
         ("Truth", Truth::layout_markdown()),

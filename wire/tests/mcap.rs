@@ -8,10 +8,10 @@
 use core::mem::{offset_of, size_of};
 use std::io::{Cursor, Seek, SeekFrom, Write};
 
-use rcdpr_bridge::samples::HELLO_MAGIC;
-use rcdpr_bridge::{
-    BridgeError, ChunkCompression, Command, Estimate, Header, Hello, McapWriter, Measurement, Message,
-    PROTOCOL_VERSION, RecordOptions, Role, RunId, Status, TopicKind, Truth,
+use rcdpr_wire::samples::HELLO_MAGIC;
+use rcdpr_wire::{
+    ChunkCompression, Command, Estimate, Header, Hello, McapWriter, Measurement, Message, PROTOCOL_VERSION,
+    RecordOptions, Role, RunId, Status, TopicKind, Truth, WireError,
 };
 
 fn u64_at(bytes: &[u8], offset: usize) -> u64 {
@@ -128,7 +128,7 @@ fn hello_and_every_roles_status_are_recorded() {
         }
     }
     let err = w.write(TopicKind::Status(Role::Plant), &Measurement::default()).unwrap_err();
-    assert!(matches!(err, BridgeError::Record { .. }), "{err:?}");
+    assert!(matches!(err, WireError::Record { .. }), "{err:?}");
     assert_eq!(w.messages(), 20);
     let bytes = w.finish().unwrap().into_inner();
 
@@ -219,7 +219,7 @@ fn every_chunk_compression_reads_back_to_the_same_messages_with_a_chunk_index() 
         assert!(summary.chunk_indexes.len() >= 3, "{compression:?}: {} chunks", summary.chunk_indexes.len());
         for c in &summary.chunk_indexes {
             assert_eq!(c.compression, compression.mcap_name());
-            assert!(c.uncompressed_size <= rcdpr_bridge::mcap::CHUNK_SIZE + 4096, "chunk of {}", c.uncompressed_size);
+            assert!(c.uncompressed_size <= rcdpr_wire::mcap::CHUNK_SIZE + 4096, "chunk of {}", c.uncompressed_size);
             // Random access: each chunk's messages read on their own, from its index.
             let in_chunk = summary.stream_chunk(&bytes, c).unwrap().count();
             assert!(in_chunk > 0);
@@ -271,7 +271,7 @@ fn a_write_error_on_the_writer_thread_reaches_the_caller() {
         }
     }
     let err = first_error.expect("writing 15 MB into a 2 MB stream fails");
-    assert!(matches!(err, BridgeError::Record { .. }), "{err:?}");
+    assert!(matches!(err, WireError::Record { .. }), "{err:?}");
     assert!(format!("{err}").contains("write a message"), "{err}");
     // Later calls keep failing, and so does finishing.
     assert!(w.write(TopicKind::Estimate, &Estimate::default()).is_err());

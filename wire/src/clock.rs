@@ -21,7 +21,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use rustix::time::{ClockId, Timespec};
 
-use crate::BridgeError;
+use crate::error::WireError;
 
 /// Wall-clock now, ns since the UNIX epoch (`CLOCK_REALTIME`, shared by all processes).
 /// For send stamps and latency statistics; never for pacing.
@@ -74,7 +74,7 @@ impl Tick {
 
 impl Clock {
     /// A realtime clock (validated) starting at `t0_mono_ns` (`CLOCK_MONOTONIC`).
-    pub fn realtime_from_mono(t0_mono_ns: u64, speed: f64) -> Result<Clock, BridgeError> {
+    pub fn realtime_from_mono(t0_mono_ns: u64, speed: f64) -> Result<Clock, WireError> {
         RealtimeClock::from_mono(t0_mono_ns, speed).map(Clock::Realtime)
     }
     /// Waits until sim time `t_sim_ns` is due (realtime) or returns at once (lockstep).
@@ -107,9 +107,9 @@ impl RealtimeClock {
     /// (Up to protocol 1 this was `new(t0_wall_ns, speed)` on `CLOCK_REALTIME`; the new
     /// name makes a caller still passing a wall time fail to compile instead of sleeping
     /// for decades.)
-    pub fn from_mono(t0_mono_ns: u64, speed: f64) -> Result<RealtimeClock, BridgeError> {
+    pub fn from_mono(t0_mono_ns: u64, speed: f64) -> Result<RealtimeClock, WireError> {
         if !(speed.is_finite() && speed > 0.0) {
-            return Err(BridgeError::InvalidClock(format!("speed must be finite and > 0, got {speed}")));
+            return Err(WireError::InvalidClock(format!("speed must be finite and > 0, got {speed}")));
         }
         Ok(RealtimeClock { t0_mono_ns, speed })
     }

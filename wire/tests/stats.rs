@@ -2,8 +2,8 @@
 //! resolution (exact below 128 ns and at min/max), jitter from the scheduled spacing,
 //! deadline misses, realtime clock mapping.
 
-use rcdpr_bridge::clock::{Histogram, mono_now_ns, secs_to_ns};
-use rcdpr_bridge::{BridgeError, Clock, LoopStats, RealtimeClock};
+use rcdpr_wire::clock::{Histogram, mono_now_ns, secs_to_ns};
+use rcdpr_wire::{Clock, LoopStats, RealtimeClock, WireError};
 
 #[test]
 fn histogram_quantiles_of_known_data() {
@@ -80,8 +80,8 @@ fn realtime_clock_maps_sim_to_monotonic_time() {
     assert_eq!(c.mono_at(secs_to_ns(10.0)), 1_000_000_000 + secs_to_ns(2.0));
     assert_eq!(c.sim_at(1_000_000_000 + secs_to_ns(2.0)), secs_to_ns(10.0));
     assert_eq!(c.sim_at(0), 0);
-    assert!(matches!(RealtimeClock::from_mono(0, 0.0), Err(BridgeError::InvalidClock(_))));
-    assert!(matches!(Clock::realtime_from_mono(0, f64::NAN), Err(BridgeError::InvalidClock(_))));
+    assert!(matches!(RealtimeClock::from_mono(0, 0.0), Err(WireError::InvalidClock(_))));
+    assert!(matches!(Clock::realtime_from_mono(0, f64::NAN), Err(WireError::InvalidClock(_))));
     // Long past (1 s after boot): pacing returns at once, reporting the lateness.
     let tick = Clock::Realtime(c).pace(0);
     assert_eq!(tick.scheduled_mono_ns, 1_000_000_000);

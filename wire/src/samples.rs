@@ -23,9 +23,12 @@
 //! [`Header`] and [`Hello`] are frozen across versions, so that the hello service can always
 //! be opened and a mismatch reported by name.
 
-use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
-use crate::wire::{Field, Message, Values, finite, finite_or_absent};
+use crate::field::{Field, SCALAR, f64s, finite, finite_or_absent, u32s, u64s};
+pub use crate::header::Header;
+use crate::wire::Message;
 
 /// Number of cables (A, B, C, D).
 pub const N_CABLES: usize = 4;
@@ -35,24 +38,6 @@ pub const N_STATES: usize = 6;
 pub const N_MODES: usize = 7;
 /// Number of joints `q = [l_s, l_c]`.
 pub const N_JOINTS: usize = 8;
-
-/// The header every sample starts with (32 bytes). **Frozen**: its layout never changes
-/// between protocol versions, so any peer can read `protocol` at byte offset 24.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
-#[repr(C)]
-#[type_name("rcdpr::Header")]
-pub struct Header {
-    /// Sequence number per publisher, starting at 0 and incremented by one per sample sent.
-    pub seq: u64,
-    /// Simulated time the sample is valid for, ns since the start of the run.
-    pub t_sim_ns: u64,
-    /// Wall-clock send time, ns since the UNIX epoch (`CLOCK_REALTIME`).
-    pub t_wall_send_ns: u64,
-    /// The sender's [`crate::PROTOCOL_VERSION`].
-    pub protocol: u32,
-    /// The sender's role code ([`Role::code`]).
-    pub source: u32,
-}
 
 /// The roles of a run, with their wire codes (`Header::source`, `Hello::role`, `Status::role`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -362,29 +347,6 @@ impl Status {
     /// The decoded sender role (`None` for an unknown code).
     pub fn sender(&self) -> Option<Role> {
         Role::from_code(self.role)
-    }
-}
-
-// ---- the field description each type gives to the wire module (JSON, schema, layout) ----
-
-fn f64s<'a>(name: &'static str, shape: &'static [usize], unit: &'static str, v: &'a [f64]) -> Field<'a> {
-    Field { name, shape, unit, values: Values::F64(v) }
-}
-fn u32s<'a>(name: &'static str, shape: &'static [usize], unit: &'static str, v: &'a [u32]) -> Field<'a> {
-    Field { name, shape, unit, values: Values::U32(v) }
-}
-fn u64s<'a>(name: &'static str, shape: &'static [usize], unit: &'static str, v: &'a [u64]) -> Field<'a> {
-    Field { name, shape, unit, values: Values::U64(v) }
-}
-const SCALAR: &[usize] = &[];
-
-impl Header {
-    fn visit(&self, f: &mut dyn FnMut(&Field<'_>)) {
-        f(&u64s("seq", SCALAR, "", core::slice::from_ref(&self.seq)));
-        f(&u64s("t_sim_ns", SCALAR, "ns", core::slice::from_ref(&self.t_sim_ns)));
-        f(&u64s("t_wall_send_ns", SCALAR, "ns since UNIX epoch", core::slice::from_ref(&self.t_wall_send_ns)));
-        f(&u32s("protocol", SCALAR, "", core::slice::from_ref(&self.protocol)));
-        f(&u32s("source", SCALAR, "role code", core::slice::from_ref(&self.source)));
     }
 }
 

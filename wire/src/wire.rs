@@ -1,71 +1,19 @@
-//! One field description per sample type, and everything derived from it: the little-endian
-//! byte encoding, the ROS 2 message definition and CDR messages of the MCAP recording, and the byte
-//! layout table of `bridge/README.md`.
+//! The [`Message`] trait every sample type implements, and everything derived from a type's
+//! field list: the little-endian byte encoding, the ROS 2 message definition and CDR
+//! messages of the MCAP recording, and the byte layout table of `bridge/README.md`; and the
+//! CSV number formatting of the root package's writers ([`push_f64_display`]).
 //!
-//! Each type lists its fields once, in declaration order ([`Message::visit`]); the tests
-//! check that the offsets computed from that list equal `core::mem::offset_of!`, so the
-//! description cannot drift from the `#[repr(C)]` struct.
+//! Each type lists its fields once, in declaration order ([`Message::visit`], as [`Field`]s:
+//! the field machinery lives in a leaf module that the sample types use too, re-exported
+//! here); the tests check that the offsets computed from that list equal
+//! `core::mem::offset_of!`, so the description cannot drift from the `#[repr(C)]` struct.
 
 use core::fmt::Write as _;
 
-use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
-use crate::samples::Header;
-
-/// A borrowed view of one field's values (a scalar is a slice of length 1).
-#[derive(Debug, Clone, Copy)]
-pub enum Values<'a> {
-    /// IEEE-754 binary64.
-    F64(&'a [f64]),
-    /// Unsigned 64-bit integers.
-    U64(&'a [u64]),
-    /// Unsigned 32-bit integers.
-    U32(&'a [u32]),
-}
-
-impl Values<'_> {
-    /// Number of elements.
-    pub fn len(&self) -> usize {
-        match self {
-            Values::F64(v) => v.len(),
-            Values::U64(v) => v.len(),
-            Values::U32(v) => v.len(),
-        }
-    }
-    /// True when there are no elements (never for a contract field).
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-    /// Size of one element in bytes.
-    pub fn elem_size(&self) -> usize {
-        match self {
-            Values::F64(_) | Values::U64(_) => 8,
-            Values::U32(_) => 4,
-        }
-    }
-    /// The element type's name in the layout table: `f64`, `u64` or `u32`.
-    pub fn type_name(&self) -> &'static str {
-        match self {
-            Values::F64(_) => "f64",
-            Values::U64(_) => "u64",
-            Values::U32(_) => "u32",
-        }
-    }
-}
-
-/// One field of a sample: name, shape (`[]` scalar, `[n]` vector, `[r, c]` row-major
-/// matrix), unit or meaning, values.
-#[derive(Debug, Clone, Copy)]
-pub struct Field<'a> {
-    /// Field name, as in the Rust struct and the JSON.
-    pub name: &'static str,
-    /// Shape; the product of the dimensions is the element count (1 for a scalar).
-    pub shape: &'static [usize],
-    /// Unit or meaning, for the docs and the schema.
-    pub unit: &'static str,
-    /// The values.
-    pub values: Values<'a>,
-}
+pub use crate::field::{Field, FieldLayout, Values, finite, finite_or_absent};
+use crate::header::Header;
 
 /// A sample type of the contract. Implemented by every type in [`crate::samples`].
 pub trait Message: Copy + core::fmt::Debug + Default + ZeroCopySend + Send + 'static {
@@ -191,23 +139,6 @@ pub trait Message: Copy + core::fmt::Debug + Default + ZeroCopySend + Send + 'st
     }
 }
 
-/// One row of a type's byte layout.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FieldLayout {
-    /// Field name.
-    pub name: &'static str,
-    /// Element type: `f64`, `u64` or `u32`.
-    pub type_name: &'static str,
-    /// Shape (see [`Field::shape`]).
-    pub shape: &'static [usize],
-    /// Byte offset from the start of the sample.
-    pub offset: usize,
-    /// Size in bytes.
-    pub size: usize,
-    /// Unit or meaning.
-    pub unit: &'static str,
-}
-
 /// Appends `v` exactly as `format!("{v}")` (`Display`) writes it — shortest round-trip
 /// digits in plain decimal notation, `NaN`, `inf`, `-inf`, `-0` — but several times faster
 /// (digits from `zmij`, laid out here). For CSV writers whose bytes must not change.
@@ -289,18 +220,6 @@ fn tie_free(v: f64) -> bool {
     }
     let e = e + m.trailing_zeros() as i32;
     e <= -27 || (e >= 0 && v.abs() < 9_007_199_254_740_992.0)
-}
-
-/// Whether every value of `v` is finite, without a branch per value (the fold vectorises).
-#[inline]
-pub fn finite(v: &[f64]) -> bool {
-    v.iter().fold(true, |ok, x| ok & x.is_finite())
-}
-
-/// Whether `v` is all finite, or all NaN (a group a plant does not provide: absent).
-#[inline]
-pub fn finite_or_absent(v: &[f64]) -> bool {
-    finite(v) || v.iter().all(|x| x.is_nan())
 }
 
 #[cfg(test)]

@@ -40,9 +40,10 @@ use std::path::Path;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
+use crate::error::WireError;
+use crate::header::PROTOCOL_VERSION;
 use crate::services::{RunId, TopicKind};
 use crate::wire::Message;
-use crate::{BridgeError, PROTOCOL_VERSION};
 
 /// Uncompressed size at which a chunk is closed, bytes (the `mcap` crate's default: small
 /// enough for quick random access, large enough that the per-chunk index and compressor
@@ -131,7 +132,7 @@ pub struct McapWriter<W: Write + Seek + Send + 'static> {
     jobs: Option<SyncSender<Job>>,
     /// Emptied batches coming back from the writer thread, to be filled again.
     spare: Receiver<Batch>,
-    thread: Option<JoinHandle<Result<W, BridgeError>>>,
+    thread: Option<JoinHandle<Result<W, WireError>>>,
     channels: HashMap<TopicKind, u16>,
     options: RecordOptions,
     batch: Batch,
@@ -146,16 +147,16 @@ impl<W: Write + Seek + Send + 'static> core::fmt::Debug for McapWriter<W> {
     }
 }
 
-/// A [`BridgeError::Record`] saying what failed, with the underlying error as its source.
-fn rec_err<E: std::error::Error + Send + Sync + 'static>(what: &str) -> impl FnOnce(E) -> BridgeError + '_ {
-    move |e| BridgeError::Record { what: what.to_string(), source: Box::new(e) }
+/// A [`WireError::Record`] saying what failed, with the underlying error as its source.
+fn rec_err<E: std::error::Error + Send + Sync + 'static>(what: &str) -> impl FnOnce(E) -> WireError + '_ {
+    move |e| WireError::Record { what: what.to_string(), source: Box::new(e) }
 }
 
 impl McapWriter<BufWriter<File>> {
     /// Creates (truncates) the file at `path`.
-    pub fn create(path: &Path, options: RecordOptions) -> Result<Self, BridgeError> {
+    pub fn create(path: &Path, options: RecordOptions) -> Result<Self, WireError> {
         let file = File::create(path)
-            .map_err(|e| BridgeError::Record { what: format!("create {}", path.display()), source: Box::new(e) })?;
+            .map_err(|e| WireError::Record { what: format!("create {}", path.display()), source: Box::new(e) })?;
         // 64 KiB: a few thousand write(2) calls for the paper run instead of hundreds of
         // thousands, and what a killed recorder loses is at most this much of what it had
         // compressed (the chunk being built streams into the file: `rcdpr recover` salvages
@@ -170,7 +171,7 @@ fn write_jobs<W: Write + Seek>(
     mut writer: ::mcap::Writer<W>,
     jobs: Receiver<Job>,
     spare: SyncSender<Batch>,
-) -> Result<W, BridgeError> {
+) -> Result<W, WireError> {
     // The `mcap` channel id of each of the caller's channel keys.
     let mut ids: Vec<u16> = Vec::new();
     let mut schemas: HashMap<String, u16> = HashMap::new();
@@ -220,7 +221,7 @@ fn write_jobs<W: Write + Seek>(
 impl<W: Write + Seek + Send + 'static> McapWriter<W> {
     /// Starts a recording on `w`; writes a metadata record `rcdpr` with the run id and the
     /// protocol version.
-    pub fn new(w: W, options: RecordOptions) -> Result<Self, BridgeError> {
+    pub fn new(w: W, options: RecordOptions) -> Result<Self, WireError> {
         let (compression, level) = match options.compression {
             ChunkCompression::None => (None, 0),
             ChunkCompression::Zstd => (Some(::mcap::Compression::Zstd), ZSTD_LEVEL),
@@ -260,7 +261,7 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
     }
 
     /// Hands `job` to the writer thread; if that thread has stopped, its error.
-    fn send(&mut self, job: Job) -> Result<(), BridgeError> {
+    fn send(&mut self, job: Job) -> Result<(), WireError> {
         let Some(jobs) = &self.jobs else { return Err(self.stopped()) };
         if jobs.send(job).is_err() {
             self.jobs = None;
@@ -270,8 +271,8 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
     }
 
     /// The error the writer thread stopped with.
-    fn stopped(&mut self) -> BridgeError {
-        let stopped = |why: String| BridgeError::Record { what: "write run.mcap".into(), source: why.into() };
+    fn stopped(&mut self) -> WireError {
+        let stopped = |why: String| WireError::Record { what: "write run.mcap".into(), source: why.into() };
         match self.thread.take().map(JoinHandle::join) {
             Some(Ok(Err(e))) => {
                 let mut why = e.to_string();
@@ -291,9 +292,9 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
         }
     }
 
-    fn channel<T: Message>(&mut self, topic: TopicKind) -> Result<u16, BridgeError> {
+    fn channel<T: Message>(&mut self, topic: TopicKind) -> Result<u16, WireError> {
         if topic.type_name() != T::TYPE_NAME {
-            return Err(BridgeError::Record {
+            return Err(WireError::Record {
                 what: format!("write to /{}", topic.short_name()),
                 source: format!("a {} sample on a service of {}", T::TYPE_NAME, topic.type_name()).into(),
             });
@@ -322,7 +323,7 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
     }
 
     /// Sends the current batch (if any) to the writer thread and starts a new one.
-    fn send_batch(&mut self) -> Result<(), BridgeError> {
+    fn send_batch(&mut self) -> Result<(), WireError> {
         if self.batch.entries.is_empty() {
             return Ok(());
         }
@@ -337,7 +338,7 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
     /// Writes one sample received on `topic` (any service of the contract: data, hello,
     /// the status of any role). Errors if `T` is not the topic's payload type, or with the
     /// writer thread's error if writing the file failed.
-    pub fn write<T: Message>(&mut self, topic: TopicKind, sample: &T) -> Result<(), BridgeError> {
+    pub fn write<T: Message>(&mut self, topic: TopicKind, sample: &T) -> Result<(), WireError> {
         if self.jobs.is_none() {
             return Err(self.stopped());
         }
@@ -372,13 +373,13 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
 
     /// Writes the rest, the summary and footer, waits for the writer thread and returns the
     /// underlying writer (flushed).
-    pub fn finish(mut self) -> Result<W, BridgeError> {
+    pub fn finish(mut self) -> Result<W, WireError> {
         self.send_batch()?;
         // Hanging up tells the writer thread to finish the file.
         self.jobs = None;
         match self.thread.take().map(JoinHandle::join) {
             Some(Ok(result)) => result,
-            Some(Err(_)) => Err(BridgeError::Record {
+            Some(Err(_)) => Err(WireError::Record {
                 what: "write run.mcap".into(),
                 source: "the MCAP writer thread panicked".into(),
             }),

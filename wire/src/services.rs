@@ -4,11 +4,14 @@
 //! Each publish-subscribe service has a paired **event** service of the same name (iceoryx2
 //! tells services apart by name *and* messaging pattern); the publisher notifies it after
 //! every sample, so consumers sleep on its listener (an iceoryx2 `WaitSet`, or epoll on the
-//! listener's descriptor as [`crate::Waiter`] does) instead of polling.
+//! listener's descriptor as `rcdpr_bridge::Waiter` does) instead of polling.
+//!
+//! Plain data only: names, topics and QoS are described here; `rcdpr-bridge` opens the
+//! iceoryx2 services they describe.
 
 use core::marker::PhantomData;
 
-use crate::BridgeError;
+use crate::error::WireError;
 use crate::samples::{Command, Estimate, Hello, Measurement, Plan, Role, Status, Truth};
 use crate::wire::Message;
 
@@ -21,10 +24,10 @@ pub struct RunId(String);
 
 impl RunId {
     /// Validates `id`.
-    pub fn new(id: &str) -> Result<RunId, BridgeError> {
+    pub fn new(id: &str) -> Result<RunId, WireError> {
         let ok_char = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_';
         if id.is_empty() || id.len() > MAX_RUN_ID_LEN || !id.chars().all(ok_char) {
-            return Err(BridgeError::InvalidRunId(id.to_string()));
+            return Err(WireError::InvalidRunId(id.to_string()));
         }
         Ok(RunId(id.to_string()))
     }
