@@ -130,3 +130,18 @@ impl BridgeError {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_wire_error_passes_through_unchanged() {
+        let wire = || WireError::Record { what: "write run.mcap".into(), source: "disk full".into() };
+        let bridge = BridgeError::from(wire());
+        assert_eq!(bridge.to_string(), wire().to_string());
+        let source = std::error::Error::source(&bridge).map(ToString::to_string);
+        assert_eq!(source.as_deref(), Some("disk full"));
+        assert_eq!(bridge.peer(), None);
+    }
+}

@@ -20,3 +20,9 @@ fn run_ids_are_validated_and_names_namespaced() {
     assert_eq!(names::status(&r, Role::Estimator), "rcdpr/r1/estimator/status");
     assert_eq!(services::COMMAND.service_name(&r), names::command(&r));
 }
+
+#[test]
+fn an_invalid_run_id_says_what_is_allowed() {
+    let err = RunId::new("a/b").unwrap_err();
+    assert_eq!(err.to_string(), r#"invalid run id "a/b": use 1 to 64 characters from A-Z a-z 0-9 - _"#);
+}
