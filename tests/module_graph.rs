@@ -24,11 +24,7 @@ use std::path::{Path, PathBuf};
 /// Known import cycles, allowed until their fix lands: (package name, cycle as reported,
 /// why). Each must still occur, or the test fails with "stale allow-list entry". Only
 /// crates whose restructuring is under way elsewhere belong here; empty it as they land.
-const KNOWN: &[(&str, &str, &str)] = &[
-    // `samples` uses the codec of `wire` (`Field`, `Message`, …), `wire` the sample
-    // `Header` of `samples`: the split of a `wire/` crate out of `bridge/` breaks it.
-    ("rcdpr-bridge", "samples → wire → samples", "issue 26: the wire/ crate split out of bridge/"),
-];
+const KNOWN: &[(&str, &str, &str)] = &[];
 
 /// A module: its path inside its crate (`[]` is the crate root).
 type Module = Vec<String>;

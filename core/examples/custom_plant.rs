@@ -6,10 +6,10 @@
 //! `cargo run --release -p rcdpr-core --example custom_plant [duration_s]`
 
 use anyhow::Result;
-use rcdpr_bridge::{Header, Measurement, Truth};
 use rcdpr_core::ticks::TickJoin;
 use rcdpr_core::{Assembly, PathConfig, PlantModel, RunConfig, run_local};
 use rcdpr_plant::{Cable, CableFailure, Joints, Plant, PlantState};
+use rcdpr_wire::{Header, Measurement, Truth};
 
 /// Our plant: any `PlantModel` will do — this one wraps the native simulation.
 struct HeavyPlant(Plant);

@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use anyhow::{Result, anyhow};
-use rcdpr_bridge::Estimate;
+use rcdpr_wire::Estimate;
 
 use crate::config::RunConfig;
 use crate::fmu_plant::{FmuSummary, HostedPlant};

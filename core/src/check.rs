@@ -5,7 +5,7 @@
 //! reason ([`Reject`]); the figures go to `timing.<consumer>.rejected` in `metrics.json`.
 //!
 //! The checks, in this order (the first that fails names the reason):
-//! 1. `protocol` is ours ([`rcdpr_bridge::PROTOCOL_VERSION`]) — `wrong_protocol`;
+//! 1. `protocol` is ours ([`rcdpr_wire::PROTOCOL_VERSION`]) — `wrong_protocol`;
 //! 2. `source` is the role that publishes the topic — `wrong_source`;
 //! 3. `seq` is after the last accepted one's — `seq_repeated` (equal), `seq_backwards`;
 //! 4. `t_sim_ns` is after the last accepted one's — `stamp_backwards` (equal or earlier);
@@ -37,7 +37,7 @@
 
 use std::collections::VecDeque;
 
-use rcdpr_bridge::{Message, PROTOCOL_VERSION, Role, TopicKind};
+use rcdpr_wire::{Message, PROTOCOL_VERSION, Role, TopicKind};
 use serde_json::{Value, json};
 
 /// A consumer fails the run after this many rejected samples in a row on one channel.
@@ -137,7 +137,7 @@ pub fn topic_name(topic: TopicKind) -> &'static str {
 
 /// The data topic whose samples are of type `T` (`Hello` and `Status` are not data).
 pub fn topic_of<T: Message>() -> TopicKind {
-    use rcdpr_bridge::{Command, Estimate, Measurement, Plan, Truth};
+    use rcdpr_wire::{Command, Estimate, Measurement, Plan, Truth};
     match T::TYPE_NAME {
         n if n == Measurement::TYPE_NAME => TopicKind::Measurement,
         n if n == Truth::TYPE_NAME => TopicKind::Truth,
@@ -400,7 +400,7 @@ impl Gate {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rcdpr_bridge::{Command, Header};
+    use rcdpr_wire::{Command, Header};
 
     fn cmd(seq: u64, k: u64) -> Command {
         Command {

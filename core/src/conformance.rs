@@ -18,7 +18,7 @@
 //!   [`crate::check::BadSamples`] naming the publisher.
 
 use anyhow::Result;
-use rcdpr_bridge::{Estimate, Message, PROTOCOL_VERSION, Role};
+use rcdpr_wire::{Estimate, Message, PROTOCOL_VERSION, Role};
 
 use crate::check::{BadSamples, REJECT_IN_A_ROW};
 use crate::ports::Inbox;

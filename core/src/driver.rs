@@ -28,8 +28,8 @@ use core::time::Duration;
 use std::time::Instant;
 
 use anyhow::{Result, anyhow};
-use rcdpr_bridge::clock::{mono_now_ns, wall_now_ns};
-use rcdpr_bridge::{LoopStats, Message, RealtimeClock, Role, TopicKind};
+use rcdpr_wire::clock::{mono_now_ns, wall_now_ns};
+use rcdpr_wire::{LoopStats, Message, RealtimeClock, Role, TopicKind};
 use serde_json::{Value, json};
 
 use super::ports::{Inbox, Outbox};

@@ -28,9 +28,9 @@ use anyhow::{Context, Result, anyhow, bail};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use rcdpr_bridge::{Header, Measurement, Truth};
 use rcdpr_fmi_host::{Fmu, Instance, InstanceOptions, Outputs, StartValue, VariableMap, VariableNames};
 use rcdpr_plant::{CableFailure, PlantState};
+use rcdpr_wire::{Header, Measurement, Truth};
 
 use super::stage::{Initial, NativePlant, PlantModel};
 use crate::config::{FmuMap, FmuNoise, FmuParameters, PlantKind, RunConfig};

@@ -40,7 +40,7 @@ use std::collections::VecDeque;
 use std::time::Instant;
 
 use anyhow::Result;
-use rcdpr_bridge::{Message, TopicKind};
+use rcdpr_wire::{Message, TopicKind};
 use serde_json::{Value, json};
 
 use super::ports::Inbox;
@@ -165,8 +165,8 @@ impl Impairments {
     /// Plant ticks per producer sample of `topic`.
     fn producer_every(&self, topic: TopicKind) -> u64 {
         match topic {
-            TopicKind::Estimate => self.sched.every(rcdpr_bridge::Role::Estimator),
-            TopicKind::Command => self.sched.every(rcdpr_bridge::Role::Controller),
+            TopicKind::Estimate => self.sched.every(rcdpr_wire::Role::Estimator),
+            TopicKind::Command => self.sched.every(rcdpr_wire::Role::Controller),
             _ => 1,
         }
     }
@@ -202,7 +202,7 @@ impl Impairments {
         }
         match self.fate(TopicKind::Measurement, k) {
             Fate::Delayed(d) => {
-                let every = self.sched.every(rcdpr_bridge::Role::Estimator);
+                let every = self.sched.every(rcdpr_wire::Role::Estimator);
                 let released = self.sched.tick_of_ceil(t + d);
                 self.sched.t_ns(released.div_ceil(every) * every)
             }
@@ -255,10 +255,10 @@ impl Impairments {
             let Some(_) = self.channel(topic) else { continue };
             let stamps: Vec<u64> = match topic {
                 TopicKind::Measurement => (0..=self.sched.last_tick()).collect(),
-                TopicKind::Command => self.sched.ticks(rcdpr_bridge::Role::Controller).collect(),
+                TopicKind::Command => self.sched.ticks(rcdpr_wire::Role::Controller).collect(),
                 _ => {
                     let mut v: Vec<u64> =
-                        self.sched.ticks(rcdpr_bridge::Role::Estimator).map(|j| self.estimate_stamp_at(j)).collect();
+                        self.sched.ticks(rcdpr_wire::Role::Estimator).map(|j| self.estimate_stamp_at(j)).collect();
                     v.dedup();
                     v
                 }

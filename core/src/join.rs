@@ -25,7 +25,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Result, anyhow};
-use rcdpr_bridge::{Command, Estimate, Measurement, Message, Plan, TopicKind, Truth};
+use rcdpr_wire::{Command, Estimate, Measurement, Message, Plan, TopicKind, Truth};
 use serde_json::{Value, json};
 
 use super::check::SampleCheck;

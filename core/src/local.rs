@@ -7,7 +7,7 @@
 //! of its own.
 
 use anyhow::Result;
-use rcdpr_bridge::{Role, TopicKind};
+use rcdpr_wire::{Role, TopicKind};
 
 use crate::assembly::Assembly;
 use crate::driver::{Pacing, Runner};

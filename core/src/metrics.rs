@@ -26,7 +26,7 @@ use rcdpr_controller::Path;
 use serde::{Deserialize, Deserializer, Serialize};
 
 /// What the metrics sample of one plant tick: the recorder's joined truth, estimate and
-/// command at that tick (not a clock tick, `rcdpr_bridge::Tick`).
+/// command at that tick (not a clock tick, `rcdpr_wire::Tick`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TickSample {
     /// Sim time, s.

@@ -35,7 +35,7 @@ use std::collections::VecDeque;
 use std::rc::Rc;
 
 use anyhow::{Result, anyhow};
-use rcdpr_bridge::{Command, Estimate, Measurement, Message, Plan, Truth};
+use rcdpr_wire::{Command, Estimate, Measurement, Message, Plan, Truth};
 
 use super::check::{Gate, SampleCheck};
 use super::stage::Sample;
@@ -94,7 +94,7 @@ impl<T: Message> MemTopic<T> {
         self.subscribe_as(super::check::topic_of::<T>())
     }
     /// A new subscriber of `topic`; it receives every sample published from now on.
-    pub fn subscribe_as(&mut self, topic: rcdpr_bridge::TopicKind) -> MemInbox<T> {
+    pub fn subscribe_as(&mut self, topic: rcdpr_wire::TopicKind) -> MemInbox<T> {
         let q: Queue<T> = Rc::default();
         self.subscribers.push(q.clone());
         MemInbox { q, gate: Gate::new(topic) }
@@ -185,8 +185,8 @@ mod tests {
         let mut c = Command::default();
         c.header.t_sim_ns = t_ns;
         c.header.seq = t_ns;
-        c.header.protocol = rcdpr_bridge::PROTOCOL_VERSION;
-        c.header.source = rcdpr_bridge::Role::Controller.code();
+        c.header.protocol = rcdpr_wire::PROTOCOL_VERSION;
+        c.header.source = rcdpr_wire::Role::Controller.code();
         c
     }
 

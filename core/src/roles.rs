@@ -7,7 +7,7 @@
 //! The recorder and the launcher are roles of the wire too (they publish a status), but
 //! they step no tick and appear in no row here.
 
-use rcdpr_bridge::{Role, TopicKind};
+use rcdpr_wire::{Role, TopicKind};
 
 use crate::config::Rates;
 

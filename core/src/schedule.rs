@@ -29,7 +29,7 @@
 //! estimator tick ≤ its own (e.g. estimator 125 Hz, LQR 50 Hz: the command of tick 20 uses
 //! the estimate of tick 16). Anything else is refused by [`Schedule::new`].
 
-use rcdpr_bridge::{Role, TopicKind};
+use rcdpr_wire::{Role, TopicKind};
 
 pub use crate::config::Rates;
 use crate::config::RunConfig;

@@ -11,11 +11,11 @@
 //! A new role (a replay source, a second estimator) is one more implementation.
 
 use anyhow::{Context, Result, anyhow};
-use rcdpr_bridge::services::{COMMAND, ESTIMATE, MEASUREMENT};
-use rcdpr_bridge::{Command, Estimate, Header, Measurement, Message, Plan, Role, Topic, TopicKind, Truth};
 use rcdpr_controller::{Controller, ControllerConfig, DelayCompensation, FeedforwardConfig, Path, Predictor};
 use rcdpr_estimator::{EstimatorConfig, RobotImm};
 use rcdpr_plant::{Joints, N_MODES, Plant, PlantParams, PlantState, Robot};
+use rcdpr_wire::services::{COMMAND, ESTIMATE, MEASUREMENT};
+use rcdpr_wire::{Command, Estimate, Header, Measurement, Message, Plan, Role, Topic, TopicKind, Truth};
 
 use super::schedule::Schedule;
 use crate::config::PathConfig;
@@ -95,13 +95,7 @@ const fn row(role: Role) -> &'static RoleSpec {
 }
 
 fn header(s: &Schedule, role: Role, seq: u64, k: u64) -> Header {
-    Header {
-        seq,
-        t_sim_ns: s.t_ns(k),
-        t_wall_send_ns: 0,
-        protocol: rcdpr_bridge::PROTOCOL_VERSION,
-        source: role.code(),
-    }
+    Header { seq, t_sim_ns: s.t_ns(k), t_wall_send_ns: 0, protocol: rcdpr_wire::PROTOCOL_VERSION, source: role.code() }
 }
 
 /// Where every stage starts: the plant at rest at the path start in mode 1's optimal
@@ -397,7 +391,7 @@ impl Stage for ControllerStage {
             // No carrot: a finite [0, 0] and the flag clear (protocol 3: no NaN on the wire).
             carrot: g.map_or([0.0; 2], |g| g.to),
             path_done: self.ctrl.is_completed() as u32,
-            flags: if g.is_some() { rcdpr_bridge::samples::command_flags::CARROT } else { 0 },
+            flags: if g.is_some() { rcdpr_wire::samples::command_flags::CARROT } else { 0 },
         };
         self.seq_cmd += 1;
         self.last_q = cmd.q;
@@ -412,7 +406,7 @@ impl Stage for ControllerStage {
             v_des: [0.0; 2],
             carrot: [0.0; 2],
             path_done: self.ctrl.is_completed() as u32,
-            flags: rcdpr_bridge::samples::command_flags::HOLD,
+            flags: rcdpr_wire::samples::command_flags::HOLD,
         };
         self.seq_cmd += 1;
         emit(Sample::Command(cmd))?;

@@ -10,9 +10,9 @@
 use std::collections::VecDeque;
 
 use anyhow::Result;
-use rcdpr_bridge::{Command, Estimate, Measurement, Plan, Truth};
 use rcdpr_controller::Path;
 use rcdpr_plant::{CableFailure, CableSet, Mode};
+use rcdpr_wire::{Command, Estimate, Measurement, Plan, Truth};
 
 use crate::join::RecordSink;
 use crate::metrics::{Judgement, Onset, TickSample, judge};

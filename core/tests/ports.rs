@@ -3,10 +3,10 @@
 //! stamp). The iceoryx2 port runs the same suite in the `rcdpr` package's `tests/ports.rs`.
 
 use anyhow::Result;
-use rcdpr_bridge::{Estimate, TopicKind};
 use rcdpr_core::conformance::{self, Harness};
 use rcdpr_core::ports::MemTopic;
 use rcdpr_core::{Impaired, ImpairmentEntry, Impairments, Inbox, MemInbox, Rates, ReleaseClock, Schedule};
+use rcdpr_wire::{Estimate, TopicKind};
 
 struct Mem {
     topic: MemTopic<Estimate>,
