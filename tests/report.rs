@@ -178,8 +178,10 @@ fn report_is_self_contained_and_complete() {
         assert!(html.contains(cell), "stretches table lacks `{cell}`");
     }
     assert!(!html.contains("<code>[{"), "the stretches list is shown raw");
-    // The timing object as a sub-table.
-    assert!(html.contains("<caption>timing</caption>"));
+    // The timing object as a table of its own: a column per process, no raw JSON.
+    assert!(html.contains("<h2 id=\"timing\">Timing</h2>"));
+    assert!(html.contains("<caption>Timing per process"));
+    assert!(!html.contains("{&quot;") && !html.contains("<code>{"), "a JSON object shown raw");
     for cell in [">controller<", ">estimator<", ">41.5<", ">310<", ">12.2<", ">88.0<"] {
         assert!(html.contains(cell), "timing table lacks `{cell}`");
     }

@@ -9,16 +9,19 @@
 //! The CSV is read by column *name*, so columns added later do not break the report; a
 //! missing column the report needs is an error naming it. `metrics.json` is read as the
 //! typed [`Metrics`] the recorder writes (the figures use its fields) and rendered
-//! generically: known fields get labels and units, unknown ones (e.g. `timing`) their own
-//! rows or sub-tables. Every series is thinned to at most [`MAX_POINTS`] points before
-//! drawing (min/max per bucket for time series, every n-th point for trajectories), which
-//! keeps a 150 s run at 100 rows/s near 1 MB.
+//! generically: known fields get labels and units, unknown ones their own rows or
+//! sub-tables; `timing` (launched runs) gets a table of its own, a column per process.
+//! Tables wider than the page scroll inside their own box, so the page is never wider
+//! than the window (`.ci/oracles/pages_chromium.sh` checks it in Chromium). Every series
+//! is thinned to at most [`MAX_POINTS`] points before drawing (min/max per bucket for time
+//! series, every n-th point for trajectories), which keeps a 150 s run at 100 rows/s near
+//! 1 MB.
 //!
 //! This module holds the entry points and the page around the parts: `data` reads the
-//! run's files, `tables` renders the metrics and the scenario, `figures` builds the nine
-//! figures from the primitives of `svg`, and `text` is the escaping and number format they
-//! share. `sweep` draws the pages of `rcdpr sweep` and `rcdpr stress` with the same
-//! primitives.
+//! run's files, `tables` renders the metrics and the scenario, `timing` the timing table,
+//! `figures` builds the nine figures from the primitives of `svg`, and `text` is the
+//! escaping and number format they share. `sweep` draws the pages of `rcdpr sweep` and
+//! `rcdpr stress` with the same primitives.
 
 mod data;
 mod figures;
@@ -26,6 +29,7 @@ mod svg;
 mod sweep;
 mod tables;
 mod text;
+mod timing;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -121,7 +125,11 @@ td.k{color:#999;font-family:ui-monospace,monospace;font-size:11px}table.grid th{
 font-weight:600;text-align:center;font-size:12px}table.grid td{text-align:right}.u{font-weight:normal;\
 color:#777}.scn{color:#444;font-size:13px}figure{margin:1.2em 0 2em}figure svg{width:100%;height:auto;\
 display:block}figcaption{font-size:13px;color:#333;margin-top:.3em}footer{color:#999;font-size:12px;\
-margin:2em 0}";
+margin:2em 0}.wide{overflow-x:auto;max-width:100%}.tables>.wide{min-width:0}pre{overflow-x:auto}\
+body{overflow-wrap:break-word}.raw{font-family:ui-monospace,monospace;font-size:11px}\
+table.timing tr:not(:first-child) th{text-align:left;background:none;font-weight:normal;white-space:nowrap}\
+table.timing tr.grp th{font-weight:600;padding-top:.7em;border-bottom:1px solid #ccc}\
+table.timing td{min-width:5.5em}";
 
 /// A panel of [`histogram_svg`]: its title and its series, each a name and the counts per bin.
 pub type HistogramPanel = (String, Vec<(String, Vec<u64>)>);

@@ -1,6 +1,8 @@
 //! The tables of the report: `metrics.json` rendered generically (known fields with labels
-//! and units, unknown ones in their own rows or sub-tables, lists of objects as grids) and
-//! the scenario summary.
+//! and units, unknown ones in their own rows or sub-tables, lists of objects as grids;
+//! `timing` in its own table, see `timing`) and the scenario summary. Every table sits in
+//! a `div.wide`, which scrolls sideways when the table is wider than the page: the page
+//! itself never gets wider than the window.
 
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
@@ -106,9 +108,24 @@ fn fmt_value(key: &str, v: &Value) -> (String, String) {
             let (k, unit) = unit_of(key);
             fmt_unit(n.as_f64().unwrap_or(f64::NAN) * k, unit)
         }
-        other => format!("<code>{}</code>", esc(&other.to_string())),
+        Value::Array(a) if a.is_empty() => "none".into(),
+        Value::Array(a) if a.iter().all(|x| !x.is_object() && !x.is_array()) => {
+            esc(&a.iter().map(plain).collect::<Vec<_>>().join(", "))
+        }
+        other => format!("<span class=\"raw\">{}</span>", esc(&plain(other))),
     };
     (shown, raw)
+}
+
+/// A value as text: strings without quotes, objects as `key: value` pairs (spaced, so they
+/// wrap), anything else as JSON.
+fn plain(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        Value::Object(o) => o.iter().map(|(k, x)| format!("{k}: {}", plain(x))).collect::<Vec<_>>().join("; "),
+        Value::Array(a) => format!("[{}]", a.iter().map(plain).collect::<Vec<_>>().join(", ")),
+        other => other.to_string(),
+    }
 }
 
 fn unit_suffix(unit: &str) -> String {
@@ -138,11 +155,11 @@ fn kv_row(html: &mut String, key: &str, v: &Value) {
 pub(super) fn metrics_tables(html: &mut String, obj: &Map<String, Value>) {
     html.push_str("<h2>Metrics</h2>\n<div class=\"tables\">\n");
     for (title, keys) in [("Run", &RUN_KEYS[..]), ("Tracking and estimation", &JUDGED_KEYS[..])] {
-        let _ = writeln!(html, "<table class=\"kv\"><caption>{title}</caption>");
+        let _ = writeln!(html, "<div class=\"wide\"><table class=\"kv\"><caption>{title}</caption>");
         for k in keys.iter().filter(|k| **k != "failures") {
             kv_row(html, k, obj.get(*k).unwrap_or(&Value::Null));
         }
-        html.push_str("</table>\n");
+        html.push_str("</table></div>\n");
     }
     // Scalars nobody told us about.
     let extra: Vec<(&String, &Value)> = obj
@@ -152,11 +169,11 @@ pub(super) fn metrics_tables(html: &mut String, obj: &Map<String, Value>) {
         })
         .collect();
     if !extra.is_empty() {
-        html.push_str("<table class=\"kv\"><caption>Other fields</caption>\n");
+        html.push_str("<div class=\"wide\"><table class=\"kv\"><caption>Other fields</caption>\n");
         for (k, v) in extra {
             kv_row(html, k, v);
         }
-        html.push_str("</table>\n");
+        html.push_str("</table></div>\n");
     }
     html.push_str("</div>\n");
     let list = |key: &str| obj.get(key).and_then(Value::as_array).cloned().unwrap_or_default();
@@ -192,29 +209,45 @@ pub(super) fn metrics_tables(html: &mut String, obj: &Map<String, Value>) {
         ];
         list_table(html, "Judged stretches (between recovery windows)", &cols, &stretches);
     }
-    // Objects (e.g. `timing`): a matrix if their values are objects, else key/value.
-    for (k, v) in obj.iter().filter(|(_, v)| v.is_object()) {
+    // Other objects (e.g. `impairments`, `fault`): a matrix if their values are objects,
+    // else key/value with nested objects as dotted keys. `timing` has a section of its own.
+    for (k, v) in obj.iter().filter(|(k, v)| v.is_object() && *k != "timing") {
         let inner = v.as_object().map(|o| o.iter().collect::<Vec<_>>()).unwrap_or_default();
         if inner.iter().all(|(_, x)| x.is_object()) && !inner.is_empty() {
-            let _ = writeln!(html, "<table class=\"grid\"><caption>{}</caption>", esc(k));
+            let _ = writeln!(html, "<div class=\"wide\"><table class=\"grid\"><caption>{}</caption>", esc(k));
             let cols = column_keys(&[], inner.iter().map(|(_, x)| *x));
             matrix(html, &cols, inner.iter().map(|(name, x)| (Some(name.as_str()), *x)));
         } else {
-            let _ = writeln!(html, "<table class=\"kv\"><caption>{}</caption>", esc(k));
+            let _ = writeln!(html, "<div class=\"wide\"><table class=\"kv\"><caption>{}</caption>", esc(k));
             for (ik, iv) in inner {
-                kv_row(html, ik, iv);
+                nested_kv_rows(html, ik, iv);
             }
         }
-        html.push_str("</table>\n");
+        html.push_str("</table></div>\n");
+    }
+    if let Some(t) = obj.get("timing").filter(|t| !t.is_null()) {
+        super::timing::timing_section(html, t);
+    }
+}
+
+/// Key/value rows of `v`, an object's members as rows of their own (`key.member`).
+fn nested_kv_rows(html: &mut String, key: &str, v: &Value) {
+    match v.as_object() {
+        Some(o) if !o.is_empty() => {
+            for (k, x) in o {
+                nested_kv_rows(html, &format!("{key}.{k}"), x);
+            }
+        }
+        _ => kv_row(html, key, v),
     }
 }
 
 /// A list of objects as a table, a row each: the `preferred` columns first.
 fn list_table(html: &mut String, caption: &str, preferred: &[&str], rows: &[Value]) {
-    let _ = writeln!(html, "<table class=\"grid\"><caption>{}</caption>", esc(caption));
+    let _ = writeln!(html, "<div class=\"wide\"><table class=\"grid\"><caption>{}</caption>", esc(caption));
     let cols = column_keys(preferred, rows.iter());
     matrix(html, &cols, rows.iter().map(|r| (None, r)));
-    html.push_str("</table>\n");
+    html.push_str("</table></div>\n");
 }
 
 /// Column keys of a list of objects: the preferred ones first, then any others in order seen.
