@@ -1,6 +1,8 @@
 //! `sweep.html` and `stress.html`: self-contained pages (inline CSS and SVG, no script) of
 //! a sweep's rows — each requirement against each grid axis, pass/fail per run — and, for
-//! a stress test, the figures against the impairment with one line per design.
+//! a stress test, the figures against the impairment with one line per design. The verdict
+//! table heads its columns with the grid values stacked by axis, not `key=value` labels,
+//! and scrolls in its own box when wider than the page.
 
 use std::fmt::Write as _;
 
@@ -18,7 +20,11 @@ fn head(html: &mut String, title: &str, sub: &str) {
     let _ = write!(
         html,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{t}</title>\n\
-         <style>{css}td.ok{{background:#e8f5e9}}td.no{{background:#fdecea}}pre{{font-size:12px}}</style>\n\
+         <style>{css}td.ok{{background:#e8f5e9}}td.no{{background:#fdecea}}pre{{font-size:12px}}\
+         table.verdict td{{text-align:center;white-space:nowrap}}table.verdict th.ax{{text-align:right;\
+         font-weight:normal;font-family:ui-monospace,monospace;font-size:11px;background:none;white-space:nowrap}}\
+         table.verdict th.pv{{max-width:12em;overflow-wrap:anywhere}}table.verdict tr:first-child th.pv{{\
+         border-left:1px solid #ddd}}</style>\n\
          </head>\n<body>\n<h1>{t}</h1>\n<p class=\"sub\">{sub}</p>\n",
         t = esc(title),
         css = super::CSS,
@@ -50,13 +56,52 @@ fn x_axes(t: &Table) -> Vec<XAxis> {
 }
 
 /// The verdict as a table: requirements against grid points, met in how many seeds.
+///
+/// A grid point is a column; its head is a stack of rows, one per axis that has more than
+/// one value (the axis named in the first column, its value in the point's column, equal
+/// values of the outer axes merged across their points), so the heads stay as narrow as
+/// the values. The axes with one value are said once in the caption. The table scrolls in
+/// its own box when the points do not fit across the page.
 fn verdict_table(html: &mut String, t: &Table) {
     let pts = t.points();
-    html.push_str("<table class=\"grid\"><caption>Requirements met per grid point (runs meeting it / runs judged by it; —: not judged there)</caption><tr><th>requirement</th>");
-    for p in &pts {
-        let _ = write!(html, "<th>{}</th>", esc(&t.point_label(p)));
+    let varied: Vec<usize> = (0..t.axes.len()).filter(|&i| pts.iter().any(|p| p[i] != pts[0][i])).collect();
+    let fixed: Vec<String> = (0..t.axes.len())
+        .filter(|i| !varied.contains(i))
+        .filter_map(|i| Some(format!("{} = {}", t.axes[i].column, t.axes[i].values[*pts.first()?.get(i)?].label)))
+        .collect();
+    let every = if fixed.is_empty() { String::new() } else { format!("; every run: {}", fixed.join(", ")) };
+    let _ = writeln!(
+        html,
+        "<div class=\"wide\"><table class=\"grid verdict\"><caption>Requirements met per grid point (runs meeting \
+         it / runs judged by it; —: not judged there{})</caption>",
+        esc(&every)
+    );
+    if varied.is_empty() {
+        let _ = write!(html, "<tr><th class=\"ax\">requirement</th>");
+        for p in &pts {
+            let _ = write!(
+                html,
+                "<th class=\"pv\">{}</th>",
+                if t.axes.is_empty() { "all runs".into() } else { esc(&t.point_label(p)) }
+            );
+        }
+        html.push_str("</tr>\n");
     }
-    html.push_str("</tr>\n");
+    for (depth, &a) in varied.iter().enumerate() {
+        let _ = write!(html, "<tr><th class=\"ax\">{}</th>", esc(&t.axes[a].column));
+        let mut j = 0;
+        while j < pts.len() {
+            // Merge the next points with the same value here and on every outer axis.
+            let same = |q: &Vec<usize>| varied[..=depth].iter().all(|&b| q[b] == pts[j][b]);
+            let span = pts[j..].iter().take_while(|q| same(q)).count();
+            let inner = depth + 1 == varied.len();
+            let title = if inner { format!(" title=\"{}\"", esc(&t.point_label(&pts[j]))) } else { String::new() };
+            let colspan = if span > 1 { format!(" colspan=\"{span}\"") } else { String::new() };
+            let _ = write!(html, "<th class=\"pv\"{colspan}{title}>{}</th>", esc(&t.axes[a].values[pts[j][a]].label));
+            j += span;
+        }
+        html.push_str("</tr>\n");
+    }
     for what in t.requirement_labels() {
         let _ = write!(html, "<tr><th style=\"text-align:left\">{}</th>", esc(&what));
         for p in &pts {
@@ -70,7 +115,7 @@ fn verdict_table(html: &mut String, t: &Table) {
         }
         html.push_str("</tr>\n");
     }
-    html.push_str("</table>\n");
+    html.push_str("</table></div>\n");
     let failed: Vec<_> = t.rows.iter().filter(|r| r.status != RunStatus::Ok).collect();
     if !failed.is_empty() {
         html.push_str("<p>Runs that failed (counted as not meeting any requirement):</p><ul>");
