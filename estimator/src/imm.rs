@@ -138,17 +138,20 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
         self.bank.check_input(input)?;
         let a = &self.params.markov;
         let z = Vector3::from(*z);
-        let qd = self.params.q * dt;
+        let qn = ekf::ProcessNoise::new(&self.params.q, dt);
 
         // 1. Interaction and mixing, eqs. (9)–(10): c̄_j = Σ_i w_i a_ij, w_(i|j) = w_i a_ij / c̄_j.
         let mut cbar = [0.0; K];
         for (j, c) in cbar.iter_mut().enumerate() {
             *c = (0..K).map(|i| self.mu[i] * a[i][j]).sum();
         }
-        let mut x_post = [Vector6::zeros(); K];
-        let mut p_post = [Matrix6::zeros(); K];
-        let mut log_lik = [0.0; K];
-        let mut innov = [Vector3::zeros(); K];
+        // The modes are independent within a step, so each stage runs over all of them
+        // before the next (the processor overlaps their long division and square-root
+        // chains), and the first failure is reported afterwards, in the order the checks
+        // would have met it mode after mode: the same error, and nothing changed.
+        let mut x_pred = [Vector6::zeros(); K];
+        let mut p_pred = [Matrix6::zeros(); K];
+        let mut pred_finite = [true; K];
         for j in 0..K {
             // A mode nobody can enter (c̄_j = 0, only with a zero floor) gets weight 0
             // anyway; mix it from the current weights so its filter stays defined.
@@ -161,23 +164,41 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
             let p0 = spread(&self.x, &self.p, &w, &x0);
 
             // 2. Model-matched filtering, eqs. (11)–(13).
-            let (x_pred, phi) = self.bank.propagate(j, &x0, dt, input);
-            if x_pred.iter().chain(phi.iter()).any(|v| !v.is_finite()) {
+            let (xp, phi) = self.bank.propagate(j, &x0, dt, input);
+            pred_finite[j] = all_finite(xp.as_slice()) & all_finite(phi.as_slice());
+            x_pred[j] = xp;
+            p_pred[j] = ekf::predict_cov_with(&phi, &p0, &qn);
+        }
+        let mut x_post = x_pred;
+        let mut p_post = p_pred;
+        let mut log_lik = [0.0; K];
+        let mut innov = [Vector3::zeros(); K];
+        let mut gain_ok = [true; K];
+        for j in 0..K {
+            match ekf::update(&x_pred[j], &p_pred[j], &z, &self.params.r) {
+                Some(up) => {
+                    x_post[j] = up.x;
+                    p_post[j] = up.p;
+                    log_lik[j] = up.log_likelihood;
+                    innov[j] = up.innovation;
+                }
+                None => gain_ok[j] = false,
+            }
+        }
+        let post_pd = ekf::cholesky_accepts_all(&p_post);
+        for j in 0..K {
+            if !pred_finite[j] {
                 return Err(EstimatorError::NonFinitePrediction { mode: j });
             }
-            let p_pred = ekf::predict_cov(&phi, &p0, &qd);
-            let up = ekf::update(&x_pred, &p_pred, &z, &self.params.r)
-                .ok_or(EstimatorError::NotPositiveDefinite { mode: j, what: "innovation covariance E" })?;
-            if Cholesky::new(up.p).is_none() {
+            if !gain_ok[j] {
+                return Err(EstimatorError::NotPositiveDefinite { mode: j, what: "innovation covariance E" });
+            }
+            if !post_pd[j] {
                 return Err(EstimatorError::NotPositiveDefinite { mode: j, what: "posterior covariance P+" });
             }
-            if !up.x.iter().fold(true, |ok, v| ok & v.is_finite()) {
+            if !all_finite(x_post[j].as_slice()) {
                 return Err(EstimatorError::NonFinitePrediction { mode: j });
             }
-            x_post[j] = up.x;
-            p_post[j] = up.p;
-            log_lik[j] = up.log_likelihood;
-            innov[j] = up.innovation;
         }
 
         // 3. Mode probability update, eq. (14) with the predicted probabilities, in logs.
@@ -260,24 +281,30 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
 /// finite, `diag P⁺ > 0`) and, when `full`, a Cholesky factorisation of `P⁺` ([`Imm::step`]).
 #[inline]
 fn check_combined<const K: usize>(mu: &[f64; K], xc: &Vector6, pc: &Matrix6, full: bool) -> Result<(), EstimatorError> {
-    let finite = |v: &[f64]| v.iter().fold(true, |ok, x| ok & x.is_finite());
     let sum: f64 = mu.iter().sum();
-    if !finite(mu) || mu.iter().any(|w| *w < 0.0) || (sum - 1.0).abs() > 1e-9 {
+    if !all_finite(mu) || mu.iter().any(|w| *w < 0.0) || (sum - 1.0).abs() > 1e-9 {
         return Err(EstimatorError::NotPositiveDefinite { mode: K, what: "mode weights (not a distribution)" });
     }
     if let Some((index, &value)) = xc.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(EstimatorError::NonFiniteEstimate { index, value });
     }
-    if !finite(pc.as_slice()) || (0..6).any(|i| pc[(i, i)] <= 0.0) {
+    if !all_finite(pc.as_slice()) || (0..6).any(|i| pc[(i, i)] <= 0.0) {
         return Err(EstimatorError::NotPositiveDefinite {
             mode: K,
             what: "combined covariance P+ (non-finite or diagonal ≤ 0)",
         });
     }
-    if full && Cholesky::new(*pc).is_none() {
+    if full && !ekf::cholesky_accepts_all(&[*pc])[0] {
         return Err(EstimatorError::NotPositiveDefinite { mode: K, what: "combined covariance P+" });
     }
     Ok(())
+}
+
+/// Whether every entry is finite (no early exit: a branch-free fold the compiler
+/// vectorises).
+#[inline]
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().fold(true, |ok, x| ok & x.is_finite())
 }
 
 /// `Σ_i w_i (P_i + (x_i − m)(x_i − m)ᵀ)` over the modes with `w_i ≠ 0` — the spread of a
@@ -286,23 +313,25 @@ fn check_combined<const K: usize>(mu: &[f64; K], xc: &Vector6, pc: &Matrix6, ful
 /// in half the work, and the result exactly symmetric.
 #[inline]
 fn spread<const K: usize>(x: &[Vector6; K], p: &[Matrix6; K], w: &[f64; K], m: &Vector6) -> Matrix6 {
-    let mut out = Matrix6::zeros();
+    let m = &m.data.0[0];
+    let mut out = [[0.0; 6]; 6]; // out[b][a] = entry (a, b), column-major
     for ((xi, pi), &wi) in x.iter().zip(p).zip(w) {
         if wi != 0.0 {
-            let d = xi - m;
-            for a in 0..6 {
-                for b in a..6 {
-                    out[(a, b)] += (pi[(a, b)] + d[a] * d[b]) * wi;
+            let (xi, pi) = (&xi.data.0[0], &pi.data.0);
+            let d: [f64; 6] = core::array::from_fn(|a| xi[a] - m[a]);
+            for b in 0..6 {
+                for a in 0..b + 1 {
+                    out[b][a] += (pi[b][a] + d[a] * d[b]) * wi;
                 }
             }
         }
     }
-    for a in 0..6 {
-        for b in a + 1..6 {
-            out[(b, a)] = out[(a, b)];
+    for b in 0..6 {
+        for a in b + 1..6 {
+            out[b][a] = out[a][b];
         }
     }
-    out
+    Matrix6::from_data(nalgebra::ArrayStorage(out))
 }
 
 /// Weights from log-weights: `w_j = exp(ℓ_j − ln Σ exp ℓ_i)` (log-sum-exp), then each
