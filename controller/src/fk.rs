@@ -3,7 +3,7 @@
 //! `(x, y, φ)`, with all tensions of the mode's cables positive at the solution.
 //!
 //! Stiffness model: `k_i = k0 / l_c,i` with the given payouts held fixed — the plant's
-//! free-length model (MODEL.md), so an FK pose is a true rest pose of the plant. The
+//! free-length model (docs/MODEL.md), so an FK pose is a true rest pose of the plant. The
 //! positive part makes `U` the plant's energy also where a cable is slack during the
 //! iteration (it is C¹); a slack cable at the solution is an error (eq. 24).
 //!

@@ -2,7 +2,7 @@
 //!
 //! **Eq. (21).** `min τᵀτ` s.t. `J_f τ = 0`, `τ ≥ τ_min`, where `J_f` is the 2×m force
 //! part of `Jw` restricted to the mode's cables (orientation is not controlled, so the
-//! torque row is not imposed: MODEL.md). Solved with Clarabel as
+//! torque row is not imposed: docs/MODEL.md). Solved with Clarabel as
 //! `min ½ τᵀ(2I)τ` s.t. `[J_f; −I] τ + s = [0; −τ_min]`, `s ∈ {0}² × ℝ₊ᵐ`. The status is
 //! checked; anything but `Solved`/`AlmostSolved` is a [`TensionError`].
 //!

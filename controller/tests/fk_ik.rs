@@ -79,7 +79,7 @@ fn det3(robot: &Robot, x: f64, y: f64, phi: f64, ls: &[f64; 4], idx: &[usize]) -
     Matrix3::from_fn(|r, c| jw[(r, idx[c])]).determinant()
 }
 
-/// An orientation in [−0.6, 1.6] rad (the end-effector the right way up; MODEL.md: the
+/// An orientation in [−0.6, 1.6] rad (the end-effector the right way up; docs/MODEL.md: the
 /// four tensions turn it counter-clockwise) where three cables' lines are concurrent and the null
 /// vector is positive, if one exists.
 fn concurrent_orientation(robot: &Robot, x: f64, y: f64, ls: &[f64; 4], s: CableSet) -> Option<f64> {

@@ -1,4 +1,4 @@
-//! How a run is judged (issue 5, MODEL.md "What a run is judged by"): pure functions from a
+//! How a run is judged (issue 5, docs/MODEL.md "What a run is judged by"): pure functions from a
 //! recorded series at the plant rate to the numbers in `metrics.json`.
 //!
 //! Definitions (sim time; "smoothed" = centred 1 s moving average, truncated at the ends):

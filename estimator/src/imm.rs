@@ -1,7 +1,7 @@
 //! The Interacting Multiple Model filter of §4.2, eqs. (9)–(15), generic over the bank of
 //! mode models and the number of modes `K`.
 //!
-//! Conventions (MODEL.md): Bar-Shalom's `a_ij` = P(mode j at k | mode i at k−1), rows sum
+//! Conventions (docs/MODEL.md): Bar-Shalom's `a_ij` = P(mode j at k | mode i at k−1), rows sum
 //! to 1; the mode-probability update multiplies each likelihood by the *predicted*
 //! probability `c̄_j` (eq. 14 as printed uses the previous weight); likelihoods are kept
 //! as logarithms and normalised by log-sum-exp, so a measurement far from every model

@@ -12,7 +12,7 @@ is started like `rcdpr plant`:
 arguments (`run.sh` runs this file with the example's virtual environment);
 `rcdpr launch --external plant` prints them for starting it by hand.
 
-The physics is that of `plant/src` (MODEL.md, "Plant"), ported, not bound:
+The physics is that of `plant/src` (docs/MODEL.md, "Plant"), ported, not bound:
 
 - end-effector `M ẍ + D ẋ = Jw τ`, cable `i` pulling from its slider's anchor to its
   attachment corner, tension `τ_i = k_i (lp_i − l'_c,i)` when taut, 0 when slack, with the

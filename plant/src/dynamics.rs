@@ -1,6 +1,6 @@
 //! The end-effector dynamics of eq. (3)/(5), written once and generic over the scalar:
 //! `ẋ = f(x, q', s)` with `M ẍ_e + D ẋ_e = Jw(x_e, l'_s) τ`, `τ_i = k_i (lp_i − l'_c,i)⁺`
-//! and the free-length stiffness `k_i = s_i k0 / l'_c,i` (MODEL.md).
+//! and the free-length stiffness `k_i = s_i k0 / l'_c,i` (docs/MODEL.md).
 //!
 //! The stiffness scale `s` is how each user states what it believes of the cables: the
 //! plant passes its failure ramp (1 → 0 over `Δt_f`), an estimator mode or LQR model

@@ -1,4 +1,4 @@
-//! The robot of `shared/MODEL.md`: cables, working modes, geometry and physical
+//! The robot of `docs/MODEL.md`: cables, working modes, geometry and physical
 //! parameters, with the defaults (and where each comes from) and their validation.
 
 use serde::{Deserialize, Serialize};
@@ -7,7 +7,7 @@ use crate::ParamError;
 
 /// Number of cables.
 pub const N_CABLES: usize = 4;
-/// Number of working modes (§4.1, as resolved in MODEL.md).
+/// Number of working modes (§4.1, as resolved in docs/MODEL.md).
 pub const N_MODES: usize = 7;
 
 /// One of the four cables, named by the rail its winch rides on.
@@ -124,7 +124,7 @@ impl MotionModel {
     }
 }
 
-/// A working mode 1..=7: 1 none failed, 2–5 A/B/C/D failed, 6 A+C, 7 B+D (MODEL.md).
+/// A working mode 1..=7: 1 none failed, 2–5 A/B/C/D failed, 6 A+C, 7 B+D (docs/MODEL.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Mode(u8);
 
@@ -178,7 +178,7 @@ impl Mode {
     }
 }
 
-/// Frame, rails and end-effector (MODEL.md "Geometry").
+/// Frame, rails and end-effector (docs/MODEL.md "Geometry").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Geometry {
@@ -275,7 +275,7 @@ pub struct Body {
     pub mass_kg: f64,
     /// Cable stiffness constant `k0` (stiffness × free length), N (Table 1).
     pub k0_n: f64,
-    /// Diagonal of the damping matrix `D`: N·s/m, N·s/m, N·m·s (2022 setup; MODEL.md).
+    /// Diagonal of the damping matrix `D`: N·s/m, N·s/m, N·m·s (2022 setup; docs/MODEL.md).
     pub damping: [f64; 3],
 }
 

@@ -31,7 +31,7 @@ impl Default for SliderParams {
 }
 
 /// Winch dynamics, eq. (2), read as a unit-gain first-order lag `T_s l̇' = l_cmd − l'`
-/// (the printed form has a DC gain below one; MODEL.md) with position limits.
+/// (the printed form has a DC gain below one; docs/MODEL.md) with position limits.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WinchParams {
@@ -61,7 +61,7 @@ pub struct NoiseParams {
     /// `1e-5 I3`.
     pub pose_var: [f64; 3],
     /// Standard deviation of the joint measurement noise `v'` (§3.3), m. Not in the paper;
-    /// 0.1 mm is an encoder-class figure (MODEL.md).
+    /// 0.1 mm is an encoder-class figure (docs/MODEL.md).
     pub joint_sigma_m: f64,
 }
 

@@ -71,7 +71,7 @@ pub struct FeedforwardConfig {
     /// Tension of each cable in a two-cable mode, N (at least `tension_min_n`). With two
     /// cables the only stiffness across their line is the geometric one, `τ / l` per cable,
     /// so this tension sets how far the process noise pushes the end-effector off the line.
-    /// Default 0.75 N = 1.5 `τ_min` (ours; MODEL.md's "fixed `τ_min`" is 0.5): the LQR's
+    /// Default 0.75 N = 1.5 `τ_min` (ours; docs/MODEL.md's "fixed `τ_min`" is 0.5): the LQR's
     /// corrections swing the pair tension by about ±0.1 N under Table-1 noise, so at
     /// `τ_min` the healthy cables dip below it. Higher values stiffen further but slow the
     /// detection of the second failure, so this is the tension until the mode is confirmed;
@@ -134,7 +134,7 @@ pub struct FeedforwardConfig {
     pub rejoin: RejoinConfig,
     /// Gain on `e` in `v_d = k_e e + v_ref p̂`, 1/s (§5.1 writes `e + v_ref`: 1).
     pub cross_track_gain_per_s: f64,
-    /// Winch set-point model: eq. (22)'s approximation (MODEL.md) by default.
+    /// Winch set-point model: eq. (22)'s approximation (docs/MODEL.md) by default.
     pub winch_model: WinchModel,
     /// Slider search.
     pub slider_search: SliderSearchConfig,

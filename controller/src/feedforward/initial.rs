@@ -117,6 +117,6 @@ pub fn initial_configuration(
 ) -> Result<([f64; 3], Joints), FeedforwardError> {
     let mid = [0.5 * robot.geometry.rail_span_m; N_CABLES];
     let mode1 = Mode::new(1).expect("mode 1");
-    // MODEL.md: with equal payouts at the centre the end-effector rests near 0.6 rad.
+    // docs/MODEL.md: with equal payouts at the centre the end-effector rests near 0.6 rad.
     mode_initial_configuration(robot, cfg, mode1, start, 0.5, &mid)
 }
