@@ -18,8 +18,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
+use super::plan::{Axis, AxisValue, SweepSpec, split_list};
 use super::table::{Row, Table};
-use super::{Axis, AxisValue, SweepSpec, split_list};
 
 /// The controller designs compared: the name and the `controller.delay_compensation` value.
 pub const DESIGNS: [(&str, &str); 2] = [("paper", "none"), ("predict", "predict")];
