@@ -7,7 +7,7 @@
 
 use anyhow::Result;
 use rcdpr_core::ticks::TickJoin;
-use rcdpr_core::{Assembly, PathConfig, PlantModel, RunConfig, run_local};
+use rcdpr_core::{Assembly, PathConfig, PlantModel, RunConfig, RuntimeError, run_local};
 use rcdpr_plant::{Cable, CableFailure, Joints, Plant, PlantState};
 use rcdpr_wire::{Header, Measurement, Truth};
 
@@ -15,7 +15,7 @@ use rcdpr_wire::{Header, Measurement, Truth};
 struct HeavyPlant(Plant);
 
 impl PlantModel for HeavyPlant {
-    fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)> {
+    fn observe(&mut self, t: f64) -> Result<(Measurement, Truth), RuntimeError> {
         let (m, tr) = (self.0.measure(t), self.0.truth(t));
         let meas = Measurement { header: Header::default(), pose: m.pose, joints: m.joints.to_array() };
         let truth = Truth {
@@ -29,7 +29,7 @@ impl PlantModel for HeavyPlant {
         };
         Ok((meas, truth))
     }
-    fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<()> {
+    fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<(), RuntimeError> {
         self.0.integrate(t, dt, &Joints::from_array(q));
         Ok(())
     }
@@ -47,7 +47,7 @@ pub fn run(duration_s: f64) -> Result<serde_json::Value> {
     let rest = PlantState::at_rest(parts.initial.pose, parts.initial.joints);
     let plant = parts.plant_with(HeavyPlant(Plant::new(robot, cfg.plant.clone(), rest, cfg.seed)));
 
-    let sink = || Ok(TickJoin::new(parts.schedule, &cfg.plant.failures));
+    let sink = || Ok::<_, RuntimeError>(TickJoin::new(parts.schedule, &cfg.plant.failures));
     let joined = run_local(&parts, plant, sink, |_| {})?.map_err(|f| f.error)?.recorder;
     let j = joined.judge(&rcdpr_controller::Path::from_polyline(&cfg.path.points, cfg.path.spacing_m)?, 0.005, 0.001);
     Ok(serde_json::to_value(j)?)

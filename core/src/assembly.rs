@@ -5,15 +5,18 @@
 
 use std::path::Path;
 
-use anyhow::{Result, anyhow};
 use rcdpr_wire::Estimate;
 
 use crate::config::RunConfig;
+use crate::error::RuntimeError;
 use crate::fmu_plant::{FmuSummary, HostedPlant};
 use crate::impair::Impairments;
 use crate::join::{Joiner, RecordSink};
 use crate::schedule::Schedule;
 use crate::stage::{ControllerStage, EstimatorStage, Initial, PlantModel, PlantStage};
+
+/// What building a run's parts returns.
+type Result<T, E = RuntimeError> = core::result::Result<T, E>;
 
 /// A run's parts (module docs).
 #[derive(Clone, Debug)]
@@ -40,7 +43,7 @@ impl Assembly {
     /// Where every stage of `cfg`'s run starts (mode 1's optimal configuration at the path's
     /// first point).
     pub fn initial(cfg: &RunConfig) -> Result<Initial> {
-        let start = *cfg.path.points.first().ok_or_else(|| anyhow!("the path has no points"))?;
+        let start = *cfg.path.points.first().ok_or_else(|| RuntimeError::config("the path has no points"))?;
         Initial::of(&cfg.robot, &cfg.controller.feedforward, start)
     }
 

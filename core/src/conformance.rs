@@ -17,16 +17,16 @@
 //!   [`crate::check::REJECT_IN_A_ROW`] in a row the port refuses with
 //!   [`crate::check::BadSamples`] naming the publisher.
 
-use anyhow::Result;
 use rcdpr_wire::{Estimate, Message, PROTOCOL_VERSION, Role};
 
-use crate::check::{BadSamples, REJECT_IN_A_ROW};
+use crate::check::REJECT_IN_A_ROW;
+use crate::error::RuntimeError;
 use crate::ports::Inbox;
 
 /// A transport under test: one channel (the estimate), its producer and its consumer.
 pub trait Harness {
     /// Publishes `e` as the producer (header as given) and makes sure it is on its way.
-    fn send(&mut self, e: Estimate) -> Result<()>;
+    fn send(&mut self, e: Estimate) -> Result<(), RuntimeError>;
     /// The consumer's inbox.
     fn inbox(&mut self) -> &mut dyn Inbox<Estimate>;
     /// How long after its stamp the port releases a sample, ns (0: not impaired).
@@ -49,6 +49,17 @@ pub fn estimate(seq: u64, k: u64) -> Estimate {
     h.protocol = PROTOCOL_VERSION;
     h.source = Role::Estimator.code();
     e
+}
+
+/// An error with its sources, as `anyhow`'s `{:#}` prints it.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut c = e.source();
+    while let Some(e) = c {
+        s += &format!(": {e}");
+        c = e.source();
+    }
+    s
 }
 
 fn stamp(e: &Option<Estimate>) -> Option<u64> {
@@ -117,7 +128,8 @@ pub fn wait_for_follows_the_producer_and_fails_for_what_does_not_come(h: &mut dy
     inbox.wait_for(2 * MS, &|| "tick 2".into()).expect("wait_for tick 2 (the producer is there)");
     inbox.wait_for(MS, &|| "tick 1".into()).expect("a wait for what is already there returns at once");
     let err = inbox.wait_for(3 * MS, &|| "the estimate of tick 3".into()).expect_err("tick 3 was never sent");
-    assert!(format!("{err:#}").contains("the estimate of tick 3"), "the error names what was awaited: {err:#}");
+    let err = chain(&err);
+    assert!(err.contains("the estimate of tick 3"), "the error names what was awaited: {err}");
 }
 
 /// A NaN sample between good ones: rejected and counted as `non_finite`, never returned;
@@ -151,14 +163,13 @@ pub fn refuses_a_channel_of_bad_samples_naming_the_publisher(h: &mut dyn Harness
     }
     let inbox = h.inbox();
     inbox.set_horizon(FAR);
-    let err = (|| -> Result<()> {
+    let err = (|| -> Result<(), RuntimeError> {
         inbox.wait_for(u64::from(REJECT_IN_A_ROW) * MS, &|| "the last tick".into())?;
         inbox.take_newest_upto(FAR)?;
         Ok(())
     })()
     .expect_err("a channel of bad samples is refused");
-    let bad =
-        err.chain().find_map(|c| c.downcast_ref::<BadSamples>()).unwrap_or_else(|| panic!("not BadSamples: {err:#}"));
-    assert_eq!(bad.publisher, Role::Estimator, "{err:#}");
+    let RuntimeError::BadSamples(bad) = &err else { panic!("not BadSamples: {err}") };
+    assert_eq!(bad.publisher, Role::Estimator, "{err}");
     assert_eq!(bad.in_a_row, REJECT_IN_A_ROW);
 }

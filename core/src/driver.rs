@@ -27,11 +27,11 @@
 use core::time::Duration;
 use std::time::Instant;
 
-use anyhow::{Result, anyhow};
 use rcdpr_wire::clock::{mono_now_ns, wall_now_ns};
 use rcdpr_wire::{LoopStats, Message, RealtimeClock, Role, TopicKind};
 use serde_json::{Value, json};
 
+use super::error::RuntimeError;
 use super::ports::{Inbox, Outbox};
 use super::schedule::Schedule;
 use super::stage::{OnStale, Sample, Stage};
@@ -200,7 +200,7 @@ impl<S: Stage> Runner<S> {
 
     /// Tick `k`: pace, take the input, step, publish. Returns the sim time of the tick when
     /// the stage stepped, `None` when it skipped the tick (realtime, [`OnStale`]).
-    pub fn tick(&mut self, k: u64, inbox: &mut dyn Inbox<S::Input>, out: &mut dyn Outbox) -> Result<Option<u64>> {
+    pub fn tick(&mut self, k: u64, inbox: &mut dyn Inbox<S::Input>, out: &mut dyn Outbox) -> Result<Option<u64>, RuntimeError> {
         let need = self.sched.need(S::ROLE, k);
         let mut input = None;
         let mut rejected_stale = false;
@@ -232,13 +232,13 @@ impl<S: Stage> Runner<S> {
                             self.lockstep.stale += 1;
                             rejected_stale = true;
                         } else if got.is_none_or(|g| g < w) {
-                            return Err(anyhow!(
-                                "lockstep violated: at tick {k} the {} needs {} of tick {w}, the newest stamped ≤ tick {} is {}",
-                                S::ROLE,
-                                describe(need.topic),
-                                need.upto,
-                                got.map_or("none".to_string(), |g| format!("of tick {g}"))
-                            ));
+                            return Err(RuntimeError::Lockstep {
+                                role: S::ROLE,
+                                tick: k,
+                                awaited: format!("{} of tick {w}", describe(need.topic)),
+                                upto: need.upto,
+                                newest: got,
+                            });
                         }
                     }
                 }
@@ -322,7 +322,7 @@ impl<S: Stage> Runner<S> {
 
     /// Publishes what the step emitted, each notified as the schedule says (in realtime:
     /// every one).
-    fn publish(&mut self, out: &mut dyn Outbox) -> Result<()> {
+    fn publish(&mut self, out: &mut dyn Outbox) -> Result<(), RuntimeError> {
         let realtime = matches!(self.pacing, Pacing::Realtime { .. }) || self.notify_all;
         for s in self.emitted.drain(..) {
             let notify = realtime || self.sched.notifies(s.topic(), self.sched.tick_of(s.header().t_sim_ns));

@@ -24,7 +24,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow, bail};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -34,6 +33,10 @@ use rcdpr_wire::{Header, Measurement, Truth};
 
 use super::stage::{Initial, NativePlant, PlantModel};
 use crate::config::{FmuMap, FmuNoise, FmuParameters, PlantKind, RunConfig};
+use crate::error::RuntimeError;
+
+/// What building and stepping an FMU plant returns.
+type Result<T, E = RuntimeError> = core::result::Result<T, E>;
 
 /// An FMU as the plant (see the module docs).
 pub struct FmuPlant {
@@ -140,12 +143,12 @@ fn scenario_parameters(run: &RunConfig, init: &Initial) -> Result<Vec<(String, S
         run.seed,
         1.0 / run.rates.plant_hz,
     )
-    .map_err(|e| anyhow!("the scenario cannot be expressed in the FMU's parameters: {e}"))?;
+    .map_err(|e| RuntimeError::config(format!("the scenario cannot be expressed in the FMU's parameters: {e}")))?;
     let mut out = Vec::new();
     for v in variables().iter().filter(|v| v.causality == Causality::Parameter) {
         let value = match v.ty {
-            Type::Float64 => StartValue::Real(cfg.get_f64(v.vr).map_err(|e| anyhow!("{e}"))?),
-            Type::Seed => StartValue::UInt64(cfg.get_seed(v.vr).map_err(|e| anyhow!("{e}"))?),
+            Type::Float64 => StartValue::Real(cfg.get_f64(v.vr).map_err(|e| RuntimeError::config(e.to_string()))?),
+            Type::Seed => StartValue::UInt64(cfg.get_seed(v.vr).map_err(|e| RuntimeError::config(e.to_string()))?),
         };
         out.push((v.name.clone(), value));
     }
@@ -179,16 +182,16 @@ impl FmuPlant {
     pub fn new(run: &RunConfig, init: &Initial, unpack_in: Option<&Path>) -> Result<(FmuPlant, FmuSummary)> {
         let p = &run.plant_model;
         if p.kind != PlantKind::Fmu {
-            bail!("plant.kind is not \"fmu\"");
+            return Err(RuntimeError::config("plant.kind is not \"fmu\""));
         }
-        let path = PathBuf::from(p.fmu.as_deref().ok_or_else(|| anyhow!("plant.fmu is not set"))?);
+        let path = PathBuf::from(p.fmu.as_deref().ok_or_else(|| RuntimeError::config("plant.fmu is not set"))?);
         let fmu = match unpack_in {
             Some(dir) => Fmu::load_in(&path, dir),
             None => Fmu::load(&path),
         }
-        .with_context(|| format!("plant FMU {}", path.display()))?;
+        .map_err(|e| RuntimeError::config_of(format!("plant FMU {}", path.display()), e))?;
         let what = || format!("plant FMU {} ({})", fmu.name(), path.display());
-        let map = VariableMap::resolve(&fmu, &variable_names(&p.map)).with_context(what)?;
+        let map = VariableMap::resolve(&fmu, &variable_names(&p.map)).map_err(|e| RuntimeError::config_of(what(), e))?;
 
         let scenario_params = match p.parameters {
             FmuParameters::Scenario => true,
@@ -204,13 +207,13 @@ impl FmuPlant {
                     .filter(|v| v.causality == Causality::Parameter && fmu.description().variable(&v.name).is_none())
                     .map(|v| v.name.as_str())
                     .collect();
-                bail!(
+                return Err(RuntimeError::config(format!(
                     "{}: plant.parameters = \"scenario\" needs rcdpr's plant parameters, but the FMU lacks {}",
                     what(),
                     missing.join(", ")
-                );
+                )));
             }
-            starts = scenario_parameters(run, init).with_context(what)?;
+            starts = scenario_parameters(run, init).map_err(|e| RuntimeError::config_of(what(), e))?;
         }
         for (name, v) in &p.start {
             starts.retain(|(n, _)| n != name);
@@ -222,21 +225,21 @@ impl FmuPlant {
         } else if map.health.is_some() {
             Some(run.plant.failures.clone())
         } else {
-            bail!(
+            return Err(RuntimeError::config(format!(
                 "{}: the scenario has {} [[failure]] entries, but the FMU has no cable-health inputs (plant.map.health) \
                  and its parameters are not rcdpr's (plant.parameters), so no failure would reach it",
                 what(),
                 run.plant.failures.len()
-            );
+            )));
         };
         let host_noise = match p.noise {
             FmuNoise::Host => true,
             FmuNoise::Fmu => {
                 if map.meas_pose.is_none() {
-                    bail!(
+                    return Err(RuntimeError::config(format!(
                         "{}: plant.noise = \"fmu\" but the FMU has no measured pose outputs (plant.map.meas_pose)",
                         what()
-                    );
+                    )));
                 }
                 false
             }
@@ -254,11 +257,11 @@ impl FmuPlant {
         let options =
             InstanceOptions { start_time: 0.0, stop_time: Some(run.duration_s), ..InstanceOptions::default() };
         let start_refs: Vec<(&str, StartValue)> = starts.iter().map(|(n, v)| (n.as_str(), *v)).collect();
-        let mut inst = Instance::with_start_values(&fmu, "plant", &start_refs, &options).with_context(what)?;
+        let mut inst = Instance::with_start_values(&fmu, "plant", &start_refs, &options).map_err(|e| RuntimeError::config_of(what(), e))?;
         let q = init.joints.to_array();
         let health = [1.0; 4];
-        map.write_inputs(&mut inst, &q, failures.as_ref().map(|_| &health)).with_context(what)?;
-        inst.exit_initialization().with_context(what)?;
+        map.write_inputs(&mut inst, &q, failures.as_ref().map(|_| &health)).map_err(|e| RuntimeError::config_of(what(), e))?;
+        inst.exit_initialization().map_err(|e| RuntimeError::config_of(what(), e))?;
 
         let mut outputs = Vec::new();
         let mut absent = Vec::new();
@@ -309,7 +312,7 @@ impl FmuPlant {
 
 impl PlantModel for FmuPlant {
     fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)> {
-        let o: Outputs = self.map.read_outputs(&mut self.inst).with_context(|| format!("at t = {t} s"))?;
+        let o: Outputs = self.map.read_outputs(&mut self.inst).map_err(|e| RuntimeError::ModelAt { t_s: t, source: e.into() })?;
         let nan3 = [f64::NAN; 3];
         let joints_true = o.joints;
         let mut pose;
@@ -351,8 +354,8 @@ impl PlantModel for FmuPlant {
             self.health = h;
         }
         // The host's errors name the FMU, the function and the time already.
-        self.map.write_inputs(&mut self.inst, q, health.as_ref())?;
-        Ok(self.inst.do_step(t, dt)?)
+        self.map.write_inputs(&mut self.inst, q, health.as_ref()).map_err(RuntimeError::model)?;
+        self.inst.do_step(t, dt).map_err(RuntimeError::model)
     }
 }
 

@@ -39,13 +39,16 @@
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use anyhow::Result;
 use rcdpr_wire::{Message, TopicKind};
 use serde_json::{Value, json};
 
+use super::error::RuntimeError;
 use super::ports::Inbox;
 use super::schedule::Schedule;
 use crate::config::{ImpairmentEntry, JitterKind};
+
+/// What the impaired port returns.
+type Result<T, E = RuntimeError> = core::result::Result<T, E>;
 
 /// One channel's impairment, in ns.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -24,14 +24,17 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use anyhow::{Result, anyhow};
 use rcdpr_wire::{Command, Estimate, Measurement, Message, Plan, TopicKind, Truth};
 use serde_json::{Value, json};
 
 use super::check::SampleCheck;
 use super::driver::lead_ns;
+use super::error::RuntimeError;
 use super::schedule::Schedule;
 use super::stage::Sample;
+
+/// What the join and its sink return.
+type Result<T, E = RuntimeError> = core::result::Result<T, E>;
 
 /// Where the joined streams go: every sample, tick by tick (a tick's truth, measurement and
 /// estimate each exactly once, fills included), and the rows that are complete.
@@ -172,7 +175,7 @@ impl<R: RecordSink> Joiner<R> {
             Sample::Command(v) => c.cmd.admit(v, h),
             Sample::Plan(v) => c.plan.admit(v, h),
         }
-        .map_err(|e| anyhow::Error::new(e).context("the recorder"))?;
+        .map_err(RuntimeError::RecorderBadSamples)?;
         if ok {
             let t = sample.header().t_sim_ns;
             c.newest = c.newest.max(t);
@@ -309,9 +312,9 @@ impl<R: RecordSink> Joiner<R> {
         let last = self.last_truth.map(|t| self.sched.tick_of(t.header.t_sim_ns));
         let last_meas = self.last_meas.map(|m| self.sched.tick_of(m.header.t_sim_ns));
         if last != Some(n) || last_meas != Some(n) {
-            return Err(anyhow!(
+            return Err(RuntimeError::Join(format!(
                 "the recording is incomplete: plant samples up to tick {last:?} of {n} (the plant stopped early?)"
-            ));
+            )));
         }
         self.fill_estimates(n + 1)?;
         let timing = self.timing();

@@ -26,7 +26,8 @@
 //!   counted before any stage or the record sees them;
 //! - [`ticks`]: the streams joined by tick, for the judged numbers and any per-tick output;
 //! - [`metrics`]: the judged numbers of a run, from every tick;
-//! - [`conformance`]: the port contract as a test suite every transport's inbox runs.
+//! - [`conformance`]: the port contract as a test suite every transport's inbox runs;
+//! - [`error`]: [`RuntimeError`], the one error type of all of them.
 //!
 //! `rcdpr simulate` drives the three runners in one thread over in-memory ports; each
 //! process role of `rcdpr launch` drives one over iceoryx2 ports. Same schedule, same
@@ -37,6 +38,7 @@ pub mod check;
 pub mod config;
 pub mod conformance;
 pub mod driver;
+pub mod error;
 pub mod fmu_plant;
 pub mod impair;
 pub mod join;
@@ -51,6 +53,7 @@ pub mod ticks;
 pub use assembly::Assembly;
 pub use config::{ClockKind, ImpairmentEntry, PathConfig, PlantSection, RunConfig};
 pub use driver::{Pacing, Runner};
+pub use error::{BoxError, RuntimeError, TransportError, TransportFailure};
 pub use fmu_plant::{FmuPlant, FmuSummary, HostedPlant};
 pub use impair::{Fate, Impaired, Impairments, ReleaseClock};
 pub use join::{Joiner, RecordSink, Recording};

@@ -6,11 +6,11 @@
 //! `rcdpr` package's recorder as the sink; `examples/custom_plant.rs` runs it with a plant
 //! of its own.
 
-use anyhow::Result;
 use rcdpr_wire::{Role, TopicKind};
 
 use crate::assembly::Assembly;
 use crate::driver::{Pacing, Runner};
+use crate::error::{BoxError, RuntimeError};
 use crate::impair::{Port, ReleaseClock};
 use crate::join::{Joiner, RecordSink, Recording};
 use crate::ports::{MemBus, Outbox};
@@ -24,7 +24,7 @@ struct LocalBus<R: RecordSink> {
 }
 
 impl<R: RecordSink> Outbox for LocalBus<R> {
-    fn send(&mut self, sample: Sample, notify: bool) -> Result<()> {
+    fn send(&mut self, sample: Sample, notify: bool) -> Result<(), RuntimeError> {
         self.bus.send(sample, notify)?;
         self.joiner.consume(sample)
     }
@@ -34,7 +34,7 @@ impl<R: RecordSink> Outbox for LocalBus<R> {
 /// to there (the join aborted: whole ticks only).
 pub struct LocalFailure<R> {
     /// What went wrong (a stage error, or a sink that could not write).
-    pub error: anyhow::Error,
+    pub error: RuntimeError,
     /// The tick being stepped.
     pub tick: u64,
     /// The recording up to the fault.
@@ -46,13 +46,14 @@ pub struct LocalFailure<R> {
 /// `make_sink` makes once the stages are built. `progress` is called with each plant tick
 /// before it is stepped. The outer error: the run could not start (a stage or the sink
 /// could not be built) or its recording is incomplete at the end; the inner one: it
-/// stopped at a tick.
-pub fn run_local<M: PlantModel, R: RecordSink>(
+/// stopped at a tick. A sink that cannot be made is a [`RuntimeError::Sink`] (its error
+/// unchanged).
+pub fn run_local<M: PlantModel, R: RecordSink, E: Into<BoxError>>(
     parts: &Assembly,
     plant: PlantStage<M>,
-    make_sink: impl FnOnce() -> Result<R>,
+    make_sink: impl FnOnce() -> Result<R, E>,
     mut progress: impl FnMut(u64),
-) -> Result<Result<Recording<R>, LocalFailure<R>>> {
+) -> Result<Result<Recording<R>, LocalFailure<R>>, RuntimeError> {
     let sched = parts.schedule;
     let mut bus = MemBus::default();
     let mut plant_in = bus.command.subscribe();
@@ -67,9 +68,9 @@ pub fn run_local<M: PlantModel, R: RecordSink>(
     let mut plant_in = Port::new(&mut plant_in, imp, TopicKind::Command, ReleaseClock::Sim);
     let mut est_in = Port::new(&mut est_in, imp, TopicKind::Measurement, ReleaseClock::Sim);
     let mut ctrl_in = Port::new(&mut ctrl_in, imp, TopicKind::Estimate, ReleaseClock::Sim);
-    let mut bus = LocalBus { bus, joiner: parts.joiner(prior, make_sink()?)? };
+    let mut bus = LocalBus { bus, joiner: parts.joiner(prior, make_sink().map_err(RuntimeError::sink)?)? };
     let mut at = 0;
-    let stepped = (|| -> Result<()> {
+    let stepped = (|| -> Result<(), RuntimeError> {
         for k in sched.ticks(Role::Plant) {
             at = k;
             progress(k);

@@ -34,11 +34,14 @@ use core::cell::RefCell;
 use std::collections::VecDeque;
 use std::rc::Rc;
 
-use anyhow::{Result, anyhow};
 use rcdpr_wire::{Command, Estimate, Measurement, Message, Plan, Truth};
 
 use super::check::{Gate, SampleCheck};
+use super::error::RuntimeError;
 use super::stage::Sample;
+
+/// What the ports return.
+type Result<T, E = RuntimeError> = core::result::Result<T, E>;
 
 /// The receiving end of one channel, as a stage driver uses it.
 pub trait Inbox<T: Message> {
@@ -132,7 +135,7 @@ impl<T: Message> Inbox<T> for MemInbox<T> {
         if self.gate.waited(t_ns, before) {
             Ok(())
         } else {
-            Err(anyhow!("schedule violation: {} was not published before it was needed", what()))
+            Err(RuntimeError::NotPublished { awaited: what() })
         }
     }
     fn take_newest_upto(&mut self, t_ns: u64) -> Result<Option<T>> {

@@ -10,7 +10,6 @@
 //!
 //! A new role (a replay source, a second estimator) is one more implementation.
 
-use anyhow::{Context, Result, anyhow};
 use rcdpr_controller::{Controller, ControllerConfig, DelayCompensation, FeedforwardConfig, Path, Predictor};
 use rcdpr_estimator::{EstimatorConfig, RobotImm};
 use rcdpr_plant::{Joints, N_MODES, Plant, PlantParams, PlantState, Robot};
@@ -19,7 +18,11 @@ use rcdpr_wire::{Command, Estimate, Header, Measurement, Message, Plan, Role, To
 
 use super::schedule::Schedule;
 use crate::config::PathConfig;
+use crate::error::RuntimeError;
 use crate::roles::{RoleSpec, spec};
+
+/// What the stages' functions return.
+type Result<T, E = RuntimeError> = core::result::Result<T, E>;
 
 /// A sample a stage emits (one of the five data topics).
 #[derive(Debug, Clone, Copy)]
@@ -114,7 +117,7 @@ impl Initial {
     /// plans it.
     pub fn of(robot: &Robot, ff: &FeedforwardConfig, start: [f64; 2]) -> Result<Initial> {
         let (pose, joints) = rcdpr_controller::initial_configuration(robot, ff, start)
-            .map_err(|e| anyhow!("no initial configuration at the path start {start:?}: {e}"))?;
+            .map_err(|e| RuntimeError::config(format!("no initial configuration at the path start {start:?}: {e}")))?;
         Ok(Initial { pose, joints })
     }
 
@@ -203,9 +206,10 @@ impl<M: PlantModel> Stage for PlantStage<M> {
         let t_of = |j: u64| j as f64 * self.dt;
         if let Some(c) = input {
             if let Some(v) = c.q.iter().find(|v| !v.is_finite()) {
-                return Err(anyhow!(
-                    "command of tick {} has a non-finite joint value {v}",
-                    self.sched.tick_of(c.header.t_sim_ns)
+                return Err(RuntimeError::stage(
+                    Role::Plant,
+                    k,
+                    format!("command of tick {} has a non-finite joint value {v}", self.sched.tick_of(c.header.t_sim_ns)),
                 ));
             }
             self.q = c.q;
@@ -238,7 +242,7 @@ impl EstimatorStage {
     /// at the schedule's estimator rate.
     pub fn new(robot: Robot, cfg: &EstimatorConfig, sched: Schedule, init: &Initial) -> Result<Self> {
         let x0 = [init.pose[0], init.pose[1], init.pose[2], 0.0, 0.0, 0.0];
-        let imm = RobotImm::new(robot, cfg, x0).context("estimator configuration")?;
+        let imm = RobotImm::new(robot, cfg, x0).map_err(|e| RuntimeError::config_of("estimator configuration", e))?;
         Ok(Self { sched, imm, dt: 1.0 / sched.rates().estimator_hz, seq: 0, last_tick: None })
     }
 
@@ -274,7 +278,9 @@ impl Stage for EstimatorStage {
     const ON_STALE: OnStale = row(Role::Estimator).on_stale;
 
     fn step(&mut self, k: u64, input: Option<&Measurement>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()> {
-        let m = input.ok_or_else(|| anyhow!("estimator tick {k} stepped without a measurement"))?;
+        let m = input.ok_or_else(|| {
+            RuntimeError::stage(Role::Estimator, k, format!("estimator tick {k} stepped without a measurement"))
+        })?;
         // The estimate is valid for the measurement's tick (older than `k` in realtime).
         let km = self.sched.tick_of(m.header.t_sim_ns);
         if km > 0 {
@@ -283,9 +289,12 @@ impl Stage for EstimatorStage {
                 Some(prev) => (km - prev) as f64 * self.sched.dt_s(),
                 None => self.dt,
             };
-            self.imm
-                .step(dt, &m.pose, &joints)
-                .with_context(|| format!("estimator at tick {km} (t = {:.3} s)", self.sched.t_s(km)))?;
+            self.imm.step(dt, &m.pose, &joints).map_err(|e| RuntimeError::Stage {
+                role: Role::Estimator,
+                tick: km,
+                what: format!("estimator at tick {km} (t = {:.3} s)", self.sched.t_s(km)),
+                source: Some(e.into()),
+            })?;
         }
         self.last_tick = Some(km);
         let e = self.to_wire(self.seq, km);
@@ -331,7 +340,7 @@ impl ControllerStage {
         sched: Schedule,
         init: &Initial,
     ) -> Result<Self> {
-        let polyline = Path::from_polyline(&path.points, path.spacing_m).context("path")?;
+        let polyline = Path::from_polyline(&path.points, path.spacing_m).map_err(|e| RuntimeError::config_of("path", e))?;
         let mut cfg = cfg.clone();
         cfg.lqr_period_s = 1.0 / sched.rates().lqr_hz;
         cfg.ff_period_s = 1.0 / sched.rates().ff_hz;
@@ -340,8 +349,8 @@ impl ControllerStage {
             let initial = PlantState::at_rest(init.pose, init.joints);
             Predictor::new(robot.clone(), plant, initial, sched.dt_s(), keep)
         });
-        let ctrl =
-            Controller::new(robot, cfg, polyline, path.speed_mps, &init.pose, &init.joints).context("controller")?;
+        let ctrl = Controller::new(robot, cfg, polyline, path.speed_mps, &init.pose, &init.joints)
+            .map_err(|e| RuntimeError::config_of("controller", e))?;
         Ok(Self { sched, ctrl, seq_cmd: 0, seq_plan: 0, predictor, last_q: init.joints.to_array() })
     }
 }
@@ -353,12 +362,15 @@ impl Stage for ControllerStage {
     const ON_STALE: OnStale = row(Role::Controller).on_stale;
 
     fn step(&mut self, k: u64, input: Option<&Estimate>, emit: &mut dyn FnMut(Sample) -> Result<()>) -> Result<()> {
-        let e = input.ok_or_else(|| anyhow!("controller tick {k} stepped without an estimate"))?;
+        let e = input.ok_or_else(|| {
+            RuntimeError::stage(Role::Controller, k, format!("controller tick {k} stepped without an estimate"))
+        })?;
         let t = self.sched.t_s(k);
         if let Some(v) = e.x.iter().chain(e.weights.iter()).find(|v| !v.is_finite()) {
-            return Err(anyhow!(
-                "estimate of tick {} has a non-finite value {v}",
-                self.sched.tick_of(e.header.t_sim_ns)
+            return Err(RuntimeError::stage(
+                Role::Controller,
+                k,
+                format!("estimate of tick {} has a non-finite value {v}", self.sched.tick_of(e.header.t_sim_ns)),
             ));
         }
         // The estimate is valid at its stamp; with delay compensation, predict it to now.

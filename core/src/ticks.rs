@@ -9,11 +9,11 @@
 
 use std::collections::VecDeque;
 
-use anyhow::Result;
 use rcdpr_controller::Path;
 use rcdpr_plant::{CableFailure, CableSet, Mode};
 use rcdpr_wire::{Command, Estimate, Measurement, Plan, Truth};
 
+use crate::error::RuntimeError;
 use crate::join::RecordSink;
 use crate::metrics::{Judgement, Onset, TickSample, judge};
 use crate::schedule::Schedule;
@@ -86,15 +86,15 @@ impl TickJoin {
     /// joined (a repeated sample). Errors for a tick so far ahead of the oldest incomplete
     /// one that holding every tick between would take more than [`MAX_PENDING_TICKS`]
     /// slots (a bad stamp, or a stream that stopped long ago).
-    fn slot(&mut self, t_ns: u64) -> Result<Option<&mut Slot>> {
+    fn slot(&mut self, t_ns: u64) -> Result<Option<&mut Slot>, RuntimeError> {
         let k = self.sched.tick_of(t_ns);
         let Some(i) = k.checked_sub(self.next) else { return Ok(None) };
         if i >= MAX_PENDING_TICKS {
-            anyhow::bail!(
+            return Err(RuntimeError::Join(format!(
                 "a sample stamped tick {k} is {i} ticks ahead of tick {}, the oldest one still missing a \
                  sample (at most {MAX_PENDING_TICKS} ticks are held)",
                 self.next
-            );
+            )));
         }
         let i = i as usize;
         if i >= self.pending.len() {
@@ -112,7 +112,7 @@ impl TickJoin {
     /// order. Commands and plans stamped ≤ a tick must have been fed before it is flushed.
     /// A tick `row` fails on is still joined (it counts in the metrics); the error is
     /// returned at once.
-    pub fn flush(&mut self, upto: u64, mut row: impl FnMut(&Joined) -> Result<()>) -> Result<()> {
+    pub fn flush<E>(&mut self, upto: u64, mut row: impl FnMut(&Joined) -> Result<(), E>) -> Result<(), E> {
         while self.next <= upto {
             let k = self.next;
             let Some(&Slot { truth: Some(truth), meas: Some(meas), est: Some(est) }) = self.pending.front() else {
@@ -165,33 +165,33 @@ impl TickJoin {
 }
 
 impl RecordSink for TickJoin {
-    fn truth(&mut self, s: &Truth) -> Result<()> {
+    fn truth(&mut self, s: &Truth) -> Result<(), RuntimeError> {
         if let Some(slot) = self.slot(s.header.t_sim_ns)? {
             slot.truth = Some(*s);
         }
         Ok(())
     }
-    fn measurement(&mut self, s: &Measurement) -> Result<()> {
+    fn measurement(&mut self, s: &Measurement) -> Result<(), RuntimeError> {
         if let Some(slot) = self.slot(s.header.t_sim_ns)? {
             slot.meas = Some(*s);
         }
         Ok(())
     }
-    fn estimate(&mut self, s: &Estimate) -> Result<()> {
+    fn estimate(&mut self, s: &Estimate) -> Result<(), RuntimeError> {
         if let Some(slot) = self.slot(s.header.t_sim_ns)? {
             slot.est = Some(*s);
         }
         Ok(())
     }
-    fn command(&mut self, s: &Command) -> Result<()> {
+    fn command(&mut self, s: &Command) -> Result<(), RuntimeError> {
         self.commands.push(*s);
         Ok(())
     }
-    fn plan(&mut self, s: &Plan) -> Result<()> {
+    fn plan(&mut self, s: &Plan) -> Result<(), RuntimeError> {
         self.plans.push(*s);
         Ok(())
     }
-    fn flush(&mut self, upto: u64) -> Result<()> {
+    fn flush(&mut self, upto: u64) -> Result<(), RuntimeError> {
         TickJoin::flush(self, upto, |_| Ok(()))
     }
 }

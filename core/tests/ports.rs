@@ -2,10 +2,9 @@
 //! impairment wrapper around it (a fixed 20 ms delay: every sample released 20 ms after its
 //! stamp). The iceoryx2 port runs the same suite in the `rcdpr` package's `tests/ports.rs`.
 
-use anyhow::Result;
 use rcdpr_core::conformance::{self, Harness};
 use rcdpr_core::ports::MemTopic;
-use rcdpr_core::{Impaired, ImpairmentEntry, Impairments, Inbox, MemInbox, Rates, ReleaseClock, Schedule};
+use rcdpr_core::{Impaired, RuntimeError, ImpairmentEntry, Impairments, Inbox, MemInbox, Rates, ReleaseClock, Schedule};
 use rcdpr_wire::{Estimate, TopicKind};
 
 struct Mem {
@@ -22,7 +21,7 @@ impl Mem {
 }
 
 impl Harness for Mem {
-    fn send(&mut self, e: Estimate) -> Result<()> {
+    fn send(&mut self, e: Estimate) -> Result<(), RuntimeError> {
         self.topic.publish(e);
         Ok(())
     }
@@ -65,7 +64,7 @@ impl Delayed {
 }
 
 impl Harness for Delayed {
-    fn send(&mut self, e: Estimate) -> Result<()> {
+    fn send(&mut self, e: Estimate) -> Result<(), RuntimeError> {
         self.topic.publish(e);
         Ok(())
     }
