@@ -1,9 +1,12 @@
 //! How a command ends: one exit-code type for every process of a run, and the error that
-//! carries it up to `main`. A leaf: it knows the scenario's and the bridge's errors, and
-//! nothing of the commands that use it.
+//! carries it up to `main`. A leaf: it knows the scenario's, the bridge's and the run-time
+//! core's errors, and nothing of the commands that use it. What a bridge error is to the
+//! core ([`bridge_failure`]: a [`RuntimeError::Transport`] of some [`TransportFailure`]) is
+//! decided here too, next to the exit code it means.
 
 use rcdpr_bridge::BridgeError;
 use rcdpr_bridge::samples::error_code;
+use rcdpr_core::{RuntimeError, TransportError, TransportFailure};
 
 use crate::scenario::ScenarioError;
 
@@ -55,19 +58,60 @@ impl ExitCode {
             _ => ExitCode::Failed,
         }
     }
-    /// The exit status an error maps to: by the first bridge or scenario error in its chain,
-    /// [`ExitCode::Failed`] otherwise.
-    pub fn of(e: &anyhow::Error) -> ExitCode {
-        for cause in e.chain() {
-            if let Some(b) = cause.downcast_ref::<BridgeError>() {
-                return ExitCode::of_bridge(b);
-            }
-            if cause.downcast_ref::<ScenarioError>().is_some() {
-                return ExitCode::BadInput;
-            }
+    /// What a transport failure of the core's ports means for the exit status (the same as
+    /// the bridge error it was made from, [`bridge_failure`]).
+    pub fn of_transport(kind: &TransportFailure) -> ExitCode {
+        match kind {
+            TransportFailure::Protocol => ExitCode::Protocol,
+            TransportFailure::Timeout { .. } | TransportFailure::PeerGone { .. } => ExitCode::PeerTimeout,
+            TransportFailure::Terminated => ExitCode::Terminated,
+            TransportFailure::Ipc => ExitCode::Transport,
+            _ => ExitCode::Failed,
         }
-        ExitCode::Failed
     }
+    /// The exit status an error maps to: by the first bridge error, core transport failure or
+    /// scenario error in its chain, [`ExitCode::Failed`] otherwise.
+    pub fn of(e: &anyhow::Error) -> ExitCode {
+        e.chain().find_map(ExitCode::of_cause).unwrap_or(ExitCode::Failed)
+    }
+    /// The exit status a run-time core error maps to: as [`ExitCode::of`] the same error
+    /// held by `anyhow`.
+    pub fn of_runtime(e: &RuntimeError) -> ExitCode {
+        if let Some(t) = e.transport() {
+            return ExitCode::of_transport(&t.kind);
+        }
+        core::iter::successors(std::error::Error::source(e), |c| c.source())
+            .find_map(ExitCode::of_cause)
+            .unwrap_or(ExitCode::Failed)
+    }
+    /// What one error of a chain decides, if anything. The errors of this package's edge
+    /// arrive as `anyhow` chains, so their types are recovered here (and only here).
+    fn of_cause(cause: &(dyn std::error::Error + 'static)) -> Option<ExitCode> {
+        if let Some(t) = cause.downcast_ref::<RuntimeError>().and_then(RuntimeError::transport) {
+            return Some(ExitCode::of_transport(&t.kind));
+        }
+        if let Some(b) = cause.downcast_ref::<BridgeError>() {
+            return Some(ExitCode::of_bridge(b));
+        }
+        cause.downcast_ref::<ScenarioError>().map(|_| ExitCode::BadInput)
+    }
+}
+
+/// A bridge error where the run-time core's ports fail: a [`RuntimeError::Transport`] whose
+/// [`TransportFailure`] says what [`ExitCode::of_bridge`] would of it, the error itself its
+/// source (displayed unchanged).
+pub fn bridge_failure(e: BridgeError) -> RuntimeError {
+    let kind = match &e {
+        BridgeError::ProtocolMismatch { .. } | BridgeError::BadHello { .. } => TransportFailure::Protocol,
+        BridgeError::Timeout { peer, .. } => TransportFailure::Timeout { peer: *peer },
+        BridgeError::PeerSilent { role, .. } | BridgeError::PeerFailed { role, .. } => {
+            TransportFailure::PeerGone { peer: *role }
+        }
+        BridgeError::Terminated => TransportFailure::Terminated,
+        BridgeError::Ipc { .. } => TransportFailure::Ipc,
+        _ => TransportFailure::Other,
+    };
+    RuntimeError::Transport(TransportError::new(kind, e))
 }
 
 impl From<ExitCode> for std::process::ExitCode {
@@ -112,6 +156,12 @@ impl From<anyhow::Error> for ExitError {
     }
 }
 
+impl From<RuntimeError> for ExitError {
+    fn from(e: RuntimeError) -> Self {
+        ExitError { code: ExitCode::of_runtime(&e), error: e.into() }
+    }
+}
+
 impl From<BridgeError> for ExitError {
     fn from(e: BridgeError) -> Self {
         ExitError { code: ExitCode::of_bridge(&e), error: e.into() }
@@ -121,6 +171,7 @@ impl From<BridgeError> for ExitError {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rcdpr_bridge::Role;
 
     #[test]
     fn bridge_errors_map_to_their_codes_through_context() {
@@ -129,5 +180,31 @@ mod tests {
         assert_eq!(ExitCode::of(&anyhow::anyhow!("numerical failure")), ExitCode::Failed);
         assert_eq!(ExitCode::Terminated.code(), 130);
         assert_eq!(ExitCode::Protocol.status_error(), error_code::PROTOCOL_MISMATCH);
+    }
+
+    #[test]
+    fn a_bridge_error_as_a_core_transport_failure_maps_to_the_same_code_and_text() {
+        use core::time::Duration;
+        let all = || {
+            [
+                BridgeError::ProtocolMismatch { ours: 3, theirs: 2, role: Some(Role::Plant), role_code: 1, pid: 7 },
+                BridgeError::BadHello { pid: 7, magic: 1, expected: 2 },
+                BridgeError::Ipc { op: "open", service: "x".into(), source: "boom".into() },
+                BridgeError::Timeout { what: "w".into(), waited: Duration::from_millis(5), peer: Some(Role::Plant) },
+                BridgeError::PeerFailed { role: Role::Estimator, code: 1 },
+                BridgeError::PeerSilent { role: Role::Controller, silent_for: Duration::from_secs(1) },
+                BridgeError::QueueFull { service: "s".into(), capacity: 1, newest_ns: 0, wanted_ns: 1 },
+                BridgeError::Terminated,
+            ]
+        };
+        for (b, b2) in all().into_iter().zip(all()) {
+            let code = ExitCode::of_bridge(&b);
+            let text = format!("{:#}", anyhow::Error::new(b).context("plant"));
+            let r = bridge_failure(b2);
+            assert_eq!(ExitCode::of_runtime(&r), code, "{text}");
+            let a = anyhow::Error::new(r).context("plant");
+            assert_eq!(ExitCode::of(&a), code, "{text}");
+            assert_eq!(format!("{a:#}"), text);
+        }
     }
 }

@@ -19,7 +19,7 @@ use rcdpr_bridge::{
 use crate::columns::{self, Column};
 use crate::scenario::{RecordCompression, Scenario};
 use rcdpr_core::ticks::{Joined, TickJoin};
-use rcdpr_core::{RecordSink, Schedule};
+use rcdpr_core::{RecordSink, RuntimeError, Schedule};
 
 pub use rcdpr_core::metrics::Metrics;
 
@@ -111,35 +111,35 @@ impl Recorder {
         if self.in_mcap.truth {
             self.mcap.write(TopicKind::Truth, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        self.join.truth(s)
+        Ok(self.join.truth(s)?)
     }
     /// A measurement.
     pub fn measurement(&mut self, s: &Measurement) -> Result<()> {
         if self.in_mcap.meas {
             self.mcap.write(TopicKind::Measurement, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        self.join.measurement(s)
+        Ok(self.join.measurement(s)?)
     }
     /// An estimate.
     pub fn estimate(&mut self, s: &Estimate) -> Result<()> {
         if self.in_mcap.est {
             self.mcap.write(TopicKind::Estimate, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        self.join.estimate(s)
+        Ok(self.join.estimate(s)?)
     }
     /// A command.
     pub fn command(&mut self, s: &Command) -> Result<()> {
         if self.in_mcap.cmd {
             self.mcap.write(TopicKind::Command, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        self.join.command(s)
+        Ok(self.join.command(s)?)
     }
     /// A plan.
     pub fn plan(&mut self, s: &Plan) -> Result<()> {
         if self.in_mcap.plan {
             self.mcap.write(TopicKind::Plan, s).with_context(|| mcap_failed(&self.dir))?;
         }
-        self.join.plan(s)
+        Ok(self.join.plan(s)?)
     }
 
     /// Write every complete tick up to `upto` (inclusive). Commands and plans stamped ≤ a
@@ -338,25 +338,26 @@ fn unavailable(j: &rcdpr_core::metrics::Judgement) -> std::collections::BTreeMap
     u
 }
 
-/// The recorder is where the run-time core's join ([`rcdpr_core::Joiner`]) delivers.
+/// The recorder is where the run-time core's join ([`rcdpr_core::Joiner`]) delivers; what it
+/// cannot write is the core's [`RuntimeError::Sink`], its message and chain unchanged.
 impl RecordSink for Recorder {
-    fn truth(&mut self, s: &Truth) -> Result<()> {
-        Recorder::truth(self, s)
+    fn truth(&mut self, s: &Truth) -> Result<(), RuntimeError> {
+        Recorder::truth(self, s).map_err(RuntimeError::sink)
     }
-    fn measurement(&mut self, s: &Measurement) -> Result<()> {
-        Recorder::measurement(self, s)
+    fn measurement(&mut self, s: &Measurement) -> Result<(), RuntimeError> {
+        Recorder::measurement(self, s).map_err(RuntimeError::sink)
     }
-    fn estimate(&mut self, s: &Estimate) -> Result<()> {
-        Recorder::estimate(self, s)
+    fn estimate(&mut self, s: &Estimate) -> Result<(), RuntimeError> {
+        Recorder::estimate(self, s).map_err(RuntimeError::sink)
     }
-    fn command(&mut self, s: &Command) -> Result<()> {
-        Recorder::command(self, s)
+    fn command(&mut self, s: &Command) -> Result<(), RuntimeError> {
+        Recorder::command(self, s).map_err(RuntimeError::sink)
     }
-    fn plan(&mut self, s: &Plan) -> Result<()> {
-        Recorder::plan(self, s)
+    fn plan(&mut self, s: &Plan) -> Result<(), RuntimeError> {
+        Recorder::plan(self, s).map_err(RuntimeError::sink)
     }
-    fn flush(&mut self, upto: u64) -> Result<()> {
-        Recorder::flush(self, upto)
+    fn flush(&mut self, upto: u64) -> Result<(), RuntimeError> {
+        Recorder::flush(self, upto).map_err(RuntimeError::sink)
     }
 }
 

@@ -44,6 +44,7 @@ pub fn simulate(s: &Scenario, out: &Path) -> Result<(Metrics, PathBuf)> {
     match ran? {
         Ok(rec) => rec.recorder.finish(wall.elapsed().as_secs_f64(), None),
         Err(LocalFailure { error, tick: at, recording }) => {
+            let error = anyhow::Error::from(error);
             // A stage error or an output that cannot be written (a full disk): the outputs up
             // to here, with the `fault` object, as `launch` writes them.
             let fault = serde_json::json!({

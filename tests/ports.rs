@@ -5,12 +5,12 @@
 
 use std::time::Duration;
 
-use anyhow::Result;
+use rcdpr::exit::bridge_failure;
 use rcdpr::roles::ipc::IpcInbox;
 use rcdpr_bridge::services::ESTIMATE;
 use rcdpr_bridge::{Delivery, Estimate, Node, Publisher, Role, RunId, Waiter};
-use rcdpr_core::Inbox;
 use rcdpr_core::conformance::{self, Harness};
+use rcdpr_core::{Inbox, RuntimeError};
 
 /// The nodes, waiter and publisher are leaked: the inbox borrows the waiter for the
 /// harness's life (a test's).
@@ -34,8 +34,8 @@ impl Ipc {
 }
 
 impl Harness for Ipc {
-    fn send(&mut self, e: Estimate) -> Result<()> {
-        Ok(self.publisher.send_raw(e)?)
+    fn send(&mut self, e: Estimate) -> Result<(), RuntimeError> {
+        self.publisher.send_raw(e).map_err(bridge_failure)
     }
     fn inbox(&mut self) -> &mut dyn Inbox<Estimate> {
         &mut self.inbox

@@ -200,7 +200,12 @@ impl<S: Stage> Runner<S> {
 
     /// Tick `k`: pace, take the input, step, publish. Returns the sim time of the tick when
     /// the stage stepped, `None` when it skipped the tick (realtime, [`OnStale`]).
-    pub fn tick(&mut self, k: u64, inbox: &mut dyn Inbox<S::Input>, out: &mut dyn Outbox) -> Result<Option<u64>, RuntimeError> {
+    pub fn tick(
+        &mut self,
+        k: u64,
+        inbox: &mut dyn Inbox<S::Input>,
+        out: &mut dyn Outbox,
+    ) -> Result<Option<u64>, RuntimeError> {
         let need = self.sched.need(S::ROLE, k);
         let mut input = None;
         let mut rejected_stale = false;

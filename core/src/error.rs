@@ -219,6 +219,9 @@ mod tests {
         let s = RuntimeError::sink("write out/timeseries.csv");
         assert_eq!(chain(&s), "write out/timeseries.csv");
         let l = RuntimeError::Lockstep { role: Role::Controller, tick: 5, awaited: "x".into(), upto: 4, newest: None };
-        assert_eq!(l.to_string(), "lockstep violated: at tick 5 the controller needs x, the newest stamped ≤ tick 4 is none");
+        assert_eq!(
+            l.to_string(),
+            "lockstep violated: at tick 5 the controller needs x, the newest stamped ≤ tick 4 is none"
+        );
     }
 }

@@ -191,7 +191,8 @@ impl FmuPlant {
         }
         .map_err(|e| RuntimeError::config_of(format!("plant FMU {}", path.display()), e))?;
         let what = || format!("plant FMU {} ({})", fmu.name(), path.display());
-        let map = VariableMap::resolve(&fmu, &variable_names(&p.map)).map_err(|e| RuntimeError::config_of(what(), e))?;
+        let map =
+            VariableMap::resolve(&fmu, &variable_names(&p.map)).map_err(|e| RuntimeError::config_of(what(), e))?;
 
         let scenario_params = match p.parameters {
             FmuParameters::Scenario => true,
@@ -257,10 +258,12 @@ impl FmuPlant {
         let options =
             InstanceOptions { start_time: 0.0, stop_time: Some(run.duration_s), ..InstanceOptions::default() };
         let start_refs: Vec<(&str, StartValue)> = starts.iter().map(|(n, v)| (n.as_str(), *v)).collect();
-        let mut inst = Instance::with_start_values(&fmu, "plant", &start_refs, &options).map_err(|e| RuntimeError::config_of(what(), e))?;
+        let mut inst = Instance::with_start_values(&fmu, "plant", &start_refs, &options)
+            .map_err(|e| RuntimeError::config_of(what(), e))?;
         let q = init.joints.to_array();
         let health = [1.0; 4];
-        map.write_inputs(&mut inst, &q, failures.as_ref().map(|_| &health)).map_err(|e| RuntimeError::config_of(what(), e))?;
+        map.write_inputs(&mut inst, &q, failures.as_ref().map(|_| &health))
+            .map_err(|e| RuntimeError::config_of(what(), e))?;
         inst.exit_initialization().map_err(|e| RuntimeError::config_of(what(), e))?;
 
         let mut outputs = Vec::new();
@@ -312,7 +315,8 @@ impl FmuPlant {
 
 impl PlantModel for FmuPlant {
     fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)> {
-        let o: Outputs = self.map.read_outputs(&mut self.inst).map_err(|e| RuntimeError::ModelAt { t_s: t, source: e.into() })?;
+        let o: Outputs =
+            self.map.read_outputs(&mut self.inst).map_err(|e| RuntimeError::ModelAt { t_s: t, source: e.into() })?;
         let nan3 = [f64::NAN; 3];
         let joints_true = o.joints;
         let mut pose;

@@ -132,11 +132,7 @@ impl<T: Message> Inbox<T> for MemInbox<T> {
     fn wait_for(&mut self, t_ns: u64, what: &dyn Fn() -> String) -> Result<()> {
         let before = self.gate.check().implausible();
         self.gate.admit(&mut self.q.borrow_mut())?;
-        if self.gate.waited(t_ns, before) {
-            Ok(())
-        } else {
-            Err(RuntimeError::NotPublished { awaited: what() })
-        }
+        if self.gate.waited(t_ns, before) { Ok(()) } else { Err(RuntimeError::NotPublished { awaited: what() }) }
     }
     fn take_newest_upto(&mut self, t_ns: u64) -> Result<Option<T>> {
         Ok(self.gate.take_newest_upto(&mut self.q.borrow_mut(), t_ns)?)

@@ -209,7 +209,10 @@ impl<M: PlantModel> Stage for PlantStage<M> {
                 return Err(RuntimeError::stage(
                     Role::Plant,
                     k,
-                    format!("command of tick {} has a non-finite joint value {v}", self.sched.tick_of(c.header.t_sim_ns)),
+                    format!(
+                        "command of tick {} has a non-finite joint value {v}",
+                        self.sched.tick_of(c.header.t_sim_ns)
+                    ),
                 ));
             }
             self.q = c.q;
@@ -340,7 +343,8 @@ impl ControllerStage {
         sched: Schedule,
         init: &Initial,
     ) -> Result<Self> {
-        let polyline = Path::from_polyline(&path.points, path.spacing_m).map_err(|e| RuntimeError::config_of("path", e))?;
+        let polyline =
+            Path::from_polyline(&path.points, path.spacing_m).map_err(|e| RuntimeError::config_of("path", e))?;
         let mut cfg = cfg.clone();
         cfg.lqr_period_s = 1.0 / sched.rates().lqr_hz;
         cfg.ff_period_s = 1.0 / sched.rates().ff_hz;

@@ -4,7 +4,9 @@
 
 use rcdpr_core::conformance::{self, Harness};
 use rcdpr_core::ports::MemTopic;
-use rcdpr_core::{Impaired, RuntimeError, ImpairmentEntry, Impairments, Inbox, MemInbox, Rates, ReleaseClock, Schedule};
+use rcdpr_core::{
+    Impaired, ImpairmentEntry, Impairments, Inbox, MemInbox, Rates, ReleaseClock, RuntimeError, Schedule,
+};
 use rcdpr_wire::{Estimate, TopicKind};
 
 struct Mem {

@@ -162,7 +162,7 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
             .spawn(move || {
                 if let Some(set) = &recorder_cpus {
                     rustix::thread::sched_setaffinity(None, set).map_err(|e| RecordFailure {
-                        error: anyhow::anyhow!("cannot pin the recorder thread to its CPUs: {e}"),
+                        error: anyhow::anyhow!("cannot pin the recorder thread to its CPUs: {e}").into(),
                         partial: None,
                     })?;
                 }

@@ -20,7 +20,6 @@ use crate::record::Recorder;
 use crate::roles::recorder::RecordFailure;
 use crate::scenario::Scenario;
 use rcdpr_core::Recording;
-use rcdpr_core::check::BadSamples;
 
 /// The launcher's state while it runs.
 pub(super) struct Launch<'a> {
@@ -233,9 +232,10 @@ impl Launch<'_> {
     /// The recorder thread's failure: noted (bad samples: the publisher's fault), its
     /// partial recording kept for the outputs.
     fn recorder_error(&mut self, f: RecordFailure) -> ExitError {
-        let how = format!("{:#}", f.error);
+        let bad = f.error.bad_samples().cloned();
+        let error = f.error.into_anyhow();
+        let how = format!("{error:#}");
         let pid = std::process::id();
-        let bad = f.error.chain().find_map(|c| c.downcast_ref::<BadSamples>()).cloned();
         self.partial = f.partial;
         match bad {
             Some(b) => {
@@ -246,7 +246,7 @@ impl Launch<'_> {
             }
             None => {
                 self.note(Role::Recorder, pid, "recorder failed", how, None);
-                ExitError::new(ExitCode::Failed, f.error.context("the recorder failed"))
+                ExitError::new(ExitCode::Failed, error.context("the recorder failed"))
             }
         }
     }

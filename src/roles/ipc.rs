@@ -1,7 +1,8 @@
 //! The iceoryx2 ports of a role: [`IpcInbox`] (a subscriber with an unbounded local FIFO in
 //! front of it, waiting event-driven on the role's [`Waiter`]) and [`IpcOutbox`] (the
 //! role's publishers, one per topic it emits). They implement the run-time core's
-//! [`Inbox`] / [`Outbox`], so a role drives exactly the runner `rcdpr simulate` drives.
+//! [`Inbox`] / [`Outbox`], so a role drives exactly the runner `rcdpr simulate` drives; their
+//! bridge errors reach the core as its [`RuntimeError::Transport`] ([`bridge_failure`]).
 
 use core::time::Duration;
 use std::cell::RefCell;
@@ -9,7 +10,6 @@ use std::collections::VecDeque;
 use std::rc::Rc;
 use std::time::Instant;
 
-use anyhow::{Result, anyhow};
 use rcdpr_bridge::services::{self, Topic};
 use rcdpr_bridge::{
     BridgeError, Command, Estimate, Measurement, Message, Node, Plan, Publisher, Role, StatusReporter, Subscriber,
@@ -18,7 +18,12 @@ use rcdpr_bridge::{
 
 use rcdpr_core::check::{Gate, SampleCheck};
 use rcdpr_core::ports::{Inbox, Outbox};
-use rcdpr_core::{Sample, Stage};
+use rcdpr_core::{RuntimeError, Sample, Stage, TransportError, TransportFailure};
+
+use crate::exit::bridge_failure;
+
+/// What the ports return.
+type Result<T, E = RuntimeError> = core::result::Result<T, E>;
 
 /// A subscriber with an unbounded local FIFO in front of it: `poll` moves everything
 /// iceoryx2 holds into the FIFO, so a lossless publisher never waits on us while we hold
@@ -69,7 +74,7 @@ impl<'w, T: Message> IpcInbox<'w, T> {
 impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
     fn poll(&mut self) -> Result<()> {
         loop {
-            self.sub.poll()?;
+            self.sub.poll().map_err(bridge_failure)?;
             if self.sub.is_empty() {
                 self.gate.admit(&mut self.q)?;
                 return Ok(());
@@ -91,16 +96,16 @@ impl<T: Message> Inbox<T> for IpcInbox<'_, T> {
             }
             let waited = start.elapsed();
             if waited >= self.timeout {
-                return Err(BridgeError::Timeout { what: what(), waited, peer: self.peer }.into());
+                return Err(bridge_failure(BridgeError::Timeout { what: what(), waited, peer: self.peer }));
             }
             let mut slice = self.timeout - waited;
             if let Some(st) = &self.status {
                 let mut st = st.borrow_mut();
-                st.beat()?;
+                st.beat().map_err(bridge_failure)?;
                 slice = slice.min(st.until_beat());
             }
-            if self.waiter.wait(&[&self.sub], slice)? == WakeReason::Terminated {
-                return Err(BridgeError::Terminated.into());
+            if self.waiter.wait(&[&self.sub], slice).map_err(bridge_failure)? == WakeReason::Terminated {
+                return Err(bridge_failure(BridgeError::Terminated));
             }
         }
     }
@@ -151,11 +156,18 @@ impl IpcOutbox {
     }
 }
 
+/// A role asked to send on a topic it has no publisher of.
+fn no_publisher(topic: &str) -> RuntimeError {
+    RuntimeError::Transport(TransportError::new(
+        TransportFailure::Other,
+        format!("this role has no publisher on {topic}"),
+    ))
+}
+
 fn put_as_is<T: Message>(p: &mut Option<Publisher<T>>, mut s: T, topic: &str) -> Result<()> {
-    let p = p.as_mut().ok_or_else(|| anyhow!("this role has no publisher on {topic}"))?;
+    let p = p.as_mut().ok_or_else(|| no_publisher(topic))?;
     s.header_mut().t_wall_send_ns = rcdpr_bridge::wall_now_ns();
-    p.send_raw(s)?;
-    Ok(())
+    p.send_raw(s).map_err(bridge_failure)
 }
 
 impl IpcOutbox {
@@ -173,14 +185,9 @@ impl IpcOutbox {
 }
 
 fn put<T: Message>(p: &mut Option<Publisher<T>>, s: T, notify: bool, topic: &str) -> Result<()> {
-    let p = p.as_mut().ok_or_else(|| anyhow!("this role has no publisher on {topic}"))?;
+    let p = p.as_mut().ok_or_else(|| no_publisher(topic))?;
     let t = s.header().t_sim_ns;
-    if notify {
-        p.send(t, s)?;
-    } else {
-        p.send_quiet(t, s)?;
-    }
-    Ok(())
+    if notify { p.send(t, s) } else { p.send_quiet(t, s) }.map(drop).map_err(bridge_failure)
 }
 
 impl Outbox for IpcOutbox {

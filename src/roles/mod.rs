@@ -27,6 +27,13 @@
 //! [`RoleHooks`] lets a program that embeds a role act before each of its ticks — the
 //! misbehaving roles of the fault tests (`tests/faults.rs`) are built on it. The shipped
 //! binary passes [`NoHooks`].
+//!
+//! # Errors
+//!
+//! A role that stops early holds why as a [`RoleError`]: the run-time core's
+//! [`RuntimeError`] as it is (typed: a consumer of bad samples names their publisher in its
+//! status, [`RoleError::status_error`]), or an error of this package's edge (its node, its
+//! session, its hooks) as `anyhow` holds it.
 
 pub mod ipc;
 pub mod realtime;
@@ -48,7 +55,7 @@ use crate::timeouts::Timeouts;
 use rcdpr_core::check::BadSamples;
 use rcdpr_core::driver::phase_ns;
 use rcdpr_core::impair::Port;
-use rcdpr_core::{Assembly, Outbox, Pacing, ReleaseClock, Runner, Sample, Stage};
+use rcdpr_core::{Assembly, Outbox, Pacing, ReleaseClock, Runner, RuntimeError, Sample, Stage};
 
 /// How a role process runs, beyond its scenario.
 #[derive(Debug, Clone)]
@@ -101,12 +108,77 @@ struct HookedOutbox<'h> {
 }
 
 impl Outbox for HookedOutbox<'_> {
-    fn send(&mut self, mut sample: Sample, notify: bool) -> anyhow::Result<()> {
+    fn send(&mut self, mut sample: Sample, notify: bool) -> Result<(), RuntimeError> {
         if self.hooks.on_send(self.role, &mut sample) {
             self.inner.send_as_is(sample)
         } else {
             self.inner.send(sample, notify)
         }
+    }
+}
+
+/// Why a role (a stage role or the recorder) stopped early (module docs).
+#[derive(Debug)]
+pub enum RoleError {
+    /// The run-time core's error: a stage's, a port's, the join's.
+    Core(RuntimeError),
+    /// Any other (the node, the session, a hook, the outputs).
+    Other(anyhow::Error),
+}
+
+impl RoleError {
+    /// The exit code it ends the role with ([`ExitCode::of`] of it as `anyhow` holds it).
+    pub fn exit_code(&self) -> ExitCode {
+        match self {
+            RoleError::Core(e) => ExitCode::of_runtime(e),
+            RoleError::Other(e) => ExitCode::of(e),
+        }
+    }
+    /// The bad samples a consumer refused, if that is why it stopped.
+    pub fn bad_samples(&self) -> Option<&BadSamples> {
+        match self {
+            RoleError::Core(e) => e.bad_samples(),
+            RoleError::Other(_) => None,
+        }
+    }
+    /// The status error code the role reports with `Failed`: a consumer that kept
+    /// receiving bad samples names their publisher, any other failure its exit code's.
+    pub fn status_error(&self) -> u32 {
+        match self.bad_samples() {
+            Some(b) => rcdpr_bridge::samples::error_code::BAD_SAMPLES_FROM + b.publisher.code(),
+            None => self.exit_code().status_error(),
+        }
+    }
+    /// As `anyhow` holds it (its message and chain unchanged).
+    pub fn into_anyhow(self) -> anyhow::Error {
+        match self {
+            RoleError::Core(e) => e.into(),
+            RoleError::Other(e) => e,
+        }
+    }
+}
+
+impl From<RuntimeError> for RoleError {
+    fn from(e: RuntimeError) -> Self {
+        RoleError::Core(e)
+    }
+}
+
+impl From<anyhow::Error> for RoleError {
+    fn from(e: anyhow::Error) -> Self {
+        RoleError::Other(e)
+    }
+}
+
+impl From<BridgeError> for RoleError {
+    fn from(e: BridgeError) -> Self {
+        RoleError::Other(e.into())
+    }
+}
+
+impl From<RoleError> for ExitError {
+    fn from(e: RoleError) -> Self {
+        ExitError::new(e.exit_code(), e.into_anyhow())
     }
 }
 
@@ -139,7 +211,7 @@ pub fn run_stage_role(
     let waiter = node.waiter()?;
     let realtime = s.file.run.clock == ClockKind::Realtime;
     let mut session = Session::open(&node, opts.timeouts, realtime)?;
-    let result = (|| {
+    let result = (|| -> Result<Value, RoleError> {
         hooks.at_start(role)?;
         let parts = Assembly::of(&s.run_config())?;
         let sess = &mut session;
@@ -155,7 +227,7 @@ pub fn run_stage_role(
             }
             Role::Estimator => drive(parts.estimator()?, s, &parts, &node, &waiter, sess, opts, hooks),
             Role::Controller => drive(parts.controller()?, s, &parts, &node, &waiter, sess, opts, hooks),
-            other => Err(anyhow!("{other} is not a stage role")),
+            other => Err(anyhow!("{other} is not a stage role").into()),
         }
     })();
     match result {
@@ -167,14 +239,9 @@ pub fn run_stage_role(
             Ok(())
         }
         Err(e) => {
-            let code = ExitCode::of(&e);
             // A consumer that kept receiving bad samples names their publisher in its status.
-            let error = match e.chain().find_map(|c| c.downcast_ref::<BadSamples>()) {
-                Some(b) => rcdpr_bridge::samples::error_code::BAD_SAMPLES_FROM + b.publisher.code(),
-                None => code.status_error(),
-            };
-            session.fail(error, &waiter);
-            Err(ExitError::new(code, e.context(format!("{role}"))))
+            session.fail(e.status_error(), &waiter);
+            Err(ExitError::new(e.exit_code(), e.into_anyhow().context(format!("{role}"))))
         }
     }
 }
@@ -190,7 +257,7 @@ fn drive<S: Stage>(
     session: &mut Session,
     opts: &RoleOptions,
     hooks: &mut dyn RoleHooks,
-) -> anyhow::Result<Value> {
+) -> Result<Value, RoleError> {
     let sched = parts.schedule;
     let out = IpcOutbox::for_stage::<S>(node)?;
     let mut ipc_in = IpcInbox::new(node, waiter, S::INPUT, 512, opts.timeouts.peer)?;

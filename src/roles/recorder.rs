@@ -16,13 +16,11 @@ use rcdpr_bridge::{
 };
 use serde_json::json;
 
-use super::{RoleOptions, delivery_of, merge_timing};
-use crate::exit::{ExitCode, ExitError};
+use super::{RoleError, RoleOptions, delivery_of, merge_timing};
+use crate::exit::ExitError;
 use crate::record::Recorder;
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
-use rcdpr_bridge::samples::error_code;
-use rcdpr_core::check::BadSamples;
 use rcdpr_core::join::Published;
 use rcdpr_core::{Assembly, Joiner, Recording, Sample};
 
@@ -56,7 +54,7 @@ impl Streams {
     /// Feeds everything received to the join and flushes; returns how many samples. The
     /// order within a pass does not matter (the join is by stamp), but commands and plans
     /// go first so rows can flush.
-    fn drain(&mut self, joiner: &mut Joiner<Recorder>) -> anyhow::Result<usize> {
+    fn drain(&mut self, joiner: &mut Joiner<Recorder>) -> Result<usize, RoleError> {
         self.cmd.poll()?;
         self.plan.poll()?;
         self.truth.poll()?;
@@ -67,6 +65,7 @@ impl Streams {
             got += 1;
             joiner.consume(s)
         };
+        // The join's errors are the core's, typed (bad samples name their publisher).
         self.cmd.drain().try_for_each(|c| feed(Sample::Command(c)))?;
         self.plan.drain().try_for_each(|p| feed(Sample::Plan(p)))?;
         self.truth.drain().try_for_each(|t| feed(Sample::Truth(t)))?;
@@ -108,13 +107,13 @@ pub fn record_run(
     timeouts: Timeouts,
     board: Option<std::sync::Arc<Published>>,
 ) -> Result<Recording<Recorder>, RecordFailure> {
-    let fail = |error: anyhow::Error| RecordFailure { error, partial: None };
+    let fail = |error: RoleError| RecordFailure { error, partial: None };
     let node = Node::new(run, Role::Recorder, delivery_of(s)).map_err(|e| fail(e.into()))?;
     let waiter = node.waiter().map_err(|e| fail(e.into()))?;
     let mut hello = Handshake::new(&node).map_err(|e| fail(e.into()))?;
     let mut status = StatusReporter::new(&node, timeouts.heartbeat_for(s.file.run.clock == ClockKind::Realtime))
         .map_err(|e| fail(e.into()))?;
-    let setup = || -> anyhow::Result<_> {
+    let setup = || -> Result<_, RoleError> {
         let streams = Streams::subscribe(&node)?;
         let monitor = PeerMonitor::new(&node, &rcdpr_core::roles::STAGE_ORDER)?;
         let parts = Assembly::of(&s.run_config())?;
@@ -128,11 +127,11 @@ pub fn record_run(
         Ok(v) => v,
         Err(e) => {
             // Best effort: the error itself goes back to the caller.
-            let _ = status.set(RunState::Failed, ExitCode::of(&e).status_error());
+            let _ = status.set(RunState::Failed, e.exit_code().status_error());
             return Err(fail(e));
         }
     };
-    let result = (|| -> anyhow::Result<()> {
+    let result = (|| -> Result<(), RoleError> {
         // A mismatched hello is the launcher's to refuse; the recorder only answers hellos.
         let _ = hello.poll();
         status.set(RunState::Ready, 0)?;
@@ -160,7 +159,7 @@ pub fn record_run(
                 continue;
             }
             if stop.load(Ordering::Relaxed) {
-                return Err(anyhow!("recorder stopped by the launcher"));
+                return Err(anyhow!("recorder stopped by the launcher").into());
             }
             // Lockstep: drain every LOCKSTEP_DRAIN of wall time, woken early only by the
             // stage roles' status. No data stream wakes us, so no stage pays a system call
@@ -181,18 +180,14 @@ pub fn record_run(
             }
         }
     })();
-    let failed = |status: &mut StatusReporter, error: &anyhow::Error| {
-        let code = match error.chain().find_map(|c| c.downcast_ref::<BadSamples>()) {
-            Some(b) => error_code::BAD_SAMPLES_FROM + b.publisher.code(),
-            None => ExitCode::of(error).status_error(),
-        };
+    let failed = |status: &mut StatusReporter, error: &RoleError| {
         // Best effort: the error itself goes back to the caller.
-        let _ = status.set(RunState::Failed, code);
+        let _ = status.set(RunState::Failed, error.status_error());
     };
     match result {
         Ok(()) => {
             let seq_gaps = streams.seq_gaps();
-            let done = joiner.end().and_then(|mut recording| {
+            let done = joiner.end().map_err(RoleError::from).and_then(|mut recording| {
                 recording.timing["seq_gaps"] = json!(seq_gaps);
                 status.set(RunState::Done, 0)?;
                 Ok(recording)
@@ -216,8 +211,8 @@ pub fn record_run(
 /// A recording that failed or was stopped: why, and what was recorded up to then (to be
 /// finished with a `fault`, [`Recorder::finish_with`]); `None` if it never started.
 pub struct RecordFailure {
-    /// Why it stopped.
-    pub error: anyhow::Error,
+    /// Why it stopped (bad samples: typed, naming their publisher).
+    pub error: RoleError,
     /// The recording so far.
     pub partial: Option<Box<Recording<Recorder>>>,
 }
@@ -229,8 +224,7 @@ pub struct RecordFailure {
 pub fn run_recorder_role(s: &Scenario, opts: &RoleOptions, out: &Path) -> Result<(), ExitError> {
     let stop = AtomicBool::new(false);
     let wall = Instant::now();
-    let recording =
-        record_run(s, &opts.run, out, &stop, opts.timeouts, None).map_err(|f| ExitError::classify(f.error))?;
+    let recording = record_run(s, &opts.run, out, &stop, opts.timeouts, None).map_err(|f| ExitError::from(f.error))?;
     let timing = merge_timing(out, &rcdpr_core::roles::STAGE_ORDER, recording.timing, &opts.run);
     let (metrics, report) = recording.recorder.finish(wall.elapsed().as_secs_f64(), Some(timing))?;
     crate::summary::print_summary(&metrics);
