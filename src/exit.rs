@@ -1,12 +1,12 @@
 //! How a command ends: one exit-code type for every process of a run, and the error that
 //! carries it up to `main`. A leaf: it knows the scenario's, the bridge's and the run-time
 //! core's errors, and nothing of the commands that use it. What a bridge error is to the
-//! core ([`bridge_failure`]: a [`RuntimeError::Transport`] of some [`TransportFailure`]) is
+//! core ([`rcdpr_bridge::ports::bridge_failure`]: a [`RuntimeError::Transport`] of some [`TransportFailure`]) is
 //! decided here too, next to the exit code it means.
 
 use rcdpr_bridge::BridgeError;
 use rcdpr_bridge::samples::error_code;
-use rcdpr_core::{RuntimeError, TransportError, TransportFailure};
+use rcdpr_core::{RuntimeError, TransportFailure};
 
 use crate::scenario::ScenarioError;
 
@@ -59,7 +59,7 @@ impl ExitCode {
         }
     }
     /// What a transport failure of the core's ports means for the exit status (the same as
-    /// the bridge error it was made from, [`bridge_failure`]).
+    /// the bridge error it was made from, [`rcdpr_bridge::ports::bridge_failure`]).
     pub fn of_transport(kind: &TransportFailure) -> ExitCode {
         match kind {
             TransportFailure::Protocol => ExitCode::Protocol,
@@ -95,23 +95,6 @@ impl ExitCode {
         }
         cause.downcast_ref::<ScenarioError>().map(|_| ExitCode::BadInput)
     }
-}
-
-/// A bridge error where the run-time core's ports fail: a [`RuntimeError::Transport`] whose
-/// [`TransportFailure`] says what [`ExitCode::of_bridge`] would of it, the error itself its
-/// source (displayed unchanged).
-pub fn bridge_failure(e: BridgeError) -> RuntimeError {
-    let kind = match &e {
-        BridgeError::ProtocolMismatch { .. } | BridgeError::BadHello { .. } => TransportFailure::Protocol,
-        BridgeError::Timeout { peer, .. } => TransportFailure::Timeout { peer: *peer },
-        BridgeError::PeerSilent { role, .. } | BridgeError::PeerFailed { role, .. } => {
-            TransportFailure::PeerGone { peer: *role }
-        }
-        BridgeError::Terminated => TransportFailure::Terminated,
-        BridgeError::Ipc { .. } => TransportFailure::Ipc,
-        _ => TransportFailure::Other,
-    };
-    RuntimeError::Transport(TransportError::new(kind, e))
 }
 
 impl From<ExitCode> for std::process::ExitCode {
@@ -172,6 +155,7 @@ impl From<BridgeError> for ExitError {
 mod tests {
     use super::*;
     use rcdpr_bridge::Role;
+    use rcdpr_bridge::ports::bridge_failure;
 
     #[test]
     fn bridge_errors_map_to_their_codes_through_context() {

@@ -2,6 +2,8 @@
 //! wire contract of `rcdpr-wire`.
 //!
 //! - [`transport`]: [`Node`], [`Publisher`], [`Subscriber`], [`Waiter`], [`ChildWatch`];
+//! - [`ports`]: the run-time core's `Inbox`/`Outbox` over iceoryx2 (what a role of `rcdpr
+//!   launch` drives its stage through), its failures as the core's typed error;
 //! - [`control`]: hello handshake with version check, status reporting, peer watching;
 //! - [`rt`]: real-time thread settings (`SCHED_FIFO` when permitted, locked memory) and
 //!   what a thread actually runs with;
@@ -14,11 +16,12 @@
 //! lived in this crate, so `rcdpr_bridge::samples::…`, `rcdpr_bridge::Measurement` and the
 //! like keep naming the same items.
 //!
-//! This crate knows nothing of the plant, estimator or controller: the root package
-//! converts between these samples and the math crates' types.
+//! This crate knows nothing of the plant, estimator or controller: the core converts
+//! between these samples and the math crates' types.
 
 pub mod control;
 mod error;
+pub mod ports;
 pub mod rt;
 pub mod termination;
 pub mod transport;

@@ -1,6 +1,6 @@
 //! The port contract as a test suite: what every [`Inbox`] implementation must do, written
 //! once and run against each (the in-memory port and the impairment wrapper in this
-//! crate's tests, the iceoryx2 port in the `rcdpr` package's `tests/ports.rs`; a new
+//! crate's tests, the iceoryx2 port in `bridge/tests/ports.rs`; a new
 //! transport runs it against its own). Each case takes a fresh [`Harness`] — a producer's
 //! end and a consumer's inbox of the estimate channel — and panics with the case's name and
 //! what differed.

@@ -1,6 +1,6 @@
 //! The port contract ([`rcdpr_core::conformance`]) against the in-memory port and the
 //! impairment wrapper around it (a fixed 20 ms delay: every sample released 20 ms after its
-//! stamp). The iceoryx2 port runs the same suite in the `rcdpr` package's `tests/ports.rs`.
+//! stamp). The iceoryx2 port runs the same suite in `bridge/tests/ports.rs`.
 
 use rcdpr_core::conformance::{self, Harness};
 use rcdpr_core::ports::MemTopic;

@@ -1,10 +1,9 @@
 //! The process roles of `rcdpr launch`: `rcdpr plant`, `rcdpr estimator`, `rcdpr controller`
 //! and the recorder. Each drives its stage of [`rcdpr_core`] — the same runner, schedule
-//! and stages as `rcdpr simulate` — over the iceoryx2 ports of [`ipc`] (contract:
+//! and stages as `rcdpr simulate` — over the iceoryx2 ports of [`rcdpr_bridge::ports`] (contract:
 //! `bridge/README.md`).
 //!
 //! - [`session`]: hello, status and the launcher's start/done;
-//! - [`ipc`]: the iceoryx2 implementation of the core's ports;
 //! - [`recorder`]: the recorder role (a thread of the launcher, or `rcdpr recorder`);
 //! - [`realtime`]: the `[realtime]` options (`SCHED_FIFO`, locked memory, busy-wait)
 //!   applied to a stage role's loop thread, and what it got.
@@ -35,7 +34,6 @@
 //! status, [`RoleError::status_error`]), or an error of this package's edge (its node, its
 //! session, its hooks) as `anyhow` holds it.
 
-pub mod ipc;
 pub mod realtime;
 pub mod recorder;
 pub mod session;
@@ -47,11 +45,11 @@ use anyhow::{Context, anyhow};
 use rcdpr_bridge::{BridgeError, Delivery, Node, Role, RunId, Waiter};
 use serde_json::{Value, json};
 
-use self::ipc::{IpcInbox, IpcOutbox};
 use self::session::Session;
 use crate::exit::{ExitCode, ExitError};
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
+use rcdpr_bridge::ports::{IpcInbox, IpcOutbox};
 use rcdpr_core::check::BadSamples;
 use rcdpr_core::driver::phase_ns;
 use rcdpr_core::impair::Port;

@@ -13,9 +13,9 @@
 //! changes a seed or the noise scale without editing files.
 
 //!
-//! The module's parts: [`schema`] (the file's sections, as serde reads them), [`overrides`]
-//! (`--set` written into the document), [`validate`] (ranges and cross-checks),
-//! [`locate`] (a key path's line in the text).
+//! The module's parts: [`schema`] (the file's sections, as serde reads them), `overrides`
+//! (`--set` written into the document), `validate` (ranges and cross-checks), `locate` (a
+//! key path's line in the text).
 
 mod locate;
 mod overrides;

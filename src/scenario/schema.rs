@@ -2,7 +2,7 @@
 //! key is refused with its line), with their defaults. A section whose type another crate
 //! owns (`[controller]`, `[estimator]`, `[model]`'s parts, `[plant]`, `[[impairment]]`) is
 //! that crate's configuration. Each section that checks its own values has a `validate`;
-//! the cross-section checks are [`super::validate`]'s.
+//! the cross-section checks are the scenario's `validate` module's.
 
 use std::fmt;
 

@@ -10,17 +10,32 @@ use std::collections::VecDeque;
 use std::rc::Rc;
 use std::time::Instant;
 
-use rcdpr_bridge::services::{self, Topic};
-use rcdpr_bridge::{
-    BridgeError, Command, Estimate, Measurement, Message, Node, Plan, Publisher, Role, StatusReporter, Subscriber,
-    TopicKind, Truth, Waiter, WakeReason,
-};
-
 use rcdpr_core::check::{Gate, SampleCheck};
 use rcdpr_core::ports::{Inbox, Outbox};
 use rcdpr_core::{RuntimeError, Sample, Stage, TransportError, TransportFailure};
+use rcdpr_wire::services::{self, Topic};
+use rcdpr_wire::{Command, Estimate, Measurement, Message, Plan, Role, TopicKind, Truth};
 
-use crate::exit::bridge_failure;
+use crate::control::StatusReporter;
+use crate::error::BridgeError;
+use crate::transport::{Node, Publisher, Subscriber, Waiter, WakeReason};
+
+/// A bridge error where the run-time core's ports fail: a [`RuntimeError::Transport`] whose
+/// [`TransportFailure`] classifies it (the `rcdpr` package's exit code follows from that),
+/// the error itself its source (displayed unchanged).
+pub fn bridge_failure(e: BridgeError) -> RuntimeError {
+    let kind = match &e {
+        BridgeError::ProtocolMismatch { .. } | BridgeError::BadHello { .. } => TransportFailure::Protocol,
+        BridgeError::Timeout { peer, .. } => TransportFailure::Timeout { peer: *peer },
+        BridgeError::PeerSilent { role, .. } | BridgeError::PeerFailed { role, .. } => {
+            TransportFailure::PeerGone { peer: *role }
+        }
+        BridgeError::Terminated => TransportFailure::Terminated,
+        BridgeError::Ipc { .. } => TransportFailure::Ipc,
+        _ => TransportFailure::Other,
+    };
+    RuntimeError::Transport(TransportError::new(kind, e))
+}
 
 /// What the ports return.
 type Result<T, E = RuntimeError> = core::result::Result<T, E>;
@@ -166,7 +181,7 @@ fn no_publisher(topic: &str) -> RuntimeError {
 
 fn put_as_is<T: Message>(p: &mut Option<Publisher<T>>, mut s: T, topic: &str) -> Result<()> {
     let p = p.as_mut().ok_or_else(|| no_publisher(topic))?;
-    s.header_mut().t_wall_send_ns = rcdpr_bridge::wall_now_ns();
+    s.header_mut().t_wall_send_ns = rcdpr_wire::wall_now_ns();
     p.send_raw(s).map_err(bridge_failure)
 }
 

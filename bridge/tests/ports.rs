@@ -1,12 +1,12 @@
 //! The port contract ([`rcdpr_core::conformance`]) against the iceoryx2 port of `rcdpr
-//! launch` (`rcdpr::roles::ipc::IpcInbox`): an estimator node publishing on a fresh run's
+//! launch` (`rcdpr_bridge::ports::IpcInbox`): an estimator node publishing on a fresh run's
 //! estimate service, a controller node's inbox reading it, in one process. A wait for a
 //! sample that never comes times out (here after 200 ms) instead of hanging.
 
 use std::time::Duration;
 
-use rcdpr::exit::bridge_failure;
-use rcdpr::roles::ipc::IpcInbox;
+use rcdpr_bridge::ports::IpcInbox;
+use rcdpr_bridge::ports::bridge_failure;
 use rcdpr_bridge::services::ESTIMATE;
 use rcdpr_bridge::{Delivery, Estimate, Node, Publisher, Role, RunId, Waiter};
 use rcdpr_core::conformance::{self, Harness};
