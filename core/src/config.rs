@@ -17,6 +17,10 @@ use rcdpr_estimator::EstimatorConfig;
 use rcdpr_plant::{Body, CableSet, Geometry, Mode, NoiseParams, PlantParams, Robot, SliderParams, WinchParams};
 use serde::{Deserialize, Serialize};
 
+/// A start value of `[plant.start]`: the FMU host's own type (its declared type decides
+/// which setter it goes to).
+pub use rcdpr_fmi_host::StartValue;
+
 /// A run, as the core sees it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunConfig {
@@ -210,18 +214,6 @@ pub enum FmuNoise {
     Fmu,
     /// The host's noise on the FMU's true outputs.
     Host,
-}
-
-/// A start value of `[plant.start]`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum StartValue {
-    /// A boolean.
-    Bool(bool),
-    /// An integer (also accepted for a real variable).
-    Int(i64),
-    /// A real.
-    Real(f64),
 }
 
 /// `[plant.map]`: FMU variable names per plant signal (each, when given, with exactly its

@@ -13,6 +13,7 @@
 //! - [`Inbox::take_newest_upto`]`(t)` returns the newest sample *released* by `t` (stamp +
 //!   the port's delay) with the stamp it was sent with, and drops the older ones;
 //! - [`Inbox::take_next_upto`]`(t)` returns the oldest released one;
+//! - a dropped sample is never returned, every other one is;
 //! - a bad sample is rejected, counted by reason and never returned; after
 //!   [`crate::check::REJECT_IN_A_ROW`] in a row the port refuses with
 //!   [`crate::check::BadSamples`] naming the publisher.
@@ -32,6 +33,11 @@ pub trait Harness {
     /// How long after its stamp the port releases a sample, ns (0: not impaired).
     fn delay_ns(&self) -> u64 {
         0
+    }
+    /// Whether the port loses the sample of tick `k` on the way (an impairment's drop or
+    /// decimation; a transport of the contract loses none).
+    fn dropped(&self, _k: u64) -> bool {
+        false
     }
 }
 
@@ -73,15 +79,17 @@ pub fn run_all(make: &mut dyn FnMut() -> Box<dyn Harness>) {
     wait_for_follows_the_producer_and_fails_for_what_does_not_come(&mut *make());
     rejects_counts_and_never_returns_a_bad_sample(&mut *make());
     refuses_a_channel_of_bad_samples_naming_the_publisher(&mut *make());
+    hands_over_exactly_the_samples_not_dropped(&mut *make());
 }
 
 /// The names of the cases [`run_all`] runs, in order.
-pub const CASES: [&str; 5] = [
+pub const CASES: [&str; 6] = [
     "delivers_in_order_and_takes_the_newest_released",
     "takes_the_oldest_released_one_by_one",
     "wait_for_follows_the_producer_and_fails_for_what_does_not_come",
     "rejects_counts_and_never_returns_a_bad_sample",
     "refuses_a_channel_of_bad_samples_naming_the_publisher",
+    "hands_over_exactly_the_samples_not_dropped",
 ];
 
 /// Ticks 1..=5 sent; the newest released by tick 3 (+ delay) is tick 3, the older ones are
@@ -172,4 +180,23 @@ pub fn refuses_a_channel_of_bad_samples_naming_the_publisher(h: &mut dyn Harness
     let RuntimeError::BadSamples(bad) = &err else { panic!("not BadSamples: {err}") };
     assert_eq!(bad.publisher, Role::Estimator, "{err}");
     assert_eq!(bad.in_a_row, REJECT_IN_A_ROW);
+}
+
+/// Ticks 1..=40 sent; read one by one, the port hands over every sample it does not drop,
+/// in order, and none it drops; waits follow the producer through the dropped ones.
+pub fn hands_over_exactly_the_samples_not_dropped(h: &mut dyn Harness) {
+    let d = h.delay_ns();
+    const N: u64 = 40;
+    for k in 1..=N {
+        h.send(estimate(k, k)).expect("send");
+    }
+    let expected: Vec<u64> = (1..=N).filter(|&k| !h.dropped(k)).collect();
+    let inbox = h.inbox();
+    inbox.set_horizon(FAR);
+    inbox.wait_for(N * MS, &|| "the last tick".into()).expect("wait_for the last tick");
+    let mut got = Vec::new();
+    while let Some(e) = inbox.take_next_upto(N * MS + d).expect("take") {
+        got.push(e.header().t_sim_ns / MS);
+    }
+    assert_eq!(got, expected, "the samples handed over");
 }

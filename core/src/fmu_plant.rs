@@ -165,16 +165,6 @@ fn has_rcdpr_parameters(fmu: &Fmu) -> bool {
         .all(|v| fmu.description().variable(&v.name).is_some())
 }
 
-fn to_start(v: crate::config::StartValue) -> StartValue {
-    use crate::config::StartValue as S;
-    // The FMU's declared type decides which setter it goes to (and refuses what does not fit).
-    match v {
-        S::Bool(b) => StartValue::Boolean(b),
-        S::Int(i) => StartValue::Integer(i),
-        S::Real(x) => StartValue::Real(x),
-    }
-}
-
 impl FmuPlant {
     /// Loads the scenario's FMU (unpacked in a temporary directory inside `unpack_in`, or
     /// the system's; removed when the plant is dropped), resolves the variable map,
@@ -218,7 +208,7 @@ impl FmuPlant {
         }
         for (name, v) in &p.start {
             starts.retain(|(n, _)| n != name);
-            starts.push((name.clone(), to_start(*v)));
+            starts.push((name.clone(), *v));
         }
 
         let failures = if scenario_params || run.plant.failures.is_empty() {

@@ -67,14 +67,10 @@ impl Published {
     pub fn new() -> Arc<Published> {
         Arc::new(Published(core::array::from_fn(|_| AtomicU64::new(u64::MAX))))
     }
+    /// The slot of a data topic: its place in the role table's [`crate::roles::DATA_TOPICS`]
+    /// (samples are only ever data topics here).
     fn index(topic: TopicKind) -> usize {
-        match topic {
-            TopicKind::Truth => 0,
-            TopicKind::Measurement => 1,
-            TopicKind::Estimate => 2,
-            TopicKind::Command => 3,
-            _ => 4,
-        }
+        crate::roles::DATA_TOPICS.iter().position(|&t| t == topic).unwrap_or(0)
     }
     /// The newest stamp accepted on `topic` (ns).
     pub fn newest(&self, topic: TopicKind) -> Option<u64> {

@@ -93,6 +93,10 @@ pub const STAGES: [RoleSpec; 3] = [
     },
 ];
 
+/// The data topics: every stage's outputs, in the table's order (the recorder records each).
+pub const DATA_TOPICS: [TopicKind; 5] =
+    [TopicKind::Measurement, TopicKind::Truth, TopicKind::Estimate, TopicKind::Plan, TopicKind::Command];
+
 /// The stage roles alone, in data-flow order.
 pub const STAGE_ORDER: [Role; 3] = [STAGES[0].role, STAGES[1].role, STAGES[2].role];
 
@@ -133,6 +137,8 @@ mod tests {
             assert_eq!(spec(s.role), Some(s));
         }
         assert_eq!(spec(Role::Recorder), None);
+        let outputs: Vec<TopicKind> = STAGES.iter().flat_map(|s| s.outputs.iter().copied()).collect();
+        assert_eq!(outputs, DATA_TOPICS, "DATA_TOPICS is the table's outputs");
         assert_eq!(consumer(TopicKind::Truth), None);
     }
 

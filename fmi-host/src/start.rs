@@ -14,16 +14,21 @@ use crate::fmu::Fmu;
 /// A start value as configured. Which FMI setter it goes to is decided by the variable's
 /// declared type, not by the variant: `Integer(2)` may start a `Real` variable (as 2.0) and
 /// `Real(7.0)` an `Integer` one (as 7); see the module documentation for what is refused.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// As configuration (a scenario's `[plant.start]`) it is read untagged, trying the variants
+/// in their order here: a TOML boolean is a flag, an integer an `Integer`, a float a `Real`
+/// (so `2` and `2.0` stay what they were written as).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(untagged)]
 pub enum StartValue {
-    /// A real number (TOML float).
-    Real(f64),
+    /// A flag.
+    Boolean(bool),
     /// A signed whole number (TOML integer).
     Integer(i64),
     /// An unsigned whole number (e.g. a 64-bit seed above `i64::MAX`).
     UInt64(u64),
-    /// A flag.
-    Boolean(bool),
+    /// A real number (TOML float).
+    Real(f64),
 }
 
 impl From<f64> for StartValue {
