@@ -6,28 +6,19 @@
 //! `cargo run --release -p rcdpr-core --example custom_plant [duration_s]`
 
 use anyhow::Result;
+use rcdpr_core::stage::wire_samples;
 use rcdpr_core::ticks::TickJoin;
 use rcdpr_core::{Assembly, PathConfig, PlantModel, RunConfig, RuntimeError, run_local};
 use rcdpr_plant::{Cable, CableFailure, Joints, Plant, PlantState};
-use rcdpr_wire::{Header, Measurement, Truth};
+use rcdpr_wire::{Measurement, Truth};
 
 /// Our plant: any `PlantModel` will do — this one wraps the native simulation.
 struct HeavyPlant(Plant);
 
 impl PlantModel for HeavyPlant {
     fn observe(&mut self, t: f64) -> Result<(Measurement, Truth), RuntimeError> {
-        let (m, tr) = (self.0.measure(t), self.0.truth(t));
-        let meas = Measurement { header: Header::default(), pose: m.pose, joints: m.joints.to_array() };
-        let truth = Truth {
-            header: Header::default(),
-            state: tr.state.x,
-            joints: tr.state.joints.to_array(),
-            slider_vel: tr.state.slider_vel,
-            tension: tr.tension,
-            stiffness: tr.stiffness,
-            health: tr.health,
-        };
-        Ok((meas, truth))
+        let m = self.0.measure(t);
+        Ok(wire_samples(&m, &self.0.truth(t)))
     }
     fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<(), RuntimeError> {
         self.0.integrate(t, dt, &Joints::from_array(q));

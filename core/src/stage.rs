@@ -12,7 +12,7 @@
 
 use rcdpr_controller::{Controller, ControllerConfig, DelayCompensation, FeedforwardConfig, Path, Predictor};
 use rcdpr_estimator::{EstimatorConfig, RobotImm};
-use rcdpr_plant::{Joints, N_MODES, Plant, PlantParams, PlantState, Robot};
+use rcdpr_plant::{Joints, N_MODES, Plant, PlantMeasurement, PlantParams, PlantState, PlantTruth, Robot};
 use rcdpr_wire::services::{COMMAND, ESTIMATE, MEASUREMENT};
 use rcdpr_wire::{Command, Estimate, Header, Measurement, Message, Plan, Role, Topic, TopicKind, Truth};
 
@@ -157,21 +157,27 @@ impl NativePlant {
     }
 }
 
+/// The wire samples of `rcdpr-plant`'s measurement and truth (headers left for the stage to
+/// stamp): what [`NativePlant`] observes, and what any model built on `rcdpr_plant::Plant`
+/// reports.
+pub fn wire_samples(m: &PlantMeasurement, tr: &PlantTruth) -> (Measurement, Truth) {
+    let meas = Measurement { header: Header::default(), pose: m.pose, joints: m.joints.to_array() };
+    let truth = Truth {
+        header: Header::default(),
+        state: tr.state.x,
+        joints: tr.state.joints.to_array(),
+        slider_vel: tr.state.slider_vel,
+        tension: tr.tension,
+        stiffness: tr.stiffness,
+        health: tr.health,
+    };
+    (meas, truth)
+}
+
 impl PlantModel for NativePlant {
     fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)> {
         let m = self.0.measure(t);
-        let tr = self.0.truth(t);
-        let meas = Measurement { header: Header::default(), pose: m.pose, joints: m.joints.to_array() };
-        let truth = Truth {
-            header: Header::default(),
-            state: tr.state.x,
-            joints: tr.state.joints.to_array(),
-            slider_vel: tr.state.slider_vel,
-            tension: tr.tension,
-            stiffness: tr.stiffness,
-            health: tr.health,
-        };
-        Ok((meas, truth))
+        Ok(wire_samples(&m, &self.0.truth(t)))
     }
     fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<()> {
         self.0.integrate(t, dt, &Joints::from_array(q));
