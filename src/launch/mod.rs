@@ -107,14 +107,21 @@ pub fn die_with_launcher(launcher_pid: u32) -> Result<(), ExitError> {
     Ok(())
 }
 
-/// The arguments that start `role` for this run (printed for `--external`): the role, the
-/// resolved scenario, the run id.
+/// The arguments that start `role` for this run (printed for `--external`, and what the
+/// launcher's own children get before `--launcher-pid`): the role, the resolved scenario,
+/// the run id, the timing file the launcher merges into `metrics.json`, the peer timeout.
 pub fn role_command(opts: &LaunchOptions, role: Role) -> Vec<String> {
     vec![
         role.name().to_string(),
         scenario_file(&opts.out).display().to_string(),
         "--run-id".to_string(),
         opts.run.to_string(),
+        // Its loop figures reach metrics.json (`timing.<role>`) through this file, and it
+        // waits for its peers as long as the launcher's children do.
+        "--timing-file".to_string(),
+        roles::timing_file(&opts.out, role).display().to_string(),
+        "--peer-timeout-s".to_string(),
+        opts.timeouts.peer.as_secs_f64().to_string(),
     ]
 }
 
@@ -266,10 +273,6 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
         let exe = l.opts.role_exec.iter().find(|(r, _)| *r == role).map_or(own.clone(), |(_, p)| p.clone());
         let child = std::process::Command::new(&exe)
             .args(role_command(l.opts, role))
-            .arg("--timing-file")
-            .arg(roles::timing_file(&l.opts.out, role))
-            .arg("--peer-timeout-s")
-            .arg(l.opts.timeouts.peer.as_secs_f64().to_string())
             .arg("--launcher-pid")
             .arg(std::process::id().to_string())
             .stdin(Stdio::null())
@@ -343,4 +346,29 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
         }
     }
     Ok((metrics, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_external_command_carries_the_timing_file_and_the_peer_timeout() {
+        let mut timeouts = Timeouts::default();
+        timeouts.peer = std::time::Duration::from_secs_f64(7.5);
+        let opts = LaunchOptions {
+            out: PathBuf::from("/tmp/out"),
+            run: RunId::new("r1").unwrap(),
+            external: vec![Role::Estimator],
+            timeouts,
+            role_exec: Vec::new(),
+            affinity: Affinity::Off,
+        };
+        let args = role_command(&opts, Role::Estimator);
+        let after = |flag: &str| args.iter().position(|a| a == flag).map(|i| args[i + 1].clone());
+        assert_eq!(args[..2], ["estimator".to_string(), "/tmp/out/scenario.toml".to_string()]);
+        assert_eq!(after("--run-id").as_deref(), Some("r1"));
+        assert_eq!(after("--timing-file").as_deref(), Some("/tmp/out/timing-estimator.json"));
+        assert_eq!(after("--peer-timeout-s").as_deref(), Some("7.5"));
+    }
 }
