@@ -20,7 +20,11 @@
 //! | `ff_only` | judge §6.3 against the feedforward-only run | true | false |
 //! | `ff_only_cross_track_rms_ratio` | FF-only / LQR `cross_track_rms_m` ≥ | 1.5 | 1.5 |
 //! | `ff_only_set` | the overrides that make the feedforward-only run | see [`DEFAULT_FF_ONLY_SET`] | same |
+//! | `pass_rate` | over many seeds, the share of runs a check must pass for the design to hold | 0.95 | 0.95 |
 //!
+//! Over a set of seeds (`rcdpr sweep`, `rcdpr stress`) each check is reported as the number
+//! of runs that met it, the pass rate and its 95 % Wilson score interval
+//! ([`wilson_interval`]); a check *holds* when its pass rate is at least `pass_rate`.
 //! A bound of `inf` (`-inf` for the tension) leaves the check out. The §6.3 comparison
 //! (issue 19: "against the feedforward-only controller at 50 Hz, the LQR design recovers
 //! faster and rejoins closer after every failure, and its whole-run cross-track RMS is
@@ -40,6 +44,25 @@ use rcdpr_core::metrics::{FailureMetrics, Metrics};
 /// the LQR rate is set too so that a scenario with another LQR rate still validates).
 pub const DEFAULT_FF_ONLY_SET: [&str; 3] = ["controller.lqr=false", "rates.lqr_hz=50", "rates.ff_hz=50"];
 
+/// The share of runs a check must pass, over a set of seeds, for a design to hold
+/// (`[requirements] pass_rate`).
+pub const DEFAULT_PASS_RATE: f64 = 0.95;
+
+/// The 95 % Wilson score interval of a pass rate: `met` of `n` runs passed. `n = 0`: the
+/// whole of `[0, 1]`. Unlike the normal approximation it stays inside `[0, 1]` and is not
+/// empty at 0 of n or n of n (10 of 10: 0.722–1).
+pub fn wilson_interval(met: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    const Z: f64 = 1.959_963_984_540_054; // the standard normal's 97.5 % quantile
+    let (n, p) = (n as f64, met as f64 / n as f64);
+    let z2n = Z * Z / n;
+    let centre = (p + z2n / 2.0) / (1.0 + z2n);
+    let half = Z / (1.0 + z2n) * (p * (1.0 - p) / n + z2n / (4.0 * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
 /// The bounds in force for one scenario: [`RequirementsSection`] with its defaults filled in.
 #[derive(Clone, Debug, PartialEq)]
 #[allow(missing_docs)] // the keys of the module docs' table
@@ -58,6 +81,7 @@ pub struct Requirements {
     pub ff_only: bool,
     pub ff_only_cross_track_rms_ratio: f64,
     pub ff_only_set: Vec<String>,
+    pub pass_rate: f64,
     /// `path.spacing_m`, for the rejoin bound.
     pub spacing_m: f64,
 }
@@ -81,6 +105,7 @@ impl Requirements {
             ff_only: !quiet,
             ff_only_cross_track_rms_ratio: 1.5,
             ff_only_set: DEFAULT_FF_ONLY_SET.iter().map(|s| s.to_string()).collect(),
+            pass_rate: DEFAULT_PASS_RATE,
             spacing_m,
         }
     }
@@ -105,6 +130,7 @@ impl Requirements {
             ff_only: r.ff_only.unwrap_or(d.ff_only),
             ff_only_cross_track_rms_ratio: r.ff_only_cross_track_rms_ratio.unwrap_or(d.ff_only_cross_track_rms_ratio),
             ff_only_set: r.ff_only_set.clone().unwrap_or(d.ff_only_set),
+            pass_rate: r.pass_rate.unwrap_or(d.pass_rate),
             spacing_m: d.spacing_m,
         }
     }

@@ -243,3 +243,14 @@ fn record_section_defaults_to_every_channel_zstd_and_refuses_unknown_or_repeated
     let msg = refused(&with("compression = \"zstd\"", "compression = \"gzip\""));
     assert!(msg.contains("unknown variant `gzip`, expected one of `zstd`, `lz4`, `none`"), "{msg}");
 }
+
+#[test]
+fn a_pass_rate_outside_0_to_1_is_refused_by_name() {
+    for v in ["0", "-0.5", "1.01", "nan", "inf"] {
+        let msg = refused_with(&[&format!("requirements.pass_rate={v}")]);
+        assert!(msg.contains("requirements.pass_rate") && msg.contains("a rate in (0, 1]"), "{v}: {msg}");
+    }
+    let s = rcdpr::scenario::parse(PAPER, "test.toml", "test", &["requirements.pass_rate=0.9".to_string()])
+        .expect("0.9 is a pass rate");
+    assert_eq!(rcdpr::requirements::Requirements::of(&s).pass_rate, 0.9);
+}

@@ -251,5 +251,5 @@ fn stress_with_two_delays_and_two_seeds_writes_four_rows_per_design() {
         assert_eq!(rows.iter().filter(|r| r.starts_with(&format!("{d},"))).count(), 4, "{rows:?}");
     }
     assert!(std::fs::read_to_string(out.join("stress.html")).unwrap().contains("Detection delay"));
-    assert!(r.stdout.contains("held up to"), "{}", r.stdout);
+    assert!(r.stdout.contains("holds up to (pass rate ≥ 95 %)"), "{}", r.stdout);
 }

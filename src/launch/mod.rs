@@ -354,8 +354,7 @@ mod tests {
 
     #[test]
     fn the_external_command_carries_the_timing_file_and_the_peer_timeout() {
-        let mut timeouts = Timeouts::default();
-        timeouts.peer = std::time::Duration::from_secs_f64(7.5);
+        let timeouts = Timeouts { peer: std::time::Duration::from_secs_f64(7.5), ..Timeouts::default() };
         let opts = LaunchOptions {
             out: PathBuf::from("/tmp/out"),
             run: RunId::new("r1").unwrap(),

@@ -105,10 +105,29 @@ fn verdict_table(html: &mut String, t: &Table) {
     for what in t.requirement_labels() {
         let _ = write!(html, "<tr><th style=\"text-align:left\">{}</th>", esc(&what));
         for p in &pts {
-            match t.met_at(p, &what) {
-                Some((met, n)) => {
-                    let class = if met == n { "ok" } else { "no" };
-                    let _ = write!(html, "<td class=\"{class}\">{met}/{n}</td>");
+            match t.rate_at(p, &what) {
+                Some(r) => {
+                    // Green: met in every run; red: below the pass rate (the design does not
+                    // hold there); neither: holds with some runs not met.
+                    let class = if r.met == r.n {
+                        "ok"
+                    } else if r.holds {
+                        ""
+                    } else {
+                        "no"
+                    };
+                    let (lo, hi) = r.interval;
+                    let _ = write!(
+                        html,
+                        "<td class=\"{class}\" title=\"pass rate {:.1} %, 95 % Wilson interval {:.1}–{:.1} %\">{}/{}<br><small>{:.0}–{:.0} %</small></td>",
+                        100.0 * r.rate,
+                        100.0 * lo,
+                        100.0 * hi,
+                        r.met,
+                        r.n,
+                        100.0 * lo,
+                        100.0 * hi
+                    );
                 }
                 None => html.push_str("<td>—</td>"),
             }
@@ -116,6 +135,21 @@ fn verdict_table(html: &mut String, t: &Table) {
         html.push_str("</tr>\n");
     }
     html.push_str("</table></div>\n");
+    let pass_rate = t.rows.first().map_or(crate::requirements::DEFAULT_PASS_RATE, |r| r.pass_rate);
+    let _ = write!(
+        html,
+        "<p>Each cell: runs meeting the requirement / runs judged by it, and the 95 % Wilson interval of the pass \
+         rate. A design holds at a point when every check's pass rate is at least {:.0} % \
+         (<code>[requirements] pass_rate</code>).</p><ul>",
+        100.0 * pass_rate
+    );
+    for (i, p) in pts.iter().enumerate() {
+        let below = t.not_holding_at(p);
+        let verdict =
+            if below.is_empty() { "holds".to_string() } else { format!("does not hold: {}", below.join("; ")) };
+        let _ = write!(html, "<li>{} ({}): {}</li>", i + 1, esc(&t.point_label(p)), esc(&verdict));
+    }
+    html.push_str("</ul>\n");
     let failed: Vec<_> = t.rows.iter().filter(|r| r.status != RunStatus::Ok).collect();
     if !failed.is_empty() {
         html.push_str("<p>Runs that failed (counted as not meeting any requirement):</p><ul>");
@@ -233,7 +267,7 @@ pub fn stress_html(t: &Table, name: &str) -> String {
         }
         let mut ys = [vec![], vec![], vec![], vec![]];
         let mut x = vec![];
-        for &(v, _, _) in &l.points {
+        for &(v, _, _, _) in &l.points {
             let rows = t.rows.iter().filter(|r| {
                 r.point[0] == l.design
                     && r.point[p] == v

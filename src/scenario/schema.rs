@@ -371,6 +371,8 @@ pub struct RequirementsSection {
     pub ff_only_cross_track_rms_ratio: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ff_only_set: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pass_rate: Option<f64>,
 }
 
 impl RequirementsSection {
@@ -405,6 +407,11 @@ impl RequirementsSection {
             && v.is_nan()
         {
             errs.push(ParamError::new(key("min_tension_healthy_n"), v, "a lower bound, N (-inf: not judged)".into()));
+        }
+        if let Some(v) = self.pass_rate
+            && !(v > 0.0 && v <= 1.0)
+        {
+            errs.push(ParamError::new(key("pass_rate"), v, "a rate in (0, 1]".into()));
         }
         if let Some(v) = self.ff_only_cross_track_rms_ratio
             && (v.is_nan() || v <= 0.0)

@@ -254,6 +254,7 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome> {
             ff_only_name: ff.map(|(n, _)| n),
             ff_only: ff_m,
             checks,
+            pass_rate: r.requirements.pass_rate,
         });
     }
     let failed = failures.len();

@@ -1,5 +1,7 @@
 //! `rcdpr stress`: a sweep over channel impairments and controller designs, whose verdict
-//! is, per design, the largest impairment at which every requirement held in every seed.
+//! is, per design, the largest impairment at which it held: every check's pass rate over
+//! the seeds at least `[requirements] pass_rate` (default 95 %, [`crate::requirements`]),
+//! there and at every smaller one.
 //!
 //! `--set` cannot create an `[[impairment]]` entry, so the stress test writes the scenario
 //! it sweeps: the given file's text with one `[[impairment]]` table appended (its values
@@ -218,10 +220,11 @@ pub struct Line {
     /// The value index of every axis but the design and the primary (those are `usize::MAX`).
     pub rest: Vec<usize>,
     /// The primary axis values in order, with the checks not met there (over every seed;
-    /// a failed run counts one) and the runs.
-    pub points: Vec<(usize, usize, usize)>,
-    /// The largest primary value index up to which everything held (`None`: not even at
-    /// the smallest).
+    /// a failed run counts one), the runs, and whether the design holds there (every
+    /// check's pass rate over the seeds ≥ `[requirements] pass_rate`).
+    pub points: Vec<(usize, usize, usize, bool)>,
+    /// The largest primary value index up to which the design held at every value (`None`:
+    /// not even at the smallest).
     pub held_up_to: Option<usize>,
 }
 
@@ -243,23 +246,24 @@ pub fn lines(t: &Table) -> Vec<Line> {
         };
         let unmet = if r.status == super::table::RunStatus::Ok { r.unmet() } else { 1 };
         let pts = &mut out[i].points;
-        match pts.iter_mut().find(|(v, _, _)| *v == r.point[p]) {
+        match pts.iter_mut().find(|(v, _, _, _)| *v == r.point[p]) {
             Some(e) => {
                 e.1 += unmet;
                 e.2 += 1;
             }
-            None => pts.push((r.point[p], unmet, 1)),
+            None => pts.push((r.point[p], unmet, 1, t.not_holding_at(&r.point).is_empty())),
         }
     }
     for l in &mut out {
         l.points.sort_by_key(|e| e.0);
-        l.held_up_to = l.points.iter().take_while(|e| e.1 == 0).last().map(|e| e.0);
+        l.held_up_to = l.points.iter().take_while(|e| e.3).last().map(|e| e.0);
     }
     out
 }
 
-/// The verdict as text: per design, the largest impairment that held, and the unmet
-/// checks at every value.
+/// The verdict as text: per design, the largest impairment at which it held (every check's
+/// pass rate ≥ `[requirements] pass_rate`, and at every smaller one), and the unmet checks
+/// at every value.
 pub fn verdict(t: &Table) -> String {
     let p = primary(t);
     let axis = &t.axes[p];
@@ -269,7 +273,8 @@ pub fn verdict(t: &Table) -> String {
     for v in &axis.values {
         let _ = write!(s, "{:>9}", v.label);
     }
-    let _ = writeln!(s, "   held up to");
+    let pass_rate = t.rows.first().map_or(crate::requirements::DEFAULT_PASS_RATE, |r| r.pass_rate);
+    let _ = writeln!(s, "   holds up to (pass rate ≥ {:.0} %)", 100.0 * pass_rate);
     for l in &ls {
         let mut name = t.axes[DESIGN].values[l.design].label.clone();
         for (a, &v) in t.axes.iter().zip(&l.rest) {
@@ -420,7 +425,7 @@ mod tests {
         let ls = lines(&t);
         assert_eq!(ls.len(), 2);
         assert_eq!(ls[0].held_up_to, Some(1), "paper holds up to 5 ms");
-        assert_eq!(ls[0].points, [(0, 0, 2), (1, 0, 2), (2, 1, 2), (3, 0, 2)]);
+        assert_eq!(ls[0].points, [(0, 0, 2, true), (1, 0, 2, true), (2, 1, 2, false), (3, 0, 2, true)]);
         assert_eq!(ls[1].held_up_to, Some(3), "predict holds up to 20 ms");
         let v = verdict(&t);
         assert!(v.contains("delay_ms = 5\n") && v.contains("delay_ms = 20\n"), "{v}");

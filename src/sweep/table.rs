@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 
 use super::Axis;
-use crate::requirements::{Check, Relation};
+use crate::requirements::{Check, DEFAULT_PASS_RATE, Relation, wilson_interval};
 use rcdpr_core::metrics::Metrics;
 
 /// How a run ended.
@@ -35,6 +35,37 @@ pub struct Row {
     pub ff_only: Option<Metrics>,
     /// Its requirements, judged.
     pub checks: Vec<Check>,
+    /// The share of runs each check must pass for the design to hold
+    /// (`[requirements] pass_rate`).
+    pub pass_rate: f64,
+}
+
+/// A check over a set of runs: met in how many of how many judged by it, the pass rate, its
+/// 95 % Wilson interval, and whether it holds (rate ≥ the runs' `pass_rate`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rate {
+    /// Runs that met it.
+    pub met: usize,
+    /// Runs judged by it (a failed run counts as judged and not met).
+    pub n: usize,
+    /// `met / n`.
+    pub rate: f64,
+    /// The 95 % Wilson score interval of the rate.
+    pub interval: (f64, f64),
+    /// `rate ≥ pass_rate`.
+    pub holds: bool,
+}
+
+impl Rate {
+    /// `met` of `n` against `pass_rate`.
+    pub fn of(met: usize, n: usize, pass_rate: f64) -> Rate {
+        let rate = if n == 0 { 0.0 } else { met as f64 / n as f64 };
+        Rate { met, n, rate, interval: wilson_interval(met, n), holds: n > 0 && rate >= pass_rate }
+    }
+    /// As printed: `92.3 % [66.7–98.6]`.
+    pub fn text(&self) -> String {
+        format!("{:.1} % [{:.1}–{:.1}]", 100.0 * self.rate, 100.0 * self.interval.0, 100.0 * self.interval.1)
+    }
 }
 
 impl Row {
@@ -203,6 +234,28 @@ impl Table {
         Some((judged.iter().filter(|ok| **ok).count(), judged.len() + failed))
     }
 
+    /// At grid point `p`, the rate of the requirement worded `what` ([`Table::met_at`]) against
+    /// the point's `pass_rate`.
+    pub fn rate_at(&self, p: &[usize], what: &str) -> Option<Rate> {
+        let pass_rate = self.rows.iter().find(|r| r.point == p).map_or(DEFAULT_PASS_RATE, |r| r.pass_rate);
+        self.met_at(p, what).map(|(met, n)| Rate::of(met, n, pass_rate))
+    }
+
+    /// At grid point `p`, the requirements whose rate is below the pass rate (empty: the
+    /// design holds there).
+    pub fn not_holding_at(&self, p: &[usize]) -> Vec<String> {
+        self.requirement_labels().into_iter().filter(|w| self.rate_at(p, w).is_some_and(|r| !r.holds)).collect()
+    }
+
+    /// The line saying whether the design holds at `p` over its seeds.
+    fn holds_line(&self, p: &[usize], label: &str) -> String {
+        let pass_rate = self.rows.iter().find(|r| r.point == p).map_or(DEFAULT_PASS_RATE, |r| r.pass_rate);
+        let below = self.not_holding_at(p);
+        let verdict =
+            if below.is_empty() { "holds".to_string() } else { format!("does not hold: {}", below.join("; ")) };
+        format!("{label}every check's pass rate ≥ {:.0} %: {verdict}", 100.0 * pass_rate)
+    }
+
     /// The distinct grid points of the rows, in row order.
     pub fn points(&self) -> Vec<Vec<usize>> {
         let mut pts: Vec<Vec<usize>> = Vec::new();
@@ -234,9 +287,10 @@ impl Table {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "{}{}{}{}{}  not met in seeds",
+            "{}{}{}{}{}{}  not met in seeds",
             pad(&format!("requirement ({} seeds)", self.rows.len()), w),
             lpad("met", 9),
+            lpad("rate [95 % interval]", 24),
             lpad("median", 10),
             lpad("worst", 10),
             lpad("(seed)", 8)
@@ -275,11 +329,13 @@ impl Table {
             let listed = unmet.iter().take(UNMET_SEEDS_LISTED).cloned().collect::<Vec<_>>().join(",");
             let more =
                 if unmet.len() > UNMET_SEEDS_LISTED { format!(" … ({} in all)", unmet.len()) } else { String::new() };
+            let rate = self.rate_at(&[], what).map_or("—".into(), |r| r.text());
             let _ = writeln!(
                 s,
-                "{}{}{}{}{}  {listed}{more}",
+                "{}{}{}{}{}{}  {listed}{more}",
                 pad(what, w),
                 lpad(&format!("{met}/{}{}", checks.len(), if met == checks.len() { " " } else { "*" }), 9),
+                lpad(&rate, 24),
                 lpad(&median, 10),
                 lpad(&worst_text, 10),
                 lpad(&worst_seed, 8)
@@ -359,6 +415,12 @@ impl Table {
                 }
                 s.push('\n');
             }
+            for (i, p) in pts.iter().enumerate() {
+                let _ = writeln!(s, "{}", self.holds_line(p, &format!("[{}] ", i + 1)));
+            }
+        }
+        if self.axes.is_empty() && !self.rows.is_empty() {
+            let _ = writeln!(s, "{}", self.holds_line(&[], &format!("over {} seeds, ", self.rows.len())));
         }
         for r in &self.rows {
             if let RunStatus::Failed(e) = &r.status {
@@ -444,6 +506,7 @@ pub(crate) mod tests {
             ff_only_name: Some("ff".into()),
             ff_only: Some(ff),
             checks,
+            pass_rate: req.pass_rate,
         }
     }
 
@@ -546,9 +609,62 @@ pub(crate) mod tests {
         );
         assert!(line.trim_end().ends_with(" 7"), "the seed not met is listed: {line}");
         assert!(
-            v.contains("A detection ≤ 0.3 s                           13/13      0.080     0.080     (1)"),
+            v.contains(
+                "A detection ≤ 0.3 s                           13/13     100.0 % [77.2–100.0]     0.080     0.080     (1)"
+            ),
             "ties name the first seed: {v}"
         );
+    }
+
+    #[test]
+    fn wilson_intervals_are_the_known_ones() {
+        use crate::requirements::wilson_interval;
+        let close = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 5e-5 && (a.1 - b.1).abs() < 5e-5;
+        // Wilson's score interval at 95 % (z = 1.96): the textbook values.
+        assert!(close(wilson_interval(5, 10), (0.2366, 0.7634)), "{:?}", wilson_interval(5, 10));
+        assert!(close(wilson_interval(10, 10), (0.7225, 1.0)), "{:?}", wilson_interval(10, 10));
+        assert!(close(wilson_interval(0, 10), (0.0, 0.2775)), "{:?}", wilson_interval(0, 10));
+        assert!(close(wilson_interval(19, 20), (0.7639, 0.9911)), "{:?}", wilson_interval(19, 20));
+        assert_eq!(wilson_interval(0, 0), (0.0, 1.0));
+    }
+
+    /// 20 seeds; the rejoin after A missed in `missed` of them.
+    fn twenty_seeds(missed: u64) -> Table {
+        let rows = (1..=20)
+            .map(|seed| {
+                let mut m = metrics(1);
+                m.judgement.failures[0].rejoin_offset_m = Some(if seed <= missed { 0.030 } else { 0.001 });
+                row(&[], vec![], seed, m)
+            })
+            .collect();
+        Table { axes: vec![], rows }
+    }
+
+    #[test]
+    fn a_check_holds_when_its_pass_rate_reaches_the_pass_rate() {
+        const REJOIN: &str = "A rejoin ≤ 20 mm";
+        // 19 of 20 = 95 %: holds at the default 0.95; 18 of 20 = 90 %: does not.
+        let t = twenty_seeds(1);
+        let r = t.rate_at(&[], REJOIN).expect("judged");
+        assert_eq!((r.met, r.n), (19, 20));
+        assert!((r.rate - 0.95).abs() < 1e-12 && r.holds, "{r:?}");
+        assert!(t.not_holding_at(&[]).is_empty(), "{:?}", t.not_holding_at(&[]));
+        let v = t.verdict();
+        assert!(v.contains("over 20 seeds, every check's pass rate ≥ 95 %: holds"), "{v}");
+        let line = v.lines().find(|l| l.starts_with(REJOIN)).expect(&v);
+        assert!(line.contains("19/20*") && line.contains("95.0 % [76.4–99.1]"), "{line}");
+
+        let t = twenty_seeds(2);
+        let r = t.rate_at(&[], REJOIN).expect("judged");
+        assert_eq!((r.met, r.n, r.holds), (18, 20, false));
+        // (the 30 mm rejoins are not closer than the FF-only run's 10 mm either)
+        assert!(t.not_holding_at(&[]).contains(&REJOIN.to_string()), "{:?}", t.not_holding_at(&[]));
+        assert!(t.verdict().contains(&format!("every check's pass rate ≥ 95 %: does not hold: {REJOIN}")));
+
+        // A stricter pass rate: 19 of 20 no longer holds.
+        let mut t = twenty_seeds(1);
+        t.rows.iter_mut().for_each(|r| r.pass_rate = 1.0);
+        assert!(!t.rate_at(&[], REJOIN).expect("judged").holds);
     }
 
     /// Split one CSV line (quoted fields as `field` writes them).
