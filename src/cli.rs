@@ -197,8 +197,9 @@ pub struct StressArgs {
     /// predict (the delay-tolerant one).
     #[arg(long, default_value = "paper,predict")]
     pub designs: String,
-    /// Seeds: N (seeds 1 to N), A..B (both included) or A,B,C.
-    #[arg(long)]
+    /// Seeds: N (seeds 1 to N), A..B (both included) or A,B,C. Default 30: enough runs for
+    /// a pass rate's interval to say something (30 of 30: 88.6–100 %).
+    #[arg(long, default_value = "30")]
     pub seeds: String,
     /// Output, parallelism, slice.
     #[command(flatten)]
