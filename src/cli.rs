@@ -547,9 +547,9 @@ fn run_sweep(spec: &crate::sweep::SweepSpec, a: &ExecArgs, stress: bool) -> Resu
         verbose: true,
         keep_mcap: a.keep_mcap,
     };
-    let outcome = sweep::execute(&plan, &opts).map_err(|e| {
-        let code = if e.downcast_ref::<sweep::ForeignRun>().is_some() { ExitCode::BadInput } else { ExitCode::Failed };
-        ExitError::new(code, e)
+    let outcome = sweep::execute(&plan, &opts).map_err(|e| match e {
+        sweep::SweepError::Foreign(f) => ExitError::new(ExitCode::BadInput, f),
+        sweep::SweepError::Failed(e) => ExitError::new(ExitCode::Failed, e),
     })?;
     let stem = if stress { "stress" } else { "sweep" };
     let name = spec.scenario.file_stem().map_or("scenario".into(), |s| s.to_string_lossy().into_owned());

@@ -88,14 +88,27 @@ pub enum Done {
 )]
 pub struct ForeignRun(pub PathBuf);
 
+/// Why a sweep could not be carried out: a directory of `--out` that belongs to another
+/// sweep (bad input), or anything else (a run that could not be started, a file that could
+/// not be written).
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// `--out` holds a finished run of another configuration.
+    #[error(transparent)]
+    Foreign(#[from] ForeignRun),
+    /// Anything else.
+    #[error(transparent)]
+    Failed(#[from] anyhow::Error),
+}
+
 /// Whether `dir` holds a finished run of `task`: its `metrics.json` parses. An error if it
 /// does but its `scenario.toml` is another configuration.
-pub fn done(dir: &Path, task: &Task) -> Result<Done> {
+pub fn done(dir: &Path, task: &Task) -> Result<Done, ForeignRun> {
     let Ok(text) = std::fs::read_to_string(dir.join("metrics.json")) else { return Ok(Done::No) };
     let Ok(m) = serde_json::from_str::<Metrics>(&text) else { return Ok(Done::No) };
     let written = std::fs::read_to_string(dir.join("scenario.toml")).unwrap_or_default();
     if written != task.expected {
-        return Err(ForeignRun(dir.to_path_buf()).into());
+        return Err(ForeignRun(dir.to_path_buf()));
     }
     Ok(Done::Yes(Box::new(m)))
 }
@@ -141,7 +154,7 @@ pub struct Outcome {
 
 /// Run the plan's shard (what is not done already), `jobs` at a time; then read every
 /// run's metrics and judge them.
-pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome> {
+pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
     let t0 = Instant::now();
     let exe = match &opts.exe {
         Some(e) => e.clone(),
