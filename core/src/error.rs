@@ -6,7 +6,7 @@
 //! [`std::error::Error::source`] chain holds what lies beneath (a math crate's error, a
 //! transport's, a sink's): `anyhow`'s `{:#}` of an error built from a [`RuntimeError`]
 //! prints the same chain as before. A transport or a sink outside this crate (the
-//! iceoryx2 ports and the recorder of the `rcdpr` package) converts its own errors into
+//! iceoryx2 ports of `rcdpr-bridge`, the recorder of the `rcdpr` package) converts its own errors into
 //! [`RuntimeError::Transport`] and [`RuntimeError::Sink`], boxed: the core depends on no
 //! transport.
 

@@ -16,7 +16,8 @@
 //! - [`impair`]: channel impairments (delay, jitter, drop, decimation) as an [`Inbox`]
 //!   wrapper, decided by a pure model of the run's seed;
 //! - [`ports`]: the send/receive interface with its in-memory implementation (a transport
-//!   such as the iceoryx2 one of the `rcdpr` package implements the same traits);
+//!   such as the iceoryx2 one in `rcdpr-bridge` implements the same traits and runs
+//!   [`conformance`] against its inbox);
 //! - [`driver`]: the [`driver::Runner`] that steps a stage through its ticks, paced in
 //!   lockstep or realtime;
 //! - [`join`]: the recorder as a consumer, joining and filling the streams by tick;

@@ -1,6 +1,6 @@
 //! Ports: one receive interface ([`Inbox`]) and one send interface ([`Outbox`]) for the
 //! samples of the wire, with an in-memory implementation here ([`MemBus`], [`MemInbox`]:
-//! `rcdpr simulate`, one thread) and an iceoryx2 one in `crate::roles::ipc` (`rcdpr
+//! `rcdpr simulate`, one thread) and an iceoryx2 one in `rcdpr_bridge::ports` (`rcdpr
 //! launch`, one process per role). The stage drivers ([`super::driver`]) only ever see
 //! these traits, so a run steps the same code over either.
 //!

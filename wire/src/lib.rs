@@ -21,8 +21,8 @@
 //! re-exports this crate's paths. This crate depends on iceoryx2 only for the
 //! `ZeroCopySend` marker trait and its derive (`iceoryx2-bb-elementary-traits`,
 //! `iceoryx2-bb-derive-macros`), not on its runtime. It knows nothing of the plant,
-//! estimator or controller either: the root package converts between these samples and the
-//! math crates' types.
+//! estimator or controller either: the run-time core (`rcdpr-core`, its `stage` module)
+//! converts between these samples and the math crates' types.
 
 pub mod clock;
 mod error;

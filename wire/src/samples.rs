@@ -16,7 +16,7 @@
 //! Vectors follow the plant crate's conventions: end-effector state `[x, y, φ, ẋ, ẏ, φ̇]`
 //! (m, rad, m/s, rad/s), joints `q = [l_s(A,B,C,D), l_c(A,B,C,D)]` (m), cables in the order
 //! A, B, C, D, modes 1..=7 at indices 0..=6. Conversions to the math crates' types live in
-//! the root package.
+//! the run-time core (`rcdpr-core`).
 //!
 //! The type names (`#[type_name]`) carry the protocol version, so a process built for
 //! another version cannot even open a data service ([`crate::PROTOCOL_VERSION`]); only
