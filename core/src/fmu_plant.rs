@@ -106,7 +106,37 @@ impl HostNoise {
     }
 }
 
-/// The FMU variable names the scenario's `[plant.map]` gives, over rcdpr's defaults.
+/// The FMU variable names of our own plant FMU (`rcdpr-fmu`), read from its variable table
+/// (one table: the names cannot drift from the FMU's): per cable `_A`..`_D`, per pose
+/// coordinate `_x`/`_y`/`_phi`. The defaults of `[plant.map]`.
+pub fn rcdpr_names() -> VariableNames {
+    use rcdpr_fmu::variables::{G, variables};
+    fn group<const N: usize>(g: G) -> [String; N] {
+        let names: Vec<String> = variables().iter().filter(|v| v.group == g).map(|v| v.name.clone()).collect();
+        let n = names.len();
+        names.try_into().unwrap_or_else(|_| panic!("rcdpr-fmu's variable group {g:?} has {n} variables, not {N}"))
+    }
+    let joints = |ls: G, lc: G| -> [String; 8] {
+        let (s, c): ([String; 4], [String; 4]) = (group(ls), group(lc));
+        std::array::from_fn(|i| if i < 4 { s[i].clone() } else { c[i - 4].clone() })
+    };
+    VariableNames {
+        q: joints(G::CmdLs, G::CmdLc),
+        health: group(G::HealthIn),
+        pose: group(G::Pose),
+        velocity: group(G::Vel),
+        joints: joints(G::Ls, G::Lc),
+        slider_vel: group(G::SliderVel),
+        tension: group(G::Tension),
+        stiffness: group(G::Stiffness),
+        health_out: group(G::Health),
+        meas_pose: group(G::MeasPose),
+        meas_joints: joints(G::MeasLs, G::MeasLc),
+    }
+}
+
+/// The FMU variable names the scenario's `[plant.map]` gives, over our FMU's
+/// ([`rcdpr_names`]).
 pub fn variable_names(map: &FmuMap) -> VariableNames {
     fn set<const N: usize>(slot: &mut [String; N], names: &Option<Vec<String>>) {
         if let Some(n) = names
@@ -115,7 +145,7 @@ pub fn variable_names(map: &FmuMap) -> VariableNames {
             *slot = a;
         }
     }
-    let mut v = VariableNames::default();
+    let mut v = rcdpr_names();
     set(&mut v.q, &map.q);
     set(&mut v.health, &map.health);
     set(&mut v.pose, &map.pose);
@@ -394,5 +424,27 @@ impl PlantModel for HostedPlant {
             HostedPlant::Native(p) => p.advance(t, dt, q),
             HostedPlant::Fmu(p) => p.advance(t, dt, q),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn our_fmus_names_are_its_variable_tables() {
+        let n = rcdpr_names();
+        assert_eq!(n.q[0], "q_ls_A");
+        assert_eq!(n.q[7], "q_lc_D");
+        assert_eq!(n.health, ["health_in_A", "health_in_B", "health_in_C", "health_in_D"]);
+        assert_eq!(n.pose, ["pose_x", "pose_y", "pose_phi"]);
+        assert_eq!(n.velocity, ["vel_x", "vel_y", "vel_phi"]);
+        assert_eq!(n.joints[0], "ls_A");
+        assert_eq!(n.joints[4], "lc_A");
+        assert_eq!(n.health_out[3], "health_D");
+        assert_eq!(n.meas_pose[2], "meas_pose_phi");
+        assert_eq!(n.meas_joints[7], "meas_lc_D");
+        assert_eq!(n.slider_vel[1], "slider_vel_B");
+        assert_eq!((n.tension[2].as_str(), n.stiffness[0].as_str()), ("tension_C", "stiffness_A"));
     }
 }

@@ -6,7 +6,7 @@
 #[path = "../tests/support/mod.rs"]
 mod support;
 
-use rcdpr_fmi_host::{Fmu, Instance, InstanceOptions, VariableMap, VariableNames};
+use rcdpr_fmi_host::{Fmu, Instance, InstanceOptions, VariableMap};
 use support::V;
 
 fn main() {
@@ -38,7 +38,7 @@ fn do_step(bencher: divan::Bencher, v: V) {
 #[divan::bench(args = [V::Two, V::Three])]
 fn plant_tick(bencher: divan::Bencher, v: V) {
     let (_tmp, fmu) = setup(v);
-    let map = VariableMap::resolve(&fmu, &VariableNames::default()).unwrap();
+    let map = VariableMap::resolve(&fmu, &support::names::names()).unwrap();
     let mut inst = Instance::start(&fmu, "bench", &[], &quiet()).unwrap();
     let q = [-0.9, 1.1, 1.1, -0.9, -0.8, -0.8, 1.2, 1.2];
     let health = [1.0; 4];

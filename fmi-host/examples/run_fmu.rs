@@ -11,12 +11,15 @@
 //! number or a real, converted to the variable's declared type); `--input`: real inputs set
 //! in initialisation mode and held; `--print`: the columns after `t`. The FMU's log goes to
 //! standard error. `--map`: print which of the plant's signals the FMU has under the
-//! default [`VariableNames`] (our exported plant's names) and stop. Exit status 1 with the
+//! names of our exported plant (`tests/support/names.rs`, the test FMU's too) and stop. Exit status 1 with the
 //! host's error message on any failure.
 
 use std::process::ExitCode;
 
-use rcdpr_fmi_host::{Error, Fmu, Instance, InstanceOptions, StartValue, ValueRef, VariableMap, VariableNames};
+use rcdpr_fmi_host::{Error, Fmu, Instance, InstanceOptions, StartValue, ValueRef, VariableMap};
+
+#[path = "../tests/support/names.rs"]
+mod names;
 
 struct Args {
     fmu: String,
@@ -78,7 +81,7 @@ fn parse() -> Result<Args, String> {
 fn run(a: &Args) -> Result<(), Error> {
     let fmu = Fmu::load(&a.fmu)?;
     if a.map {
-        let m = VariableMap::resolve(&fmu, &VariableNames::default())?;
+        let m = VariableMap::resolve(&fmu, &names::names())?;
         let has = |b: bool| if b { "present" } else { "absent" };
         println!("{} ({}): q and pose present", fmu.name(), fmu.version());
         for (group, present) in [

@@ -4,14 +4,15 @@
 //! variables by value reference, and terminate and free on every path. Every FMI status is
 //! checked; the FMU's log messages reach a sink and the errors that quote them.
 //!
-//! Pure of iceoryx2 and of the plant: the plant adapter of the root package builds on
-//! [`Fmu`], [`Instance`] and [`VariableMap`].
+//! Pure of iceoryx2 and of the plant: the plant adapter of the run-time core builds on
+//! [`Fmu`], [`Instance`] and [`VariableMap`], with the variable names it gives (this crate
+//! knows no particular FMU's names).
 //!
 //! ```no_run
-//! use rcdpr_fmi_host::{Fmu, Instance, VariableMap, VariableNames};
-//! # fn main() -> Result<(), rcdpr_fmi_host::Error> {
+//! use rcdpr_fmi_host::{Error, Fmu, Instance, VariableMap, VariableNames};
+//! fn host(names: &VariableNames) -> Result<(), Error> {
 //! let fmu = Fmu::load("plant.fmu")?;
-//! let map = VariableMap::resolve(&fmu, &VariableNames::default())?;
+//! let map = VariableMap::resolve(&fmu, names)?;
 //! let mut inst = Instance::new(&fmu, "plant", &[("mass", 2.0)])?;
 //! map.write_inputs(&mut inst, &[0.0; 8], None)?;
 //! inst.exit_initialization()?;
@@ -20,7 +21,8 @@
 //!     inst.do_step(k as f64 * h, h)?;
 //! }
 //! println!("pose {:?}", map.read_outputs(&mut inst)?.pose);
-//! # Ok(()) }
+//! Ok(())
+//! }
 //! ```
 //!
 //! Choices:

@@ -16,11 +16,8 @@ use crate::error::Error;
 use crate::fmu::Fmu;
 use crate::instance::Instance;
 
-/// FMU variable names of the plant's signals. [`Default`]: the names of our own exported
-/// plant FMU (`fmu/`, `rcdpr-fmu`): per cable `_A`..`_D`, per pose coordinate
-/// `_x`/`_y`/`_phi` — inputs `q_ls_*`, `q_lc_*`, `health_in_*`; outputs `pose_*`, `vel_*`,
-/// `ls_*`, `lc_*`, `slider_vel_*`, `tension_*`, `stiffness_*`, `health_*`, `meas_pose_*`,
-/// `meas_ls_*`, `meas_lc_*`.
+/// FMU variable names of the plant's signals, as the caller names them: this crate knows no
+/// particular FMU's names (the run-time core's `rcdpr_names` are our own plant FMU's).
 #[derive(Debug, Clone, PartialEq)]
 pub struct VariableNames {
     /// Commanded joints `[l_s A..D, l_c A..D]` (inputs, m).
@@ -45,41 +42,6 @@ pub struct VariableNames {
     pub meas_pose: [String; 3],
     /// The FMU's measured joints `[l_s A..D, l_c A..D]` (outputs, with its own noise).
     pub meas_joints: [String; 8],
-}
-
-const CABLES: [&str; 4] = ["A", "B", "C", "D"];
-const POSE: [&str; 3] = ["x", "y", "phi"];
-
-fn cables(base: &str) -> [String; 4] {
-    CABLES.map(|c| format!("{base}_{c}"))
-}
-
-fn pose(base: &str) -> [String; 3] {
-    POSE.map(|c| format!("{base}_{c}"))
-}
-
-/// Sliders then cable lengths: `[{ls}_A..D, {lc}_A..D]`.
-fn joints(ls: &str, lc: &str) -> [String; 8] {
-    let (s, c) = (cables(ls), cables(lc));
-    std::array::from_fn(|i| if i < 4 { s[i].clone() } else { c[i - 4].clone() })
-}
-
-impl Default for VariableNames {
-    fn default() -> Self {
-        VariableNames {
-            q: joints("q_ls", "q_lc"),
-            health: cables("health_in"),
-            pose: pose("pose"),
-            velocity: pose("vel"),
-            joints: joints("ls", "lc"),
-            slider_vel: cables("slider_vel"),
-            tension: cables("tension"),
-            stiffness: cables("stiffness"),
-            health_out: cables("health"),
-            meas_pose: pose("meas_pose"),
-            meas_joints: joints("meas_ls", "meas_lc"),
-        }
-    }
 }
 
 /// The plant's signals as value references of one FMU; `None`: the FMU does not have them.

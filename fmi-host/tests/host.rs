@@ -62,7 +62,7 @@ fn springs_match_the_analytic_solution(v: V) {
     let tmp = tempfile::tempdir().unwrap();
     let fmu = Fmu::load(support::build(v, tmp.path())).unwrap();
     assert_eq!(fmu.version(), if v == V::Two { FmiVersion::V2 } else { FmiVersion::V3 });
-    let map = VariableMap::resolve(&fmu, &VariableNames::default()).unwrap();
+    let map = VariableMap::resolve(&fmu, &support::names::names()).unwrap();
     assert!(map.health.is_some() && map.velocity.is_some() && map.tension.is_some() && map.stiffness.is_some());
     assert!(map.joints.is_none() && map.slider_vel.is_none() && map.health_out.is_none(), "absent groups: {map:?}");
     assert!(map.meas_pose.is_none() && map.meas_joints.is_none(), "absent groups: {map:?}");
@@ -349,18 +349,18 @@ fn variables_are_checked_by_name_and_kind() {
     assert!(matches!(&e, Error::BadVariable { name, .. } if name == "pose_x"), "{e}");
 
     // A group half there is an error; an input mapped to an output too.
-    let mut names = VariableNames::default();
+    let mut names = support::names::names();
     names.tension[3] = "tension_E".into();
     let e = VariableMap::resolve(&fmu, &names).unwrap_err();
     assert!(e.to_string().contains("tension_E") && e.to_string().contains("3 of the 4"), "{e}");
-    let mut names = VariableNames::default();
+    let mut names = support::names::names();
     names.q[0] = "pose_x".into();
     let e = VariableMap::resolve(&fmu, &names).unwrap_err();
     assert!(e.to_string().contains("not input"), "{e}");
-    let mut names = VariableNames::default();
+    let mut names = support::names::names();
     names.pose[2] = "theta".into();
     assert!(VariableMap::resolve(&fmu, &names).is_err(), "the pose is required");
-    let names = VariableNames { health: std::array::from_fn(|i| format!("h{i}")), ..Default::default() };
+    let names = VariableNames { health: std::array::from_fn(|i| format!("h{i}")), ..support::names::names() };
     assert_eq!(VariableMap::resolve(&fmu, &names).unwrap().health, None, "health inputs are optional");
 
     // Value references are checked by the FMU itself: a bad one is its error, typed.

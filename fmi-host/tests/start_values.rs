@@ -8,7 +8,7 @@ mod support;
 
 use std::sync::{Arc, Mutex};
 
-use rcdpr_fmi_host::{Error, Fmu, Instance, InstanceOptions, LogRecord, StartValue, VariableMap, VariableNames};
+use rcdpr_fmi_host::{Error, Fmu, Instance, InstanceOptions, LogRecord, StartValue, VariableMap};
 use support::V;
 
 const H: f64 = 1e-3;
@@ -25,7 +25,7 @@ fn collecting() -> (InstanceOptions, Arc<Mutex<Vec<LogRecord>>>) {
 
 /// Pose and velocity after `steps` steps from x0 = 0.5, phi0 = 0.1 with anchors around 0.
 fn run(fmu: &Fmu, starts: &[(&str, StartValue)], steps: usize) -> ([f64; 3], [f64; 3]) {
-    let map = VariableMap::resolve(fmu, &VariableNames::default()).unwrap();
+    let map = VariableMap::resolve(fmu, &support::names::names()).unwrap();
     let mut all = vec![("x0", StartValue::Real(0.5)), ("phi0", StartValue::Real(0.1))];
     all.extend_from_slice(starts);
     let (options, _) = collecting();

@@ -4,6 +4,8 @@
 
 #![allow(dead_code)] // each test binary uses part of it
 
+pub mod names;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
