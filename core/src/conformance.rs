@@ -21,7 +21,7 @@
 use rcdpr_wire::{Estimate, Message, PROTOCOL_VERSION, Role};
 
 use crate::check::REJECT_IN_A_ROW;
-use crate::error::RuntimeError;
+use crate::error::{RuntimeError, chain};
 use crate::ports::Inbox;
 
 /// A transport under test: one channel (the estimate), its producer and its consumer.
@@ -55,17 +55,6 @@ pub fn estimate(seq: u64, k: u64) -> Estimate {
     h.protocol = PROTOCOL_VERSION;
     h.source = Role::Estimator.code();
     e
-}
-
-/// An error with its sources, as `anyhow`'s `{:#}` prints it.
-fn chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut c = e.source();
-    while let Some(e) = c {
-        s += &format!(": {e}");
-        c = e.source();
-    }
-    s
 }
 
 fn stamp(e: &Option<Estimate>) -> Option<u64> {

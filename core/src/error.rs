@@ -197,19 +197,21 @@ impl std::error::Error for TransportError {
     }
 }
 
+/// An error with its sources, as `anyhow`'s `{:#}` prints it (what the message tests and
+/// the conformance suite compare).
+pub(crate) fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut c = e.source();
+    while let Some(e) = c {
+        s += &format!(": {e}");
+        c = e.source();
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn chain(e: &dyn std::error::Error) -> String {
-        let mut s = e.to_string();
-        let mut c = e.source();
-        while let Some(e) = c {
-            s += &format!(": {e}");
-            c = e.source();
-        }
-        s
-    }
 
     #[test]
     fn transparent_variants_show_their_source_unchanged() {
