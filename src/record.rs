@@ -92,6 +92,10 @@ impl Recorder {
         let r = &scenario.file.rates;
         let decimate = ((r.plant_hz / 100.0).round() as u64).max(1);
         let sched = Schedule::of(&scenario.run_config())?;
+        let join = TickJoin::new(sched, &scenario.failures).with_triggers(
+            (!scenario.path_failures.is_empty())
+                .then(|| rcdpr_core::PathTriggers::new(path.clone(), &scenario.path_failures)),
+        );
         Ok(Self {
             scenario: scenario.clone(),
             sched,
@@ -101,7 +105,7 @@ impl Recorder {
             mcap,
             in_mcap: InMcap::of(scenario),
             decimate,
-            join: TickJoin::new(sched, &scenario.failures),
+            join,
             line: String::with_capacity(2048),
         })
     }

@@ -398,6 +398,7 @@ mod tests {
         FailureMetrics {
             cable: cable.into(),
             at_s: 40.0,
+            at_path_m: None,
             mode: 2,
             detected_at_s: det.map(|d| 40.0 + d),
             detection_delay_s: det,

@@ -12,6 +12,10 @@ pub fn print_summary(m: &crate::record::Metrics) {
         m.scenario, m.sim_time_s, m.wall_time_s, m.realtime_factor, m.seed, m.noise_scale
     );
     for f in &j.failures {
+        if !f.at_s.is_finite() {
+            println!("  cable {}: never failed (the run did not reach its at_path_m)", f.cable);
+            continue;
+        }
         let opt = |v: Option<f64>, unit: &str, scale: f64| {
             v.map_or("never".to_string(), |v| format!("{:.3} {unit}", v * scale))
         };

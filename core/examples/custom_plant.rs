@@ -7,7 +7,6 @@
 
 use anyhow::Result;
 use rcdpr_core::stage::wire_samples;
-use rcdpr_core::ticks::TickJoin;
 use rcdpr_core::{Assembly, PathConfig, PlantModel, RunConfig, RuntimeError, run_local};
 use rcdpr_plant::{Cable, CableFailure, Joints, Plant, PlantState};
 use rcdpr_wire::{Measurement, Truth};
@@ -38,7 +37,7 @@ pub fn run(duration_s: f64) -> Result<serde_json::Value> {
     let rest = PlantState::at_rest(parts.initial.pose, parts.initial.joints);
     let plant = parts.plant_with(HeavyPlant(Plant::new(robot, cfg.plant.clone(), rest, cfg.seed)));
 
-    let sink = || Ok::<_, RuntimeError>(TickJoin::new(parts.schedule, &cfg.plant.failures));
+    let sink = || Ok::<_, RuntimeError>(parts.tick_join());
     let joined = run_local(&parts, plant, sink, |_| {})?.map_err(|f| f.error)?.recorder;
     let j = joined.judge(&rcdpr_controller::Path::from_polyline(&cfg.path.points, cfg.path.spacing_m)?, 0.005, 0.001);
     Ok(serde_json::to_value(j)?)

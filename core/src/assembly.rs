@@ -14,6 +14,8 @@ use crate::impair::Impairments;
 use crate::join::{Joiner, RecordSink};
 use crate::schedule::Schedule;
 use crate::stage::{ControllerStage, EstimatorStage, Initial, PlantModel, PlantStage};
+use crate::ticks::TickJoin;
+use crate::trigger::PathTriggers;
 
 /// What building a run's parts returns.
 type Result<T, E = RuntimeError> = core::result::Result<T, E>;
@@ -29,6 +31,9 @@ pub struct Assembly {
     pub initial: Initial,
     /// The channel impairments (`None`: an ideal wire).
     pub impairments: Option<Impairments>,
+    /// The failures placed by path position, before any has happened (`None`: there are
+    /// none).
+    pub triggers: Option<PathTriggers>,
 }
 
 impl Assembly {
@@ -37,7 +42,14 @@ impl Assembly {
         let schedule = Schedule::of(cfg)?;
         let initial = Assembly::initial(cfg)?;
         let impairments = Impairments::of(&cfg.impairments, cfg.seed, schedule);
-        Ok(Assembly { config: cfg.clone(), schedule, initial, impairments })
+        let triggers = if cfg.path_failures.is_empty() {
+            None
+        } else {
+            let path = rcdpr_controller::Path::from_polyline(&cfg.path.points, cfg.path.spacing_m)
+                .map_err(|e| RuntimeError::config_of("path", e))?;
+            Some(PathTriggers::new(path, &cfg.path_failures))
+        };
+        Ok(Assembly { config: cfg.clone(), schedule, initial, impairments, triggers })
     }
 
     /// Where every stage of `cfg`'s run starts (mode 1's optimal configuration at the path's
@@ -57,7 +69,7 @@ impl Assembly {
     /// A plant stage hosting a model of the caller's (a plant written against
     /// [`PlantModel`], e.g. `examples/custom_plant.rs`).
     pub fn plant_with<M: PlantModel>(&self, model: M) -> PlantStage<M> {
-        PlantStage::new(self.schedule, model, &self.initial)
+        PlantStage::new(self.schedule, model, &self.initial).with_triggers(self.triggers.clone())
     }
 
     /// The estimator stage.
@@ -74,6 +86,12 @@ impl Assembly {
     /// The estimate the estimator publishes at tick 0 (its prior).
     pub fn prior(&self) -> Result<Estimate> {
         Ok(self.estimator()?.prior())
+    }
+
+    /// The streams joined by tick for the judged numbers, knowing when the run's failures
+    /// happen (those placed by path position from the truth it joins).
+    pub fn tick_join(&self) -> TickJoin {
+        TickJoin::new(self.schedule, &self.config.plant.failures).with_triggers(self.triggers.clone())
     }
 
     /// The join feeding `rec`, given the prior.

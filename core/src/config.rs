@@ -14,8 +14,10 @@ use core::fmt;
 
 use rcdpr_controller::ControllerConfig;
 use rcdpr_estimator::EstimatorConfig;
-use rcdpr_plant::{Body, CableSet, Geometry, Mode, NoiseParams, PlantParams, Robot, SliderParams, WinchParams};
+use rcdpr_plant::{Body, Geometry, NoiseParams, PlantParams, Robot, SliderParams, WinchParams};
 use serde::{Deserialize, Serialize};
+
+use crate::trigger::PathFailure;
 
 /// A start value of `[plant.start]`: the FMU host's own type (its declared type decides
 /// which setter it goes to).
@@ -38,8 +40,12 @@ pub struct RunConfig {
     pub clock: ClockKind,
     /// Geometry and body (§3), shared by plant, estimator and controller.
     pub robot: Robot,
-    /// The simulated plant's parameters: actuators, noise, the failure schedule.
+    /// The simulated plant's parameters: actuators, noise, the failures placed in time.
     pub plant: PlantParams,
+    /// The failures placed by path position (`[[failure]] at_path_m`): each happens at the
+    /// first tick the true end-effector's progress along the path reaches it
+    /// ([`crate::trigger`]).
+    pub path_failures: Vec<PathFailure>,
     /// Which plant the run hosts (native or an FMU) and how an FMU is configured.
     pub plant_model: PlantSection,
     /// The path the controller follows.
@@ -73,6 +79,7 @@ impl RunConfig {
                 noise_scale: 1.0,
                 failures: Vec::new(),
             },
+            path_failures: Vec::new(),
             plant_model: PlantSection::default(),
             path,
             estimator: EstimatorConfig::default(),
@@ -81,11 +88,6 @@ impl RunConfig {
         }
     }
 
-    /// The true working mode at time `t` (the failures with onset ≤ t).
-    pub fn true_mode(&self, t: f64) -> Mode {
-        let failed = self.plant.failures.iter().filter(|f| f.at_s <= t).fold(CableSet::EMPTY, |s, f| s.with(f.cable));
-        Mode::from_failed(failed).unwrap_or(Mode::ALL[0])
-    }
     /// Whether the run is paced by the wall clock.
     pub fn is_realtime(&self) -> bool {
         self.clock == ClockKind::Realtime

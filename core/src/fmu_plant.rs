@@ -241,16 +241,31 @@ impl FmuPlant {
             starts.push((name.clone(), *v));
         }
 
-        let failures = if scenario_params || run.plant.failures.is_empty() {
+        // The health inputs carry the failures the parameters cannot: every one when the
+        // parameters are not rcdpr's, and those placed by path position (known only when
+        // they happen, [`PlantModel::fail`]) when they are.
+        let (needs_inputs, by_inputs) = if scenario_params {
+            (!run.path_failures.is_empty(), Vec::new())
+        } else {
+            (!run.plant.failures.is_empty() || !run.path_failures.is_empty(), run.plant.failures.clone())
+        };
+        let failures = if !needs_inputs {
             None
         } else if map.health.is_some() {
-            Some(run.plant.failures.clone())
+            Some(by_inputs)
+        } else if scenario_params {
+            return Err(RuntimeError::config(format!(
+                "{}: the scenario places {} [[failure]] entries by path position (at_path_m); such a failure \
+                 reaches an FMU through its cable-health inputs (plant.map.health), and the FMU has none",
+                what(),
+                run.path_failures.len()
+            )));
         } else {
             return Err(RuntimeError::config(format!(
                 "{}: the scenario has {} [[failure]] entries, but the FMU has no cable-health inputs (plant.map.health) \
                  and its parameters are not rcdpr's (plant.parameters), so no failure would reach it",
                 what(),
-                run.plant.failures.len()
+                run.plant.failures.len() + run.path_failures.len()
             )));
         };
         let host_noise = match p.noise {
@@ -381,6 +396,22 @@ impl PlantModel for FmuPlant {
         self.map.write_inputs(&mut self.inst, q, health.as_ref()).map_err(RuntimeError::model)?;
         self.inst.do_step(t, dt).map_err(RuntimeError::model)
     }
+
+    /// A failure placed by path position, from now on through the health inputs (every
+    /// FMU that can fail at run time has them: checked when built).
+    fn fail(&mut self, f: CableFailure) -> Result<()> {
+        match &mut self.failures {
+            Some(fs) => {
+                fs.push(f);
+                Ok(())
+            }
+            None => Err(RuntimeError::ModelAt {
+                t_s: f.at_s,
+                source: format!("cable {} is placed to fail here, but the FMU has no health inputs", f.cable.letter())
+                    .into(),
+            }),
+        }
+    }
 }
 
 /// The plant a scenario hosts (`[plant] kind`): the native one or an FMU. One type, so
@@ -423,6 +454,12 @@ impl PlantModel for HostedPlant {
         match self {
             HostedPlant::Native(p) => p.advance(t, dt, q),
             HostedPlant::Fmu(p) => p.advance(t, dt, q),
+        }
+    }
+    fn fail(&mut self, f: CableFailure) -> Result<()> {
+        match self {
+            HostedPlant::Native(p) => p.fail(f),
+            HostedPlant::Fmu(p) => p.fail(f),
         }
     }
 }

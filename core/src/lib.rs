@@ -26,6 +26,8 @@
 //! - [`check`]: the consumer edge — every received sample checked, bad ones rejected and
 //!   counted before any stage or the record sees them;
 //! - [`ticks`]: the streams joined by tick, for the judged numbers and any per-tick output;
+//! - [`trigger`]: failures placed by path position, decided alike by the plant stage and
+//!   the join;
 //! - [`metrics`]: the judged numbers of a run, from every tick;
 //! - [`conformance`]: the port contract as a test suite every transport's inbox runs;
 //! - [`error`]: [`RuntimeError`], the one error type of all of them.
@@ -50,6 +52,7 @@ pub mod roles;
 pub mod schedule;
 pub mod stage;
 pub mod ticks;
+pub mod trigger;
 
 pub use assembly::Assembly;
 pub use config::{ClockKind, ImpairmentEntry, PathConfig, PlantSection, RunConfig};
@@ -60,6 +63,7 @@ pub use impair::{Fate, Impaired, Impairments, ReleaseClock};
 pub use join::{Joiner, RecordSink, Recording};
 pub use local::{LocalFailure, run_local};
 pub use ports::{Inbox, MemBus, MemInbox, Outbox};
+pub use trigger::{PathFailure, PathTriggers};
 pub use schedule::{Event, Need, Rates, STAGE_ORDER, Schedule, ScheduleError};
 pub use stage::{
     ControllerStage, EstimatorStage, Initial, NativePlant, OnStale, PlantModel, PlantStage, Sample, Stage,

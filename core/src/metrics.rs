@@ -52,9 +52,14 @@ pub struct TickSample {
 pub struct FailureMetrics {
     /// Cable letter.
     pub cable: String,
-    /// Onset, s.
+    /// Onset: the time the failure happened, s (a failure placed by path position: the
+    /// tick its position was reached; NaN — `null` — if the run never reached it).
     #[serde(deserialize_with = "f64_or_nan")]
     pub at_s: f64,
+    /// The progress along the path at onset (`path_s` of that tick), m: where the failure
+    /// happened (`None`: it never did, or a file from before this field).
+    #[serde(default)]
+    pub at_path_m: Option<f64>,
     /// The working mode after this failure.
     pub mode: u8,
     /// See the module docs.
@@ -247,6 +252,20 @@ pub fn judge(ticks: &[TickSample], dt: f64, path: &Path, onsets: &[Onset], v_ref
     let mut in_recovery = vec![false; n];
     let mut failures = Vec::new();
     for o in onsets {
+        if !o.at_s.is_finite() {
+            failures.push(FailureMetrics {
+                cable: o.cable.to_string(),
+                at_s: f64::NAN,
+                at_path_m: None,
+                mode: o.mode,
+                detected_at_s: None,
+                detection_delay_s: None,
+                recovery_time_s: None,
+                rejoin_offset_m: None,
+                post_failure_max_cross_track_m: f64::NAN,
+            });
+            continue;
+        }
         let i0 = idx(o.at_s);
         // Detection: the first tick ≥ onset starting an uninterrupted ≥ 0.5 s run of the true mode.
         let need = (0.5 / dt).round() as usize;
@@ -286,6 +305,7 @@ pub fn judge(ticks: &[TickSample], dt: f64, path: &Path, onsets: &[Onset], v_ref
         failures.push(FailureMetrics {
             cable: o.cable.to_string(),
             at_s: o.at_s,
+            at_path_m: (n > 0).then(|| s[i0.min(n - 1)]),
             mode: o.mode,
             detected_at_s: detected,
             detection_delay_s: detected.map(|d| d - o.at_s),

@@ -12,7 +12,9 @@
 
 use rcdpr_controller::{Controller, ControllerConfig, DelayCompensation, FeedforwardConfig, Path, Predictor};
 use rcdpr_estimator::{EstimatorConfig, RobotImm};
-use rcdpr_plant::{Joints, N_MODES, Plant, PlantMeasurement, PlantParams, PlantState, PlantTruth, Robot};
+use rcdpr_plant::{
+    CableFailure, Joints, N_MODES, Plant, PlantMeasurement, PlantParams, PlantState, PlantTruth, Robot,
+};
 use rcdpr_wire::services::{COMMAND, ESTIMATE, MEASUREMENT};
 use rcdpr_wire::{Command, Estimate, Header, Measurement, Message, Plan, Role, Topic, TopicKind, Truth};
 
@@ -20,6 +22,7 @@ use super::schedule::Schedule;
 use crate::config::PathConfig;
 use crate::error::RuntimeError;
 use crate::roles::{RoleSpec, spec};
+use crate::trigger::PathTriggers;
 
 /// What the stages' functions return.
 type Result<T, E = RuntimeError> = core::result::Result<T, E>;
@@ -143,6 +146,20 @@ pub trait PlantModel {
     fn observe(&mut self, t: f64) -> Result<(Measurement, Truth)>;
     /// Integrates `t → t + dt` holding the commanded joints `q`.
     fn advance(&mut self, t: f64, dt: f64, q: &[f64; 8]) -> Result<()>;
+    /// Fails a cable from now on: a failure placed by path position (`[[failure]]
+    /// at_path_m`, [`crate::trigger`]) whose position the end-effector reached at the tick
+    /// just observed, with onset `f.at_s` = that tick's time. A model that can fail no
+    /// cable at run time keeps this default, which refuses.
+    fn fail(&mut self, f: CableFailure) -> Result<()> {
+        Err(RuntimeError::ModelAt {
+            t_s: f.at_s,
+            source: format!(
+                "cable {} is placed to fail here (at_path_m), but this plant model cannot fail a cable while it runs",
+                f.cable.letter()
+            )
+            .into(),
+        })
+    }
 }
 
 /// The native plant: `rcdpr-plant`'s simulation (§3) with the scenario's noise and failure
@@ -183,6 +200,10 @@ impl PlantModel for NativePlant {
         self.0.integrate(t, dt, &Joints::from_array(q));
         Ok(())
     }
+    fn fail(&mut self, f: CableFailure) -> Result<()> {
+        self.0.add_failure(f);
+        Ok(())
+    }
 }
 
 /// The plant stage: at tick `k ≥ 1` steps `k−1 → k` holding the newest command, then
@@ -193,12 +214,21 @@ pub struct PlantStage<M: PlantModel> {
     dt: f64,
     q: [f64; 8],
     seq: u64,
+    /// The failures placed by path position still to happen.
+    triggers: Option<PathTriggers>,
 }
 
 impl<M: PlantModel> PlantStage<M> {
     /// Hosting `model`, holding the initial joints until the first command.
     pub fn new(sched: Schedule, model: M, init: &Initial) -> Self {
-        Self { sched, model, dt: sched.dt_s(), q: init.joints.to_array(), seq: 0 }
+        Self { sched, model, dt: sched.dt_s(), q: init.joints.to_array(), seq: 0, triggers: None }
+    }
+
+    /// Failing the model's cables where `triggers` say (after observing each tick, from
+    /// its true position).
+    pub fn with_triggers(mut self, triggers: Option<PathTriggers>) -> Self {
+        self.triggers = triggers.filter(|t| !t.is_done());
+        self
     }
 }
 
@@ -227,6 +257,12 @@ impl<M: PlantModel> Stage for PlantStage<M> {
             self.model.advance(t_of(prev), self.dt, &self.q)?;
         }
         let (mut m, mut tr) = self.model.observe(t_of(k))?;
+        if let Some(trig) = &mut self.triggers {
+            // The onset is the tick's time as the join computes it (`k / plant_hz`).
+            for f in trig.fire(k as f64 / self.sched.rates().plant_hz, [tr.state[0], tr.state[1]]) {
+                self.model.fail(f)?;
+            }
+        }
         let h = header(&self.sched, Role::Plant, self.seq, k);
         self.seq += 1;
         m.header = h;

@@ -17,6 +17,7 @@ use crate::error::RuntimeError;
 use crate::join::RecordSink;
 use crate::metrics::{Judgement, Onset, TickSample, judge};
 use crate::schedule::Schedule;
+use crate::trigger::{PathFailure, PathTriggers};
 
 /// How many ticks the join holds while waiting for a tick's last sample (65.5 s at 1 kHz,
 /// about 80 MB).
@@ -53,7 +54,12 @@ pub struct Joined {
 /// Joins the streams by tick (module docs).
 pub struct TickJoin {
     sched: Schedule,
+    /// The failures that have happened or are placed in time, by onset.
     failures: Vec<CableFailure>,
+    /// The failures placed by path position still to happen.
+    triggers: Option<PathTriggers>,
+    /// Those that have not happened, once the join is judged (cable, ramp).
+    placed: Vec<PathFailure>,
     /// The ticks from `next` on that are not complete yet: `pending[i]` is tick `next + i`.
     pending: VecDeque<Slot>,
     commands: Vec<Command>,
@@ -74,12 +80,28 @@ impl TickJoin {
         TickJoin {
             sched,
             failures: failures.to_vec(),
+            triggers: None,
+            placed: Vec::new(),
             pending: VecDeque::new(),
             commands: Vec::new(),
             plans: Vec::new(),
             ticks: Vec::new(),
             next: 0,
         }
+    }
+
+    /// Also placing the failures `triggers` watch where the truth it joins reaches them
+    /// (as the plant stage does: [`crate::trigger`]), so that the onset of each is the time
+    /// it happened.
+    pub fn with_triggers(mut self, triggers: Option<PathTriggers>) -> TickJoin {
+        self.placed = triggers.as_ref().map_or(Vec::new(), |t| t.pending().to_vec());
+        self.triggers = triggers;
+        self
+    }
+
+    /// The failures that have happened (or are placed in time), by onset.
+    pub fn failures(&self) -> &[CableFailure] {
+        &self.failures
     }
 
     /// The slot of the tick a sample stamped `t_ns` belongs to; `None` for a tick already
@@ -121,6 +143,12 @@ impl TickJoin {
             self.pending.pop_front();
             let t_ns = self.sched.t_ns(k);
             let t = k as f64 / self.sched.rates().plant_hz;
+            if let Some(trig) = &mut self.triggers {
+                for f in trig.fire(t, [truth.state[0], truth.state[1]]) {
+                    self.placed.retain(|p| p.cable != f.cable);
+                    self.failures.push(f);
+                }
+            }
             let cmd = Self::latest(&self.commands, t_ns, |c| c.header.t_sim_ns);
             let plan = Self::latest(&self.plans, t_ns, |p| p.header.t_sim_ns);
             let failed: [bool; 4] =
@@ -155,11 +183,20 @@ impl TickJoin {
     /// The judged numbers of the ticks joined: along `path` at reference speed `v_ref`, a
     /// recovery ending once the smoothed cross-track error stays below `threshold_m` for 1 s.
     pub fn judge(&self, path: &Path, v_ref: f64, threshold_m: f64) -> Judgement {
-        let onsets: Vec<Onset> = self
+        let mut onsets: Vec<Onset> = self
             .failures
             .iter()
             .map(|f| Onset { cable: f.cable.letter(), at_s: f.at_s, mode: true_mode(&self.failures, f.at_s).number() })
             .collect();
+        onsets.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        // A failure placed by path position the run never reached: judged as one that
+        // never happened (onset NaN, never detected nor recovered from), in the mode it
+        // would have led to after every other.
+        for p in &self.placed {
+            let mut all = self.failures.clone();
+            all.push(CableFailure { cable: p.cable, at_s: f64::NEG_INFINITY, ramp_s: p.ramp_s });
+            onsets.push(Onset { cable: p.cable.letter(), at_s: f64::NAN, mode: true_mode(&all, f64::INFINITY).number() });
+        }
         judge(&self.ticks, 1.0 / self.sched.rates().plant_hz, path, &onsets, v_ref, threshold_m)
     }
 }

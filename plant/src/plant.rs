@@ -14,7 +14,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::{Joints, N_CABLES, PlantParams, Robot, dynamics};
+use crate::{CableFailure, Joints, N_CABLES, PlantParams, Robot, dynamics};
 
 /// The plant's full physical state.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -123,6 +123,15 @@ impl Plant {
     /// The plant parameters.
     pub fn params(&self) -> &PlantParams {
         &self.params
+    }
+
+    /// Adds a failure to the schedule while the plant runs: a cable placed by the path
+    /// position it is reached at (`at_path_m`) fails from the tick that position is
+    /// reached, so its onset `f.at_s` is that tick's time, not earlier than the plant's
+    /// last integration. The same as having had `f` in [`PlantParams::failures`] from the
+    /// start: the ramp is 1 up to its onset.
+    pub fn add_failure(&mut self, f: CableFailure) {
+        self.params.failures.push(f);
     }
 
     /// Failure factor of each cable at time `t`.

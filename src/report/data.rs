@@ -142,7 +142,7 @@ pub(super) struct RunData<'a> {
     pub(super) scenario: &'a Scenario,
     pub(super) t: &'a [f64],
     pub(super) t_range: (f64, f64),
-    /// Failures from the scenario: (cable, onset).
+    /// The failures as they happened (`metrics.json`): (cable, onset).
     pub(super) failures: Vec<(Cable, f64)>,
     /// Recovery windows from metrics.json: (cable letter, start, end).
     pub(super) recovery: Vec<(String, f64, f64)>,
@@ -161,11 +161,18 @@ impl<'a> RunData<'a> {
     pub(super) fn new(ts: &'a Columns, metrics: &Metrics, scenario: &'a Scenario, path: Path) -> Self {
         let t = ts.col(Column::Time);
         let t_range = (t[0], t[t.len() - 1]);
-        let failures: Vec<(Cable, f64)> = scenario.failures.iter().map(|f| (f.cable, f.at_s)).collect();
         let j = &metrics.judgement;
+        // When each failure happened (one placed by path position: where the run reached it).
+        let failures: Vec<(Cable, f64)> = j
+            .failures
+            .iter()
+            .filter(|f| f.at_s.is_finite())
+            .filter_map(|f| Some((Cable::parse(&f.cable)?, f.at_s)))
+            .collect();
         let recovery = j
             .failures
             .iter()
+            .filter(|f| f.at_s.is_finite())
             .map(|f| (f.cable.clone(), f.at_s, f.recovery_time_s.map_or(t_range.1, |r| f.at_s + r)))
             .collect();
         let rejoin = j.failures.iter().filter_map(|f| Some((f.cable.clone(), f.at_s + f.recovery_time_s?))).collect();

@@ -48,6 +48,7 @@ fn label_of(key: &str) -> &str {
         "completion_time_s" => "Completion time",
         "cable" => "Cable",
         "at_s" => "Onset",
+        "at_path_m" => "Onset, along the path",
         "mode" => "Mode after",
         "detected_at_s" => "Detected at",
         "detection_delay_s" => "Detection delay",
@@ -186,6 +187,7 @@ pub(super) fn metrics_tables(html: &mut String, obj: &Map<String, Value>) {
         let cols = [
             "cable",
             "at_s",
+            "at_path_m",
             "mode",
             "detected_at_s",
             "detection_delay_s",

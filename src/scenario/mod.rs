@@ -33,6 +33,7 @@ pub use rcdpr_core::config::{
     PlantSection, StartValue,
 };
 use rcdpr_core::config::{PathConfig, RunConfig};
+use rcdpr_core::trigger::PathFailure;
 use rcdpr_core::schedule::Rates;
 pub use schema::*;
 pub use validate::{MAX_DURATION_S, MAX_TICKS_PER_PERIOD, MIN_SPACING_M, SPEED_RANGE};
@@ -48,8 +49,11 @@ pub struct Scenario {
     pub name: String,
     /// The resolved file, with defaults filled in.
     pub file: ScenarioFile,
-    /// Failures in onset order, cables parsed.
+    /// The failures placed in time (`at_s`), in onset order, cables parsed.
     pub failures: Vec<CableFailure>,
+    /// The failures placed by path position (`at_path_m`), in position order: each happens
+    /// at the first plant tick the true end-effector's progress along the path reaches it.
+    pub path_failures: Vec<PathFailure>,
 }
 
 impl Scenario {
@@ -68,7 +72,8 @@ impl Scenario {
             failures: self.failures.clone(),
         }
     }
-    /// The true working mode at time `t` (the failures with onset ≤ t).
+    /// The true working mode at time `t` (the failures placed in time with onset ≤ t; one
+    /// placed by path position happens when the run reaches it).
     pub fn true_mode(&self, t: f64) -> Mode {
         let failed = self.failures.iter().filter(|f| f.at_s <= t).fold(CableSet::EMPTY, |s, f| s.with(f.cable));
         Mode::from_failed(failed).unwrap_or(Mode::ALL[0])
@@ -85,6 +90,7 @@ impl Scenario {
             clock: f.run.clock,
             robot: self.robot(),
             plant: self.plant_params(),
+            path_failures: self.path_failures.clone(),
             plant_model: f.plant.clone(),
             path: PathConfig {
                 points: f.path.points.clone(),
@@ -221,5 +227,5 @@ fn parse_in(
             .collect();
         return Err(ScenarioError::Invalid { path: origin.to_string(), errors });
     }
-    Ok(Scenario { name: name.to_string(), file, failures })
+    Ok(Scenario { name: name.to_string(), file, failures: failures.timed, path_failures: failures.placed })
 }

@@ -1,5 +1,7 @@
 //! `--set key=value` overrides, written into the scenario document before it is parsed:
 //! in place, so every other line keeps its number and an error still names the right line.
+//! One override replaces a key it names no more: `failure[i].at_s` and
+//! `failure[i].at_path_m` each remove the other from the entry (one places the failure).
 
 use super::ScenarioError;
 
@@ -41,7 +43,18 @@ pub(super) fn apply_overrides(text: &str, origin: &str, overrides: &[String]) ->
             let entry = table.entry(p).or_insert(toml_edit::Item::Table(toml_edit::Table::new()));
             table = entry.as_table_mut().ok_or_else(|| ScenarioError::Override(o.clone()))?;
         }
-        table.insert(parts[parts.len() - 1], toml_edit::Item::Value(value));
+        let last = parts[parts.len() - 1];
+        // A `[[failure]]` is placed by one of a time and a path position: setting one
+        // replaces the other (`--set failure[1].at_path_m=0.55` moves a failure the file
+        // places in time; in the file itself both together are refused).
+        if parts.len() == 2 && parts[0].starts_with("failure[") {
+            match last {
+                "at_s" => drop(table.remove("at_path_m")),
+                "at_path_m" => drop(table.remove("at_s")),
+                _ => {}
+            }
+        }
+        table.insert(last, toml_edit::Item::Value(value));
     }
     Ok(doc.to_string())
 }

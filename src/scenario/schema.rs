@@ -90,8 +90,14 @@ fn default_speed() -> f64 {
 pub struct FailureEntry {
     /// "A" | "B" | "C" | "D".
     pub cable: String,
-    /// Onset, s.
-    pub at_s: f64,
+    /// Onset, s. Exactly one of `at_s` and `at_path_m` places the failure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_s: Option<f64>,
+    /// Where it fails: the first plant tick at which the true end-effector's progress
+    /// along the path (the metrics' `path_s`, the arc length of the nearest path point)
+    /// reaches this, m (`rcdpr_core::trigger`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_path_m: Option<f64>,
     /// Stiffness ramp, s (default `[model] failure_ramp_s`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ramp_s: Option<f64>,

@@ -5,6 +5,7 @@
 
 use std::path::Path;
 
+use rcdpr_core::trigger::PathFailure;
 use rcdpr_plant::{Cable, CableFailure, CableSet, Mode, ParamError};
 
 use super::schema::ScenarioFile;
@@ -107,8 +108,15 @@ fn validate_impairments(imps: &[ImpairmentEntry], errs: &mut Vec<ParamError>) {
     }
 }
 
+/// A scenario's failures: those placed in time, by onset, and those placed by path
+/// position, by position.
+pub(super) struct Failures {
+    pub(super) timed: Vec<CableFailure>,
+    pub(super) placed: Vec<PathFailure>,
+}
+
 /// Cross-section checks plus every crate's own range checks.
-pub(super) fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamError>) {
+pub(super) fn validate(file: &ScenarioFile) -> (Failures, Vec<ParamError>) {
     let mut errs = Vec::new();
     let run = &file.run;
     let r = &file.rates;
@@ -245,6 +253,7 @@ pub(super) fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamErro
     validate_impairments(&file.impairment, &mut errs);
 
     let mut failures = Vec::new();
+    let mut placed = Vec::new();
     let mut failed = CableSet::EMPTY;
     for (i, f) in file.failure.iter().enumerate() {
         let cable = Cable::parse(&f.cable);
@@ -255,12 +264,35 @@ pub(super) fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamErro
                 "one of \"A\", \"B\", \"C\", \"D\"".into(),
             ));
         }
-        if !(f.at_s.is_finite() && f.at_s > 0.0 && f.at_s < run.duration_s) {
-            errs.push(ParamError::new(
+        match (f.at_s, f.at_path_m) {
+            (Some(at_s), None) => {
+                if !(at_s.is_finite() && at_s > 0.0 && at_s < run.duration_s) {
+                    errs.push(ParamError::new(
+                        format!("failure[{i}].at_s"),
+                        at_s,
+                        format!("a time inside the run, 0 < at_s < run.duration_s = {}", run.duration_s),
+                    ));
+                }
+            }
+            (None, Some(at)) => {
+                if !(at.is_finite() && at > 0.0 && at < length) {
+                    errs.push(ParamError::new(
+                        format!("failure[{i}].at_path_m"),
+                        at,
+                        format!("a position along the path, 0 < at_path_m < the path length {length:.4} m"),
+                    ));
+                }
+            }
+            (Some(at_s), Some(_)) => errs.push(ParamError::new(
+                format!("failure[{i}].at_path_m"),
+                format!("{} together with at_s = {at_s}", f.at_path_m.unwrap_or(f64::NAN)),
+                "one of at_s (a time) and at_path_m (a position along the path), not both".into(),
+            )),
+            (None, None) => errs.push(ParamError::new(
                 format!("failure[{i}].at_s"),
-                f.at_s,
-                format!("a time inside the run, 0 < at_s < run.duration_s = {}", run.duration_s),
-            ));
+                "missing",
+                "a time (at_s) or a position along the path (at_path_m) at which the cable fails".into(),
+            )),
         }
         let ramp = f.ramp_s.unwrap_or(m.failure_ramp_s);
         if !(ramp.is_finite() && ramp >= 0.0) {
@@ -275,7 +307,11 @@ pub(super) fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamErro
             ));
         }
         failed = failed.with(cable);
-        failures.push(CableFailure { cable, at_s: f.at_s, ramp_s: ramp });
+        match (f.at_s, f.at_path_m) {
+            (Some(at_s), None) => failures.push(CableFailure { cable, at_s, ramp_s: ramp }),
+            (None, Some(at_path_m)) => placed.push(PathFailure { cable, at_path_m, ramp_s: ramp }),
+            _ => {}
+        }
     }
     if Mode::from_failed(failed).is_none() {
         errs.push(ParamError::new(
@@ -285,5 +321,6 @@ pub(super) fn validate(file: &ScenarioFile) -> (Vec<CableFailure>, Vec<ParamErro
         ));
     }
     failures.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
-    (failures, errs)
+    placed.sort_by(|a, b| a.at_path_m.total_cmp(&b.at_path_m));
+    (Failures { timed: failures, placed }, errs)
 }

@@ -461,6 +461,7 @@ pub(crate) mod tests {
                 failures: vec![FailureMetrics {
                     cable: "A".into(),
                     at_s: 40.0,
+                    at_path_m: None,
                     mode: 2,
                     detected_at_s: Some(40.08),
                     detection_delay_s: Some(0.08),
