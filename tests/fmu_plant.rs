@@ -331,3 +331,24 @@ fn an_fmu_hanging_in_do_step_is_stopped_within_the_silence_timeout() {
     eprintln!("FMU hang at step 3000: launch wall {:.2} s (max silence 1 s)", f.wall_s);
     assert!(f.wall_s < 30.0, "stopped by the silence timeout, not the watchdog: {} s", f.wall_s);
 }
+
+#[test]
+fn a_failure_placed_by_path_position_reaches_our_fmu_through_its_health_inputs_at_the_native_tick() {
+    let placed = "failure[0].at_path_m=0.05";
+    let native = scratch("placed-native");
+    ok(run(&["simulate", SHORT, "--set", placed, "--out", s(&native)]));
+    let fmu = our_fmu(3);
+    let dir = scratch("placed-fmu");
+    let set_fmu = format!("plant.fmu={}", s(&fmu));
+    ok(run(&["simulate", SHORT, "--set", placed, "--set", "plant.kind=fmu", "--set", &set_fmu, "--out", s(&dir)]));
+    let (a, b) = (metrics(&native), metrics(&dir));
+    let (fa, fb) = (&a["failures"][0], &b["failures"][0]);
+    assert!(fa["at_s"].as_f64().is_some_and(|t| t > 5.0), "{fa}");
+    // The same tick: up to the onset the two runs are the same plant, bit for bit.
+    assert_eq!(fa["at_s"], fb["at_s"]);
+    assert_eq!(fa["at_path_m"], fb["at_path_m"]);
+    // After it the FMU holds each step's midpoint health, the native plant ramps within the
+    // step: the same recovery to within a few ticks.
+    let (ra, rb) = (fa["recovery_time_s"].as_f64().unwrap(), fb["recovery_time_s"].as_f64().unwrap());
+    assert!((ra - rb).abs() < 0.05, "recovery {ra} s native, {rb} s FMU");
+}

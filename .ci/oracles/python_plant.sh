@@ -5,6 +5,7 @@
 #
 # 1. Same physics: noise off, the Python-plant run and the native run of scenarios/short.toml
 #    agree within 1e-9 (true state, joints, tensions, health at every row of timeseries.csv).
+#    The same with the failure placed by path position (at_path_m): both fail it at one tick.
 # 2. Closed loop, noise on: the run completes, the failure (cable A at 10 s) is detected
 #    within 0.3 s and recovered from, cross-track RMS within a factor 2 of the native run's.
 # 3. Faults: a bad scenario, a peer of another protocol version, no launcher, SIGTERM — each
@@ -38,6 +39,13 @@ launch() { # <out dir> <args…>: a launch whose failure names the run
 launch "$tmp/py-quiet" --set model.noise_scale=0 "${plant[@]}"
 launch "$tmp/native-quiet" --set model.noise_scale=0
 "$venv/bin/python" .ci/oracles/python_plant_check.py same-physics "$tmp/py-quiet" "$tmp/native-quiet" 1e-9
+
+# The failure placed by path position instead (at_path_m): the Python plant fails the
+# cable at the same tick as the native one, from its own true pose and the resolved path.
+placed=(--set model.noise_scale=0 --set 'failure[0].at_path_m=0.05')
+launch "$tmp/py-placed" "${placed[@]}" "${plant[@]}"
+launch "$tmp/native-placed" "${placed[@]}"
+"$venv/bin/python" .ci/oracles/python_plant_check.py placed "$tmp/py-placed" "$tmp/native-placed" 1e-9
 
 launch "$tmp/py" "${plant[@]}"
 launch "$tmp/native"

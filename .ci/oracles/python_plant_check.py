@@ -7,6 +7,12 @@
       units) at every row. Noise off, the closed loop is deterministic, so this compares
       the two plants' physics (the RNGs differ, so with noise on no row would).
 
+  python_plant_check.py placed PY_DIR NATIVE_DIR TOL
+      As same-physics, for a run whose failures are placed by path position
+      (`at_path_m`): besides, each failure happened at the same tick in both runs
+      (`metrics.json` `at_s`, the time the run reached the position) and at the same
+      progress along the path (within TOL).
+
   python_plant_check.py closed-loop PY_DIR NATIVE_DIR MAX_DELAY_S
       The Python-plant run completed (sim time = the scenario's duration), detected every
       failure within MAX_DELAY_S, recovered from it, and its cross-track RMS is within a
@@ -81,6 +87,20 @@ def same_physics(py: Path, native: Path, tol: float) -> None:
     )
 
 
+def placed(py: Path, native: Path, tol: float) -> None:
+    same_physics(py, native, tol)
+    fp, fn = metrics(py)["failures"], metrics(native)["failures"]
+    if len(fp) != len(fn) or not fn:
+        fail(f"{py} has {len(fp)} failures, {native} {len(fn)}")
+    for a, b in zip(fp, fn):
+        if a["at_s"] is None or a["at_s"] != b["at_s"] or abs(a["at_path_m"] - b["at_path_m"]) > tol:
+            fail(
+                f"cable {b['cable']} placed by path position: the Python plant's run failed it at "
+                f"{a['at_s']} s ({a['at_path_m']} m), the native run at {b['at_s']} s ({b['at_path_m']} m)"
+            )
+        print(f"placed failure: cable {b['cable']} at {b['at_s']} s, {b['at_path_m']:.6f} m along the path, in both")
+
+
 def closed_loop(py: Path, native: Path, max_delay: float) -> None:
     scenario = tomllib.loads((py / "scenario.toml").read_text())
     duration = float(scenario["run"]["duration_s"])
@@ -124,10 +144,11 @@ def closed_loop(py: Path, native: Path, max_delay: float) -> None:
 
 
 def main() -> None:
-    if len(sys.argv) != 5 or sys.argv[1] not in ("same-physics", "closed-loop"):
-        fail(f"usage: {sys.argv[0]} same-physics|closed-loop PY_DIR NATIVE_DIR NUMBER")
+    modes = {"same-physics": same_physics, "placed": placed, "closed-loop": closed_loop}
+    if len(sys.argv) != 5 or sys.argv[1] not in modes:
+        fail(f"usage: {sys.argv[0]} {'|'.join(modes)} PY_DIR NATIVE_DIR NUMBER")
     mode, py, native, x = sys.argv[1], Path(sys.argv[2]), Path(sys.argv[3]), float(sys.argv[4])
-    (same_physics if mode == "same-physics" else closed_loop)(py, native, x)
+    modes[mode](py, native, x)
 
 
 if __name__ == "__main__":

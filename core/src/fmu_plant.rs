@@ -10,7 +10,10 @@
 //!   `failure_at_*` / `failure_ramp` (so our exported FMU is the native plant, bit for bit);
 //!   otherwise only `[plant.start]`, and the failure schedule reaches the FMU through its
 //!   cable-health inputs: each step holds health `h_i(t + dt/2)` of the scenario's ramp (1 →
-//!   0 over `ramp_s`), the value at the step's midpoint;
+//!   0 over `ramp_s`), the value at the step's midpoint. A failure placed by path position
+//!   (`at_path_m`, [`crate::trigger`]) is known only when it happens, so it always goes
+//!   through the health inputs, with parameters `"scenario"` too (then our FMU is the
+//!   native plant to within that midpoint hold over the ramp, not bit for bit);
 //! - **noise**: the FMU's measured outputs (`meas_*`), or the host's noise on the FMU's true
 //!   outputs — the scenario's measurement noise (`[model.noise]` × `noise_scale`), drawn from
 //!   a ChaCha8 stream seeded by `run.seed` in the native plant's order (pose x, y, φ, then

@@ -287,6 +287,10 @@ class Config:
         if not (isinstance(points, list) and points and isinstance(points[0], list) and len(points[0]) == 2):
             raise BadInput(f"{path}: `path.points`: expected an array of [x, y] points")
         self.path_start = [check("path.points[0][0]", points[0][0], float), check("path.points[0][1]", points[0][1], float)]
+        self.path_points = [
+            [check(f"path.points[{i}][0]", p[0], float), check(f"path.points[{i}][1]", p[1], float)]
+            for i, p in enumerate(points)
+        ]
 
         self.noise_scale = get("model.noise_scale")
         default_ramp = get("model.failure_ramp_s")
@@ -314,19 +318,27 @@ class Config:
         if self.noise_scale < 0 or (self.process_var < 0).any() or (self.pose_var < 0).any() or self.joint_sigma < 0:
             raise BadInput(f"{path}: noise scale and variances must be ≥ 0")
 
-        # [[failure]]: cable, onset, ramp (default: model.failure_ramp_s).
+        # [[failure]]: cable, onset, ramp (default: model.failure_ramp_s); or cable,
+        # position along the path, ramp for one placed by path position (at_path_m).
         self.failures = []
+        self.placed = []
         for i, f in enumerate(doc.get("failure", [])):
             if not isinstance(f, dict):
                 raise BadInput(f"{path}: `failure[{i}]`: expected a table")
             cable = check(f"failure[{i}].cable", f.get("cable"), str)
             if cable not in ("A", "B", "C", "D"):
                 raise BadInput(f'{path}: `failure[{i}].cable` = "{cable}": expected "A", "B", "C" or "D"')
-            at_s = check(f"failure[{i}].at_s", f.get("at_s"), float)
             ramp = check(f"failure[{i}].ramp_s", f.get("ramp_s", default_ramp), float)
             if ramp < 0:
                 raise BadInput(f"{path}: `failure[{i}].ramp_s` = {ramp}: expected a number ≥ 0")
-            self.failures.append(("ABCD".index(cable), at_s, ramp))
+            if ("at_s" in f) == ("at_path_m" in f):
+                raise BadInput(f"{path}: `failure[{i}]`: expected one of at_s and at_path_m")
+            if "at_s" in f:
+                self.failures.append(("ABCD".index(cable), check(f"failure[{i}].at_s", f["at_s"], float), ramp))
+            else:
+                # Placed by path position: its onset is set when the run reaches it.
+                at_path_m = check(f"failure[{i}].at_path_m", f["at_path_m"], float)
+                self.placed.append(("ABCD".index(cable), at_path_m, ramp))
 
     def t_ns(self, k: int) -> int:
         return k * self.dt_ns
@@ -477,6 +489,28 @@ class Plant:
         if not np.isfinite(n).all():
             raise PlantError(f"the plant state became non-finite stepping from t = {t:.3f} s: {n.tolist()}")
         self.state = n
+
+    def place_failures(self, k: int, truth: Truth) -> None:
+        """The failures placed by path position that tick `k`'s true position reaches fail
+        from this tick (onset `k / plant_hz`): the contract's rule, as the metrics measure
+        progress (the nearest polyline point's arc length, the first strictly nearest of a
+        scan over the segments in order, each by its clamped fraction)."""
+        if not self.cfg.placed:
+            return
+        px, py = truth.state[0], truth.state[1]
+        best_s, best_d, run_s = 0.0, math.inf, 0.0
+        pts = self.cfg.path_points
+        for (ax, ay), (bx, by) in zip(pts, pts[1:]):
+            dx, dy = bx - ax, by - ay
+            len2 = dx * dx + dy * dy
+            u = min(max(((px - ax) * dx + (py - ay) * dy) / len2, 0.0), 1.0)
+            d = math.hypot(px - (ax + u * dx), py - (ay + u * dy))
+            if d < best_d:
+                best_s, best_d = run_s + u * math.sqrt(len2), d
+            run_s += math.hypot(dx, dy)
+        for f in [f for f in self.cfg.placed if best_s >= f[1]]:
+            self.cfg.placed.remove(f)
+            self.cfg.failures.append((f[0], k / self.cfg.plant_hz, f[2]))
 
     def observe(self, t: float, meas: Measurement, truth: Truth) -> None:
         """Fills the measurement (noise drawn now) and the truth at `t` (headers untouched)."""
@@ -808,6 +842,7 @@ def run_plant(cfg: Config, plant: Plant, ports: DataPorts, sess: Session, args) 
             plant.advance((k - 1) * cfg.dt, cfg.dt, q)
             step += time.monotonic() - s0
         plant.observe(k * cfg.dt, meas, truth)
+        plant.place_failures(k, truth)
         t_ns = cfg.t_ns(k)
         meas_pub.send(t_ns, meas)
         truth_pub.send(t_ns, truth)
