@@ -60,7 +60,7 @@ fn the_cable_fails_at_the_tick_the_position_is_reached_and_the_run_is_that_of_it
     let at_path = f["at_path_m"].as_f64().unwrap();
     assert!(onset > 5.0 && onset < 10.0, "onset {onset} s");
     // At most one tick's travel (5 mm/s × 1 ms, plus the noise's wiggle) past the position.
-    assert!(at_path >= AT && at_path < AT + 1e-4, "progress at onset {at_path} m");
+    assert!((AT..AT + 1e-4).contains(&at_path), "progress at onset {at_path} m");
     assert!((onset * 1000.0 - (onset * 1000.0).round()).abs() < 1e-9, "onset {onset} is a tick");
 
     let (h, rows) = series(&sim);

@@ -3,10 +3,12 @@
 //! `tests/common` (a hang fails the test), in a directory of its own; nothing is asserted
 //! about wall-clock time.
 //!
-//! The short scenario cut to 12 s (cable A fails at 10 s) keeps each run small; the grid
+//! The short scenario cut to 12 s, cable A failing at 8 s, keeps each run small (and leaves
+//! a feedforward-only run, slower along the path, the time to reach where its run failed); the grid
 //! `model.noise_scale=0,1` × seeds 1..2 gives four rows, and six runs: the two noisy
-//! ones each have their feedforward-only run for the §6.3 checks, the noise-off ones
-//! judge none (issue 5's noise-off requirements).
+//! ones each have their feedforward-only run for the §6.3 checks (run after them, each
+//! failure placed where theirs happened), the noise-off ones judge none (issue 5's
+//! noise-off requirements).
 
 mod common;
 
@@ -43,6 +45,8 @@ fn sweep_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
         SHORT,
         "--set",
         "run.duration_s=12",
+        "--set",
+        "failure[0].at_s=8",
         "--grid",
         "model.noise_scale=0,1",
         "--seeds",
@@ -129,7 +133,21 @@ fn two_values_and_two_seeds_give_four_rows_and_a_rerun_runs_nothing() {
         (m["seed"].as_u64(), m["noise_scale"].as_f64(), m["sim_time_s"].as_f64()),
         (Some(2), Some(1.0), Some(12.0))
     );
-    assert!(out.join("ff-only,model.noise_scale=1,seed=2/metrics.json").is_file());
+    // §6.3 at the same place: the feedforward-only run fails the cable where its run did
+    // (at its run's `at_path_m`, within one tick's travel: 5 mm/s × 1 ms plus the wiggle).
+    let ff_m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("ff-only,model.noise_scale=1,seed=2/metrics.json")).unwrap())
+            .unwrap();
+    let (at, ff_at) =
+        (m["failures"][0]["at_path_m"].as_f64().unwrap(), ff_m["failures"][0]["at_path_m"].as_f64().unwrap());
+    assert!(
+        ff_at >= at && ff_at - at < 1e-4,
+        "the run failed at {at} m along the path, its feedforward-only run at {ff_at} m"
+    );
+    assert_eq!(m["failures"][0]["at_s"].as_f64(), Some(8.0));
+    assert_ne!(ff_m["failures"][0]["at_s"].as_f64(), Some(8.0), "placed by position, not time: {ff_m}");
+    let ff_scenario = std::fs::read_to_string(out.join("ff-only,model.noise_scale=1,seed=2/scenario.toml")).unwrap();
+    assert!(ff_scenario.contains(&format!("at_path_m = {at:?}")), "{ff_scenario}");
     assert!(run.join("timeseries.csv").is_file() && !run.join("run.mcap").exists(), "run.mcap removed by default");
     let html = std::fs::read_to_string(out.join("sweep.html")).unwrap();
     assert!(

@@ -63,8 +63,8 @@ pub use impair::{Fate, Impaired, Impairments, ReleaseClock};
 pub use join::{Joiner, RecordSink, Recording};
 pub use local::{LocalFailure, run_local};
 pub use ports::{Inbox, MemBus, MemInbox, Outbox};
-pub use trigger::{PathFailure, PathTriggers};
 pub use schedule::{Event, Need, Rates, STAGE_ORDER, Schedule, ScheduleError};
 pub use stage::{
     ControllerStage, EstimatorStage, Initial, NativePlant, OnStale, PlantModel, PlantStage, Sample, Stage,
 };
+pub use trigger::{PathFailure, PathTriggers};

@@ -12,9 +12,7 @@
 
 use rcdpr_controller::{Controller, ControllerConfig, DelayCompensation, FeedforwardConfig, Path, Predictor};
 use rcdpr_estimator::{EstimatorConfig, RobotImm};
-use rcdpr_plant::{
-    CableFailure, Joints, N_MODES, Plant, PlantMeasurement, PlantParams, PlantState, PlantTruth, Robot,
-};
+use rcdpr_plant::{CableFailure, Joints, N_MODES, Plant, PlantMeasurement, PlantParams, PlantState, PlantTruth, Robot};
 use rcdpr_wire::services::{COMMAND, ESTIMATE, MEASUREMENT};
 use rcdpr_wire::{Command, Estimate, Header, Measurement, Message, Plan, Role, Topic, TopicKind, Truth};
 

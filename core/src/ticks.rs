@@ -195,7 +195,11 @@ impl TickJoin {
         for p in &self.placed {
             let mut all = self.failures.clone();
             all.push(CableFailure { cable: p.cable, at_s: f64::NEG_INFINITY, ramp_s: p.ramp_s });
-            onsets.push(Onset { cable: p.cable.letter(), at_s: f64::NAN, mode: true_mode(&all, f64::INFINITY).number() });
+            onsets.push(Onset {
+                cable: p.cable.letter(),
+                at_s: f64::NAN,
+                mode: true_mode(&all, f64::INFINITY).number(),
+            });
         }
         judge(&self.ticks, 1.0 / self.sched.rates().plant_hz, path, &onsets, v_ref, threshold_m)
     }

@@ -33,8 +33,8 @@ pub use rcdpr_core::config::{
     PlantSection, StartValue,
 };
 use rcdpr_core::config::{PathConfig, RunConfig};
-use rcdpr_core::trigger::PathFailure;
 use rcdpr_core::schedule::Rates;
+use rcdpr_core::trigger::PathFailure;
 pub use schema::*;
 pub use validate::{MAX_DURATION_S, MAX_TICKS_PER_PERIOD, MIN_SPACING_M, SPEED_RANGE};
 

@@ -11,9 +11,9 @@
 //!
 //! When a run's requirements ask for the §6.3 comparison (`requirements.ff_only`), the
 //! sweep also runs the paired feedforward-only run (the run's overrides, then
-//! `requirements.ff_only_set`); runs whose feedforward-only scenario resolves to the same
-//! configuration share one (e.g. a grid over `rates.lqr_hz`), in a directory named
-//! `ff-only,<the first such run's name>`.
+//! `requirements.ff_only_set`), in a directory named `ff-only,<the run's name>`, after the
+//! run and with each failure placed where the run's happened (`at_path_m`, [`FfOnly`]):
+//! both controllers meet each failure at the same place on the path.
 //!
 //! Each run directory keeps what `rcdpr simulate` wrote but `run.mcap`: without
 //! `--keep-mcap` the runs record no channel ([`without_recording_unless`]) and the empty
@@ -23,8 +23,8 @@
 //! Resumable: a run directory with a complete `metrics.json` (one that parses) is not run
 //! again — unless its `scenario.toml` is not the configuration the sweep would run there,
 //! which is refused (another sweep's directory). `--shard i/n` runs the i-th of n
-//! deterministic slices (the groups of runs sharing a feedforward-only run, dealt round
-//! robin) and writes its rows to `sweep.shard-i-of-n.csv`; the same command without
+//! deterministic slices (the runs, each with its feedforward-only run, dealt round robin)
+//! and writes its rows to `sweep.shard-i-of-n.csv`; the same command without
 //! `--shard` on a directory holding every shard's run directories runs nothing more and
 //! writes the whole `sweep.csv` and `sweep.html`.
 //!
@@ -46,7 +46,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::requirements::judge;
 pub use plan::{
-    Axis, AxisValue, NO_RECORDING, Plan, PlannedRun, Shard, SweepSpec, Task, parse_grid, parse_seeds, run_name,
+    Axis, AxisValue, FfOnly, NO_RECORDING, Plan, PlannedRun, Shard, SweepSpec, Task, parse_grid, parse_seeds, run_name,
     without_recording_unless,
 };
 use rcdpr_core::metrics::Metrics;
@@ -152,8 +152,36 @@ pub struct Outcome {
     pub wall_s: f64,
 }
 
-/// Run the plan's shard (what is not done already), `jobs` at a time; then read every
-/// run's metrics and judge them.
+/// What a run's group (the run, then its feedforward-only run) still needs.
+struct Group<'a> {
+    run: &'a PlannedRun,
+    /// The run itself is to run.
+    run_it: bool,
+    /// Its feedforward-only run as placed, once known (the run has happened): the task,
+    /// whether it is to run; or why it cannot be made.
+    ff: Option<Result<(Task, bool), String>>,
+}
+
+/// A lock whose holder panicked is still the data (each worker's writes are whole).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The feedforward-only run of `r` placed by the run's metrics `m`, and whether it is to
+/// run (not done already); a directory of another configuration is an error.
+fn placed_ff(plan: &Plan, opts: &ExecOptions, r: &PlannedRun, m: &Metrics) -> Result<Option<(Task, bool)>, SweepError> {
+    let Some(ff) = &r.ff_only else { return Ok(None) };
+    let task = match ff.placed(&plan.scenario, m) {
+        Ok(t) => t,
+        Err(e) => return Err(SweepError::Failed(e)),
+    };
+    let todo = matches!(done(&opts.out.join(&task.name), &task)?, Done::No);
+    Ok(Some((task, todo)))
+}
+
+/// Run the plan's shard (what is not done already), `jobs` at a time — each run, then its
+/// feedforward-only run placed by it, in one worker — then read every run's metrics and
+/// judge them.
 pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
     let t0 = Instant::now();
     let exe = match &opts.exe {
@@ -161,74 +189,126 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
         None => std::env::current_exe().context("the rcdpr binary")?,
     };
     std::fs::create_dir_all(&opts.out).with_context(|| format!("create {}", opts.out.display()))?;
-    let (runs, ffs) = plan.shard(opts.shard);
-    // Feedforward-only runs first within their group, so pairs finish together.
-    let mut tasks: Vec<&Task> = Vec::new();
-    let mut queued = vec![false; plan.ff_only.len()];
-    for &i in &runs {
-        if let Some(k) = plan.runs[i].ff_only
-            && !queued[k]
-        {
-            queued[k] = true;
-            tasks.push(&plan.ff_only[k]);
-        }
-        tasks.push(&plan.runs[i].task);
-    }
-    debug_assert_eq!(tasks.len(), runs.len() + ffs.len());
-    let mut todo = Vec::new();
+    let runs = plan.shard(opts.shard);
+    // What is done already: a directory of another configuration is refused before
+    // anything runs (a feedforward-only run's, once its run is done, too).
+    let mut groups = Vec::with_capacity(runs.len());
     let mut done_already = 0;
-    for t in &tasks {
-        match done(&opts.out.join(&t.name), t)? {
-            Done::Yes(_) => done_already += 1,
-            Done::No => todo.push(*t),
+    for &i in &runs {
+        let r = &plan.runs[i];
+        let (run_it, ff) = match done(&opts.out.join(&r.task.name), &r.task)? {
+            Done::Yes(m) => {
+                done_already += 1;
+                let ff = match placed_ff(plan, opts, r, &m) {
+                    Ok(f) => f.map(Ok),
+                    Err(SweepError::Failed(e)) => Some(Err(format!("{e:#}"))),
+                    Err(e) => return Err(e),
+                };
+                (false, ff)
+            }
+            Done::No => (true, None),
+        };
+        if matches!(ff, Some(Ok((_, false)))) {
+            done_already += 1;
         }
+        groups.push(Group { run: r, run_it, ff });
     }
+    let to_run: usize = groups
+        .iter()
+        .map(|g| {
+            usize::from(g.run_it)
+                + match &g.ff {
+                    None => usize::from(g.run.ff_only.is_some()),
+                    Some(Ok((_, todo))) => usize::from(*todo),
+                    Some(Err(_)) => 0,
+                }
+        })
+        .sum();
     if opts.verbose {
         let shard = opts.shard.map_or(String::new(), |s| format!(" (shard {}/{})", s.index, s.count));
+        let total = groups.len() + groups.iter().filter(|g| g.run.ff_only.is_some()).count();
         println!(
-            "sweep{shard}: {} runs, {done_already} done already, {} to run, {} at a time",
-            tasks.len(),
-            todo.len(),
-            opts.jobs.min(todo.len()).max(1)
+            "sweep{shard}: {total} runs, {done_already} done already, {to_run} to run, {} at a time",
+            opts.jobs.min(to_run).max(1)
         );
     }
     let failures: Mutex<HashMap<String, String>> = Mutex::new(HashMap::new());
     let next = Mutex::new(0usize);
     let finished = Mutex::new(0usize);
+    let ran = Mutex::new(0usize);
+    let foreign: Mutex<Option<ForeignRun>> = Mutex::new(None);
+    let groups: Vec<Mutex<Group>> = groups.into_iter().map(Mutex::new).collect();
+    let run_one = |t: &Task| -> bool {
+        let started = Instant::now();
+        let dir = opts.out.join(&t.name);
+        let r = run_child(&exe, &plan.scenario, t, &dir);
+        if r.is_ok() && !opts.keep_mcap {
+            let _ = std::fs::remove_file(dir.join("run.mcap"));
+        }
+        *lock(&ran) += 1;
+        let mut k = lock(&finished);
+        *k += 1;
+        let took = started.elapsed().as_secs_f64();
+        match r {
+            Ok(()) => {
+                if opts.verbose {
+                    println!("[{}/{to_run}] {}: {took:.2} s", *k, t.name);
+                }
+                true
+            }
+            Err(e) => {
+                if opts.verbose {
+                    println!("[{}/{to_run}] {}: FAILED after {took:.2} s: {e:#}", *k, t.name);
+                }
+                lock(&failures).insert(t.name.clone(), format!("{e:#}"));
+                false
+            }
+        }
+    };
+    let workers = opts.jobs.max(1).min(to_run.max(1));
     std::thread::scope(|scope| {
-        for _ in 0..opts.jobs.max(1).min(todo.len()) {
+        for _ in 0..workers {
             scope.spawn(|| {
                 loop {
                     let i = {
-                        let mut n = next.lock().unwrap_or_else(|e| e.into_inner());
+                        let mut n = lock(&next);
                         let i = *n;
                         *n += 1;
                         i
                     };
-                    let Some(t) = todo.get(i) else { break };
-                    let started = Instant::now();
-                    let dir = opts.out.join(&t.name);
-                    let r = run_child(&exe, &plan.scenario, t, &dir);
-                    if r.is_ok() && !opts.keep_mcap {
-                        let _ = std::fs::remove_file(dir.join("run.mcap"));
+                    let Some(g) = groups.get(i) else { break };
+                    let mut g = lock(g);
+                    if g.run_it && !run_one(&g.run.task) {
+                        continue;
                     }
-                    let mut k = finished.lock().unwrap_or_else(|e| e.into_inner());
-                    *k += 1;
-                    let took = started.elapsed().as_secs_f64();
-                    match r {
-                        Ok(()) if opts.verbose => println!("[{}/{}] {}: {took:.2} s", *k, todo.len(), t.name),
-                        Ok(()) => {}
-                        Err(e) => {
-                            if opts.verbose {
-                                println!("[{}/{}] {}: FAILED after {took:.2} s: {e:#}", *k, todo.len(), t.name);
+                    if g.ff.is_none() && g.run.ff_only.is_some() {
+                        let dir = opts.out.join(&g.run.task.name);
+                        g.ff = match done(&dir, &g.run.task) {
+                            Ok(Done::Yes(m)) => match placed_ff(plan, opts, g.run, &m) {
+                                Ok(f) => f.map(Ok),
+                                Err(SweepError::Foreign(f)) => {
+                                    *lock(&foreign) = Some(f);
+                                    None
+                                }
+                                Err(SweepError::Failed(e)) => Some(Err(format!("{e:#}"))),
+                            },
+                            Ok(Done::No) => Some(Err("its run left no complete metrics.json".into())),
+                            Err(f) => {
+                                *lock(&foreign) = Some(f);
+                                None
                             }
-                            failures.lock().unwrap_or_else(|e| e.into_inner()).insert(t.name.clone(), format!("{e:#}"));
-                        }
+                        };
+                    }
+                    if let Some(Ok((t, true))) = &g.ff {
+                        run_one(t);
                     }
                 }
             });
         }
     });
+    if let Some(f) = lock(&foreign).take() {
+        return Err(SweepError::Foreign(f));
+    }
     let failures = failures.into_inner().unwrap_or_else(|e| e.into_inner());
     let read = |t: &Task| -> Result<Metrics, String> {
         if let Some(e) = failures.get(&t.name) {
@@ -240,13 +320,16 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
             Err(e) => Err(format!("{e:#}")),
         }
     };
-    let ff_metrics: HashMap<usize, Result<Metrics, String>> =
-        ffs.iter().map(|&k| (k, read(&plan.ff_only[k]))).collect();
     let mut rows = Vec::new();
-    for &i in &runs {
-        let r = &plan.runs[i];
+    for g in groups {
+        let g = g.into_inner().unwrap_or_else(|e| e.into_inner());
+        let r = g.run;
         let m = read(&r.task);
-        let ff = r.ff_only.map(|k| (plan.ff_only[k].name.clone(), ff_metrics[&k].clone()));
+        let ff: Option<(String, Result<Metrics, String>)> = r.ff_only.as_ref().map(|f| match &g.ff {
+            Some(Ok((t, _))) => (t.name.clone(), read(t)),
+            Some(Err(e)) => (f.name.clone(), Err(e.clone())),
+            None => (f.name.clone(), Err("not run".into())),
+        });
         let (status, metrics, ff_m, checks) = match (&m, &ff) {
             (Err(e), _) => (RunStatus::Failed(e.clone()), None, None, Vec::new()),
             (Ok(_), Some((n, Err(e)))) => {
@@ -271,10 +354,11 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
         });
     }
     let failed = failures.len();
+    let ran = ran.into_inner().unwrap_or_else(|e| e.into_inner());
     Ok(Outcome {
         table: Table { axes: plan.axes.clone(), rows },
         done_already,
-        ran: todo.len(),
+        ran,
         failed,
         wall_s: t0.elapsed().as_secs_f64(),
     })

@@ -1,15 +1,22 @@
 //! What a sweep runs, decided before anything runs: the grid axes (`--grid`) and seeds
 //! (`--seeds`) parsed, their cross product resolved into a [`Plan`] of named runs with
-//! their bounds and their shared feedforward-only runs, and the plan's deterministic
-//! slices (`--shard`).
+//! their bounds and their feedforward-only runs, and the plan's deterministic slices
+//! (`--shard`).
+//!
+//! A feedforward-only run (§6.3) is planned with its run but placed by it: each of its
+//! failures happens where the run's did ([`FfOnly::placed`]: `failure[i].at_path_m` = the
+//! run's `at_path_m` at that failure), so both controllers meet the same geometry — judged
+//! at the same time instead, the feedforward-only run meets a later cable 2–10 cm further
+//! back along the path (still recovering from the first), where the rail left for a
+//! slider differs. It runs after its run, so each run has its own.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 
 use crate::requirements::Requirements;
 use crate::scenario::{self, ClockKind};
+use rcdpr_core::metrics::Metrics;
 
 /// One grid axis: a scenario key and the values it takes.
 #[derive(Clone, Debug, PartialEq)]
@@ -186,8 +193,39 @@ pub struct PlannedRun {
     pub task: Task,
     /// Its bounds.
     pub requirements: Requirements,
-    /// Its feedforward-only run, an index into [`Plan::ff_only`].
-    pub ff_only: Option<usize>,
+    /// Its feedforward-only run (`requirements.ff_only`), placed by it.
+    pub ff_only: Option<FfOnly>,
+}
+
+/// A run's feedforward-only run, before its failures are placed where the run's happened
+/// (module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FfOnly {
+    /// Directory name under `--out`: `ff-only,<the run's name>`.
+    pub name: String,
+    /// The run's overrides, then `requirements.ff_only_set`.
+    pub sets: Vec<String>,
+    /// The scenario's `[[failure]]` entries: (index, cable letter).
+    pub failures: Vec<(usize, String)>,
+}
+
+impl FfOnly {
+    /// The run to make once its run has happened (`run`: that run's metrics): every
+    /// failure the run had placed at the progress along the path where it happened
+    /// (`failure[i].at_path_m`, which replaces the entry's `at_s`); one the run never
+    /// reached stays as the scenario places it.
+    pub fn placed(&self, scenario: &Path, run: &Metrics) -> Result<Task> {
+        let mut sets = self.sets.clone();
+        for (i, cable) in &self.failures {
+            if let Some(at) = run.judgement.failures.iter().find(|f| &f.cable == cable).and_then(|f| f.at_path_m) {
+                sets.push(format!("failure[{i}].at_path_m={at:?}"));
+            }
+        }
+        let (expected, _) = resolve(scenario, &sets).with_context(|| {
+            format!("the feedforward-only run {} placed by its run (--set {})", self.name, sets.join(" --set "))
+        })?;
+        Ok(Task { name: self.name.clone(), sets, expected })
+    }
 }
 
 /// Every run of a sweep, before anything runs.
@@ -199,8 +237,6 @@ pub struct Plan {
     pub axes: Vec<Axis>,
     /// The grid runs, in grid order (seeds fastest).
     pub runs: Vec<PlannedRun>,
-    /// The distinct feedforward-only runs.
-    pub ff_only: Vec<Task>,
 }
 
 /// A directory name from a run's grid values and seed: `key=value` parts joined by commas,
@@ -218,9 +254,16 @@ pub fn run_name(parts: &[(String, String)]) -> String {
 /// The resolved configuration a run with these overrides writes as its `scenario.toml`
 /// (`rcdpr simulate` runs lockstep whatever the scenario says), and its bounds.
 fn resolve(scenario: &Path, sets: &[String]) -> Result<(String, Requirements), scenario::ScenarioError> {
+    resolve_with_failures(scenario, sets).map(|(t, r, _)| (t, r))
+}
+
+/// [`resolve`], and the scenario's `[[failure]]` entries: (index, cable letter).
+type Resolved = (String, Requirements, Vec<(usize, String)>);
+fn resolve_with_failures(scenario: &Path, sets: &[String]) -> Result<Resolved, scenario::ScenarioError> {
     let mut s = scenario::load(scenario, sets)?;
     s.file.run.clock = ClockKind::Lockstep;
-    Ok((s.to_toml(), Requirements::of(&s)))
+    let failures = s.file.failure.iter().enumerate().map(|(i, f)| (i, f.cable.clone())).collect();
+    Ok((s.to_toml(), Requirements::of(&s), failures))
 }
 
 impl Plan {
@@ -245,8 +288,6 @@ impl Plan {
             bail!("{} runs: a sweep holds at most 100000", n_points.saturating_mul(seeds.len()));
         }
         let mut runs = Vec::new();
-        let mut ff_only: Vec<Task> = Vec::new();
-        let mut ff_index: HashMap<String, usize> = HashMap::new();
         for p in 0..n_points {
             // Mixed radix, the last axis fastest.
             let mut point = vec![0; spec.axes.len()];
@@ -265,22 +306,19 @@ impl Plan {
                 sets.push(format!("run.seed={seed}"));
                 parts.push(("seed".into(), seed.to_string()));
                 let name = run_name(&parts);
-                let (expected, requirements) = resolve(&spec.scenario, &sets)
+                let (expected, requirements, failures) = resolve_with_failures(&spec.scenario, &sets)
                     .with_context(|| format!("run {name} (--set {})", sets.join(" --set ")))?;
                 let ff = if requirements.ff_only {
                     let mut ff_sets = sets.clone();
                     ff_sets.extend(requirements.ff_only_set.iter().cloned());
-                    let (ff_expected, _) = resolve(&spec.scenario, &ff_sets).with_context(|| {
+                    // Refused now if it cannot run at all (its placement is checked when made).
+                    resolve(&spec.scenario, &ff_sets).with_context(|| {
                         format!(
                             "the feedforward-only run of {name} (requirements.ff_only_set; --set {})",
                             ff_sets.join(" --set ")
                         )
                     })?;
-                    let k = *ff_index.entry(ff_expected.clone()).or_insert_with(|| {
-                        ff_only.push(Task { name: format!("ff-only,{name}"), sets: ff_sets, expected: ff_expected });
-                        ff_only.len() - 1
-                    });
-                    Some(k)
+                    Some(FfOnly { name: format!("ff-only,{name}"), sets: ff_sets, failures })
                 } else {
                     None
                 };
@@ -294,7 +332,7 @@ impl Plan {
             }
         }
         let mut names: Vec<&str> = runs.iter().map(|r| r.task.name.as_str()).collect();
-        names.extend(ff_only.iter().map(|t| t.name.as_str()));
+        names.extend(runs.iter().filter_map(|r| r.ff_only.as_ref()).map(|f| f.name.as_str()));
         for (i, n) in names.iter().enumerate() {
             if names[..i].contains(n) {
                 bail!("two runs would share the directory {n:?}: make the grid values differ in letters or digits");
@@ -303,36 +341,13 @@ impl Plan {
                 bail!("the run directory name {n:?} is longer than 240 bytes: use fewer or shorter grid keys");
             }
         }
-        Ok(Plan { scenario: spec.scenario.clone(), axes: spec.axes.clone(), runs, ff_only })
+        Ok(Plan { scenario: spec.scenario.clone(), axes: spec.axes.clone(), runs })
     }
 
-    /// The runs of a shard (all without one) and their feedforward-only runs: the groups
-    /// of runs sharing a feedforward-only run (a run without one is its own group), in
-    /// order of first appearance, dealt round robin.
-    pub fn shard(&self, shard: Option<Shard>) -> (Vec<usize>, Vec<usize>) {
-        let mut group_of_ff: HashMap<usize, usize> = HashMap::new();
-        let mut groups = 0;
-        let mut run_groups = Vec::with_capacity(self.runs.len());
-        for r in &self.runs {
-            let g = match r.ff_only {
-                Some(k) => *group_of_ff.entry(k).or_insert_with(|| {
-                    groups += 1;
-                    groups - 1
-                }),
-                None => {
-                    groups += 1;
-                    groups - 1
-                }
-            };
-            run_groups.push(g);
-        }
-        let mine = |g: usize| shard.is_none_or(|s| g % s.count == s.index - 1);
-        let runs: Vec<usize> = (0..self.runs.len()).filter(|&i| mine(run_groups[i])).collect();
-        let mut ffs: Vec<usize> = runs.iter().filter_map(|&i| self.runs[i].ff_only).collect();
-        ffs.dedup();
-        ffs.sort_unstable();
-        ffs.dedup();
-        (runs, ffs)
+    /// The runs of a shard (all without one), each with its feedforward-only run: the
+    /// runs in grid order, dealt round robin.
+    pub fn shard(&self, shard: Option<Shard>) -> Vec<usize> {
+        (0..self.runs.len()).filter(|&i| shard.is_none_or(|s| i % s.count == s.index - 1)).collect()
     }
 }
 
@@ -387,13 +402,30 @@ mod tests {
         assert_eq!(names[7], "model.noise_scale=1,rates.lqr_hz=50,seed=2");
         assert_eq!(p.runs[5].task.sets, ["model.noise_scale=1", "rates.lqr_hz=10", "run.seed=2"]);
         assert!(p.runs[5].task.expected.contains("lqr_hz = 10.0") && p.runs[5].task.expected.contains("seed = 2"));
-        // Noise off judges no §6.3 comparison; with noise, lqr_hz 10 and 50 share one
-        // feedforward-only run per seed (it sets lqr_hz = 50).
+        // Noise off judges no §6.3 comparison; with noise, each run has its own
+        // feedforward-only run, placed by it.
         assert!(p.runs[..4].iter().all(|r| r.ff_only.is_none()));
-        assert_eq!(p.ff_only.len(), 2);
-        assert_eq!(p.runs[4].ff_only, p.runs[6].ff_only);
-        assert_eq!(p.ff_only[0].name, "ff-only,model.noise_scale=1,rates.lqr_hz=10,seed=1");
-        assert!(p.ff_only[0].expected.contains("lqr = false"));
+        let ff = p.runs[4].ff_only.as_ref().unwrap();
+        assert_eq!(ff.name, "ff-only,model.noise_scale=1,rates.lqr_hz=10,seed=1");
+        assert_eq!(ff.failures, [(0, "A".to_string())]);
+        assert!(ff.sets.starts_with(&p.runs[4].task.sets) && ff.sets.len() > p.runs[4].task.sets.len());
+    }
+
+    #[test]
+    fn the_feedforward_only_run_is_placed_where_its_run_failed() {
+        let p = Plan::new(&spec(&[], "1")).unwrap();
+        let ff = p.runs[0].ff_only.as_ref().unwrap();
+        let mut m = crate::sweep::table::tests::metrics(1);
+        m.judgement.failures[0].at_path_m = Some(0.049_876_5);
+        let t = ff.placed(&p.scenario, &m).unwrap();
+        assert_eq!(t.sets.last().unwrap(), "failure[0].at_path_m=0.0498765");
+        assert!(t.expected.contains("at_path_m = 0.0498765") && t.expected.contains("lqr = false"), "{}", t.expected);
+        assert!(!t.expected.contains("at_s = 10.0"));
+        // A failure the run never reached: placed as the scenario places it.
+        m.judgement.failures[0].at_path_m = None;
+        let t = ff.placed(&p.scenario, &m).unwrap();
+        assert_eq!(t.sets, ff.sets);
+        assert!(t.expected.contains("at_s = 10.0"));
     }
 
     #[test]
@@ -407,22 +439,17 @@ mod tests {
     }
 
     #[test]
-    fn shards_partition_the_runs_by_feedforward_group() {
+    fn shards_partition_the_runs() {
         let p = Plan::new(&spec(&["rates.lqr_hz=10,50"], "1..3")).unwrap();
-        assert_eq!(p.ff_only.len(), 3, "one per seed");
-        let (all, all_ff) = p.shard(None);
-        assert_eq!((all.len(), all_ff.len()), (6, 3));
-        let (a, fa) = p.shard(Some(Shard { index: 1, count: 2 }));
-        let (b, fb) = p.shard(Some(Shard { index: 2, count: 2 }));
+        let all = p.shard(None);
+        assert_eq!(all.len(), 6);
+        let a = p.shard(Some(Shard { index: 1, count: 2 }));
+        let b = p.shard(Some(Shard { index: 2, count: 2 }));
         let mut both: Vec<usize> = a.iter().chain(&b).copied().collect();
         both.sort_unstable();
         assert_eq!(both, all);
-        assert!(fa.iter().all(|k| !fb.contains(k)));
-        // A run and its feedforward-only run are in the same shard.
-        for (runs, ffs) in [(&a, &fa), (&b, &fb)] {
-            assert!(runs.iter().all(|&i| ffs.contains(&p.runs[i].ff_only.unwrap())));
-        }
-        assert_eq!(p.shard(Some(Shard { index: 1, count: 2 })), (a, fa), "deterministic");
+        assert!(a.iter().all(|i| !b.contains(i)));
+        assert_eq!(p.shard(Some(Shard { index: 1, count: 2 })), a, "deterministic");
     }
 
     #[test]
