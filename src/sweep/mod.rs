@@ -13,7 +13,9 @@
 //! sweep also runs the paired feedforward-only run (the run's overrides, then
 //! `requirements.ff_only_set`); runs whose feedforward-only scenario resolves to the same
 //! configuration share one (e.g. a grid over `rates.lqr_hz`), in a directory named
-//! `ff-only,<the first such run's name>`.
+//! `ff-only,<the first such run's name>`. Grid points whose runs resolve to the same
+//! configuration (e.g. every channel of a stress test at zero impairment) share one run
+//! too, in the first such point's directory.
 //!
 //! Each run directory keeps what `rcdpr simulate` wrote but `run.mcap`: without
 //! `--keep-mcap` the runs record no channel ([`without_recording_unless`]) and the empty
@@ -36,7 +38,7 @@ mod plan;
 pub mod stress;
 pub mod table;
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
@@ -165,6 +167,8 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
     // Feedforward-only runs first within their group, so pairs finish together.
     let mut tasks: Vec<&Task> = Vec::new();
     let mut queued = vec![false; plan.ff_only.len()];
+    // Grid points resolving to the same configuration share one task: run it once.
+    let mut queued_runs: HashSet<&str> = HashSet::new();
     for &i in &runs {
         if let Some(k) = plan.runs[i].ff_only
             && !queued[k]
@@ -172,9 +176,11 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
             queued[k] = true;
             tasks.push(&plan.ff_only[k]);
         }
-        tasks.push(&plan.runs[i].task);
+        if queued_runs.insert(&plan.runs[i].task.name) {
+            tasks.push(&plan.runs[i].task);
+        }
     }
-    debug_assert_eq!(tasks.len(), runs.len() + ffs.len());
+    debug_assert_eq!(tasks.len(), queued_runs.len() + ffs.len());
     let mut todo = Vec::new();
     let mut done_already = 0;
     for t in &tasks {

@@ -182,7 +182,7 @@ pub struct PlannedRun {
     pub point: Vec<usize>,
     /// Its seed.
     pub seed: u64,
-    /// The run.
+    /// The run (that of an earlier point when both resolve to the same configuration).
     pub task: Task,
     /// Its bounds.
     pub requirements: Requirements,
@@ -197,7 +197,8 @@ pub struct Plan {
     pub scenario: PathBuf,
     /// The axes.
     pub axes: Vec<Axis>,
-    /// The grid runs, in grid order (seeds fastest).
+    /// The grid runs, in grid order (seeds fastest); points resolving to the same
+    /// configuration share one task.
     pub runs: Vec<PlannedRun>,
     /// The distinct feedforward-only runs.
     pub ff_only: Vec<Task>,
@@ -225,8 +226,19 @@ fn resolve(scenario: &Path, sets: &[String]) -> Result<(String, Requirements), s
 
 impl Plan {
     /// Resolve every run (and feedforward-only run) of the sweep; any scenario the sweep
-    /// would run is validated here, so a bad value is refused before anything runs.
+    /// would run is validated here, so a bad value is refused before anything runs. Each
+    /// grid point sets each axis's `key=value`.
     pub fn new(spec: &SweepSpec) -> Result<Plan> {
+        Plan::with_point_sets(spec, &|point| {
+            spec.axes.iter().zip(point).map(|(a, &v)| format!("{}={}", a.key, a.values[v].set)).collect()
+        })
+    }
+
+    /// [`Plan::new`] with each grid point's overrides given by `point_sets` (from the value
+    /// index on each axis) instead of each axis's `key=value`: for a grid whose overrides
+    /// depend on several axes at once (`rcdpr stress` splits one impairment over the
+    /// channels, [`super::stress`]). The axes still name the runs and the table's columns.
+    pub fn with_point_sets(spec: &SweepSpec, point_sets: &dyn Fn(&[usize]) -> Vec<String>) -> Result<Plan> {
         for (i, a) in spec.axes.iter().enumerate() {
             if a.values.is_empty() {
                 bail!("grid axis {} has no values", a.key);
@@ -247,6 +259,7 @@ impl Plan {
         let mut runs = Vec::new();
         let mut ff_only: Vec<Task> = Vec::new();
         let mut ff_index: HashMap<String, usize> = HashMap::new();
+        let mut grid_index: HashMap<String, usize> = HashMap::new();
         for p in 0..n_points {
             // Mixed radix, the last axis fastest.
             let mut point = vec![0; spec.axes.len()];
@@ -257,9 +270,9 @@ impl Plan {
             }
             for &seed in &seeds {
                 let mut sets = spec.sets.clone();
+                sets.extend(point_sets(&point));
                 let mut parts = Vec::new();
                 for (a, &v) in spec.axes.iter().zip(&point) {
-                    sets.push(format!("{}={}", a.key, a.values[v].set));
                     parts.push((a.column.clone(), a.values[v].label.clone()));
                 }
                 sets.push(format!("run.seed={seed}"));
@@ -267,6 +280,15 @@ impl Plan {
                 let name = run_name(&parts);
                 let (expected, requirements) = resolve(&spec.scenario, &sets)
                     .with_context(|| format!("run {name} (--set {})", sets.join(" --set ")))?;
+                // A grid point resolving to the configuration of an earlier one (every channel
+                // of a stress test at zero impairment) is that run: it shares its directory.
+                if let Some(&i) = grid_index.get(&expected) {
+                    let first: &PlannedRun = &runs[i];
+                    let (task, requirements, ff_only) = (first.task.clone(), first.requirements.clone(), first.ff_only);
+                    runs.push(PlannedRun { point: point.clone(), seed, task, requirements, ff_only });
+                    continue;
+                }
+                grid_index.insert(expected.clone(), runs.len());
                 let ff = if requirements.ff_only {
                     let mut ff_sets = sets.clone();
                     ff_sets.extend(requirements.ff_only_set.iter().cloned());
@@ -293,7 +315,10 @@ impl Plan {
                 });
             }
         }
-        let mut names: Vec<&str> = runs.iter().map(|r| r.task.name.as_str()).collect();
+        let mut names: Vec<&str> = (runs.iter().enumerate())
+            .filter(|(i, r)| grid_index[&r.task.expected] == *i)
+            .map(|(_, r)| r.task.name.as_str())
+            .collect();
         names.extend(ff_only.iter().map(|t| t.name.as_str()));
         for (i, n) in names.iter().enumerate() {
             if names[..i].contains(n) {
@@ -307,10 +332,12 @@ impl Plan {
     }
 
     /// The runs of a shard (all without one) and their feedforward-only runs: the groups
-    /// of runs sharing a feedforward-only run (a run without one is its own group), in
-    /// order of first appearance, dealt round robin.
+    /// of runs sharing a feedforward-only run (a run without one is its own group, with
+    /// the grid points sharing its directory), in order of first appearance, dealt round
+    /// robin.
     pub fn shard(&self, shard: Option<Shard>) -> (Vec<usize>, Vec<usize>) {
         let mut group_of_ff: HashMap<usize, usize> = HashMap::new();
+        let mut group_of_run: HashMap<&str, usize> = HashMap::new();
         let mut groups = 0;
         let mut run_groups = Vec::with_capacity(self.runs.len());
         for r in &self.runs {
@@ -319,10 +346,10 @@ impl Plan {
                     groups += 1;
                     groups - 1
                 }),
-                None => {
+                None => *group_of_run.entry(r.task.name.as_str()).or_insert_with(|| {
                     groups += 1;
                     groups - 1
-                }
+                }),
             };
             run_groups.push(g);
         }
@@ -423,6 +450,40 @@ mod tests {
             assert!(runs.iter().all(|&i| ffs.contains(&p.runs[i].ff_only.unwrap())));
         }
         assert_eq!(p.shard(Some(Shard { index: 1, count: 2 })), (a, fa), "deterministic");
+    }
+
+    #[test]
+    fn grid_points_resolving_to_the_same_configuration_share_one_run() {
+        // 0 and 0.0 are one noise scale (noise off: no feedforward-only run either): the
+        // second point's runs are the first's, run once, in the same shard.
+        let p = Plan::new(&spec(&["model.noise_scale=0,0.0", "rates.lqr_hz=10,50"], "1..2")).unwrap();
+        assert_eq!(p.runs.len(), 8);
+        for i in 0..4 {
+            assert_eq!(p.runs[i + 4].point, [1, p.runs[i].point[1]]);
+            assert_eq!(p.runs[i + 4].task, p.runs[i].task, "run {i}");
+        }
+        assert_eq!(p.runs[4].task.name, "model.noise_scale=0,rates.lqr_hz=10,seed=1");
+        assert_ne!(p.runs[0].task, p.runs[1].task, "another seed is another run");
+        for count in 1..=3 {
+            let mut all = Vec::new();
+            for index in 1..=count {
+                let (runs, _) = p.shard(Some(Shard { index, count }));
+                for i in 0..4 {
+                    assert_eq!(runs.contains(&i), runs.contains(&(i + 4)), "shard {index}/{count}");
+                }
+                all.extend(runs);
+            }
+            all.sort_unstable();
+            assert_eq!(all, (0..8).collect::<Vec<_>>());
+        }
+        // The overrides from a function of the point: both points set 0.5, one run per seed.
+        let p =
+            Plan::with_point_sets(&spec(&["model.noise_scale=0,1"], "1"), &|_| vec!["model.noise_scale=0.5".into()])
+                .unwrap();
+        assert_eq!(p.runs[0].task.sets, ["model.noise_scale=0.5", "run.seed=1"]);
+        assert_eq!(p.runs[0].task.name, "model.noise_scale=0,seed=1", "named by the axes' labels");
+        assert_eq!(p.runs[1].task, p.runs[0].task);
+        assert_eq!(p.runs[1].ff_only, p.runs[0].ff_only);
     }
 
     #[test]
