@@ -5,7 +5,10 @@
 //!   from the estimate of tick k − d, as the run's own recording shows);
 //! - drops fall within binomial tolerance of `drop_prob`, the same seed gives the same
 //!   drops, another seed others;
-//! - `launch` ≡ `simulate` with every channel impaired.
+//! - `launch` ≡ `simulate` with every channel impaired;
+//! - an entry that impairs nothing (delay 0, jitter 0, drop 0, every 1) on any channel, or
+//!   on all three, leaves the run as it is without one: `rcdpr stress` appends one per
+//!   link and leaves the links a run's channel does not touch at zero.
 
 mod common;
 
@@ -181,4 +184,56 @@ fn launch_is_byte_identical_to_simulate_with_every_channel_impaired() {
     let t = &ml["timing"];
     assert_eq!(t["controller"]["impairment"]["dropped"], ms["impairments"]["estimate"]["dropped"], "{t}");
     assert_eq!(t["plant"]["impairment"]["dropped"], ms["impairments"]["command"]["dropped"], "{t}");
+}
+
+#[test]
+fn an_impairment_of_nothing_leaves_the_run_byte_identical() {
+    let dir = scratch("zero");
+    let zero = |c: &str| {
+        format!(
+            "[[impairment]]\nchannel = \"{c}\"\ndelay_ms = 0.0\njitter_ms = 0.0\njitter = \"exponential\"\n\
+             drop_prob = 0.0\nevery = 1\n"
+        )
+    };
+    let simulate = |name: &str, tables: &str| -> PathBuf {
+        let sub = dir.join(name);
+        std::fs::create_dir_all(&sub).unwrap();
+        let p = scenario_with(&sub, tables);
+        let out = sub.join("out");
+        // Cable A fails at 10 s: the run takes the estimator through a mode switch.
+        let sets = ["--set", "run.duration_s=12", "--set", "controller.delay_compensation=predict"];
+        let mut a = vec!["simulate", p.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        a.extend_from_slice(&sets);
+        run(&a);
+        out
+    };
+    let plain = simulate("plain", "");
+    let (csv0, m0) = (std::fs::read(plain.join("timeseries.csv")).unwrap(), metrics(&plain));
+    let all = [zero("measurement"), zero("estimate"), zero("command")].concat();
+    for (name, tables) in [
+        ("measurement", zero("measurement")),
+        ("estimate", zero("estimate")),
+        ("command", zero("command")),
+        ("all", all),
+    ] {
+        let out = simulate(name, &tables);
+        common::assert_same_csv(&std::fs::read(out.join("timeseries.csv")).unwrap(), &csv0, name);
+        // metrics.json: the same but for what the impairment did (nothing: counted), and
+        // the wall-clock figures of any two runs.
+        let m = metrics(&out);
+        let strip = |m: &serde_json::Value| {
+            let mut m = m.clone();
+            for k in ["impairments", "timing", "wall_time_s", "realtime_factor"] {
+                m.as_object_mut().unwrap().remove(k);
+            }
+            m
+        };
+        assert_eq!(strip(&m), strip(&m0), "{name}");
+        for (channel, counts) in m["impairments"].as_object().expect("counted") {
+            for k in ["decimated", "dropped", "delayed"] {
+                assert_eq!(counts[k].as_u64(), Some(0), "{name}: {channel}.{k}");
+            }
+            assert_eq!(counts["age_at_release_max_ms"].as_f64(), Some(0.0), "{name}: {channel}");
+        }
+    }
 }
