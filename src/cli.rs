@@ -71,9 +71,10 @@ pub enum Command {
     /// against the scenario's requirements table; write sweep.csv and sweep.html into --out and
     /// print the verdict table. Finished runs are not redone.
     Sweep(SweepArgs),
-    /// A sweep over a channel impairment and the controller designs: per design, the
-    /// largest impairment at which every requirement held in every seed; stress.csv and
-    /// stress.html in --out.
+    /// A sweep over a channel impairment, the channels and the controller designs: per
+    /// design and channel, the largest impairment at which the design held (every check's
+    /// pass rate over the seeds ≥ the requirements' pass_rate); stress.csv and stress.html
+    /// in --out.
     Stress(StressArgs),
     /// Run a scenario as separate processes over iceoryx2 (plant, estimator, controller,
     /// recorder); write the same outputs as `simulate` into --out.
@@ -174,8 +175,14 @@ pub struct StressArgs {
     /// The scenario, and overrides every run gets.
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// The channel impaired.
-    #[arg(long, default_value = "estimate", value_parser = crate::sweep::stress::CHANNELS)]
+    /// The channels impaired, each in runs of its own (a list): measurement (plant →
+    /// estimator), estimate (estimator → controller), command (controller → plant), or
+    /// all: the impairment split over the three links so that the chain sees it — the
+    /// delay and the jitter in whole ms when the total is whole, the remainder to the
+    /// earlier links in the order measurement, estimate, command (20 ms → 7/7/6, 5 →
+    /// 2/2/1), in thirds otherwise; the drop probability per link 1 − (1 − p)^(1/3), so a
+    /// sample's chain is lost with probability p; --every on the measurement link.
+    #[arg(long, default_value = "estimate")]
     pub channel: String,
     /// Fixed delays, ms (ascending list).
     #[arg(long, default_value = "0")]
@@ -422,14 +429,14 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
                 axes: axes.map_err(bad_input)?,
                 seeds,
             };
-            run_sweep(&spec, &a.exec, false)
+            run_sweep(&spec, &a.exec, None)
         }
         Command::Stress(a) => {
             use crate::sweep::stress;
             let spec = stress::StressSpec {
                 scenario: a.scenario.scenario.clone(),
                 sets: a.scenario.overrides.clone(),
-                channel: a.channel.clone(),
+                channels: stress::parse_channels(&a.channel).map_err(bad_input)?,
                 delay_ms: stress::parse_numbers("--delay-ms", &a.delay_ms, (0.0, 1e4)).map_err(bad_input)?,
                 jitter_ms: stress::parse_numbers("--jitter-ms", &a.jitter_ms, (0.0, 1e4)).map_err(bad_input)?,
                 jitter: a.jitter.clone(),
@@ -438,8 +445,8 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
                 designs: stress::parse_designs(&a.designs).map_err(bad_input)?,
                 seeds: crate::sweep::parse_seeds(&a.seeds).map_err(bad_input)?,
             };
-            let sweep = spec.sweep_spec(&a.exec.out).map_err(bad_input)?;
-            run_sweep(&sweep, &a.exec, true)
+            let stressed = spec.sweep_spec(&a.exec.out).map_err(bad_input)?;
+            run_sweep(&stressed.sweep, &a.exec, Some((&spec, stressed.first)))
         }
         Command::Launch(a) => {
             let overrides = a.clock.overrides(&a.scenario.overrides);
@@ -531,10 +538,21 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
 }
 
 /// Plan, run (what is not done already), judge, write the table and print the verdict;
-/// `stress`: the stress test's files and verdict.
-fn run_sweep(spec: &crate::sweep::SweepSpec, a: &ExecArgs, stress: bool) -> Result<(), ExitError> {
+/// `stress` (its spec and first appended impairment entry): the stress test's overrides per
+/// grid point, files and verdict.
+fn run_sweep(
+    spec: &crate::sweep::SweepSpec,
+    a: &ExecArgs,
+    stress: Option<(&crate::sweep::stress::StressSpec, usize)>,
+) -> Result<(), ExitError> {
     use crate::sweep::{self, stress as st};
-    let plan = sweep::Plan::new(&sweep::without_recording_unless(spec, a.keep_mcap)).map_err(bad_input)?;
+    let spec_run = sweep::without_recording_unless(spec, a.keep_mcap);
+    let plan = match stress {
+        Some((s, first)) => sweep::Plan::with_point_sets(&spec_run, &|p| s.point_sets(first, p)),
+        None => sweep::Plan::new(&spec_run),
+    }
+    .map_err(bad_input)?;
+    let stress = stress.is_some();
     // Creatable and writable before any run starts (each run's `rcdpr simulate` checks the
     // room for its own outputs).
     crate::outdir::check_room(&a.out, crate::outdir::OTHER_OUTPUTS_BYTES)?;

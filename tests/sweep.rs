@@ -215,6 +215,8 @@ fn bad_sweep_and_stress_input_is_refused_by_name_before_anything_runs() {
         (vec!["stress", SHORT, "--delay-ms", "0,x", "--seeds", "2", "--out", o], "--delay-ms"),
         (vec!["stress", SHORT, "--designs", "paper,lqr", "--seeds", "2", "--out", o], "--designs"),
         (vec!["stress", SHORT, "--drop", "0,1.5", "--seeds", "2", "--out", o], "--drop"),
+        (vec!["stress", SHORT, "--channel", "estimate,truth", "--seeds", "2", "--out", o], "--channel"),
+        (vec!["stress", SHORT, "--channel", "all,command,all", "--seeds", "2", "--out", o], "--channel"),
     ] {
         let r = start(&args).finish();
         assert_eq!(r.status.code(), Some(2), "{}", r.describe());
@@ -224,10 +226,12 @@ fn bad_sweep_and_stress_input_is_refused_by_name_before_anything_runs() {
     assert_eq!(runs, 0, "nothing ran");
 }
 
-/// `rcdpr stress` on the short scenario with two delays and two seeds: `stress.csv` with four
-/// rows per design and a `stress.html`.
+/// `rcdpr stress` on the short scenario with two delays, three seeds and two channels, one
+/// of them `all`: `stress.csv` with a channel column and six rows per design and channel,
+/// the zero-delay run shared by both channels, the `all` runs' delay split 7/7/6 over the
+/// links, a verdict line and a paired table per design and channel, and `stress.html`.
 #[test]
-fn stress_with_two_delays_and_two_seeds_writes_four_rows_per_design() {
+fn stress_over_two_channels_one_of_them_all_writes_rows_paired_changes_and_a_page() {
     let out = scratch("stress");
     let o = out.to_str().unwrap();
     let r = ok(start(&[
@@ -236,20 +240,69 @@ fn stress_with_two_delays_and_two_seeds_writes_four_rows_per_design() {
         "--set",
         "run.duration_s=12",
         "--channel",
-        "estimate",
+        "estimate,all",
         "--delay-ms",
         "0,20",
         "--seeds",
-        "2",
+        "3",
         "--out",
         o,
     ])
     .finish());
     let (header, rows) = csv(&out.join("stress.csv"));
-    assert!(header.starts_with("design,delay_ms,jitter_ms,drop_prob,seed,run,status,"), "{header}");
+    assert!(header.starts_with("design,channel,delay_ms,jitter_ms,drop_prob,seed,run,status,"), "{header}");
+    assert_eq!(rows.len(), 2 * 2 * 2 * 3, "{rows:?}");
     for d in ["paper", "predict"] {
-        assert_eq!(rows.iter().filter(|r| r.starts_with(&format!("{d},"))).count(), 4, "{rows:?}");
+        for c in ["estimate", "all"] {
+            let head = format!("{d},{c},");
+            assert_eq!(rows.iter().filter(|r| r.starts_with(&head)).count(), 6, "{head}: {rows:?}");
+        }
     }
-    assert!(std::fs::read_to_string(out.join("stress.html")).unwrap().contains("Detection delay"));
+    let (run, status, channel) = (column(&header, "run"), column(&header, "status"), column(&header, "channel"));
+    let rows: Vec<Vec<String>> = rows.iter().map(|r| fields(r)).collect();
+    assert!(rows.iter().all(|f| f[status] == "ok"), "{rows:?}");
+    // Both channels at 0 ms are one configuration: one run, named after the first channel,
+    // whose row each channel's line holds; at 20 ms each channel has its own.
+    let find = |d: &str, c: &str, delay: &str, seed: &str| -> &Vec<String> {
+        rows.iter().find(|f| f[0] == d && f[channel] == c && f[2] == delay && f[5] == seed).expect("a row")
+    };
+    for d in ["paper", "predict"] {
+        for seed in ["1", "2", "3"] {
+            let (e0, a0) = (find(d, "estimate", "0", seed), find(d, "all", "0", seed));
+            assert_eq!(a0[run], format!("design={d},channel=estimate,delay_ms=0,jitter_ms=0,drop_prob=0,seed={seed}"));
+            assert_eq!(a0[run], e0[run]);
+            assert_eq!(a0[channel + 1..], e0[channel + 1..], "the same run, the same numbers");
+            assert_ne!(find(d, "all", "20", seed)[run], find(d, "estimate", "20", seed)[run]);
+        }
+    }
+    assert!(!out.join("design=paper,channel=all,delay_ms=0,jitter_ms=0,drop_prob=0,seed=1").exists());
+    // 2 designs × 3 seeds × (the shared 0 ms run + one per channel at 20 ms), each with its
+    // feedforward-only run: 36 (without the sharing, 24 + 18).
+    assert!(r.stdout.contains("sweep: 36 runs, 0 done already, 36 to run"), "{}", r.stdout);
+    // `all` at 20 ms: 7, 7 and 6 ms on the measurement, estimate and command links.
+    let all20 = out.join("design=paper,channel=all,delay_ms=20,jitter_ms=0,drop_prob=0,seed=1");
+    let resolved: toml::Table = toml::from_str(&std::fs::read_to_string(all20.join("scenario.toml")).unwrap()).unwrap();
+    let entries: Vec<(String, f64)> = resolved["impairment"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| (e["channel"].as_str().unwrap().to_string(), e["delay_ms"].as_float().unwrap()))
+        .collect();
+    let want = [("measurement", 7.0), ("estimate", 7.0), ("command", 6.0)].map(|(c, d)| (c.to_string(), d));
+    assert_eq!(entries, want);
+    let m = common::metrics(&all20);
+    assert_eq!(m["impairments"]["command"]["age_at_release_max_ms"].as_f64(), Some(6.0), "{}", m["impairments"]);
+    assert_eq!(m["impairments"]["measurement"]["age_at_release_max_ms"].as_f64(), Some(7.0));
+    // The verdict and the paired changes per design and channel.
+    for line in ["paper on estimate", "paper on all", "predict on estimate", "predict on all"] {
+        assert_eq!(r.stdout.lines().filter(|l| l.starts_with(line)).count(), 2, "{line}: held + paired: {}", r.stdout);
+    }
     assert!(r.stdout.contains("holds up to (pass rate ≥ 95 %)"), "{}", r.stdout);
+    assert!(r.stdout.contains("paired change against delay_ms = 0, the same design, channel and seed"), "{}", r.stdout);
+    assert!(r.stdout.contains("n=3"), "three seeds paired: {}", r.stdout);
+    let html = std::fs::read_to_string(out.join("stress.html")).unwrap();
+    for want in ["Detection delay", "paper on all", "predict on estimate", "Requirements against channel"] {
+        assert!(html.contains(want), "stress.html: no {want}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
 }

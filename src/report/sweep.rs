@@ -232,8 +232,8 @@ pub fn sweep_html(t: &Table, name: &str) -> String {
 
 /// `stress.html` of a stress test's rows: the verdict, then detection delay, worst
 /// cross-track error, recovery time and the share of recovered failures against the
-/// primary impairment, one line per design (worst over seeds), then the requirements
-/// against each axis.
+/// primary impairment, one line per design and channel (worst over seeds), then the
+/// requirements against each axis (the channel's among them).
 pub fn stress_html(t: &Table, name: &str) -> String {
     let mut html = String::with_capacity(1 << 16);
     let p = stress::primary(t);
@@ -258,21 +258,20 @@ pub fn stress_html(t: &Table, name: &str) -> String {
             (Panel::new(title, &axis.column, unit), [(k % 2) as f64 * 560.0, (k / 2) as f64 * 270.0, 560.0, 270.0])
         })
         .collect();
-    for (li, l) in stress::lines(t).iter().enumerate() {
-        let mut label = t.axes[0].values[l.design].label.clone();
-        for (a, &v) in t.axes.iter().zip(&l.rest) {
-            if v != usize::MAX && a.values.len() > 1 {
-                let _ = write!(label, ", {}={}", a.column, a.values[v].label);
-            }
-        }
+    let lines = stress::lines(t);
+    // One channel: a colour per line. More: a colour per channel, the second design dashed.
+    let channels = t.axes.get(1).map_or(1, |a| a.values.len());
+    for (li, l) in lines.iter().enumerate() {
+        let label = stress::line_name(t, l);
+        let (color, dash) = if channels > 1 {
+            (LINES[l.rest[1] % LINES.len()], l.design % 2 == 1)
+        } else {
+            (LINES[li % LINES.len()], false)
+        };
         let mut ys = [vec![], vec![], vec![], vec![]];
         let mut x = vec![];
         for &(v, _, _, _) in &l.points {
-            let rows = t.rows.iter().filter(|r| {
-                r.point[0] == l.design
-                    && r.point[p] == v
-                    && r.point.iter().zip(&l.rest).all(|(a, b)| *b == usize::MAX || a == b)
-            });
+            let rows = t.rows.iter().filter(|r| stress::on_line(t, l, r, v));
             let (mut det, mut ct, mut rec, mut got, mut total) = (f64::NAN, f64::NAN, f64::NAN, 0, 0);
             for r in rows {
                 if let Some((d, c, re, g, n)) = stress::run_figures(r) {
@@ -286,15 +285,17 @@ pub fn stress_html(t: &Table, name: &str) -> String {
             ys[2].push(rec);
             ys[3].push(if total > 0 { 100.0 * got as f64 / total as f64 } else { f64::NAN });
         }
-        let color = LINES[li % LINES.len()];
         for (k, y) in ys.into_iter().enumerate() {
-            panels[k].0.series.push(Series::line(&label, color, x.clone(), y.clone()));
+            let line = Series::line(&label, color, x.clone(), y.clone());
+            panels[k].0.series.push(if dash { line.dash() } else { line });
             panels[k].0.series.push(Series::line("", color, x.clone(), y).dots(3.0));
         }
     }
     let _ = writeln!(
         html,
-        "<h2>Against the impairment</h2>\n<figure>{}<figcaption>Worst over the seeds (and failures) at each {}: \
+        "<h2>Against the impairment</h2>\n<figure>{}<figcaption>One line per design on each channel (more than one \
+         channel: a colour per channel, the second design dashed; <code>all</code>: the impairment split over the three links). \
+         Worst over the seeds (and failures) at each {}: \
          detection delay (a failure never detected counts infinite), largest cross-track error outside the recovery \
          windows, the longest recovery of the failures that recovered, and the share of failures that recovered.\
          </figcaption></figure>",

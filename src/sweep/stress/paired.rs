@@ -1,12 +1,12 @@
-//! The paired change of each judged metric at an impairment against the same design's run
-//! of the same seed at the smallest impairment: its median over the seeds and a
-//! distribution-free 95 % interval.
+//! The paired change of each judged metric at an impairment against the run of the same
+//! design on the same channel with the same seed at the smallest impairment: its median
+//! over the seeds and a distribution-free 95 % interval.
 
 use std::fmt::Write as _;
 
 use rcdpr_core::metrics::Metrics;
 
-use super::verdict::{DESIGN, Line, lines, primary};
+use super::verdict::{Line, line_name, lines, on_line, primary};
 use crate::sweep::table::{Row, RunStatus, Table};
 
 /// The judged metrics whose paired change is reported: the whole-run figures, then each
@@ -69,18 +69,13 @@ fn median_interval(mut x: Vec<f64>) -> (f64, (f64, f64)) {
     (median, (x[k - 1], x[n - k]))
 }
 
-/// For each verdict line and each impairment above its smallest, the paired changes of the
-/// judged metrics against the smallest (the runs matched by seed; failed runs left out).
+/// For each verdict line (a design on a channel) and each impairment above its smallest,
+/// the paired changes of the judged metrics against the line's runs at the smallest (the
+/// runs matched by seed; failed runs left out).
 pub fn paired_changes(t: &Table) -> Vec<(Line, usize, Vec<Paired>)> {
-    let p = primary(t);
     let mut out = Vec::new();
     for l in lines(t) {
-        let in_line = |r: &&Row, v: usize| {
-            r.status == RunStatus::Ok
-                && r.point[DESIGN] == l.design
-                && r.point[p] == v
-                && r.point.iter().zip(&l.rest).all(|(a, b)| *b == usize::MAX || a == b)
-        };
+        let in_line = |r: &&Row, v: usize| r.status == RunStatus::Ok && on_line(t, &l, r, v);
         let Some(&(v0, ..)) = l.points.first() else { continue };
         let reference: Vec<&Row> = t.rows.iter().filter(|r| in_line(r, v0)).collect();
         for &(v, ..) in l.points.iter().skip(1) {
@@ -120,8 +115,8 @@ pub fn paired_changes(t: &Table) -> Vec<(Line, usize, Vec<Paired>)> {
     out
 }
 
-/// The paired changes as text: per design (and combination of the other impairments), a
-/// line per metric, a column per impairment above the smallest.
+/// The paired changes as text: per design and channel (and combination of the other
+/// impairments), a line per metric, a column per impairment above the smallest.
 pub(super) fn paired_text(t: &Table) -> String {
     let p = primary(t);
     let axis = &t.axes[p];
@@ -133,7 +128,7 @@ pub(super) fn paired_text(t: &Table) -> String {
     let pct = |x: f64| format!("{:+.1}", 100.0 * x);
     let _ = writeln!(
         s,
-        "\npaired change against {} = {}, the same design and seed (median % [95 % interval]):",
+        "\npaired change against {} = {}, the same design, channel and seed (median % [95 % interval]):",
         axis.column, axis.values[0].label
     );
     let mut i = 0;
@@ -142,13 +137,7 @@ pub(super) fn paired_text(t: &Table) -> String {
         let group: Vec<&(Line, usize, Vec<Paired>)> =
             all[i..].iter().take_while(|(l, ..)| l.design == line.design && l.rest == line.rest).collect();
         i += group.len();
-        let mut name = t.axes[DESIGN].values[line.design].label.clone();
-        for (a, &v) in t.axes.iter().zip(&line.rest) {
-            if v != usize::MAX && a.values.len() > 1 {
-                let _ = write!(name, ", {}={}", a.column, a.values[v].label);
-            }
-        }
-        let _ = write!(s, "{name:<28}");
+        let _ = write!(s, "{:<28}", line_name(t, line));
         for (_, v, _) in &group {
             let _ = write!(s, "{:>26}", format!("{} = {}", axis.column, axis.values[*v].label));
         }
@@ -171,7 +160,9 @@ pub(super) fn paired_text(t: &Table) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sweep::stress::verdict::tests::table;
+    use crate::sweep::stress::channel::Channel;
+    use crate::sweep::stress::spec::{StressSpec, tests::spec};
+    use crate::sweep::stress::verdict::tests::{table, table_of};
 
     #[test]
     fn the_median_interval_uses_the_binomial_order_statistics() {
@@ -206,7 +197,7 @@ mod tests {
     fn the_paired_change_is_relative_to_the_same_seed_at_the_smallest_impairment() {
         // Seed 2 of the paper design at delay index 2 with a cross-track RMS 3× its own at 0.
         let mut t = table(&[]);
-        for r in t.rows.iter_mut().filter(|r| r.point[DESIGN] == 0 && r.point[1] == 2 && r.seed == 2) {
+        for r in t.rows.iter_mut().filter(|r| r.point[0] == 0 && r.point[2] == 2 && r.seed == 2) {
             let m = r.metrics.as_mut().expect("metrics");
             m.judgement.cross_track_rms_m *= 3.0;
         }
@@ -216,5 +207,27 @@ mod tests {
         let near = |a: f64, b: f64| (a - b).abs() < 1e-12;
         assert_eq!(q.n, 2);
         assert!(near(q.median, 1.0) && q.interval.0 == 0.0 && near(q.interval.1, 2.0), "changes 0 and +200 %: {q:?}");
+    }
+
+    #[test]
+    fn the_paired_change_is_against_the_same_channel() {
+        // The estimate channel's runs at 0 ms have twice the cross-track RMS of every other
+        // run: at 20 ms the estimate line changes by −50 %, the `all` line by nothing.
+        let s = StressSpec { channels: vec![Channel::Estimate, Channel::All], ..spec() };
+        let mut t = table_of(&s, &|_, _| false);
+        for r in t.rows.iter_mut().filter(|r| r.point[1] == 0 && r.point[2] == 0) {
+            r.metrics.as_mut().expect("metrics").judgement.cross_track_rms_m *= 2.0;
+        }
+        let all = paired_changes(&t);
+        assert_eq!(all.len(), 2 * 2, "two designs × two channels, one delay above the smallest");
+        for (l, v, paired) in &all {
+            assert_eq!(*v, 1);
+            let q = paired.iter().find(|q| q.metric == "cross-track rms").expect("judged");
+            let want = if l.rest[1] == 0 { -0.5 } else { 0.0 };
+            assert_eq!((q.median, q.interval, q.n), (want, (want, want), 2), "{}", line_name(&t, l));
+        }
+        let v = crate::sweep::stress::verdict(&t);
+        assert!(v.contains("the same design, channel and seed"), "{v}");
+        assert!(v.contains("paper on all") && v.contains("-50.0 [-50.0, -50.0] n=2"), "{v}");
     }
 }

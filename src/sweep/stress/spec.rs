@@ -1,17 +1,16 @@
 //! What a stress test runs: its flags parsed and checked, the scenario it sweeps (the
-//! given file with the `[[impairment]]` table appended) and its grid.
+//! given file with one `[[impairment]]` table appended per link its channels touch) and its
+//! grid, each point's overrides computed here ([`StressSpec::point_sets`]).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
+use super::channel::{Channel, LINKS, Share};
 use crate::sweep::plan::{Axis, AxisValue, SweepSpec, split_list};
 
 /// The controller designs compared: the name and the `controller.delay_compensation` value.
 pub const DESIGNS: [(&str, &str); 2] = [("paper", "none"), ("predict", "predict")];
-
-/// The channels an impairment acts on.
-pub const CHANNELS: [&str; 3] = ["measurement", "estimate", "command"];
 
 /// The distributions of the extra (jitter) delay.
 pub const JITTERS: [&str; 2] = ["uniform", "exponential"];
@@ -23,8 +22,8 @@ pub struct StressSpec {
     pub scenario: PathBuf,
     /// `--set` overrides.
     pub sets: Vec<String>,
-    /// The channel.
-    pub channel: String,
+    /// The channels, each impaired in runs of its own (`--channel`).
+    pub channels: Vec<Channel>,
     /// Fixed delays, ms.
     pub delay_ms: Vec<f64>,
     /// Jitter (extra delay) scales, ms.
@@ -39,6 +38,16 @@ pub struct StressSpec {
     pub designs: Vec<String>,
     /// Seeds.
     pub seeds: Vec<u64>,
+}
+
+/// What [`StressSpec::sweep_spec`] makes: the sweep over the written scenario, and the
+/// index of the first appended `[[impairment]]` entry.
+#[derive(Clone, Debug)]
+pub struct StressSweep {
+    /// The sweep; its points' overrides are [`StressSpec::point_sets`].
+    pub sweep: SweepSpec,
+    /// `impairment[first]` is the first link's entry.
+    pub first: usize,
 }
 
 /// A list of numbers (`0,5,10`), each finite, in `range`, distinct, ascending.
@@ -81,8 +90,8 @@ fn float(x: f64) -> String {
 impl StressSpec {
     /// Refuse what cannot be run, by flag.
     pub fn check(&self) -> Result<()> {
-        if !CHANNELS.contains(&self.channel.as_str()) {
-            bail!("--channel {:?}: expected one of {}", self.channel, CHANNELS.join(", "));
+        if self.channels.is_empty() {
+            bail!("--channel: give at least one channel");
         }
         if !JITTERS.contains(&self.jitter.as_str()) {
             bail!("--jitter {:?}: expected one of {}", self.jitter, JITTERS.join(", "));
@@ -102,29 +111,51 @@ impl StressSpec {
         Ok(())
     }
 
-    /// The `[[impairment]]` table appended to the scenario (issue 19's schema).
-    pub fn impairment_toml(&self) -> String {
-        format!(
-            "\n# Appended by `rcdpr stress`: the impairment it sweeps (the grid sets its values per run).\n\
-             [[impairment]]\nchannel = \"{}\"\ndelay_ms = {}\njitter_ms = {}\njitter = \"{}\"\ndrop_prob = {}\nevery = {}\n",
-            self.channel,
-            float(self.delay_ms[0]),
-            float(self.jitter_ms[0]),
-            self.jitter,
-            float(self.drop_prob[0]),
-            self.every
-        )
+    /// The links the channels impair, in chain order: each has one appended entry.
+    pub fn links(&self) -> Vec<Channel> {
+        LINKS.into_iter().filter(|&l| self.channels.iter().any(|c| c.touches(l))).collect()
     }
 
-    /// The scenario text the stress test sweeps and the index of its appended entry: the
-    /// file's text (with a relative `plant.fmu` made absolute against `base`, the file's
-    /// directory) and the `[[impairment]]` table.
+    /// The `[[impairment]]` tables appended to the scenario (issue 19's schema), one per
+    /// link, each impairing nothing: every run sets every value of each.
+    pub fn impairment_toml(&self) -> String {
+        let mut s = String::from(
+            "\n# Appended by `rcdpr stress`: the impairments it sweeps, one entry per link its channels touch (the\n\
+             # grid sets every value of each per run; a link the run's channel does not touch stays at zero).\n",
+        );
+        for l in self.links() {
+            s.push_str(&format!(
+                "\n[[impairment]]\nchannel = \"{}\"\ndelay_ms = 0.0\njitter_ms = 0.0\njitter = \"{}\"\ndrop_prob = 0.0\nevery = 1\n",
+                l.name(),
+                self.jitter
+            ));
+        }
+        s
+    }
+
+    /// The scenario text the stress test sweeps and the index of its first appended entry:
+    /// the file's text (with a relative `plant.fmu` made absolute against `base`, the file's
+    /// directory) and the `[[impairment]]` tables. A link the file impairs already is
+    /// refused: the scenario takes one entry per channel.
     pub fn scenario_text(&self, text: &str, base: &Path) -> Result<(String, usize)> {
         let mut doc: toml_edit::DocumentMut = text.parse().with_context(|| format!("{}", self.scenario.display()))?;
         let existing = match doc.get("impairment") {
             None => 0,
             Some(i) => match i.as_array_of_tables() {
-                Some(a) => a.len(),
+                Some(a) => {
+                    let links = self.links();
+                    for (i, e) in a.iter().enumerate() {
+                        let channel = e.get("channel").and_then(|c| c.as_str()).unwrap_or_default();
+                        if links.iter().any(|l| l.name() == channel) {
+                            bail!(
+                                "{}: impairment[{i}] impairs the {channel} channel already; `rcdpr stress` adds the \
+                                 entry of every channel it sweeps (--channel): remove that entry or stress another channel",
+                                self.scenario.display()
+                            );
+                        }
+                    }
+                    a.len()
+                }
                 None => bail!("{}: `impairment` is not an array of [[impairment]] tables", self.scenario.display()),
             },
         };
@@ -144,9 +175,10 @@ impl StressSpec {
         Ok((out, existing))
     }
 
-    /// The grid over the impairment `k` and the designs: design slowest, then delay,
-    /// jitter and drop.
-    pub fn axes(&self, k: usize) -> Vec<Axis> {
+    /// The grid: design slowest, then the channel, delay, jitter and drop (the values as
+    /// given; for `all`, of the whole chain). The axes name the runs and the columns; what
+    /// a point sets is [`StressSpec::point_sets`].
+    pub fn axes(&self) -> Vec<Axis> {
         let design = Axis {
             column: "design".into(),
             key: "controller.delay_compensation".into(),
@@ -159,21 +191,57 @@ impl StressSpec {
                 })
                 .collect(),
         };
-        let numeric = |column: &str, field: &str, v: &[f64]| Axis {
+        let channel = Axis {
+            column: "channel".into(),
+            key: "channel".into(),
+            values: self
+                .channels
+                .iter()
+                .map(|c| AxisValue { label: c.name().into(), set: format!("\"{}\"", c.name()) })
+                .collect(),
+        };
+        let numeric = |column: &str, v: &[f64]| Axis {
             column: column.into(),
-            key: format!("impairment[{k}].{field}"),
+            key: column.into(),
             values: v.iter().map(|&x| AxisValue { label: format!("{x}"), set: float(x) }).collect(),
         };
         vec![
             design,
-            numeric("delay_ms", "delay_ms", &self.delay_ms),
-            numeric("jitter_ms", "jitter_ms", &self.jitter_ms),
-            numeric("drop_prob", "drop_prob", &self.drop_prob),
+            channel,
+            numeric("delay_ms", &self.delay_ms),
+            numeric("jitter_ms", &self.jitter_ms),
+            numeric("drop_prob", &self.drop_prob),
         ]
     }
 
+    /// The overrides of grid point `point` (a value index per axis of [`StressSpec::axes`]),
+    /// the appended entries from `impairment[first]` on: the design, then every value of
+    /// each link's entry — its share of the point's impairment on its channel
+    /// ([`Channel::share`]), or none. Every channel at zero impairment is then one
+    /// configuration, run once ([`crate::sweep::Plan::with_point_sets`]).
+    pub fn point_sets(&self, first: usize, point: &[usize]) -> Vec<String> {
+        let design = DESIGNS.iter().find(|(n, _)| *n == self.designs[point[0]]).map_or("none", |(_, v)| v);
+        let channel = self.channels[point[1]];
+        let total = Share {
+            delay_ms: self.delay_ms[point[2]],
+            jitter_ms: self.jitter_ms[point[3]],
+            drop_prob: self.drop_prob[point[4]],
+            every: self.every,
+        };
+        let mut sets = vec![format!("controller.delay_compensation=\"{design}\"")];
+        for (i, link) in self.links().into_iter().enumerate() {
+            let e = channel.share(link, total);
+            let k = first + i;
+            sets.push(format!("impairment[{k}].delay_ms={}", float(e.delay_ms)));
+            sets.push(format!("impairment[{k}].jitter_ms={}", float(e.jitter_ms)));
+            sets.push(format!("impairment[{k}].drop_prob={}", float(e.drop_prob)));
+            sets.push(format!("impairment[{k}].every={}", e.every));
+        }
+        sets
+    }
+
     /// Write the swept scenario into `out` and return the sweep over it.
-    pub fn sweep_spec(&self, out: &Path) -> Result<SweepSpec> {
+    pub fn sweep_spec(&self, out: &Path) -> Result<StressSweep> {
         self.check()?;
         let text = std::fs::read_to_string(&self.scenario)
             .with_context(|| format!("cannot read scenario {}", self.scenario.display()))?;
@@ -183,7 +251,9 @@ impl StressSpec {
         let stem = self.scenario.file_stem().map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
         let path = out.join(format!("{stem}.toml"));
         std::fs::write(&path, text).with_context(|| format!("write {}", path.display()))?;
-        Ok(SweepSpec { scenario: path, sets: self.sets.clone(), axes: self.axes(k), seeds: Some(self.seeds.clone()) })
+        let sweep =
+            SweepSpec { scenario: path, sets: self.sets.clone(), axes: self.axes(), seeds: Some(self.seeds.clone()) };
+        Ok(StressSweep { sweep, first: k })
     }
 }
 
@@ -195,7 +265,7 @@ pub(crate) mod tests {
         StressSpec {
             scenario: concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml").into(),
             sets: vec![],
-            channel: "estimate".into(),
+            channels: vec![Channel::Estimate],
             delay_ms: vec![0.0, 20.0],
             jitter_ms: vec![5.0],
             jitter: "uniform".into(),
@@ -207,7 +277,7 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn the_appended_impairment_follows_the_schema() {
+    fn the_appended_impairments_follow_the_schema() {
         let s = spec();
         let text = std::fs::read_to_string(&s.scenario).unwrap();
         let (out, k) = s.scenario_text(&text, Path::new("scenarios")).unwrap();
@@ -215,45 +285,73 @@ pub(crate) mod tests {
         assert!(out.starts_with(&text), "the file's text is kept as written");
         let doc: toml::Table = toml::from_str(&out).expect("valid TOML");
         let imp = doc["impairment"].as_array().unwrap();
-        assert_eq!(imp.len(), 1);
+        assert_eq!(imp.len(), 1, "one channel, one entry");
         let e = imp[0].as_table().unwrap();
         assert_eq!(e["channel"].as_str(), Some("estimate"));
         assert_eq!(e["delay_ms"].as_float(), Some(0.0));
-        assert_eq!(e["jitter_ms"].as_float(), Some(5.0));
+        assert_eq!(e["jitter_ms"].as_float(), Some(0.0));
         assert_eq!(e["jitter"].as_str(), Some("uniform"));
-        assert_eq!(e["drop_prob"].as_float(), Some(0.01));
+        assert_eq!(e["drop_prob"].as_float(), Some(0.0));
         assert_eq!(e["every"].as_integer(), Some(1));
         assert_eq!(e.len(), 6);
-        // A second entry goes after an existing one, and the grid addresses it.
-        let (out2, k2) = s.scenario_text(&out, Path::new(".")).unwrap();
+        // `all` (with another channel) touches every link: an entry each, in chain order.
+        let all = StressSpec { channels: vec![Channel::Command, Channel::All], ..spec() };
+        let (out, _) = all.scenario_text(&text, Path::new("scenarios")).unwrap();
+        let doc: toml::Table = toml::from_str(&out).unwrap();
+        let channels: Vec<&str> =
+            doc["impairment"].as_array().unwrap().iter().map(|e| e["channel"].as_str().unwrap()).collect();
+        assert_eq!(channels, ["measurement", "estimate", "command"]);
+        // The entries go after an existing one of another channel; one of a channel swept
+        // is refused.
+        let with_command = format!("{text}\n[[impairment]]\nchannel = \"command\"\ndelay_ms = 4.0\n");
+        let (out2, k2) = s.scenario_text(&with_command, Path::new(".")).unwrap();
         assert_eq!(k2, 1);
         let doc: toml::Table = toml::from_str(&out2).unwrap();
         assert_eq!(doc["impairment"].as_array().unwrap().len(), 2);
-        assert_eq!(s.axes(k2)[1].key, "impairment[1].delay_ms");
+        let e = all.scenario_text(&with_command, Path::new(".")).unwrap_err().to_string();
+        assert!(e.contains("impairment[0] impairs the command channel already") && e.contains("--channel"), "{e}");
         // A relative FMU path is made absolute (the copy lives in --out).
         let (out3, _) = s.scenario_text("[plant]\nkind = \"fmu\"\nfmu = \"x.fmu\"\n", Path::new("/data/sc")).unwrap();
         assert!(out3.contains("fmu = \"/data/sc/x.fmu\""), "{out3}");
     }
 
     #[test]
-    fn the_grid_sets_the_impairment_and_the_design() {
-        let axes = spec().axes(0);
-        let keys: Vec<&str> = axes.iter().map(|a| a.key.as_str()).collect();
-        assert_eq!(
-            keys,
+    fn each_point_sets_the_design_and_every_value_of_every_entry() {
+        let s = StressSpec { channels: vec![Channel::Estimate, Channel::All], drop_prob: vec![0.0, 0.1], ..spec() };
+        let axes = s.axes();
+        let columns: Vec<&str> = axes.iter().map(|a| a.column.as_str()).collect();
+        assert_eq!(columns, ["design", "channel", "delay_ms", "jitter_ms", "drop_prob"]);
+        let labels = |a: &Axis| a.values.iter().map(|v| v.label.clone()).collect::<Vec<_>>();
+        assert_eq!(labels(&axes[0]), ["paper", "predict"]);
+        assert_eq!(labels(&axes[1]), ["estimate", "all"]);
+        assert_eq!(labels(&axes[2]), ["0", "20"]);
+        // predict, estimate, 20 ms, jitter 5, drop 0.1, the entries from impairment[2] on.
+        let entry = |k: usize, d: &str, j: &str, p: &str, n: u32| {
             [
-                "controller.delay_compensation",
-                "impairment[0].delay_ms",
-                "impairment[0].jitter_ms",
-                "impairment[0].drop_prob"
+                format!("impairment[{k}].delay_ms={d}"),
+                format!("impairment[{k}].jitter_ms={j}"),
+                format!("impairment[{k}].drop_prob={p}"),
+                format!("impairment[{k}].every={n}"),
             ]
-        );
-        let design: Vec<(&str, &str)> = axes[0].values.iter().map(|v| (v.label.as_str(), v.set.as_str())).collect();
-        assert_eq!(design, [("paper", "\"none\""), ("predict", "\"predict\"")]);
-        assert_eq!(axes[1].values[1].set, "20.0");
-        assert_eq!(axes[1].values[1].label, "20");
-        let name = crate::sweep::run_name(&[("design".into(), "paper".into()), ("delay_ms".into(), "20".into())]);
-        assert_eq!(name, "design=paper,delay_ms=20");
+        };
+        let sets = s.point_sets(2, &[1, 0, 1, 0, 1]);
+        let mut want = vec!["controller.delay_compensation=\"predict\"".to_string()];
+        want.extend(entry(2, "0.0", "0.0", "0.0", 1));
+        want.extend(entry(3, "20.0", "5.0", "0.1", 1));
+        want.extend(entry(4, "0.0", "0.0", "0.0", 1));
+        assert_eq!(sets, want);
+        // paper, all: 20 ms → 7, 7, 6; 5 ms of jitter → 2, 2, 1; the drop per link.
+        let q = super::super::channel::split_drop(0.1);
+        let sets = s.point_sets(0, &[0, 1, 1, 0, 1]);
+        let mut want = vec!["controller.delay_compensation=\"none\"".to_string()];
+        want.extend(entry(0, "7.0", "2.0", &float(q), 1));
+        want.extend(entry(1, "7.0", "2.0", &float(q), 1));
+        want.extend(entry(2, "6.0", "1.0", &float(q), 1));
+        assert_eq!(sets, want);
+        // At zero impairment both channels set the same: one configuration.
+        let zero = StressSpec { jitter_ms: vec![0.0], ..s.clone() };
+        assert_eq!(zero.point_sets(0, &[0, 0, 0, 0, 0]), zero.point_sets(0, &[0, 1, 0, 0, 0]));
+        assert_ne!(zero.point_sets(0, &[0, 0, 1, 0, 0]), zero.point_sets(0, &[0, 1, 1, 0, 0]));
     }
 
     #[test]
@@ -265,7 +363,7 @@ pub(crate) mod tests {
         assert!(parse_designs("paper,predict").is_ok());
         assert!(parse_designs("paper,lqr").unwrap_err().to_string().contains("\"lqr\""));
         let mut s = spec();
-        s.channel = "truth".into();
+        s.channels.clear();
         assert!(s.check().unwrap_err().to_string().contains("--channel"));
         let mut s = spec();
         s.jitter = "normal".into();
