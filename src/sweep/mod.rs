@@ -13,7 +13,10 @@
 //! sweep also runs the paired feedforward-only run (the run's overrides, then
 //! `requirements.ff_only_set`), in a directory named `ff-only,<the run's name>`, after the
 //! run and with each failure placed where the run's happened (`at_path_m`, [`FfOnly`]):
-//! both controllers meet each failure at the same place on the path.
+//! both controllers meet each failure at the same place on the path. Grid points whose
+//! runs resolve to the same configuration (e.g. every channel of a stress test at zero
+//! impairment) share one run, and its feedforward-only run, in the first such point's
+//! directory.
 //!
 //! Each run directory keeps what `rcdpr simulate` wrote but `run.mcap`: without
 //! `--keep-mcap` the runs record no channel ([`without_recording_unless`]) and the empty
@@ -191,11 +194,17 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
     std::fs::create_dir_all(&opts.out).with_context(|| format!("create {}", opts.out.display()))?;
     let runs = plan.shard(opts.shard);
     // What is done already: a directory of another configuration is refused before
-    // anything runs (a feedforward-only run's, once its run is done, too).
+    // anything runs (a feedforward-only run's, once its run is done, too). Grid points
+    // sharing one run are one group, run once.
     let mut groups = Vec::with_capacity(runs.len());
+    let mut group_of: HashMap<&str, usize> = HashMap::new();
     let mut done_already = 0;
     for &i in &runs {
         let r = &plan.runs[i];
+        if group_of.contains_key(r.task.name.as_str()) {
+            continue;
+        }
+        group_of.insert(&r.task.name, groups.len());
         let (run_it, ff) = match done(&opts.out.join(&r.task.name), &r.task)? {
             Done::Yes(m) => {
                 done_already += 1;
@@ -320,10 +329,11 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
             Err(e) => Err(format!("{e:#}")),
         }
     };
+    let groups: Vec<Group> = groups.into_iter().map(|g| g.into_inner().unwrap_or_else(|e| e.into_inner())).collect();
     let mut rows = Vec::new();
-    for g in groups {
-        let g = g.into_inner().unwrap_or_else(|e| e.into_inner());
-        let r = g.run;
+    for &i in &runs {
+        let r = &plan.runs[i];
+        let g = &groups[group_of[r.task.name.as_str()]];
         let m = read(&r.task);
         let ff: Option<(String, Result<Metrics, String>)> = r.ff_only.as_ref().map(|f| match &g.ff {
             Some(Ok((t, _))) => (t.name.clone(), read(t)),
