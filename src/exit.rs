@@ -125,6 +125,15 @@ impl ExitError {
     pub fn classify(error: anyhow::Error) -> Self {
         ExitError { code: ExitCode::of(&error), error }
     }
+    /// `error`, which has no exit code of its own (an I/O error, a message): the run or
+    /// command failed, [`ExitCode::Failed`].
+    pub fn failed(error: impl Into<anyhow::Error>) -> Self {
+        ExitError::new(ExitCode::Failed, error)
+    }
+    /// The same error and code, with `context` around the message (as `anyhow`'s `context`).
+    pub fn context(self, context: impl core::fmt::Display + Send + Sync + 'static) -> Self {
+        ExitError { code: self.code, error: self.error.context(context) }
+    }
 }
 
 impl From<ScenarioError> for ExitError {

@@ -117,40 +117,20 @@ pub fn recover(dir: &Path) -> Result<Recovery, ExitError> {
 }
 
 /// An error that is the input's fault (exit 2): not MCAP, a `.partial` in the way.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-struct BadFile(String);
-
-fn bad_file<T>(msg: String) -> Result<T> {
-    Err(BadFile(msg).into())
-}
-
-impl From<BadFileOr> for ExitError {
-    fn from(e: BadFileOr) -> Self {
-        let code = if e.0.chain().any(|c| c.is::<BadFile>()) { ExitCode::BadInput } else { ExitCode::Failed };
-        ExitError::new(code, e.0)
-    }
-}
-
-/// An [`anyhow::Error`] whose exit code is read from a [`BadFile`] in its chain.
-struct BadFileOr(anyhow::Error);
-
-impl From<anyhow::Error> for BadFileOr {
-    fn from(e: anyhow::Error) -> Self {
-        BadFileOr(e)
-    }
+fn bad_file(msg: String) -> ExitError {
+    ExitError::msg(ExitCode::BadInput, msg)
 }
 
 /// `path.partial`, refused if it exists (a recovery never overwrites an original).
-fn partial_of(path: &Path) -> Result<PathBuf> {
+fn partial_of(path: &Path) -> Result<PathBuf, ExitError> {
     let mut p = path.as_os_str().to_owned();
     p.push(".partial");
     let p = PathBuf::from(p);
     if p.exists() {
-        return bad_file(format!(
+        return Err(bad_file(format!(
             "{} exists already: a recovery keeps the original there and never overwrites one (move it away first)",
             p.display()
-        ));
+        )));
     }
     Ok(p)
 }
@@ -191,12 +171,10 @@ struct Scan<'a> {
 /// The MCAP chunk record's opcode.
 const CHUNK_OPCODE: u8 = 0x06;
 
-fn scan(bytes: &[u8]) -> Result<Scan<'_>> {
+/// `None` if `bytes` is not MCAP at all (no magic).
+fn scan(bytes: &[u8]) -> Option<Scan<'_>> {
     if bytes.len() < mcap::MAGIC.len() || &bytes[..mcap::MAGIC.len()] != mcap::MAGIC {
-        return bad_file(format!(
-            "not an MCAP file: it does not start with the MCAP magic bytes ({} bytes long)",
-            bytes.len()
-        ));
+        return None;
     }
     let mut s = Scan {
         records: Vec::new(),
@@ -283,7 +261,7 @@ fn scan(bytes: &[u8]) -> Result<Scan<'_>> {
         s.readable = end as u64;
         at = end;
     }
-    Ok(s)
+    Some(s)
 }
 
 /// The records whole in the written part of a chunk the end of the file cut (`body`: the
@@ -397,12 +375,18 @@ fn write_recovered(path: &Path, scan: &Scan<'_>) -> Result<Vec<KeptChannel>> {
     Ok(kept.into_values().collect())
 }
 
-fn recover_mcap(path: &Path) -> Result<McapRecovery, BadFileOr> {
-    let bytes = std::fs::read(path).with_context(|| format!("read {}", path.display()))?;
+fn recover_mcap(path: &Path) -> Result<McapRecovery, ExitError> {
+    let bytes = std::fs::read(path).with_context(|| format!("read {}", path.display())).map_err(ExitError::failed)?;
     if let Some(channels) = finished(&bytes) {
         return Ok(McapRecovery::AlreadyFinished { channels });
     }
-    let scan = scan(&bytes).with_context(|| format!("recover {}", path.display()))?;
+    let scan = scan(&bytes).ok_or_else(|| {
+        bad_file(format!(
+            "recover {}: not an MCAP file: it does not start with the MCAP magic bytes ({} bytes long)",
+            path.display(),
+            bytes.len()
+        ))
+    })?;
     let partial = partial_of(path)?;
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".recovering");
@@ -411,13 +395,16 @@ fn recover_mcap(path: &Path) -> Result<McapRecovery, BadFileOr> {
         Ok(c) => c,
         Err(e) => {
             let _ = std::fs::remove_file(&tmp);
-            return Err(e.into());
+            return Err(ExitError::failed(e));
         }
     };
     // The original first, so a failure between the two renames loses nothing.
     std::fs::rename(path, &partial)
-        .with_context(|| format!("keep the original as {} (rename {})", partial.display(), path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("rename {} to {}", tmp.display(), path.display()))?;
+        .with_context(|| format!("keep the original as {} (rename {})", partial.display(), path.display()))
+        .map_err(ExitError::failed)?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("rename {} to {}", tmp.display(), path.display()))
+        .map_err(ExitError::failed)?;
     Ok(McapRecovery::Recovered {
         original_bytes: bytes.len() as u64,
         readable_bytes: scan.readable,
@@ -429,11 +416,11 @@ fn recover_mcap(path: &Path) -> Result<McapRecovery, BadFileOr> {
     })
 }
 
-fn recover_csv(path: &Path) -> Result<CsvRecovery, BadFileOr> {
+fn recover_csv(path: &Path) -> Result<CsvRecovery, ExitError> {
     let bytes = match std::fs::read(path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(CsvRecovery::Missing),
-        Err(e) => return Err(anyhow::Error::new(e).context(format!("read {}", path.display())).into()),
+        Err(e) => return Err(ExitError::failed(e).context(format!("read {}", path.display()))),
     };
     let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
     let rows = |b: &[u8]| (b.iter().filter(|&&c| c == b'\n').count() as u64).saturating_sub(1);
@@ -441,9 +428,17 @@ fn recover_csv(path: &Path) -> Result<CsvRecovery, BadFileOr> {
         return Ok(CsvRecovery::Whole { rows: rows(&bytes) });
     }
     let partial = partial_of(path)?;
-    std::fs::copy(path, &partial).with_context(|| format!("copy {} to {}", path.display(), partial.display()))?;
-    let f = std::fs::OpenOptions::new().write(true).open(path).with_context(|| format!("open {}", path.display()))?;
-    f.set_len(whole as u64).with_context(|| format!("cut the torn last line of {}", path.display()))?;
+    std::fs::copy(path, &partial)
+        .with_context(|| format!("copy {} to {}", path.display(), partial.display()))
+        .map_err(ExitError::failed)?;
+    let f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .with_context(|| format!("open {}", path.display()))
+        .map_err(ExitError::failed)?;
+    f.set_len(whole as u64)
+        .with_context(|| format!("cut the torn last line of {}", path.display()))
+        .map_err(ExitError::failed)?;
     Ok(CsvRecovery::Cut { rows: rows(&bytes[..whole]), torn_bytes: (bytes.len() - whole) as u64, original: partial })
 }
 
