@@ -144,7 +144,7 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
             .map_err(|e| failure(ExitCode::Failed, format!("cannot write {}: {e}", path.display())))
     };
     write(scenario_file(&opts.out), s.to_toml())?;
-    write(initial_file(&opts.out), serde_json::to_string_pretty(&init.to_json()).map_err(anyhow::Error::from)? + "\n")?;
+    write(initial_file(&opts.out), serde_json::to_string_pretty(&init.to_json()).map_err(ExitError::failed)? + "\n")?;
     let delivery = delivery_of(s);
     let realtime = s.file.run.clock == ClockKind::Realtime;
     let lqr_period_wall = core::time::Duration::from_secs_f64(1.0 / s.file.rates.lqr_hz / s.file.run.speed);
@@ -169,7 +169,7 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
             .spawn(move || {
                 if let Some(set) = &recorder_cpus {
                     rustix::thread::sched_setaffinity(None, set).map_err(|e| RecordFailure {
-                        error: anyhow::anyhow!("cannot pin the recorder thread to its CPUs: {e}").into(),
+                        error: roles::RoleError::Other(anyhow!("cannot pin the recorder thread to its CPUs: {e}")),
                         partial: None,
                     })?;
                 }

@@ -29,10 +29,12 @@
 //!
 //! # Errors
 //!
-//! A role that stops early holds why as a [`RoleError`]: the run-time core's
-//! [`RuntimeError`] as it is (typed: a consumer of bad samples names their publisher in its
-//! status, [`RoleError::status_error`]), or an error of this package's edge (its node, its
-//! session, its hooks) as `anyhow` holds it.
+//! A role that stops early holds why as a [`RoleError`], typed where the type decides
+//! something: the run-time core's [`RuntimeError`] as it is (a consumer of bad samples names
+//! their publisher in its status, [`RoleError::status_error`]; a transport failure its exit
+//! code), a [`BridgeError`] of its node or session (its exit code), or any other error of
+//! this package's edge (a hook's, the outputs', a refused realtime option) as `anyhow`
+//! holds it, which fails the role (exit 1).
 
 pub mod realtime;
 pub mod recorder;
@@ -82,11 +84,12 @@ impl RoleOptions {
 /// What a program embedding a role may do around its ticks (tests build misbehaving roles
 /// on it). Every method defaults to doing nothing.
 pub trait RoleHooks {
-    /// Before anything else, once the role's node exists.
+    /// Before anything else, once the role's node exists; an error fails the role (exit 1,
+    /// whatever it holds: [`RoleError::Other`]).
     fn at_start(&mut self, _role: Role) -> anyhow::Result<()> {
         Ok(())
     }
-    /// Before tick `k`; an error fails the role.
+    /// Before tick `k`; an error fails the role (exit 1, as [`RoleHooks::at_start`]'s).
     fn before_tick(&mut self, _role: Role, _k: u64) -> anyhow::Result<()> {
         Ok(())
     }
@@ -120,23 +123,27 @@ impl Outbox for HookedOutbox<'_> {
 pub enum RoleError {
     /// The run-time core's error: a stage's, a port's, the join's.
     Core(RuntimeError),
-    /// Any other (the node, the session, a hook, the outputs).
+    /// The bridge's: the role's node, hello, status, waits, the launcher's start.
+    Bridge(BridgeError),
+    /// Any other (a hook, the outputs, a realtime option refused): exit 1.
     Other(anyhow::Error),
 }
 
 impl RoleError {
-    /// The exit code it ends the role with ([`ExitCode::of`] of it as `anyhow` holds it).
+    /// The exit code it ends the role with: by its type ([`ExitCode::of_runtime`],
+    /// [`ExitCode::of_bridge`]), [`ExitCode::Failed`] for any other.
     pub fn exit_code(&self) -> ExitCode {
         match self {
             RoleError::Core(e) => ExitCode::of_runtime(e),
-            RoleError::Other(e) => ExitCode::of(e),
+            RoleError::Bridge(e) => ExitCode::of_bridge(e),
+            RoleError::Other(_) => ExitCode::Failed,
         }
     }
     /// The bad samples a consumer refused, if that is why it stopped.
     pub fn bad_samples(&self) -> Option<&BadSamples> {
         match self {
             RoleError::Core(e) => e.bad_samples(),
-            RoleError::Other(_) => None,
+            RoleError::Bridge(_) | RoleError::Other(_) => None,
         }
     }
     /// The status error code the role reports with `Failed`: a consumer that kept
@@ -151,6 +158,7 @@ impl RoleError {
     pub fn into_anyhow(self) -> anyhow::Error {
         match self {
             RoleError::Core(e) => e.into(),
+            RoleError::Bridge(e) => e.into(),
             RoleError::Other(e) => e,
         }
     }
@@ -162,15 +170,9 @@ impl From<RuntimeError> for RoleError {
     }
 }
 
-impl From<anyhow::Error> for RoleError {
-    fn from(e: anyhow::Error) -> Self {
-        RoleError::Other(e)
-    }
-}
-
 impl From<BridgeError> for RoleError {
     fn from(e: BridgeError) -> Self {
-        RoleError::Other(e.into())
+        RoleError::Bridge(e)
     }
 }
 
@@ -210,7 +212,7 @@ pub fn run_stage_role(
     let realtime = s.file.run.clock == ClockKind::Realtime;
     let mut session = Session::open(&node, opts.timeouts, realtime)?;
     let result = (|| -> Result<Value, RoleError> {
-        hooks.at_start(role)?;
+        hooks.at_start(role).map_err(RoleError::Other)?;
         let parts = Assembly::of(&s.run_config())?;
         let sess = &mut session;
         match role {
@@ -225,13 +227,13 @@ pub fn run_stage_role(
             }
             Role::Estimator => drive(parts.estimator()?, s, &parts, &node, &waiter, sess, opts, hooks),
             Role::Controller => drive(parts.controller()?, s, &parts, &node, &waiter, sess, opts, hooks),
-            other => Err(anyhow!("{other} is not a stage role").into()),
+            other => Err(RoleError::Other(anyhow!("{other} is not a stage role"))),
         }
     })();
     match result {
         Ok(timing) => {
             if let Some(path) = &opts.timing_file {
-                write_timing(path, &timing)?;
+                write_timing(path, &timing).map_err(ExitError::failed)?;
             }
             session.done_and_linger(&waiter)?;
             Ok(())
@@ -263,7 +265,8 @@ fn drive<S: Stage>(
     // Before `Ready`: memory locked with everything mapped so far, the policy set on this
     // (the loop's) thread.
     let rt_opts = &s.file.realtime;
-    let applied = realtime::apply(S::ROLE, rt_opts, s.file.run.clock == ClockKind::Realtime)?;
+    let applied =
+        realtime::apply(S::ROLE, rt_opts, s.file.run.clock == ClockKind::Realtime).map_err(RoleError::Other)?;
     let pacing = match session.ready_and_wait_start(s, opts, waiter)? {
         None => Pacing::Lockstep,
         Some(clock) => Pacing::Realtime { clock, phase_ns: phase_ns(&sched, S::ROLE) },
@@ -281,7 +284,7 @@ fn drive<S: Stage>(
     let wall = Instant::now();
     let mut out = HookedOutbox { inner: out, hooks, role: S::ROLE };
     for k in runner.ticks() {
-        out.hooks.before_tick(S::ROLE, k)?;
+        out.hooks.before_tick(S::ROLE, k).map_err(RoleError::Other)?;
         match runner.tick(k, inbox.get(), &mut out)? {
             Some(t) => session.tick(t)?,
             // Skipped (its producer went quiet): still alive, so the launcher names the
@@ -330,4 +333,35 @@ pub fn merge_timing(out: &Path, roles: &[Role], recorder: Value, run: &RunId) ->
     }
     t.insert("recorder".into(), recorder);
     Value::Object(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rcdpr_bridge::samples::error_code;
+
+    #[test]
+    fn a_role_error_takes_its_exit_code_and_status_error_from_its_type() {
+        let waited = std::time::Duration::from_millis(5);
+        let timeout = || BridgeError::Timeout { what: "the launcher".into(), waited, peer: Some(Role::Launcher) };
+        let cases = [
+            (RoleError::from(timeout()), ExitCode::PeerTimeout, error_code::PEER_TIMEOUT),
+            (RoleError::from(BridgeError::Terminated), ExitCode::Terminated, error_code::TERMINATED),
+            (
+                RoleError::from(rcdpr_bridge::ports::bridge_failure(timeout())),
+                ExitCode::PeerTimeout,
+                error_code::PEER_TIMEOUT,
+            ),
+            (RoleError::from(RuntimeError::stage(Role::Plant, 1, "diverged")), ExitCode::Failed, error_code::STAGE),
+            (RoleError::Other(anyhow!("injected fault")), ExitCode::Failed, error_code::STAGE),
+        ];
+        for (e, code, status) in cases {
+            let text = format!("{e:?}");
+            assert_eq!((e.exit_code(), e.status_error()), (code, status), "{text}");
+            let exit = ExitError::from(e);
+            assert_eq!(exit.code, code, "{text}");
+        }
+        let e = ExitError::from(RoleError::from(timeout()));
+        assert_eq!(format!("{:#}", e.error), "timed out after 5ms waiting for the launcher");
+    }
 }

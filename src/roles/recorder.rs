@@ -117,7 +117,7 @@ pub fn record_run(
         let streams = Streams::subscribe(&node)?;
         let monitor = PeerMonitor::new(&node, &rcdpr_core::roles::STAGE_ORDER)?;
         let parts = Assembly::of(&s.run_config())?;
-        let mut joiner = parts.joiner(parts.prior()?, Recorder::create(s, out, run)?)?;
+        let mut joiner = parts.joiner(parts.prior()?, Recorder::create(s, out, run).map_err(RoleError::Other)?)?;
         if let Some(b) = board {
             joiner.publish_to(b);
         }
@@ -159,7 +159,7 @@ pub fn record_run(
                 continue;
             }
             if stop.load(Ordering::Relaxed) {
-                return Err(anyhow!("recorder stopped by the launcher").into());
+                return Err(RoleError::Other(anyhow!("recorder stopped by the launcher")));
             }
             // Lockstep: drain every LOCKSTEP_DRAIN of wall time, woken early only by the
             // stage roles' status. No data stream wakes us, so no stage pays a system call
@@ -226,7 +226,8 @@ pub fn run_recorder_role(s: &Scenario, opts: &RoleOptions, out: &Path) -> Result
     let wall = Instant::now();
     let recording = record_run(s, &opts.run, out, &stop, opts.timeouts, None).map_err(|f| ExitError::from(f.error))?;
     let timing = merge_timing(out, &rcdpr_core::roles::STAGE_ORDER, recording.timing, &opts.run);
-    let (metrics, report) = recording.recorder.finish(wall.elapsed().as_secs_f64(), Some(timing))?;
+    let (metrics, report) =
+        recording.recorder.finish(wall.elapsed().as_secs_f64(), Some(timing)).map_err(ExitError::failed)?;
     crate::summary::print_summary(&metrics);
     println!("report: {}", report.display());
     Ok(())

@@ -23,7 +23,7 @@ use rcdpr_bridge::{
     BridgeError, Handshake, Node, RealtimeClock, Role, RunState, Status, StatusReporter, Subscriber, Waiter, WakeReason,
 };
 
-use super::RoleOptions;
+use super::{RoleError, RoleOptions};
 use crate::scenario::{ClockKind, Scenario};
 use crate::timeouts::Timeouts;
 
@@ -44,7 +44,7 @@ pub struct Session {
 
 impl Session {
     /// Hello and status `Starting`; the heartbeat of a `realtime` or lockstep run.
-    pub fn open(node: &Node, timeouts: Timeouts, realtime: bool) -> anyhow::Result<Session> {
+    pub fn open(node: &Node, timeouts: Timeouts, realtime: bool) -> Result<Session, BridgeError> {
         let launcher = node.subscriber(services::status(Role::Launcher), 16)?;
         let hello = Handshake::new(node)?;
         let status = StatusReporter::new(node, timeouts.heartbeat_for(realtime))?;
@@ -59,14 +59,13 @@ impl Session {
     }
 
     /// Notes a completed tick (heartbeat).
-    pub fn tick(&mut self, t_sim_ns: u64) -> anyhow::Result<()> {
-        self.status.borrow_mut().tick(t_sim_ns)?;
-        Ok(())
+    pub fn tick(&mut self, t_sim_ns: u64) -> Result<(), BridgeError> {
+        self.status.borrow_mut().tick(t_sim_ns)
     }
 
     /// A tick the stage skipped (realtime, no new input): the process is alive, so its
     /// heartbeat goes on, with its last completed tick unchanged.
-    pub fn beat(&mut self) -> anyhow::Result<()> {
+    pub fn beat(&mut self) -> Result<(), BridgeError> {
         self.status.borrow_mut().beat()?;
         Ok(())
     }
@@ -95,7 +94,7 @@ impl Session {
         s: &Scenario,
         opts: &RoleOptions,
         waiter: &Waiter,
-    ) -> anyhow::Result<Option<RealtimeClock>> {
+    ) -> Result<Option<RealtimeClock>, RoleError> {
         self.hello.poll()?;
         self.status.borrow_mut().set(RunState::Ready, 0)?;
         let start = Instant::now();
@@ -106,7 +105,7 @@ impl Session {
                 break;
             }
             if self.launcher_state == Some(RunState::Failed) {
-                return Err(anyhow!("the launcher reported failure before the start"));
+                return Err(RoleError::Other(anyhow!("the launcher reported failure before the start")));
             }
             let waited = start.elapsed();
             if waited >= self.timeouts.peer {
@@ -135,19 +134,19 @@ impl Session {
                     (Some(t0), _) => t0,
                     (None, Some(t0)) if t0 > 0 => t0,
                     _ => {
-                        return Err(anyhow!(
+                        return Err(RoleError::Other(anyhow!(
                             "the launcher's Running status carries no realtime start (t0_mono_ns = 0); \
                              give one with --t0-mono-ns"
-                        ));
+                        )));
                     }
                 };
-                Ok(Some(RealtimeClock::from_mono(t0, s.file.run.speed)?))
+                Ok(Some(RealtimeClock::from_mono(t0, s.file.run.speed).map_err(BridgeError::from)?))
             }
         }
     }
 
     /// Reports `Done`, then stays until the launcher is done (or failed, or the linger time).
-    pub fn done_and_linger(&mut self, waiter: &Waiter) -> anyhow::Result<()> {
+    pub fn done_and_linger(&mut self, waiter: &Waiter) -> Result<(), BridgeError> {
         self.status.borrow_mut().set(RunState::Done, 0)?;
         let start = Instant::now();
         while start.elapsed() < self.timeouts.linger {
