@@ -29,13 +29,17 @@
 //!
 //! Output: `ipc.json` (per series: p50, p90, p99, p99.9, max and mean in µs, and a
 //! histogram on log-spaced bins) and `ipc.svg` (the histograms).
+//!
+//! Errors carry their exit code ([`ExitError`]): a bridge error's where it arises (a failed
+//! iceoryx2 call of ours is exit 5), a failed bench otherwise (a party that waited too
+//! long, the plain reference's iceoryx2, the outputs).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, anyhow, bail};
 use iceoryx2::prelude::{NodeBuilder, ServiceName, ipc};
 use rcdpr_bridge::services::{COMMAND, ESTIMATE, MEASUREMENT};
 use rcdpr_bridge::{
@@ -43,6 +47,16 @@ use rcdpr_bridge::{
     wall_now_ns,
 };
 use serde_json::{Value, json};
+
+use crate::exit::{ExitCode, ExitError};
+
+/// What the bench's functions return: the exit code is decided where an error is made.
+type Result<T, E = ExitError> = core::result::Result<T, E>;
+
+/// The bench failed (exit 1): `msg` says how.
+fn failure(msg: String) -> ExitError {
+    ExitError::msg(ExitCode::Failed, msg)
+}
 
 /// Samples per series when `--samples` is not given.
 pub const DEFAULT_SAMPLES: usize = 20_000;
@@ -145,17 +159,24 @@ fn receive<T: Message>(sub: &mut Subscriber<T>, waiter: &Waiter, mode: Mode, t_n
         sub.poll()?;
         if let Some(s) = sub.take_at_or_before(t_ns) {
             if s.header().t_sim_ns != t_ns {
-                bail!("{}: sample stamped {} ns, expected {t_ns}", sub.service_name(), s.header().t_sim_ns);
+                return Err(failure(format!(
+                    "{}: sample stamped {} ns, expected {t_ns}",
+                    sub.service_name(),
+                    s.header().t_sim_ns
+                )));
             }
             return Ok(s);
         }
         if start.elapsed() > PEER_TIMEOUT {
-            bail!("{}: no sample stamped {t_ns} ns within {PEER_TIMEOUT:?}", sub.service_name());
+            return Err(failure(format!(
+                "{}: no sample stamped {t_ns} ns within {PEER_TIMEOUT:?}",
+                sub.service_name()
+            )));
         }
         match mode {
             Mode::Event => {
                 if let rcdpr_bridge::WakeReason::Terminated = waiter.wait(&[&*sub], Duration::from_millis(100))? {
-                    bail!("terminated");
+                    return Err(failure("terminated".into()));
                 }
             }
             Mode::Polling => spin(&mut spins),
@@ -232,7 +253,7 @@ fn party<R: Send + 'static>(
                 set.set(c);
                 if let Err(e) = rustix::thread::sched_setaffinity(None, &set) {
                     failed.store(true, Ordering::Relaxed);
-                    return Err(anyhow!("pin the {what} thread to CPU {c}: {e}"));
+                    return Err(failure(format!("pin the {what} thread to CPU {c}: {e}")));
                 }
             }
             let r = f();
@@ -241,11 +262,13 @@ fn party<R: Send + 'static>(
             }
             r
         })
-        .with_context(|| format!("start the {name} thread"))
+        .map_err(|e| ExitError::failed(e).context(format!("start the {name} thread")))
 }
 
 fn joined<R>(h: std::thread::JoinHandle<Result<R>>, what: &str) -> Result<R> {
-    h.join().map_err(|_| anyhow!("the {what} thread panicked"))?.with_context(|| format!("the {what} thread"))
+    h.join()
+        .map_err(|_| failure(format!("the {what} thread panicked")))?
+        .map_err(|e| e.context(format!("the {what} thread")))
 }
 
 /// Waits until every subscriber of the benches' services is connected: a publisher sends
@@ -367,7 +390,7 @@ struct Plain<S: PlainPayload, R: PlainPayload> {
 }
 
 impl<S: PlainPayload, R: PlainPayload> Plain<S, R> {
-    fn new(prefix: &str, send_to: &str, receive_from: &str) -> Result<Self> {
+    fn new(prefix: &str, send_to: &str, receive_from: &str) -> anyhow::Result<Self> {
         let node = NodeBuilder::new()
             .config(&iceoryx2::config::Config::default())
             .signal_handling_mode(iceoryx2::prelude::SignalHandlingMode::Disabled)
@@ -402,7 +425,7 @@ impl<S: PlainPayload, R: PlainPayload> Plain<S, R> {
         })
     }
 
-    fn send(&self, mode: Mode, payload: S) -> Result<()> {
+    fn send(&self, mode: Mode, payload: S) -> anyhow::Result<()> {
         let s = self.publisher.loan_uninit().map_err(|e| anyhow!("plain iceoryx2: loan: {e:?}"))?;
         s.write_payload(payload).send().map_err(|e| anyhow!("plain iceoryx2: send: {e:?}"))?;
         if mode == Mode::Event {
@@ -411,7 +434,7 @@ impl<S: PlainPayload, R: PlainPayload> Plain<S, R> {
         Ok(())
     }
 
-    fn receive(&self, mode: Mode) -> Result<R> {
+    fn receive(&self, mode: Mode) -> anyhow::Result<R> {
         let start = Instant::now();
         let mut spins = 0;
         loop {
@@ -441,23 +464,23 @@ fn plain_ping_pong(run: &RunId, mode: Mode, samples: usize) -> Result<(Vec<u64>,
     let barrier = ready_barrier(2);
     let (b, p) = (barrier.clone(), prefix.clone());
     let pong = party("pong", mode, &failed, move || {
-        let ends = Plain::<Pong, Ping>::new(&p, "pong", "ping")?;
+        let ends = Plain::<Pong, Ping>::new(&p, "pong", "ping").map_err(ExitError::failed)?;
         b.wait();
         let mut lat = Vec::with_capacity(total);
         for i in 0..total {
-            let ping = ends.receive(mode)?;
+            let ping = ends.receive(mode).map_err(ExitError::failed)?;
             lat.push(wall_now_ns().saturating_sub(ping[0]));
             if ping[1] != i as u64 {
-                bail!("plain iceoryx2: ping {} where {i} was expected", ping[1]);
+                return Err(failure(format!("plain iceoryx2: ping {} where {i} was expected", ping[1])));
             }
             let mut reply: Pong = [0; size_of::<Estimate>() / 8];
             reply[1] = i as u64;
-            ends.send(mode, reply)?;
+            ends.send(mode, reply).map_err(ExitError::failed)?;
         }
         Ok(lat)
     })?;
     let ping = party("ping", mode, &failed, move || {
-        let ends = Plain::<Ping, Pong>::new(&prefix, "ping", "pong")?;
+        let ends = Plain::<Ping, Pong>::new(&prefix, "ping", "pong").map_err(ExitError::failed)?;
         barrier.wait();
         let mut rtt = Vec::with_capacity(total);
         for i in 0..total {
@@ -465,10 +488,10 @@ fn plain_ping_pong(run: &RunId, mode: Mode, samples: usize) -> Result<(Vec<u64>,
             let mut payload: Ping = [0; size_of::<Measurement>() / 8];
             payload[0] = wall_now_ns();
             payload[1] = i as u64;
-            ends.send(mode, payload)?;
-            let back = ends.receive(mode)?;
+            ends.send(mode, payload).map_err(ExitError::failed)?;
+            let back = ends.receive(mode).map_err(ExitError::failed)?;
             if back[1] != i as u64 {
-                bail!("plain iceoryx2: pong {} where {i} was expected", back[1]);
+                return Err(failure(format!("plain iceoryx2: pong {} where {i} was expected", back[1])));
             }
             rtt.push(t0.elapsed().as_nanos() as u64);
         }
@@ -547,9 +570,9 @@ impl IpcBench {
 /// Runs every series with `samples` measured round trips each.
 pub fn run(samples: usize) -> Result<IpcBench> {
     if samples == 0 {
-        bail!("--samples must be at least 1");
+        return Err(failure("--samples must be at least 1".into()));
     }
-    let run = RunId::new(&format!("bench-{}", RunId::fresh()))?;
+    let run = RunId::new(&format!("bench-{}", RunId::fresh())).map_err(ExitError::failed)?;
     let mut series = Vec::new();
     for mode in [Mode::Event, Mode::Polling] {
         let (mut plain_lat, mut plain_rtt, mut one_way, mut round_trip) = (vec![], vec![], vec![], vec![]);
@@ -561,7 +584,9 @@ pub fn run(samples: usize) -> Result<IpcBench> {
                 continue;
             }
             // Each part gets a run id of its own: fresh services, nothing left from the last.
-            let id = |what: &str| RunId::new(&format!("{run}-{}{round}{what}", &mode.name()[..1]));
+            let id = |what: &str| {
+                RunId::new(&format!("{run}-{}{round}{what}", &mode.name()[..1])).map_err(ExitError::failed)
+            };
             let (l, r) = plain_ping_pong(&id("p")?, mode, n)?;
             plain_lat.extend(l);
             plain_rtt.extend(r);
@@ -585,10 +610,11 @@ pub fn run(samples: usize) -> Result<IpcBench> {
 /// table; returns the path of `ipc.json`.
 pub fn bench_ipc(out: &Path, samples: usize) -> Result<PathBuf> {
     let b = run(samples)?;
-    std::fs::create_dir_all(out).with_context(|| format!("create {}", out.display()))?;
+    std::fs::create_dir_all(out).with_context(|| format!("create {}", out.display())).map_err(ExitError::failed)?;
     let json_path = out.join("ipc.json");
-    std::fs::write(&json_path, serde_json::to_string_pretty(&b.to_json())? + "\n")
-        .with_context(|| format!("write {}", json_path.display()))?;
+    std::fs::write(&json_path, serde_json::to_string_pretty(&b.to_json()).map_err(ExitError::failed)? + "\n")
+        .with_context(|| format!("write {}", json_path.display()))
+        .map_err(ExitError::failed)?;
     let edges = bin_edges_us();
     let panels: Vec<crate::report::HistogramPanel> = b
         .series
@@ -601,7 +627,8 @@ pub fn bench_ipc(out: &Path, samples: usize) -> Result<PathBuf> {
         })
         .collect();
     std::fs::write(out.join("ipc.svg"), crate::report::histogram_svg(&panels, &edges))
-        .with_context(|| format!("write {}", out.join("ipc.svg").display()))?;
+        .with_context(|| format!("write {}", out.join("ipc.svg").display()))
+        .map_err(ExitError::failed)?;
     println!("{:<8} {:<17} {:>9} {:>9} {:>9} {:>9} {:>9}", "mode", "series", "p50 µs", "p90", "p99", "p99.9", "max");
     for (mode, series) in &b.series {
         for (name, s) in series {

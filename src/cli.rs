@@ -377,7 +377,7 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             let s = scenario::load(&a.scenario, &a.overrides)?;
             if initial {
                 let init = rcdpr_core::Assembly::initial(&s.run_config())?;
-                println!("{}", serde_json::to_string_pretty(&init.to_json()).map_err(anyhow::Error::from)?);
+                println!("{}", serde_json::to_string_pretty(&init.to_json()).map_err(ExitError::failed)?);
             } else {
                 print!("# {} — valid; resolved configuration:\n{}", a.scenario.display(), s.to_toml());
             }
@@ -388,7 +388,7 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
                 let init = rcdpr_core::Assembly::initial(&run)?;
                 let (_, summary) = rcdpr_core::HostedPlant::new(&run, &init, None).map_err(bad_input)?;
                 if let Some(f) = summary {
-                    let j = serde_json::to_string_pretty(&f.to_json()).map_err(anyhow::Error::from)?;
+                    let j = serde_json::to_string_pretty(&f.to_json()).map_err(ExitError::failed)?;
                     let text = j.lines().map(|l| format!("# {l}")).collect::<Vec<_>>().join("\n");
                     println!("# plant FMU: opened, instantiated and initialised:\n{text}");
                 }
@@ -497,7 +497,7 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
                 None => {
                     // Cargo builds the library with this binary (a dependency, in `deps/`);
                     // `cargo build -p rcdpr-fmu` also puts it next to the binary.
-                    let exe = std::env::current_exe().map_err(anyhow::Error::from)?;
+                    let exe = std::env::current_exe().map_err(ExitError::failed)?;
                     let beside = exe.with_file_name("librcdpr_fmu.so");
                     let in_deps = exe.with_file_name("deps").join("librcdpr_fmu.so");
                     if beside.is_file() || !in_deps.is_file() { beside } else { in_deps }
@@ -556,7 +556,8 @@ fn run_sweep(spec: &crate::sweep::SweepSpec, a: &ExecArgs, stress: bool) -> Resu
     let t = &outcome.table;
     let write = |file: String, text: String| -> Result<PathBuf, ExitError> {
         let p = a.out.join(file);
-        std::fs::write(&p, text).map_err(|e| anyhow::anyhow!("write {}: {e}", p.display()))?;
+        std::fs::write(&p, text)
+            .map_err(|e| ExitError::msg(ExitCode::Failed, format!("write {}: {e}", p.display())))?;
         Ok(p)
     };
     let csv = write(sweep::csv_name(stem, a.shard), t.to_csv())?;

@@ -3,6 +3,13 @@
 //! core's errors, and nothing of the commands that use it. What a bridge error is to the
 //! core ([`rcdpr_bridge::ports::bridge_failure`]: a [`RuntimeError::Transport`] of some [`TransportFailure`]) is
 //! decided here too, next to the exit code it means.
+//!
+//! The code is decided where an error is still typed: [`ExitError`] is made from a
+//! [`ScenarioError`], a [`BridgeError`] or a [`RuntimeError`] by matching on it (`From`), a
+//! command's own refusals name their code ([`ExitError::msg`]), and an error of no type
+//! that means anything here is [`ExitError::failed`]. A context added on the way up keeps
+//! the code ([`ExitError::context`]). `anyhow` only carries the message; nothing looks
+//! inside it for a type.
 
 use rcdpr_bridge::BridgeError;
 use rcdpr_bridge::samples::error_code;
@@ -69,31 +76,12 @@ impl ExitCode {
             _ => ExitCode::Failed,
         }
     }
-    /// The exit status an error maps to: by the first bridge error, core transport failure or
-    /// scenario error in its chain, [`ExitCode::Failed`] otherwise.
-    pub fn of(e: &anyhow::Error) -> ExitCode {
-        e.chain().find_map(ExitCode::of_cause).unwrap_or(ExitCode::Failed)
-    }
-    /// The exit status a run-time core error maps to: as [`ExitCode::of`] the same error
-    /// held by `anyhow`.
+    /// What a run-time core error means for the exit status: a transport failure's code
+    /// ([`ExitCode::of_transport`]), [`ExitCode::Failed`] for any other. (The core's other
+    /// errors hold a stage's, a model's, a sink's or a configuration's error, never one of
+    /// a transport: those are [`RuntimeError::Transport`] wherever they arise.)
     pub fn of_runtime(e: &RuntimeError) -> ExitCode {
-        if let Some(t) = e.transport() {
-            return ExitCode::of_transport(&t.kind);
-        }
-        core::iter::successors(std::error::Error::source(e), |c| c.source())
-            .find_map(ExitCode::of_cause)
-            .unwrap_or(ExitCode::Failed)
-    }
-    /// What one error of a chain decides, if anything. The errors of this package's edge
-    /// arrive as `anyhow` chains, so their types are recovered here (and only here).
-    fn of_cause(cause: &(dyn std::error::Error + 'static)) -> Option<ExitCode> {
-        if let Some(t) = cause.downcast_ref::<RuntimeError>().and_then(RuntimeError::transport) {
-            return Some(ExitCode::of_transport(&t.kind));
-        }
-        if let Some(b) = cause.downcast_ref::<BridgeError>() {
-            return Some(ExitCode::of_bridge(b));
-        }
-        cause.downcast_ref::<ScenarioError>().map(|_| ExitCode::BadInput)
+        e.transport().map_or(ExitCode::Failed, |t| ExitCode::of_transport(&t.kind))
     }
 }
 
@@ -121,10 +109,6 @@ impl ExitError {
     pub fn msg(code: ExitCode, msg: impl core::fmt::Display) -> Self {
         ExitError { code, error: anyhow::anyhow!("{msg}") }
     }
-    /// `error`, its code read from its chain ([`ExitCode::of`]).
-    pub fn classify(error: anyhow::Error) -> Self {
-        ExitError { code: ExitCode::of(&error), error }
-    }
     /// `error`, which has no exit code of its own (an I/O error, a message): the run or
     /// command failed, [`ExitCode::Failed`].
     pub fn failed(error: impl Into<anyhow::Error>) -> Self {
@@ -139,12 +123,6 @@ impl ExitError {
 impl From<ScenarioError> for ExitError {
     fn from(e: ScenarioError) -> Self {
         ExitError::new(ExitCode::BadInput, e)
-    }
-}
-
-impl From<anyhow::Error> for ExitError {
-    fn from(error: anyhow::Error) -> Self {
-        ExitError::classify(error)
     }
 }
 
@@ -167,12 +145,22 @@ mod tests {
     use rcdpr_bridge::ports::bridge_failure;
 
     #[test]
-    fn bridge_errors_map_to_their_codes_through_context() {
-        let e = anyhow::Error::new(BridgeError::Terminated).context("plant");
-        assert_eq!(ExitCode::of(&e), ExitCode::Terminated);
-        assert_eq!(ExitCode::of(&anyhow::anyhow!("numerical failure")), ExitCode::Failed);
+    fn a_context_keeps_the_code_taken_from_the_type() {
+        let e = ExitError::from(BridgeError::Terminated).context("plant");
+        assert_eq!(e.code, ExitCode::Terminated);
+        assert_eq!(format!("{:#}", e.error), "plant: termination requested (SIGINT/SIGTERM)");
+        assert_eq!(ExitError::failed(anyhow::anyhow!("numerical failure")).code, ExitCode::Failed);
         assert_eq!(ExitCode::Terminated.code(), 130);
         assert_eq!(ExitCode::Protocol.status_error(), error_code::PROTOCOL_MISMATCH);
+    }
+
+    #[test]
+    fn a_scenario_error_is_bad_input() {
+        let load = || crate::scenario::load(std::path::Path::new("Cargo.toml/none.toml"), &[]).unwrap_err();
+        let text = format!("{:#}", anyhow::Error::new(load()));
+        let e = ExitError::from(load());
+        assert_eq!(e.code, ExitCode::BadInput);
+        assert_eq!(format!("{:#}", e.error), text);
     }
 
     #[test]
@@ -190,14 +178,32 @@ mod tests {
                 BridgeError::Terminated,
             ]
         };
-        for (b, b2) in all().into_iter().zip(all()) {
-            let code = ExitCode::of_bridge(&b);
-            let text = format!("{:#}", anyhow::Error::new(b).context("plant"));
+        let codes = [
+            ExitCode::Protocol,
+            ExitCode::Protocol,
+            ExitCode::Transport,
+            ExitCode::PeerTimeout,
+            ExitCode::PeerTimeout,
+            ExitCode::PeerTimeout,
+            ExitCode::Failed,
+            ExitCode::Terminated,
+        ];
+        for ((b, b2), code) in all().into_iter().zip(all()).zip(codes) {
+            assert_eq!(ExitCode::of_bridge(&b), code, "{b}");
+            let direct = ExitError::from(b).context("plant");
+            let text = format!("{:#}", direct.error);
             let r = bridge_failure(b2);
             assert_eq!(ExitCode::of_runtime(&r), code, "{text}");
-            let a = anyhow::Error::new(r).context("plant");
-            assert_eq!(ExitCode::of(&a), code, "{text}");
-            assert_eq!(format!("{a:#}"), text);
+            let via_core = ExitError::from(r).context("plant");
+            assert_eq!((via_core.code, direct.code), (code, code), "{text}");
+            assert_eq!(format!("{:#}", via_core.error), text);
         }
+    }
+
+    #[test]
+    fn a_core_error_that_is_no_transport_failure_is_a_failed_run() {
+        let e = ExitError::from(RuntimeError::stage(Role::Estimator, 3, "singular covariance"));
+        assert_eq!(e.code, ExitCode::Failed);
+        assert_eq!(format!("{:#}", e.error), "singular covariance");
     }
 }
