@@ -263,7 +263,16 @@ pub fn judge(req: &Requirements, m: &Metrics, ff_only: Option<&Metrics>) -> Vec<
         if req.ff_only {
             let other: Option<&FailureMetrics> =
                 ff_only.and_then(|ff| ff.judgement.failures.iter().find(|g| g.cable == f.cable));
-            let missing = if ff_only.is_none() { " (no feedforward-only run)" } else { "" };
+            // A failure the feedforward-only run never had (placed where this run's
+            // happened, and never reached there) is no comparison: not met.
+            let never = other.is_some_and(|g| !g.at_s.is_finite());
+            let missing = if ff_only.is_none() {
+                " (no feedforward-only run)"
+            } else if never {
+                " (the feedforward-only run never reached where it failed)"
+            } else {
+                ""
+            };
             for (id, what, unit, lqr, ffv) in [
                 (
                     "recovery_time_s",
@@ -282,6 +291,7 @@ pub fn judge(req: &Requirements, m: &Metrics, ff_only: Option<&Metrics>) -> Vec<
             ] {
                 // The FF-only run never recovering (rejoining) is beaten by any finite value.
                 let bound = match ffv {
+                    Some(_) if never => f64::NAN,
                     Some(v) => v.unwrap_or(f64::INFINITY),
                     None => f64::NAN,
                 };
@@ -503,6 +513,16 @@ mod tests {
         let unmet: Vec<&str> = c.iter().filter(|c| !c.ok).map(|c| c.id.as_str()).collect();
         assert_eq!(unmet, ["C.ff_only.recovery_time_s", "C.ff_only.rejoin_offset_m", "ff_only.cross_track_rms_ratio"]);
         assert!(c.iter().filter(|c| !c.ok).all(|c| c.what.ends_with("(no feedforward-only run)")));
+        // A failure the feedforward-only run never had (placed by position, never reached):
+        // no comparison, not met, and said so.
+        let mut never = failure("C", None, None, None);
+        never.at_s = f64::NAN;
+        let ff = metrics(vec![never], 0.01);
+        let c = judge(&req, &metrics(vec![failure("C", Some(0.1), Some(7.0), Some(0.002))], 0.001), Some(&ff));
+        for id in ["C.ff_only.recovery_time_s", "C.ff_only.rejoin_offset_m"] {
+            let ch = by_id(&c, id);
+            assert!(!ch.ok && ch.what.ends_with("(the feedforward-only run never reached where it failed)"), "{ch:?}");
+        }
     }
 
     #[test]
