@@ -5,14 +5,17 @@
 //!   from the estimate of tick k − d, as the run's own recording shows);
 //! - drops fall within binomial tolerance of `drop_prob`, the same seed gives the same
 //!   drops, another seed others;
-//! - `launch` ≡ `simulate` with every channel impaired.
+//! - `launch` ≡ `simulate` with every channel impaired;
+//! - at zero age the delay compensation is the identity: the `predict` design's run is the
+//!   paper design's byte for byte (issue 27), and its `[controller.delay]` is validated with
+//!   the key named.
 
 mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{Output, metrics};
+use common::{Output, assert_same_csv, metrics};
 use rcdpr_bridge::{Estimate, TopicKind};
 use rcdpr_core::{Fate, Impaired, Impairments, Inbox, MemBus, Outbox, ReleaseClock, Sample, Schedule};
 
@@ -181,4 +184,29 @@ fn launch_is_byte_identical_to_simulate_with_every_channel_impaired() {
     let t = &ml["timing"];
     assert_eq!(t["controller"]["impairment"]["dropped"], ms["impairments"]["estimate"]["dropped"], "{t}");
     assert_eq!(t["plant"]["impairment"]["dropped"], ms["impairments"]["command"]["dropped"], "{t}");
+}
+
+/// Issue 27: with nothing to compensate (no impairment, or a channel impaired by 0 ms) the
+/// `predict` design's run is the paper's, byte for byte.
+#[test]
+fn the_predict_design_at_zero_age_is_the_papers_run_byte_for_byte() {
+    let dir = scratch("zero-age");
+    for (name, tables) in [("clean", ""), ("zero", "[[impairment]]\nchannel = \"estimate\"\ndelay_ms = 0.0\n")] {
+        let p = scenario_with(&dir, tables);
+        let out = |d: &str| dir.join(format!("{name}-{d}"));
+        for (d, value) in [("paper", "none"), ("predict", "predict")] {
+            let set = format!("controller.delay_compensation={value}");
+            run(&["simulate", p.to_str().unwrap(), "--out", out(d).to_str().unwrap(), "--set", &set]);
+        }
+        assert_same_csv(csv(&out("paper")).as_bytes(), csv(&out("predict")).as_bytes(), name);
+    }
+}
+
+#[test]
+fn a_command_latency_out_of_range_is_refused_with_its_key() {
+    let text = std::fs::read_to_string(SHORT).unwrap();
+    let e = common::refused_scenario(&text, "short.toml", &["controller.delay.command_latency_ms=-5"]);
+    assert!(e.contains("controller.delay.command_latency_ms"), "{e}");
+    let e = common::refused_scenario(&text, "short.toml", &["controller.delay.latency_ms=5"]);
+    assert!(e.contains("latency_ms"), "{e}");
 }

@@ -293,6 +293,8 @@ pub struct ControllerConfig {
     /// What the controller does about the age of its estimate (issue 19): `"none"` (the
     /// paper's design, default) or `"predict"` ([`crate::predict`]).
     pub delay_compensation: crate::predict::DelayCompensation,
+    /// What the delay compensation is told, `[controller.delay]` ([`crate::DelayConfig`]).
+    pub delay: crate::predict::DelayConfig,
 }
 
 impl Default for ControllerConfig {
@@ -308,6 +310,7 @@ impl Default for ControllerConfig {
             limits: JointLimitsConfig::default(),
             feedforward: FeedforwardConfig::default(),
             delay_compensation: crate::predict::DelayCompensation::None,
+            delay: crate::predict::DelayConfig::default(),
         }
     }
 }
@@ -329,6 +332,7 @@ impl ControllerConfig {
         ParamError::positive(errs, prefix, "integral_reset_m", self.integral_reset_m);
         self.limits.validate(&join(prefix, "limits"), errs);
         self.feedforward.validate(&join(prefix, "feedforward"), errs);
+        self.delay.validate(&join(prefix, "delay"), errs);
     }
 }
 

@@ -24,7 +24,7 @@ pub use indices::{Indices, manipulability, wrench_quality};
 pub use lqr::{GainUpdate, Lqr, LqrBank, LqrDesign, LqrError, LqrInputs};
 pub use mixing::{JointLimits, MixError, mix, normalise_weights};
 pub use path::{CarrotFollower, Guidance, Path, PathError, RejoinConfig};
-pub use predict::{DelayCompensation, Predictor};
+pub use predict::{DelayCompensation, DelayConfig, Predictor};
 pub use redundancy::{SliderOptimum, SliderSearchConfig, optimal_sliders, threshold_sliders};
 pub use riccati::{DareSolution, RiccatiError, SdaOptions, dare_residual, discrete_gain, solve_dare, spectral_radius};
 pub use tension::{TensionError, TensionSolution, tension_distribution, winch_setpoints_approx, winch_setpoints_exact};

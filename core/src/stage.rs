@@ -327,7 +327,8 @@ pub struct ControllerStage {
     ctrl: Controller,
     seq_cmd: u64,
     seq_plan: u64,
-    /// `delay_compensation = "predict"`: the state predicted over the estimate's age.
+    /// `delay_compensation = "predict"`: the state predicted over the estimate's age and the
+    /// command latency (`[controller.delay]`).
     predictor: Option<Predictor>,
     /// The last commanded joints (what a safe hold holds).
     last_q: [f64; 8],
@@ -357,7 +358,8 @@ impl ControllerStage {
         let predictor = (cfg.delay_compensation == DelayCompensation::Predict).then(|| {
             let keep = (PREDICT_KEEP_S / sched.dt_s()).round() as u64;
             let initial = PlantState::at_rest(init.pose, init.joints);
-            Predictor::new(robot.clone(), plant, initial, sched.dt_s(), keep)
+            let latency = (cfg.delay.command_latency_ms * 1e-3 / sched.dt_s()).round() as u64;
+            Predictor::new(robot.clone(), plant, initial, sched.dt_s(), keep, latency)
         });
         let ctrl = Controller::new(robot, cfg, polyline, path.speed_mps, &init.pose, &init.joints)
             .map_err(|e| RuntimeError::config_of("controller", e))?;
@@ -375,7 +377,6 @@ impl Stage for ControllerStage {
         let e = input.ok_or_else(|| {
             RuntimeError::stage(Role::Controller, k, format!("controller tick {k} stepped without an estimate"))
         })?;
-        let t = self.sched.t_s(k);
         if let Some(v) = e.x.iter().chain(e.weights.iter()).find(|v| !v.is_finite()) {
             return Err(RuntimeError::stage(
                 Role::Controller,
@@ -383,9 +384,13 @@ impl Stage for ControllerStage {
                 format!("estimate of tick {} has a non-finite value {v}", self.sched.tick_of(e.header.t_sim_ns)),
             ));
         }
-        // The estimate is valid at its stamp; with delay compensation, predict it to now.
+        // The estimate is valid at its stamp; with delay compensation, predict it to the tick
+        // this command takes effect at (`k` plus the command latency it was told) and plan
+        // and command for that time. Without either, the estimate of `k` at `k`.
+        let at = k + self.predictor.as_ref().map_or(0, Predictor::latency);
+        let t = self.sched.t_s(at);
         let x = match &mut self.predictor {
-            Some(p) => p.predict(self.sched.tick_of(e.header.t_sim_ns), k, &e.x, &e.weights),
+            Some(p) => p.predict(self.sched.tick_of(e.header.t_sim_ns), at, &e.x, &e.weights),
             None => e.x,
         };
         if self.sched.plans(k) {
