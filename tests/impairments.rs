@@ -8,14 +8,17 @@
 //! - `launch` ≡ `simulate` with every channel impaired;
 //! - an entry that impairs nothing (delay 0, jitter 0, drop 0, every 1) on any channel, or
 //!   on all three, leaves the run as it is without one: `rcdpr stress` appends one per
-//!   link and leaves the links a run's channel does not touch at zero.
+//!   link and leaves the links a run's channel does not touch at zero;
+//! - at zero age the delay compensation is the identity: the `predict` design's run is the
+//!   paper design's byte for byte (issue 27), and its `[controller.delay]` is validated with
+//!   the key named.
 
 mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{Output, metrics};
+use common::{Output, assert_same_csv, metrics};
 use rcdpr_bridge::{Estimate, TopicKind};
 use rcdpr_core::{Fate, Impaired, Impairments, Inbox, MemBus, Outbox, ReleaseClock, Sample, Schedule};
 
@@ -236,4 +239,29 @@ fn an_impairment_of_nothing_leaves_the_run_byte_identical() {
             assert_eq!(counts["age_at_release_max_ms"].as_f64(), Some(0.0), "{name}: {channel}");
         }
     }
+}
+
+/// Issue 27: with nothing to compensate (no impairment, or a channel impaired by 0 ms) the
+/// `predict` design's run is the paper's, byte for byte.
+#[test]
+fn the_predict_design_at_zero_age_is_the_papers_run_byte_for_byte() {
+    let dir = scratch("zero-age");
+    for (name, tables) in [("clean", ""), ("zero", "[[impairment]]\nchannel = \"estimate\"\ndelay_ms = 0.0\n")] {
+        let p = scenario_with(&dir, tables);
+        let out = |d: &str| dir.join(format!("{name}-{d}"));
+        for (d, value) in [("paper", "none"), ("predict", "predict")] {
+            let set = format!("controller.delay_compensation={value}");
+            run(&["simulate", p.to_str().unwrap(), "--out", out(d).to_str().unwrap(), "--set", &set]);
+        }
+        assert_same_csv(csv(&out("paper")).as_bytes(), csv(&out("predict")).as_bytes(), name);
+    }
+}
+
+#[test]
+fn a_command_latency_out_of_range_is_refused_with_its_key() {
+    let text = std::fs::read_to_string(SHORT).unwrap();
+    let e = common::refused_scenario(&text, "short.toml", &["controller.delay.command_latency_ms=-5"]);
+    assert!(e.contains("controller.delay.command_latency_ms"), "{e}");
+    let e = common::refused_scenario(&text, "short.toml", &["controller.delay.latency_ms=5"]);
+    assert!(e.contains("latency_ms"), "{e}");
 }

@@ -16,15 +16,7 @@ fn ticks(n: usize, dt: f64, f: impl Fn(f64) -> TickSample) -> Vec<TickSample> {
 }
 
 fn base(t: f64, x: f64, y: f64) -> TickSample {
-    TickSample {
-        t,
-        pos: [x, y],
-        est: [x, y],
-        most_probable: 1,
-        true_mode: 1,
-        tension: [1.0; 4],
-        ..Default::default()
-    }
+    TickSample { t, pos: [x, y], est: [x, y], most_probable: 1, true_mode: 1, tension: [1.0; 4], ..Default::default() }
 }
 
 /// The projection as it was before the search was pruned: every segment, in order.
