@@ -12,6 +12,9 @@ use crate::sweep::plan::{Axis, AxisValue, SweepSpec, split_list};
 /// The controller designs compared: the name and the `controller.delay_compensation` value.
 pub const DESIGNS: [(&str, &str); 2] = [("paper", "none"), ("predict", "predict")];
 
+/// The key the delay-tolerant design's command latency is set by.
+const COMMAND_LATENCY: &str = "controller.delay.command_latency_ms";
+
 /// The distributions of the extra (jitter) delay.
 pub const JITTERS: [&str; 2] = ["uniform", "exponential"];
 
@@ -217,7 +220,9 @@ impl StressSpec {
     /// The overrides of grid point `point` (a value index per axis of [`StressSpec::axes`]),
     /// the appended entries from `impairment[first]` on: the design, then every value of
     /// each link's entry — its share of the point's impairment on its channel
-    /// ([`Channel::share`]), or none. Every channel at zero impairment is then one
+    /// ([`Channel::share`]), or none; and for the `predict` design the command link's
+    /// nominal latency, `controller.delay.command_latency_ms` (its delay plus the jitter's
+    /// mean), unless the user sets it. Every channel at zero impairment is then one
     /// configuration, run once ([`crate::sweep::Plan::with_point_sets`]).
     pub fn point_sets(&self, first: usize, point: &[usize]) -> Vec<String> {
         let design = DESIGNS.iter().find(|(n, _)| *n == self.designs[point[0]]).map_or("none", |(_, v)| v);
@@ -236,6 +241,14 @@ impl StressSpec {
             sets.push(format!("impairment[{k}].jitter_ms={}", float(e.jitter_ms)));
             sets.push(format!("impairment[{k}].drop_prob={}", float(e.drop_prob)));
             sets.push(format!("impairment[{k}].every={}", e.every));
+        }
+        // The delay-tolerant design is told the command link's nominal latency (it cannot
+        // measure it): the fixed delay plus the jitter's mean. A `--set` of the user's wins.
+        let told = self.sets.iter().any(|s| s.trim_start().starts_with(COMMAND_LATENCY));
+        if design == "predict" && !told {
+            let c = channel.share(Channel::Command, total);
+            let mean_jitter = if self.jitter == "exponential" { c.jitter_ms } else { 0.5 * c.jitter_ms };
+            sets.push(format!("{COMMAND_LATENCY}={}", float(c.delay_ms + mean_jitter)));
         }
         sets
     }
@@ -339,7 +352,19 @@ pub(crate) mod tests {
         want.extend(entry(2, "0.0", "0.0", "0.0", 1));
         want.extend(entry(3, "20.0", "5.0", "0.1", 1));
         want.extend(entry(4, "0.0", "0.0", "0.0", 1));
+        // predict is told the command link's latency: none on the estimate channel.
+        want.push("controller.delay.command_latency_ms=0.0".into());
         assert_eq!(sets, want);
+        // On all, the command link's 6 ms and half its 1 ms of uniform jitter; exponential:
+        // its mean, the whole scale; a latency the user sets is left to them.
+        let latency = |s: &StressSpec| s.point_sets(0, &[1, 1, 1, 0, 1]).last().cloned().unwrap();
+        assert_eq!(latency(&s), "controller.delay.command_latency_ms=6.5");
+        assert_eq!(
+            latency(&StressSpec { jitter: "exponential".into(), ..s.clone() }),
+            "controller.delay.command_latency_ms=7.0"
+        );
+        let user = StressSpec { sets: vec!["controller.delay.command_latency_ms=3".into()], ..s.clone() };
+        assert!(user.point_sets(0, &[1, 1, 1, 0, 1]).iter().all(|x| !x.starts_with("controller.delay.")));
         // paper, all: 20 ms → 7, 7, 6; 5 ms of jitter → 2, 2, 1; the drop per link.
         let q = super::super::channel::split_drop(0.1);
         let sets = s.point_sets(0, &[0, 1, 1, 0, 1]);
