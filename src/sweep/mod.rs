@@ -170,16 +170,18 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// The feedforward-only run of `r` placed by the run's metrics `m`, and whether it is to
-/// run (not done already); a directory of another configuration is an error.
-fn placed_ff(plan: &Plan, opts: &ExecOptions, r: &PlannedRun, m: &Metrics) -> Result<Option<(Task, bool)>, SweepError> {
+/// The feedforward-only run of `r` placed by the run's metrics `m`, as its group holds it:
+/// the task and whether it is to run (not done already), or why it cannot be made; `None`
+/// without one. A directory of another configuration is an error.
+type PlacedFf = Option<Result<(Task, bool), String>>;
+fn placed_ff(plan: &Plan, opts: &ExecOptions, r: &PlannedRun, m: &Metrics) -> Result<PlacedFf, ForeignRun> {
     let Some(ff) = &r.ff_only else { return Ok(None) };
     let task = match ff.placed(&plan.scenario, m) {
         Ok(t) => t,
-        Err(e) => return Err(SweepError::Failed(e)),
+        Err(e) => return Ok(Some(Err(format!("{e:#}")))),
     };
     let todo = matches!(done(&opts.out.join(&task.name), &task)?, Done::No);
-    Ok(Some((task, todo)))
+    Ok(Some(Ok((task, todo))))
 }
 
 /// Run the plan's shard (what is not done already), `jobs` at a time — each run, then its
@@ -208,12 +210,7 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
         let (run_it, ff) = match done(&opts.out.join(&r.task.name), &r.task)? {
             Done::Yes(m) => {
                 done_already += 1;
-                let ff = match placed_ff(plan, opts, r, &m) {
-                    Ok(f) => f.map(Ok),
-                    Err(SweepError::Failed(e)) => Some(Err(format!("{e:#}"))),
-                    Err(e) => return Err(e),
-                };
-                (false, ff)
+                (false, placed_ff(plan, opts, r, &m)?)
             }
             Done::No => (true, None),
         };
@@ -292,21 +289,15 @@ pub fn execute(plan: &Plan, opts: &ExecOptions) -> Result<Outcome, SweepError> {
                     }
                     if g.ff.is_none() && g.run.ff_only.is_some() {
                         let dir = opts.out.join(&g.run.task.name);
-                        g.ff = match done(&dir, &g.run.task) {
-                            Ok(Done::Yes(m)) => match placed_ff(plan, opts, g.run, &m) {
-                                Ok(f) => f.map(Ok),
-                                Err(SweepError::Foreign(f)) => {
-                                    *lock(&foreign) = Some(f);
-                                    None
-                                }
-                                Err(SweepError::Failed(e)) => Some(Err(format!("{e:#}"))),
-                            },
-                            Ok(Done::No) => Some(Err("its run left no complete metrics.json".into())),
-                            Err(f) => {
-                                *lock(&foreign) = Some(f);
-                                None
-                            }
+                        let placed = match done(&dir, &g.run.task) {
+                            Ok(Done::Yes(m)) => placed_ff(plan, opts, g.run, &m),
+                            Ok(Done::No) => Ok(Some(Err("its run left no complete metrics.json".into()))),
+                            Err(f) => Err(f),
                         };
+                        g.ff = placed.unwrap_or_else(|f| {
+                            *lock(&foreign) = Some(f);
+                            None
+                        });
                     }
                     if let Some(Ok((t, true))) = &g.ff {
                         run_one(t);
