@@ -29,6 +29,15 @@
 //!   taking its correction as the next plan's origin closed a loop that ran the sliders to
 //!   the ends of their rails during a recovery (`TUNING.md`).
 //!
+//! - **Fast replanning** (ours, off by default:
+//!   [`crate::FeedforwardConfig::fast_replan_radius_m`]): while the IMM puts most weight
+//!   on a two-cable mode and the robot is further than the radius from where the guidance
+//!   leads it (the return point after the second failure), [`Controller::command`] plans
+//!   at each LQR tick, over one LQR period, before it commands, and a plan due meanwhile
+//!   steps over one LQR period too; the reference ramps over the period each plan
+//!   stepped. The §6.3 comparison run plans at 50 Hz throughout; this lets the design's
+//!   return follow the estimate as often (`TUNING.md`).
+//!
 //! With `lqr = false` (§6.3) there is no feedback: `q_n = q0_n`, and the caller plans at
 //! the LQR rate (`ff_period()` then equals `lqr_period()`).
 //!
@@ -37,7 +46,7 @@
 //! skipped), and a mix that cannot be formed holds the previous command; each case is
 //! recorded for the diagnostics.
 
-use rcdpr_plant::{Joints, Mode, N_MODES, ParamError, Robot};
+use rcdpr_plant::{Joints, Mode, MotionModel, N_MODES, ParamError, Robot};
 
 use crate::config::{ControllerConfig, Reference};
 use crate::feedforward::{FeedforwardBank, ModeInitError, ModeTarget};
@@ -110,6 +119,9 @@ pub struct Controller {
     /// start of the reference ramp ([`crate::config::Reference::Ramp`]).
     ramp_from: [([f64; 6], Joints); N_MODES],
     planned_at: f64,
+    /// The period the last plan stepped over and its ramp spans: the feedforward period,
+    /// or the LQR period while replanning fast (`fast_replan_radius_m`).
+    ramp_period: f64,
     /// Per mode: since when its weight has been ≥ [`CONFIRM_WEIGHT`] without a break, s.
     held_since: [Option<f64>; N_MODES],
     /// Per mode: confirmed at the last plan, and holding the weight since.
@@ -180,10 +192,12 @@ impl Controller {
             last,
             ramp_from,
             planned_at: 0.0,
+            ramp_period: 0.0,
             held_since: [None; N_MODES],
             confirmed: [false; N_MODES],
             ff_sliders,
         };
+        c.ramp_period = c.ff_period();
         c.refresh_lqr(0.0);
         Ok(c)
     }
@@ -206,9 +220,27 @@ impl Controller {
             self.plan = PlanReport { t, estimate_rejected: true, ..PlanReport::default() };
             return &self.plan;
         }
-        let dt = self.ff_period();
+        let dt = if self.replans_fast() { self.cfg.lqr_period_s } else { self.ff_period() };
+        self.plan_over(t, dt, x_hat)
+    }
+
+    /// Whether the feedforward replans at every LQR tick now: the LQR is on and the last
+    /// plan's guidance left the robot further than `fast_replan_radius_m` from where it
+    /// leads (the return point after a failure).
+    fn replans_fast(&self) -> bool {
+        let r = self.cfg.feedforward.fast_replan_radius_m;
+        let two_cables: f64 = Mode::ALL
+            .iter()
+            .filter(|m| m.motion_model() == MotionModel::TwoCables)
+            .map(|m| self.last.weights[m.index()])
+            .sum();
+        self.cfg.lqr && r > 0.0 && two_cables > 0.5 && self.ff.last_guidance().is_some_and(|g| g.e[0].hypot(g.e[1]) > r)
+    }
+
+    fn plan_over(&mut self, t: f64, dt: f64, x_hat: &[f64; 6]) -> &PlanReport {
         self.ramp_from = self.ff.targets().map(|t| (t.x0, t.q0));
         self.planned_at = t;
+        self.ramp_period = dt;
         self.confirmed = self.confirmed_at(t);
         self.ff.set_confirmed(&self.confirmed, dt);
         self.ff.set_applied_sliders(&self.ff_sliders);
@@ -272,6 +304,9 @@ impl Controller {
             *confirmed &= since.is_some();
         }
         let feedback = self.cfg.lqr && x_hat.iter().all(|v| v.is_finite());
+        if feedback && self.replans_fast() && t - self.planned_at >= 0.5 * self.cfg.lqr_period_s {
+            self.plan_over(t, self.cfg.lqr_period_s, x_hat);
+        }
         let targets = self.ff.targets();
         let lqr_cmds = if feedback {
             let refs = self.references(t);
@@ -304,7 +339,7 @@ impl Controller {
         if self.cfg.reference == Reference::Hold {
             return core::array::from_fn(|n| (targets[n].x0, targets[n].q0));
         }
-        let period = self.ff_period();
+        let period = self.ramp_period;
         let s = ((t - self.planned_at) / period).clamp(0.0, 1.0);
         core::array::from_fn(|n| {
             let (x_a, q_a) = &self.ramp_from[n];

@@ -430,6 +430,33 @@ fn a_mode_is_confirmed_only_near_the_path() {
     assert!(!confirmed_after_2_s(0.02), "3 cm off with a 2 cm radius: not confirmed");
 }
 
+/// Fast replanning: with a radius set, a two-cable mode dominant and the robot further than
+/// the radius from where the guidance leads it, every command plans first (over one LQR
+/// period); otherwise plans come only when the caller plans.
+#[test]
+fn fast_replanning_plans_at_each_lqr_tick_only_when_two_cables_are_far() {
+    let m6 = Mode::new(6).expect("mode");
+    let last_plan_after = |radius: f64, off_m: f64, mode: usize| {
+        let mut cfg = ControllerConfig::default();
+        cfg.feedforward.fast_replan_radius_m = radius;
+        let (mut ctl, plant, _) = setup_with(cfg);
+        let mut x = plant.state().x;
+        x[1] += off_m;
+        // Weights first, so the plan sees which motion model dominates.
+        ctl.command(0.48, &x, &one_hot(mode));
+        ctl.plan(0.5, &x);
+        ctl.command(0.5, &x, &one_hot(mode));
+        ctl.command(0.52, &x, &one_hot(mode));
+        ctl.command(0.54, &x, &one_hot(mode));
+        ctl.last_plan().t
+    };
+    assert_eq!(ControllerConfig::default().feedforward.fast_replan_radius_m, 0.0, "off by default");
+    assert_eq!(last_plan_after(0.01, 0.03, m6.index()), 0.54, "two cables, 3 cm off, 1 cm radius");
+    assert_eq!(last_plan_after(0.0, 0.03, m6.index()), 0.5, "radius 0: the caller's plans only");
+    assert_eq!(last_plan_after(0.05, 0.03, m6.index()), 0.5, "within the radius");
+    assert_eq!(last_plan_after(0.01, 0.03, 0), 0.5, "four cables");
+}
+
 /// The next plan's slider steps start from the feedforward part of the command: with two
 /// cables the LQR corrects the sliders too, and that correction must not become the next
 /// plan's origin (it ran the sliders to the rail ends during a recovery).

@@ -104,6 +104,10 @@ pub struct FeedforwardConfig {
     /// return and move the rejoin point. Measured against 3 cm, 7 mm and no radius:
     /// `TUNING.md`.
     pub confirm_radius_m: f64,
+    /// With the LQR on, while the robot is further than this from where the guidance leads
+    /// it (the return point after a failure), the feedforward replans at every LQR tick
+    /// instead of at the feedforward rate, m; 0 = never (the paper's 2 Hz throughout).
+    pub fast_replan_radius_m: f64,
     /// A two-cable pair's tension is lowered where its planned payout would fall below
     /// this, m (ours: 6 cm, 1 cm above the winches' shortest payout,
     /// [`crate::JointLimitsConfig::winch_min_m`]): the taut pair pays out little (eq.
@@ -199,6 +203,7 @@ impl Default for FeedforwardConfig {
             two_cable_confirmed_tension_n: 3.5,
             two_cable_confirm_s: 1.0,
             confirm_radius_m: 0.05,
+            fast_replan_radius_m: 0.0,
             two_cable_min_payout_m: 0.06,
             two_cable_tension_rate_n_per_s: 4.0,
             slider_speed_mps: PerMotionModel { four_cables: 0.005, three_cables: 0.025, two_cables: 0.05 },
@@ -252,6 +257,7 @@ impl FeedforwardConfig {
         ParamError::positive(errs, prefix, "two_cable_confirmed_tension_n", self.two_cable_confirmed_tension_n);
         ParamError::non_negative(errs, prefix, "two_cable_confirm_s", self.two_cable_confirm_s);
         ParamError::positive(errs, prefix, "confirm_radius_m", self.confirm_radius_m);
+        ParamError::non_negative(errs, prefix, "fast_replan_radius_m", self.fast_replan_radius_m);
         ParamError::positive(errs, prefix, "two_cable_min_payout_m", self.two_cable_min_payout_m);
         ParamError::positive(errs, prefix, "two_cable_tension_rate_n_per_s", self.two_cable_tension_rate_n_per_s);
         ParamError::in_range(errs, prefix, "feasible_kappa_min", self.feasible_kappa_min, 0.0, 1.0);
