@@ -133,14 +133,15 @@ pub struct ExecArgs {
     /// Output directory: one sub-directory per run, named from its grid values and seed.
     #[arg(long)]
     pub out: PathBuf,
-    /// Runs at a time (default: the number of CPUs).
+    /// Runs at a time (default: SLURM_CPUS_PER_TASK inside a Slurm job, else the number of CPUs).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub jobs: Option<u32>,
     /// Run only the I-th of N deterministic slices (I/N, I from 1) and write its rows to
     /// sweep.shard-I-of-N.csv (stress.shard-…); the same command without --shard on a directory holding
-    /// every shard's runs runs nothing more and writes the whole table.
-    #[arg(long, value_name = "I/N")]
-    pub shard: Option<crate::sweep::Shard>,
+    /// every shard's runs runs nothing more and writes the whole table. `slurm`: the slice of the Slurm
+    /// job-array task this runs in (sbatch --array=1-N; examples/slurm/).
+    #[arg(long, value_name = "I/N|slurm")]
+    pub shard: Option<crate::sweep::batch::ShardArg>,
     /// Exit with status 1 when a requirement is not met in some run.
     #[arg(long)]
     pub check: bool,
@@ -556,15 +557,13 @@ fn run_sweep(
     // Creatable and writable before any run starts (each run's `rcdpr simulate` checks the
     // room for its own outputs).
     crate::outdir::check_room(&a.out, crate::outdir::OTHER_OUTPUTS_BYTES)?;
-    let jobs = a.jobs.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |j| j as usize);
-    let opts = sweep::ExecOptions {
-        out: a.out.clone(),
-        jobs,
-        shard: a.shard,
-        exe: None,
-        verbose: true,
-        keep_mcap: a.keep_mcap,
-    };
+    let env = |name: &str| std::env::var(name).ok();
+    let shard = a.shard.map(|s| s.resolve(env)).transpose().map_err(|e| ExitError::msg(ExitCode::BadInput, e))?;
+    let jobs = a.jobs.map_or_else(
+        || sweep::batch::default_jobs(env, std::thread::available_parallelism().map_or(1, |n| n.get())),
+        |j| j as usize,
+    );
+    let opts = sweep::ExecOptions { out: a.out.clone(), jobs, shard, exe: None, verbose: true, keep_mcap: a.keep_mcap };
     let outcome = sweep::execute(&plan, &opts).map_err(|e| match e {
         sweep::SweepError::Foreign(f) => ExitError::new(ExitCode::BadInput, f),
         sweep::SweepError::Failed(e) => ExitError::new(ExitCode::Failed, e),
@@ -578,7 +577,7 @@ fn run_sweep(
             .map_err(|e| ExitError::msg(ExitCode::Failed, format!("write {}: {e}", p.display())))?;
         Ok(p)
     };
-    let csv = write(sweep::csv_name(stem, a.shard), t.to_csv())?;
+    let csv = write(sweep::csv_name(stem, shard), t.to_csv())?;
     print!("{}", t.verdict());
     if stress {
         print!("{}", st::verdict(t));
@@ -588,7 +587,7 @@ fn run_sweep(
         outcome.ran, outcome.wall_s, outcome.done_already, jobs
     );
     println!("table: {}", csv.display());
-    if a.shard.is_none() {
+    if shard.is_none() {
         let html = if stress { crate::report::stress_html(t, &name) } else { crate::report::sweep_html(t, &name) };
         println!("report: {}", write(format!("{stem}.html"), html)?.display());
     }

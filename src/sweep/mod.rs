@@ -35,6 +35,7 @@
 //! are re-exported here); this module runs a plan's shard in child processes, skips what
 //! is done already, and reads and judges the results.
 
+pub mod batch;
 mod plan;
 pub mod stress;
 pub mod table;
