@@ -153,70 +153,33 @@ fn predict_cov_kinematic(f: &[[f64; 6]; 6], p: &[[f64; 6]; 6], qn: &ProcessNoise
     Matrix6::from_data(nalgebra::ArrayStorage(out))
 }
 
-/// The lower Cholesky factor of a 3×3 matrix given by its lower triangle
-/// `[s00, s10, s20, s11, s21, s22]`, computed as nalgebra's `Cholesky::new` computes it
-/// (column by column, `s_rj − l_jk l_rk` for `k = 0, 1, …`, then `√` and division), so the
-/// same bits; `None` exactly when nalgebra refuses (a pivot not `> 0`).
-#[inline]
-fn cholesky3(s: [f64; 6]) -> Option<[f64; 6]> {
-    let [s00, s10, s20, s11, s21, s22] = s;
-    let pivot = |v: f64| if v > 0.0 { Some(v.sqrt()) } else { None };
-    let l00 = pivot(s00)?;
-    let (l10, l20) = (s10 / l00, s20 / l00);
-    let l11 = pivot(-l10 * l10 + s11)?;
-    let l21 = (-l10 * l20 + s21) / l11;
-    let l22 = pivot(-l21 * l21 + (-l20 * l20 + s22))?;
-    Some([l00, l10, l20, l11, l21, l22])
-}
-
-/// Solves `L Lᵀ x = b` for one right-hand side, as nalgebra's `Cholesky::solve` does
-/// (forward substitution by columns, back substitution by dot products accumulated from
-/// `+0`), so the same bits.
-#[inline]
-fn cholesky3_solve(l: &[f64; 6], b: [f64; 3]) -> [f64; 3] {
-    let [l00, l10, l20, l11, l21, l22] = *l;
-    let y0 = b[0] / l00;
-    let b1 = -y0 * l10 + b[1];
-    let b2 = -y0 * l20 + b[2];
-    let y1 = b1 / l11;
-    let y2 = (-y1 * l21 + b2) / l22;
-    let x2 = (y2 - 0.0) / l22;
-    let x1 = (y1 - (0.0 + l21 * x2)) / l11;
-    let x0 = (y0 - (0.0 + l10 * x1 + l20 * x2)) / l00;
-    [x0, x1, x2]
-}
-
-/// Whether nalgebra's `Cholesky::new` accepts each of the symmetric 6×6 matrices `m`
-/// (reading their lower triangles): the same factorisation, operation by operation, so
-/// the same answer, without building the factors' matrix type. The matrices are factored
-/// side by side (every operation for all of them before the next), so that their chains
-/// of square roots and divisions overlap; a matrix refused at some pivot is carried on
-/// with whatever that gives, and ignored.
+/// Whether each of the symmetric 6×6 matrices `m` (reading their lower triangles) is
+/// positive definite: a Cholesky factorisation without square roots (`LDLᵀ`, the
+/// columns kept unnormalised and each pivot's reciprocal taken once), accepting exactly
+/// when every pivot is `> 0`. The matrices are factored side by side (every operation for
+/// all of them before the next), so that the compiler packs them into vector lanes and
+/// their divisions overlap; a matrix refused at some pivot is carried on with whatever
+/// that gives, and ignored.
 #[inline]
 pub(crate) fn cholesky_accepts_all<const K: usize>(m: &[Matrix6; K]) -> [bool; K] {
-    // l[c][r][lane]
+    // l[c][r][lane]: column c of the unnormalised factor, u_rc = a_rc − Σ_k u_rk u_ck / d_k.
     let mut l: [[[f64; K]; 6]; 6] =
         core::array::from_fn(|c| core::array::from_fn(|r| core::array::from_fn(|n| m[n].data.0[c][r])));
+    let mut rinv = [[0.0; K]; 6];
     let mut ok = [true; K];
     for j in 0..6 {
         for k in 0..j {
-            let factor: [f64; K] = core::array::from_fn(|n| -l[k][j][n]);
+            let factor: [f64; K] = core::array::from_fn(|n| -l[k][j][n] * rinv[k][n]);
             for r in j..6 {
                 for n in 0..K {
                     l[j][r][n] += factor[n] * l[k][r][n];
                 }
             }
         }
-        let mut denom = [0.0; K];
         for n in 0..K {
             let diag = l[j][j][n];
             ok[n] &= diag > 0.0;
-            denom[n] = diag.sqrt();
-        }
-        for r in j + 1..6 {
-            for n in 0..K {
-                l[j][r][n] /= denom[n];
-            }
+            rinv[j][n] = 1.0 / diag;
         }
     }
     ok
@@ -224,17 +187,20 @@ pub(crate) fn cholesky_accepts_all<const K: usize>(m: &[Matrix6; K]) -> [bool; K
 
 /// Measurement update of eq. (12)–(13) with `H = [I3 0]`:
 /// `E = H P⁻ Hᵀ + R`, `K = P⁻ Hᵀ E⁻¹`, `x̂⁺ = x̂⁻ + K e`, and the Joseph form
-/// `P⁺ = (I − KH) P⁻ (I − KH)ᵀ + K R Kᵀ`, symmetrised.
+/// `P⁺ = (I − KH) P⁻ (I − KH)ᵀ + K R Kᵀ`, symmetric by construction.
 ///
-/// `H` only selects: `H P⁻ Hᵀ` is the top-left block of `P⁻`, `P⁻ Hᵀ` its first three
-/// columns, and with `A = I − K H`, `A P⁻ = P⁻ − K (H P⁻)` and `(A P⁻) Aᵀ = (A P⁻) −
-/// (A P⁻) Hᵀ Kᵀ`: the products of the dense form without multiplying by the identity and
-/// zero blocks. The small factorisations and products are written out in nalgebra's own
-/// order of operations (its `Cholesky`, `solve`, `gemm` and `dot`), so the results are
-/// those of the nalgebra expressions to the bit, without their temporaries; only the upper
-/// triangle of `P⁺` is computed and mirrored (so exactly symmetric).
+/// `H` only selects: `H P⁻ Hᵀ` is the top-left block `P₁₁` of `P⁻` and `P⁻ Hᵀ` its first
+/// three columns `P₁`. `E = L Lᵀ` by Cholesky with each pivot's reciprocal taken once, so
+/// the seven substitutions (`K`'s six rows and `E⁻¹ e`) multiply instead of dividing
+/// (three divisions per update instead of 45), and `ln det E` is one logarithm of the
+/// product of the pivots. (The adjugate `E⁻¹`, one division, was tried: it agreed with
+/// filterpy 100× less closely than this.) With `A = I − KH`, `A P⁻ = P⁻ − K P₁ᵀ`, and the
+/// Joseph form is exactly `A P⁻ + G Kᵀ` with the gain residual `G = K E − P₁`
+/// (`(A P⁻) Hᵀ = P₁ − K P₁₁`, so `KR − (A P⁻) Hᵀ = K E − P₁`): the dense form's value
+/// without multiplying by the identity and zero blocks of `H`; only the upper triangle is
+/// computed and mirrored.
 ///
-/// Returns `None` if `E` is not positive definite (its Cholesky factorisation fails).
+/// Returns `None` if `E` is not positive definite.
 #[inline]
 pub fn update(x: &Vector6, p: &Matrix6, z: &Vector3, r: &Matrix3) -> Option<Update> {
     let x = &x.data.0[0];
@@ -242,42 +208,53 @@ pub fn update(x: &Vector6, p: &Matrix6, z: &Vector3, r: &Matrix3) -> Option<Upda
     let z = &z.data.0[0];
     let rm = &r.data.0; // rm[c][r] = R_rc
     let e = [z[0] - x[0], z[1] - x[1], z[2] - x[2]];
-    // E = H P Hᵀ + R, lower triangle.
+    // E = P₁₁ + R (symmetric: the lower triangle, as the dense form's Cholesky reads it).
     let s = |a: usize, b: usize| p[b][a] + rm[b][a];
-    let l = cholesky3([s(0, 0), s(1, 0), s(2, 0), s(1, 1), s(2, 1), s(2, 2)])?;
-    // Kᵀ = E⁻¹ (P Hᵀ)ᵀ, column by column: row `i` of K solves E k = (P_i0, P_i1, P_i2).
-    let mut k = [[0.0; 3]; 6]; // k[i][c] = K_ic (row-major here)
-    for (i, ki) in k.iter_mut().enumerate() {
-        *ki = cholesky3_solve(&l, [p[0][i], p[1][i], p[2][i]]);
-    }
-    // x⁺ = x + K e.
-    let x_post = Vector6::from_fn(|i, _| x[i] + (k[i][2] * e[2] + (k[i][1] * e[1] + k[i][0] * e[0])));
-    // A P = P − K (H P); K R.
-    let mut ap = [[0.0; 6]; 6]; // ap[c][r]
-    for c in 0..6 {
-        for i in 0..6 {
-            ap[c][i] = p[c][i] - (k[i][2] * p[c][2] + (k[i][1] * p[c][1] + k[i][0] * p[c][0]));
-        }
-    }
-    let kr: [[f64; 3]; 6] = core::array::from_fn(|i| {
-        core::array::from_fn(|c| k[i][2] * rm[c][2] + (k[i][1] * rm[c][1] + k[i][0] * rm[c][0]))
+    let (s00, s10, s20, s11, s21, s22) = (s(0, 0), s(1, 0), s(2, 0), s(1, 1), s(2, 1), s(2, 2));
+    // E = L Lᵀ, each pivot's reciprocal taken once; a pivot not `> 0` (or NaN) refuses E,
+    // as nalgebra's `Cholesky::new` does.
+    let pivot = |v: f64| (v > 0.0).then_some(v);
+    let l00 = pivot(s00)?.sqrt();
+    let i0 = 1.0 / l00;
+    let (l10, l20) = (s10 * i0, s20 * i0);
+    let d1 = pivot(s11 - l10 * l10)?;
+    let l11 = d1.sqrt();
+    let i1 = 1.0 / l11;
+    let l21 = (s21 - l10 * l20) * i1;
+    let d2 = pivot(s22 - l20 * l20 - l21 * l21)?;
+    let l22 = d2.sqrt();
+    let i2 = 1.0 / l22;
+    // E⁻¹ b by forward and back substitution.
+    let solve = |b: [f64; 3]| {
+        let y0 = b[0] * i0;
+        let y1 = (b[1] - l10 * y0) * i1;
+        let y2 = (b[2] - l20 * y0 - l21 * y1) * i2;
+        let x2 = y2 * i2;
+        let x1 = (y1 - l21 * x2) * i1;
+        let x0 = (y0 - l10 * x1 - l20 * x2) * i0;
+        [x0, x1, x2]
+    };
+    let em = [[s00, s10, s20], [s10, s11, s21], [s20, s21, s22]];
+    // K = P₁ E⁻¹ and G = K E − P₁, row by row (k[i][c] = K_ic).
+    let k: [[f64; 3]; 6] = core::array::from_fn(|i| solve([p[0][i], p[1][i], p[2][i]]));
+    let g: [[f64; 3]; 6] = core::array::from_fn(|i| {
+        core::array::from_fn(|c| k[i][0] * em[0][c] + k[i][1] * em[1][c] + k[i][2] * em[2][c] - p[c][i])
     });
-    // P⁺ = (A P) − (A P) Hᵀ Kᵀ + K R Kᵀ, upper triangle, mirrored.
+    let x_post = Vector6::from_fn(|i, _| x[i] + (k[i][0] * e[0] + k[i][1] * e[1] + k[i][2] * e[2]));
+    // P⁺ = P − K P₁ᵀ + G Kᵀ, upper triangle, mirrored.
     let mut pp = [[0.0; 6]; 6];
     for j in 0..6 {
         for i in 0..j + 1 {
-            let mut v = ap[j][i];
-            for c in 0..3 {
-                v += kr[i][c] * k[j][c] - ap[c][i] * k[j][c];
-            }
+            let kp = k[i][0] * p[j][0] + k[i][1] * p[j][1] + k[i][2] * p[j][2];
+            let gk = g[i][0] * k[j][0] + g[i][1] * k[j][1] + g[i][2] * k[j][2];
+            let v = (p[j][i] - kp) + gk;
             pp[j][i] = v;
             pp[i][j] = v;
         }
     }
-    let ln_det = 2.0 * (l[0].ln() + l[3].ln() + l[5].ln());
-    let u = cholesky3_solve(&l, e);
+    let u = solve(e);
     let maha = e[0] * u[0] + e[1] * u[1] + e[2] * u[2];
-    let log_likelihood = -0.5 * (maha + ln_det + 3.0 * LN_2PI);
+    let log_likelihood = -0.5 * (maha + (s00 * d1 * d2).ln() + 3.0 * LN_2PI);
     Some(Update {
         x: x_post,
         p: Matrix6::from_data(nalgebra::ArrayStorage(pp)),
