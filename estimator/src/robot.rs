@@ -5,7 +5,7 @@
 //! (7)/(11) gives `x̂⁻ = x̂ + f Δt` and `Φ = I + F Δt`, with `F = ∂f/∂x` exact from one
 //! dual-number pass over the same code (only `∂a/∂x_e` is non-trivial).
 
-use rcdpr_plant::{Dual, Joints, Mode, N_CABLES, N_MODES, Robot, Scalar};
+use rcdpr_plant::{Joints, Mode, N_CABLES, N_MODES, Robot};
 
 use crate::ekf::{Matrix3, Matrix6, Vector6};
 use crate::imm::{Imm, ImmParams, ModeBank};
@@ -31,21 +31,86 @@ impl RobotModes {
     }
 
     /// `f(x, q̃')` of mode `mode` and its exact Jacobian `F = ∂f/∂x` (eq. 6).
+    ///
+    /// `f` is the plant crate's [`rcdpr_plant::f`] operation for operation (so the same
+    /// bits). `F` is written out rather than carried through the dual-number pass of the
+    /// same code (which multiplies out every zero and unit of the seed gradients):
+    /// `F = [[0, I], [∂a/∂x_e, −M⁻¹D]]` with, over the taut cables (`τ_i > 0`),
+    /// `∂(Jw τ)/∂x_e = Σ_i (τ_i ∂c_i/∂x_e − k_i c_i c_iᵀ)`, where `c_i = (u_i, r_i × u_i)` is
+    /// the wrench column (`∂l_i/∂x_e = −c_iᵀ`, so `∂τ_i/∂x_e = −k_i c_iᵀ`) and
+    /// `∂u_i/∂x_e = (∂d_i/∂x_e + u_i c_iᵀ) / l_i` with `∂d_i/∂x_e = [−I₂ | (r_i,y, −r_i,x)]`
+    /// (`r_i` the rotated attachment arm). The same derivative as the dual pass to
+    /// rounding (`tests/imm_bitexact.rs` holds it to 1e-12 of the row's scale), in about
+    /// a third of the operations.
     pub fn f_and_jacobian(&self, mode: usize, x: &Vector6, q: &Joints) -> (Vector6, Matrix6) {
-        let xd: [Dual<3>; 6] = core::array::from_fn(|i| if i < 3 { Dual::var(x[i], i) } else { Dual::cst(x[i]) });
-        let qd = Joints { ls: q.ls.map(Dual::cst), lc: q.lc.map(Dual::cst) };
-        let fd = rcdpr_plant::f(&self.robot, &xd, &qd, &self.scales[mode]);
+        let (f, j) = self.f_and_accel_jacobian(mode, &x.data.0[0], q);
         let m = self.robot.mass_diag();
         let d = self.robot.body.damping;
         let mut jac = Matrix6::zeros();
         for i in 0..3 {
             jac[(i, i + 3)] = 1.0;
-            for j in 0..3 {
-                jac[(3 + i, j)] = fd[3 + i].eps[j];
+            for c in 0..3 {
+                jac[(3 + i, c)] = j[i][c];
             }
             jac[(3 + i, 3 + i)] = -d[i] / m[i];
         }
-        (Vector6::from_fn(|i, _| fd[i].re), jac)
+        (Vector6::from(f), jac)
+    }
+
+    /// `f(x, q̃')` and `∂a/∂x_e` (`j[r][c] = ∂a_r/∂x_c`) of mode `mode` ([`Self::f_and_jacobian`]).
+    #[inline]
+    fn f_and_accel_jacobian(&self, mode: usize, x: &[f64; 6], q: &Joints) -> ([f64; 6], [[f64; 3]; 3]) {
+        let g = &self.robot.geometry;
+        let scale = &self.scales[mode];
+        let k0 = self.robot.body.k0_n;
+        let (sn, cs) = x[2].sin_cos();
+        let mut w = [0.0; 3];
+        let mut jw = [[0.0; 3]; 3]; // jw[r][c] = ∂w_r/∂x_c
+        for i in 0..N_CABLES {
+            let r = g.attachment(i);
+            let arm = [cs * r[0] - sn * r[1], sn * r[0] + cs * r[1]];
+            let anchor = g.anchor(i, q.ls[i]);
+            let dv = [anchor[0] - x[0] - arm[0], anchor[1] - x[1] - arm[1]];
+            let l = (dv[0] * dv[0] + dv[1] * dv[1]).sqrt();
+            let il = 1.0 / l;
+            let u = [dv[0] * il, dv[1] * il];
+            let col = [u[0], u[1], arm[0] * u[1] - arm[1] * u[0]];
+            let stretch = l - q.lc[i];
+            if scale[i] == 0.0 || stretch.is_nan() || stretch <= 0.0 {
+                // Slack or failed: no tension, no contribution (the dual pass adds zeros).
+                continue;
+            }
+            let k = k0 * scale[i] * (1.0 / q.lc[i]);
+            let tau = k * stretch;
+            for (wr, cr) in w.iter_mut().zip(col) {
+                *wr += cr * tau;
+            }
+            // ∂u/∂x_e, columns x, y, φ.
+            let du = [
+                [(u[0] * u[0] - 1.0) * il, (u[0] * u[1]) * il, (arm[1] + u[0] * col[2]) * il],
+                [(u[0] * u[1]) * il, (u[1] * u[1] - 1.0) * il, (u[1] * col[2] - arm[0]) * il],
+            ];
+            // ∂(r × u)/∂x_e: r depends on φ only (∂r/∂φ = (−r_y, r_x)).
+            let arm_dot_u = arm[0] * u[0] + arm[1] * u[1];
+            let dc2 = [
+                arm[0] * du[1][0] - arm[1] * du[0][0],
+                arm[0] * du[1][1] - arm[1] * du[0][1],
+                arm[0] * du[1][2] - arm[1] * du[0][2] - arm_dot_u,
+            ];
+            let dcol = [du[0], du[1], dc2];
+            for rr in 0..3 {
+                for c in 0..3 {
+                    jw[rr][c] += tau * dcol[rr][c] - k * col[rr] * col[c];
+                }
+            }
+        }
+        let m = self.robot.mass_diag();
+        let d = self.robot.body.damping;
+        let f =
+            [x[3], x[4], x[5], (w[0] - x[3] * d[0]) / m[0], (w[1] - x[4] * d[1]) / m[1], (w[2] - x[5] * d[2]) / m[2]];
+        let im = m.map(|v| 1.0 / v);
+        let j = core::array::from_fn(|rr| core::array::from_fn(|c| jw[rr][c] * im[rr]));
+        (f, j)
     }
 }
 

@@ -177,9 +177,10 @@ fn jacobian_matches_central_differences_for_every_mode() {
             let rel = (jac - fd).norm() / jac.norm();
             worst = worst.max(rel);
             assert!(rel <= 1e-6, "mode {}: relative error {rel:e}\n{jac}\n{fd}", mode + 1);
-            // Same as the plant crate's own dual-number Jacobian.
+            // The plant crate's own dual-number Jacobian to rounding (the estimator's is
+            // written out).
             let pj = rcdpr_plant::jacobian_x(&robot, &x.into(), &q, &Mode::ALL[mode].healthy().mask());
-            assert!((jac - Matrix6::from_fn(|r, c| pj[r][c])).abs().max() == 0.0);
+            assert!((jac - Matrix6::from_fn(|r, c| pj[r][c])).abs().max() <= 1e-12 * jac.abs().max());
             // And Φ = I + F Δt, x⁻ = x + f Δt (eq. 11).
             let (xp, phi) = modes.propagate(mode, &x, 1e-3, &q);
             assert!((xp - (x + f * 1e-3)).abs().max() == 0.0);

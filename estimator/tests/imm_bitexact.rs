@@ -273,7 +273,7 @@ fn dense_linear_modes_agree_with_the_old_step() {
 }
 
 #[test]
-fn written_out_linearisation_is_the_dual_pass_over_the_plant_dynamics() {
+fn written_out_jacobian_is_the_dual_pass_over_the_plant_dynamics() {
     use rand::RngExt;
     use rcdpr_estimator::RobotModes;
     let (new, old) = (RobotModes::new(Robot::default()), baseline::BaselineRobotModes::new(Robot::default()));
@@ -294,14 +294,23 @@ fn written_out_linearisation_is_the_dual_pass_over_the_plant_dynamics() {
         for mode in 0..N_MODES {
             let (f1, j1) = new.f_and_jacobian(mode, &x, &q);
             let (f0, j0) = old.f_and_jacobian(mode, &x, &q);
+            // f and x⁻ = x + f Δt are the plant's operations: the same bits …
             same_bits("f", n, f1.as_slice(), f0.as_slice());
-            // F agrees in value (an exact zero may differ in its sign) …
-            assert!(j1.iter().zip(j0.iter()).all(|(a, b)| a == b), "sample {n}, mode {mode}: F {j1} vs {j0}");
-            // … and Φ = I + F Δt, which erases that sign, in every bit.
             let (xp1, phi1) = new.propagate(mode, &x, 1e-3, &q);
             let (xp0, phi0) = old.propagate(mode, &x, 1e-3, &q);
             same_bits("x⁻", n, xp1.as_slice(), xp0.as_slice());
-            same_bits("Φ", n, phi1.as_slice(), phi0.as_slice());
+            // … F is written out: the dual pass's value to rounding, each row of ∂a/∂x_e
+            // against its largest entry (the terms of a row are of that size and cancel in
+            // the small ones), and Φ = I + F Δt with it.
+            for r in 0..6 {
+                let scale = (0..6).map(|c| j0[(r, c)].abs()).fold(0.0, f64::max);
+                for c in 0..6 {
+                    let (a, b) = (j1[(r, c)], j0[(r, c)]);
+                    assert!((a - b).abs() <= 1e-12 * scale, "sample {n}, mode {mode}: F[{r}][{c}] {a:e} vs {b:e}");
+                    let (a, b) = (phi1[(r, c)], phi0[(r, c)]);
+                    assert!((a - b).abs() <= 1e-12 * scale * 1e-3 + 0.0, "sample {n}, mode {mode}: Φ[{r}][{c}]");
+                }
+            }
         }
     }
 }
