@@ -152,16 +152,21 @@ impl<B: ModeBank<K>, const K: usize> Imm<B, K> {
         let mut x_pred = [Vector6::zeros(); K];
         let mut p_pred = [Matrix6::zeros(); K];
         let mut pred_finite = [true; K];
+        let mixing = Mixing::new(&self.x, &self.p, &self.x_comb);
         for j in 0..K {
             // A mode nobody can enter (c̄_j = 0, only with a zero floor) gets weight 0
             // anyway; mix it from the current weights so its filter stays defined.
-            let w: [f64; K] =
-                if cbar[j] > 0.0 { core::array::from_fn(|i| self.mu[i] * a[i][j] / cbar[j]) } else { self.mu };
+            let w: [f64; K] = if cbar[j] > 0.0 {
+                let inv = 1.0 / cbar[j];
+                core::array::from_fn(|i| self.mu[i] * a[i][j] * inv)
+            } else {
+                self.mu
+            };
             let mut x0 = Vector6::zeros();
             for (xi, wi) in self.x.iter().zip(w) {
                 x0 += xi * wi;
             }
-            let p0 = spread(&self.x, &self.p, &w, &x0);
+            let p0 = mixing.spread(&w);
 
             // 2. Model-matched filtering, eqs. (11)–(13).
             let (xp, phi) = self.bank.propagate(j, &x0, dt, input);
@@ -305,6 +310,64 @@ fn check_combined<const K: usize>(mu: &[f64; K], xc: &Vector6, pc: &Matrix6, ful
 #[inline]
 fn all_finite(v: &[f64]) -> bool {
     v.iter().fold(true, |ok, x| ok & x.is_finite())
+}
+
+/// The mixing spreads of eq. (10), `P⁰ʲ = Σ_i w_(i|j) (P_i + (x_i − m_j)(x_i − m_j)ᵀ)`
+/// for every mode `j`, as one product over the modes: about a common centre `c` (the
+/// previous combined estimate, which every `x_i` is near), with `D_i = x_i − c` and
+/// `δ_j = Σ_i w_(i|j) D_i = m_j − c`, `P⁰ʲ = Σ_i w_(i|j) M_i − δ_j δ_jᵀ` where
+/// `M_i = P_i + D_i D_iᵀ` is computed once for all `j` — 21 multiply-adds per pair
+/// `(i, j)` instead of 21 outer products about each `m_j`, and contiguous, so they
+/// vectorise. The same value (`Σ_i w_(i|j) = 1`); the centre keeps the cancellation in
+/// `− δ δᵀ` to the size of the modes' disagreement.
+struct Mixing<const K: usize> {
+    /// `D_i`.
+    d: [[f64; 6]; K],
+    /// `M_i`, the upper triangle packed column by column (`(a, b)`, `a ≤ b`).
+    m: [[f64; 21]; K],
+}
+
+impl<const K: usize> Mixing<K> {
+    #[inline]
+    fn new(x: &[Vector6; K], p: &[Matrix6; K], c: &Vector6) -> Self {
+        let c = &c.data.0[0];
+        let d: [[f64; 6]; K] = core::array::from_fn(|i| core::array::from_fn(|a| x[i].data.0[0][a] - c[a]));
+        let mut m = [[0.0; 21]; K];
+        for i in 0..K {
+            let (pi, di) = (&p[i].data.0, &d[i]);
+            let mut e = 0;
+            for b in 0..6 {
+                for a in 0..b + 1 {
+                    m[i][e] = pi[b][a] + di[a] * di[b];
+                    e += 1;
+                }
+            }
+        }
+        Self { d, m }
+    }
+
+    /// `P⁰` for the mixing weights `w` (which sum to 1).
+    #[inline]
+    fn spread(&self, w: &[f64; K]) -> Matrix6 {
+        let mut acc = [0.0; 21];
+        for (mi, &wi) in self.m.iter().zip(w) {
+            for (s, v) in acc.iter_mut().zip(mi) {
+                *s += wi * v;
+            }
+        }
+        let delta: [f64; 6] = core::array::from_fn(|a| (0..K).map(|i| w[i] * self.d[i][a]).sum());
+        let mut out = [[0.0; 6]; 6];
+        let mut e = 0;
+        for b in 0..6 {
+            for a in 0..b + 1 {
+                let v = acc[e] - delta[a] * delta[b];
+                out[b][a] = v;
+                out[a][b] = v;
+                e += 1;
+            }
+        }
+        Matrix6::from_data(nalgebra::ArrayStorage(out))
+    }
 }
 
 /// `Σ_i w_i (P_i + (x_i − m)(x_i − m)ᵀ)` over the modes with `w_i ≠ 0` — the spread of a
