@@ -4,8 +4,8 @@
 //!
 //! Issue 30: `imm_step_7_modes` (the product step) is timed beside
 //! `imm_step_7_modes_baseline` (the step before the speed-up, `tests/reference/
-//! imm_baseline.rs`, bit-for-bit the same results) on the same measurements in the same
-//! run, so their ratio is meaningful on a noisy machine; `fma_throughput` times a loop of
+//! imm_baseline.rs`; the same results to rounding, `tests/imm_bitexact.rs`) on the same
+//! measurements in the same run, so their ratio is meaningful on a noisy machine; `fma_throughput` times a loop of
 //! independent f64 multiply-adds, the machine's floating-point rate the step is compared
 //! with (the crate docs, "Speed").
 

@@ -1,6 +1,7 @@
 //! The seven-EKF IMM step as it was before issue 30's speed-up (commit 52fb231), frozen
-//! here as the bit-exactness reference: `tests/imm_bitexact.rs` runs it beside the product
-//! step and compares every bit, and `benches/imm_step.rs` times the two in one run. Only
+//! here as the reference: `tests/imm_bitexact.rs` runs it beside the product step and
+//! compares every output (to 1e-9 relative: the product step reorders the arithmetic), and
+//! `benches/imm_step.rs` times the two in one run. Only
 //! tests and benches compile this file; nothing in the product path uses it.
 //!
 //! It is the old code verbatim except for the plumbing needed to live outside the crate:
