@@ -126,10 +126,23 @@ impl ModeBank<N_MODES> for RobotModes {
         Ok(())
     }
 
+    /// `x⁻ = x + f Δt` and `Φ = I + F Δt`, entry by entry as the matrix expressions
+    /// compute them (the same bits), without forming `F`.
     #[inline]
     fn propagate(&self, mode: usize, x: &Vector6, dt: f64, q: &Joints) -> (Vector6, Matrix6) {
-        let (f, jac) = self.f_and_jacobian(mode, x, q);
-        (x + f * dt, Matrix6::identity() + jac * dt)
+        let xa = &x.data.0[0];
+        let (f, j) = self.f_and_accel_jacobian(mode, xa, q);
+        let m = self.robot.mass_diag();
+        let d = self.robot.body.damping;
+        let mut phi = Matrix6::identity();
+        for i in 0..3 {
+            phi[(i, i + 3)] = 1.0 * dt;
+            for c in 0..3 {
+                phi[(3 + i, c)] = 0.0 + j[i][c] * dt;
+            }
+            phi[(3 + i, 3 + i)] = 1.0 + (-d[i] / m[i]) * dt;
+        }
+        (Vector6::from_fn(|i, _| xa[i] + f[i] * dt), phi)
     }
 }
 
