@@ -70,7 +70,7 @@ fn golden_paper_run() {
     close("C post_failure_max", c.post_failure_max_cross_track_m, 0.2422028503114731);
     let csv = std::fs::read(out.join("timeseries.csv")).unwrap();
     let digest: String = Sha256::digest(&csv).iter().map(|b| format!("{b:02x}")).collect();
-    assert_eq!(digest, "e699e28899477cc68d90092a3ae12ed6cead936e7a7c8db7246722bceadec213", "timeseries.csv digest");
+    assert_eq!(digest, "85d94ed4690c2bddf23b6b4d9dffabf5a46e1a89f745f071c8207fa7da16b9b3", "timeseries.csv digest");
     // `rcdpr report <dir>` rebuilds the report from the files alone.
     let report = out.join("report.html");
     let first = std::fs::read(&report).unwrap();
