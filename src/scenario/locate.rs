@@ -45,7 +45,8 @@ pub(super) fn line_of(doc: &toml_edit::Document<&str>, text: &str, key: &str) ->
             Some((nm, rest)) => (nm, rest.trim_end_matches(']').parse::<usize>().ok()),
             None => (part, None),
         };
-        let Some(next) = node.child(name) else { break };
+        // A quoted key (`live.every."plant/truth"`) is its text without the quotes.
+        let Some(next) = node.child(name.trim_matches('"')) else { break };
         node = next;
         best = node.span().or(best);
         if let Some(ix) = index {

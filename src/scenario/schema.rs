@@ -224,6 +224,69 @@ impl RecordSection {
     }
 }
 
+/// `[live]`: what `rcdpr launch --live` serves to Foxglove (`src/live.rs`). Independent of
+/// `[record]`: the live view keeps every fifth or tenth sample of the fast channels, the
+/// recording keeps what `[record] channels` lists.
+#[derive(Clone, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveSection {
+    /// `host:port` of the WebSocket server (port 0: any free port, printed); the launch
+    /// serves live when this or `--live` is given (the flag wins).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub address: Option<String>,
+    /// Every how many samples of a channel one is served, by the channel's short name from
+    /// [`RECORD_CHANNELS`] (`every = { "plant/truth" = 10 }`). A channel not listed: the
+    /// 1 kHz streams at 100 Hz (every `plant_hz / 100`-th sample), commands and plans all.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub every: std::collections::BTreeMap<String, u64>,
+}
+
+impl LiveSection {
+    /// Nothing set (then the section is not written out).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Every how many samples of channel `name` (a short name of [`RECORD_CHANNELS`]) are
+    /// served, at plant rate `plant_hz`.
+    pub fn every_of(&self, name: &str, plant_hz: f64) -> u64 {
+        match self.every.get(name) {
+            Some(&n) => n,
+            None if name.starts_with("controller/") => 1,
+            None => ((plant_hz / 100.0).round() as u64).max(1),
+        }
+    }
+
+    pub(super) fn validate(&self, errs: &mut Vec<ParamError>) {
+        if let Some(a) = &self.address
+            && let Err(why) = check_address(a)
+        {
+            errs.push(ParamError::new("live.address".into(), format!("\"{a}\""), why));
+        }
+        for (name, &n) in &self.every {
+            let key = format!("live.every.\"{name}\"");
+            if !RECORD_CHANNELS.contains(&name.as_str()) {
+                let known = RECORD_CHANNELS.iter().map(|c| format!("\"{c}\"")).collect::<Vec<_>>().join(", ");
+                errs.push(ParamError::new(key, format!("\"{name}\""), format!("a channel, one of {known}")));
+            } else if n == 0 {
+                errs.push(ParamError::new(key, n, "a whole number ≥ 1 (1: every sample)".into()));
+            }
+        }
+    }
+}
+
+/// Whether `a` is a `host:port` the live server can bind (`127.0.0.1:8765`, `[::1]:0`,
+/// `localhost:8765`); why not, as the expected value of an error. Checked without
+/// resolving the host (the launch binds it before the run starts and names it if it
+/// cannot).
+pub fn check_address(a: &str) -> Result<(), String> {
+    let expected = "host:port, e.g. \"127.0.0.1:8765\" (port 0: any free port)".to_string();
+    match a.rsplit_once(':') {
+        Some((host, port)) if !host.is_empty() && port.parse::<u16>().is_ok() => Ok(()),
+        _ => Err(expected),
+    }
+}
+
 /// The stage roles' scheduling policy (`[realtime] scheduler`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -478,4 +541,7 @@ pub struct ScenarioFile {
     /// `[realtime]` (not written out when every option is off).
     #[serde(default, skip_serializing_if = "RealtimeSection::is_default")]
     pub realtime: RealtimeSection,
+    /// `[live]` (not written out when nothing is set).
+    #[serde(default, skip_serializing_if = "LiveSection::is_default")]
+    pub live: LiveSection,
 }

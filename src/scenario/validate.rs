@@ -202,6 +202,7 @@ pub(super) fn validate(file: &ScenarioFile) -> (Failures, Vec<ParamError>) {
     file.estimator.validate("estimator", &mut errs);
     ParamError::positive(&mut errs, "metrics", "recovery_threshold_m", file.metrics.recovery_threshold_m);
     file.record.validate(&mut errs);
+    file.live.validate(&mut errs);
     file.realtime.validate(&file.rates, run.speed, &mut errs);
 
     let p = &file.path;
