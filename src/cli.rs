@@ -65,6 +65,10 @@ pub enum Command {
         /// Output directory.
         #[arg(long, default_value = "out/simulate")]
         out: PathBuf,
+        /// Refused: `simulate` runs unpaced, as fast as it can; watch a run live with
+        /// `rcdpr launch --clock realtime --live HOST:PORT`.
+        #[arg(long, value_name = "HOST:PORT")]
+        live: Option<String>,
     },
     /// Run a scenario over a grid of scenario values and seeds (the cross product), each run
     /// an `rcdpr simulate` in a child process of its own, in parallel; judge every run
@@ -358,6 +362,11 @@ pub struct LaunchArgs {
     /// the scenario's `realtime.affinity` (itself `auto` by default).
     #[arg(long)]
     pub affinity: Option<crate::launch::Affinity>,
+    /// Serve the run live to Foxglove at this `host:port` (e.g. `127.0.0.1:8765`; port 0:
+    /// any free port, printed on stderr): the recording's channels over the Foxglove
+    /// WebSocket protocol. Default: the scenario's `live.address` (none: not served).
+    #[arg(long, value_name = "HOST:PORT")]
+    pub live: Option<String>,
 }
 
 /// Run the command line.
@@ -411,7 +420,16 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
             println!("report: {}", path.display());
             Ok(())
         }
-        Command::Simulate { scenario: a, out } => {
+        Command::Simulate { scenario: a, out, live } => {
+            if let Some(addr) = live {
+                return Err(ExitError::msg(
+                    ExitCode::BadInput,
+                    format!(
+                        "--live {addr}: `rcdpr simulate` serves nothing live (it runs unpaced, as fast as it can, \
+                         in one process); watch a run with `rcdpr launch --clock realtime --live {addr}`"
+                    ),
+                ));
+            }
             let s = scenario::load(&a.scenario, &a.overrides)?;
             // Bad input (exit 2) when --out cannot take the run; `simulate` checks it too.
             crate::outdir::check(&out, &s)?;
@@ -491,6 +509,7 @@ pub fn run(cli: Cli) -> Result<(), ExitError> {
                 timeouts,
                 role_exec,
                 affinity: a.affinity.unwrap_or_else(|| crate::launch::Affinity::of_setting(&s.file.realtime.affinity)),
+                live: crate::live::LiveOptions::of(&s, a.live.as_deref())?,
             };
             let (m, report) = crate::launch::launch(&s, &opts)?;
             print_summary(&m);

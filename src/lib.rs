@@ -7,6 +7,7 @@
 //! - [`simulate`]: the core over in-memory ports in one thread;
 //! - [`roles`]: the core over iceoryx2, one process per role, and the recorder role;
 //! - [`launch`]: the launcher that starts, supervises and tears down a multi-process run;
+//! - [`live`]: `rcdpr launch --live`, the run's channels served to Foxglove as it runs;
 //! - [`record`], [`columns`], [`report`]: the outputs (the judged numbers are
 //!   `rcdpr_core::metrics`);
 //! - [`bench_ipc`]: `rcdpr bench ipc`, the transport's latencies against plain iceoryx2;
@@ -20,6 +21,7 @@ pub mod cli;
 pub mod columns;
 pub mod exit;
 pub mod launch;
+pub mod live;
 pub mod outdir;
 pub mod record;
 pub mod recover;

@@ -65,6 +65,8 @@ pub struct Recorder {
     /// The streams joined by tick: the metrics' ticks, and each complete tick for its row.
     join: TickJoin,
     line: String,
+    /// The live view's feed (`rcdpr launch --live`): every sample `run.mcap` could get.
+    live: Option<crate::live::LiveFeed>,
 }
 
 impl Recorder {
@@ -107,13 +109,23 @@ impl Recorder {
             decimate,
             join,
             line: String::with_capacity(2048),
+            live: None,
         })
+    }
+
+    /// Also feeds every sample to the live view (`rcdpr launch --live`, [`crate::live`]).
+    pub fn with_live(mut self, live: Option<crate::live::LiveFeed>) -> Self {
+        self.live = live;
+        self
     }
 
     /// A plant truth sample.
     pub fn truth(&mut self, s: &Truth) -> Result<()> {
         if self.in_mcap.truth {
             self.mcap.write(TopicKind::Truth, s).with_context(|| mcap_failed(&self.dir))?;
+        }
+        if let Some(l) = &mut self.live {
+            l.sample(TopicKind::Truth, s);
         }
         Ok(self.join.truth(s)?)
     }
@@ -122,12 +134,18 @@ impl Recorder {
         if self.in_mcap.meas {
             self.mcap.write(TopicKind::Measurement, s).with_context(|| mcap_failed(&self.dir))?;
         }
+        if let Some(l) = &mut self.live {
+            l.sample(TopicKind::Measurement, s);
+        }
         Ok(self.join.measurement(s)?)
     }
     /// An estimate.
     pub fn estimate(&mut self, s: &Estimate) -> Result<()> {
         if self.in_mcap.est {
             self.mcap.write(TopicKind::Estimate, s).with_context(|| mcap_failed(&self.dir))?;
+        }
+        if let Some(l) = &mut self.live {
+            l.sample(TopicKind::Estimate, s);
         }
         Ok(self.join.estimate(s)?)
     }
@@ -136,12 +154,18 @@ impl Recorder {
         if self.in_mcap.cmd {
             self.mcap.write(TopicKind::Command, s).with_context(|| mcap_failed(&self.dir))?;
         }
+        if let Some(l) = &mut self.live {
+            l.sample(TopicKind::Command, s);
+        }
         Ok(self.join.command(s)?)
     }
     /// A plan.
     pub fn plan(&mut self, s: &Plan) -> Result<()> {
         if self.in_mcap.plan {
             self.mcap.write(TopicKind::Plan, s).with_context(|| mcap_failed(&self.dir))?;
+        }
+        if let Some(l) = &mut self.live {
+            l.sample(TopicKind::Plan, s);
         }
         Ok(self.join.plan(s)?)
     }

@@ -76,6 +76,8 @@ pub struct LaunchOptions {
     pub role_exec: Vec<(Role, PathBuf)>,
     /// CPU placement of the children and the recorder thread.
     pub affinity: Affinity,
+    /// The live view (`--live` / `[live]`): where to serve it, what to decimate.
+    pub live: Option<crate::live::LiveOptions>,
 }
 
 /// The resolved scenario of a launch in `out`: written before any role starts, it is what
@@ -135,7 +137,12 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
     let wall = Instant::now();
     // Creatable, writable and with room for the run's outputs, before anything starts.
     crate::outdir::check(&opts.out, s)?;
+    // Bound before anything starts: an address in use is refused now, by name.
+    let live = opts.live.as_ref().map(|o| crate::live::LiveServer::start(o, s, &opts.run)).transpose()?;
     println!("run id: {}", opts.run);
+    if let Some(l) = &live {
+        eprintln!("live: ws://{} (Foxglove: Open connection → Foxglove WebSocket)", l.addr());
+    }
     // The resolved scenario and the initial state, before any role starts: every role loads
     // this file, so the launcher's overrides reach them all.
     let init = Assembly::initial(&s.run_config())?;
@@ -163,6 +170,7 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
     let recorder = {
         let (s, run, out, stop, timeouts, board) =
             (s.clone(), opts.run.clone(), opts.out.clone(), stop.clone(), opts.timeouts, board.clone());
+        let feed = live.as_ref().map(|l| l.feed());
         let recorder_cpus = placement.as_ref().map(|p| Placement::set(&p.recorder));
         std::thread::Builder::new()
             .name("recorder".into())
@@ -173,7 +181,7 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
                         partial: None,
                     })?;
                 }
-                roles::recorder::record_run(&s, &run, &out, &stop, timeouts, Some(board))
+                roles::recorder::record_run(&s, &run, &out, &stop, timeouts, Some(board), feed)
             })
             .map_err(|e| failure(ExitCode::Failed, format!("cannot start the recorder thread: {e}")))?
     };
@@ -199,12 +207,15 @@ pub fn launch(s: &Scenario, opts: &LaunchOptions) -> Result<(Metrics, PathBuf), 
         partial: None,
         stopped_mono_ns: None,
         failed_seen: None,
+        live,
+        live_last: None,
     };
     let result = run_launch(&mut l, s, wall);
     if let Err(e) = &result {
         let partial = l.teardown();
-        if let (Some(start), Some(rec)) = (l.run_start, partial) {
-            write_fault_outputs(&l, s, e, start, rec);
+        match (l.run_start, partial) {
+            (Some(start), Some(rec)) => write_fault_outputs(&l, s, e, start, rec),
+            _ => l.live_failed(&serde_json::json!({ "exit_code": e.code.code(), "message": format!("{:#}", e.error) })),
         }
     }
     result
@@ -256,6 +267,7 @@ fn write_fault_outputs(
     if let Some(t) = timing.as_object_mut() {
         t.insert("launcher".into(), serde_json::json!({ "run_wall_s": start.elapsed().as_secs_f64() }));
     }
+    l.live_failed(&fault);
     match rec.recorder.finish_with(start.elapsed().as_secs_f64(), Some(timing), Some(fault)) {
         Ok(_) => eprintln!("the outputs up to the fault are in {} (metrics.json has the fault)", l.opts.out.display()),
         Err(err) => eprintln!("could not write every output up to the fault into {}: {err:#}", l.opts.out.display()),
@@ -310,6 +322,7 @@ fn run_launch(l: &mut Launch<'_>, s: &Scenario, wall: Instant) -> Result<(Metric
     let recording = l.watch(s)?;
     let run_wall = run_start.elapsed();
     l.status.set(RunState::Done, 0)?;
+    l.live_status("done");
     // The stage roles wrote their timing files before reporting `Done`, so the outputs can
     // be written while the children exit (they do on seeing our `Done`).
     let mut timing = roles::merge_timing(&l.opts.out, &STAGES, recording.timing, &l.opts.run);
@@ -362,6 +375,7 @@ mod tests {
             timeouts,
             role_exec: Vec::new(),
             affinity: Affinity::Off,
+            live: None,
         };
         let args = role_command(&opts, Role::Estimator);
         let after = |flag: &str| args.iter().position(|a| a == flag).map(|i| args[i + 1].clone());

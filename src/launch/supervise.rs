@@ -56,6 +56,10 @@ pub(super) struct Launch<'a> {
     /// When a role's `Failed` status was seen ([`Self::reported_failure`]): the fault is
     /// detected then, not when the process exits after it.
     pub(super) failed_seen: Option<(Instant, u64)>,
+    /// The live view, when served (`--live`).
+    pub(super) live: Option<Arc<crate::live::LiveServer>>,
+    /// The status last sent to the live view, and when ([`Self::live_status`]).
+    pub(super) live_last: Option<(String, Instant)>,
 }
 
 /// What went wrong, as the launcher saw it: the faulty process, how, and what it had last
@@ -251,6 +255,40 @@ impl Launch<'_> {
         }
     }
 
+    /// Each role's state, pid and status error, as the live view's status shows them.
+    fn roles_json(&self) -> serde_json::Value {
+        let roles = STAGES.into_iter().chain([Role::Recorder]).map(|r| {
+            let st = self.monitor.status(r);
+            let state = st.and_then(|s| s.run_state()).map_or("unknown".into(), |s| format!("{s:?}").to_lowercase());
+            let pid = self.children.iter().find(|c| c.role == r).map(|c| c.pid()).or(st.map(|s| s.pid));
+            let v = serde_json::json!({ "state": state, "pid": pid, "error": st.map_or(0, |s| s.error) });
+            (r.name().to_string(), v)
+        });
+        serde_json::Value::Object(roles.collect())
+    }
+
+    /// The launcher's status on the live view ([`crate::live::STATUS_TOPIC`]), in `phase`:
+    /// sent when it changes and once a second (for a client that connects later), and only
+    /// when a client listens.
+    pub(super) fn live_status(&mut self, phase: &str) {
+        let Some(live) = self.live.as_ref().filter(|l| l.watched()) else { return };
+        let value = serde_json::json!({ "phase": phase, "roles": self.roles_json(), "fault": null });
+        let key = value.to_string();
+        if self.live_last.as_ref().is_some_and(|(k, at)| *k == key && at.elapsed() < Duration::from_secs(1)) {
+            return;
+        }
+        live.status(self.board.newest(rcdpr_bridge::TopicKind::Truth).unwrap_or(0), value);
+        self.live_last = Some((key, Instant::now()));
+    }
+
+    /// The run failed with `fault` (`metrics.json`'s): the live view's last status.
+    pub(super) fn live_failed(&self, fault: &serde_json::Value) {
+        if let Some(live) = &self.live {
+            let value = serde_json::json!({ "phase": "failed", "roles": self.roles_json(), "fault": fault });
+            live.status(self.board.newest(rcdpr_bridge::TopicKind::Truth).unwrap_or(0), value);
+        }
+    }
+
     /// Re-publishes the launcher's status when a heartbeat period has passed since the
     /// last send, so that it, too, is never silent longer than that.
     fn beat(&mut self) -> Result<(), ExitError> {
@@ -310,6 +348,7 @@ impl Launch<'_> {
                     ),
                 ));
             }
+            self.live_status("starting");
             // Re-sent every heartbeat: a role that subscribed after our first status gets it.
             self.beat()?;
             self.wait_for_events(self.status.until_beat())?;
@@ -361,6 +400,7 @@ impl Launch<'_> {
                     _ => break Err(failure(ExitCode::Failed, "the recorder thread panicked".into())),
                 }
             }
+            self.live_status("running");
             self.beat()?;
             self.wait_for_events(self.status.until_beat())?;
         };

@@ -106,6 +106,7 @@ pub fn record_run(
     stop: &AtomicBool,
     timeouts: Timeouts,
     board: Option<std::sync::Arc<Published>>,
+    live: Option<crate::live::LiveFeed>,
 ) -> Result<Recording<Recorder>, RecordFailure> {
     let fail = |error: RoleError| RecordFailure { error, partial: None };
     let node = Node::new(run, Role::Recorder, delivery_of(s)).map_err(|e| fail(e.into()))?;
@@ -117,7 +118,8 @@ pub fn record_run(
         let streams = Streams::subscribe(&node)?;
         let monitor = PeerMonitor::new(&node, &rcdpr_core::roles::STAGE_ORDER)?;
         let parts = Assembly::of(&s.run_config())?;
-        let mut joiner = parts.joiner(parts.prior()?, Recorder::create(s, out, run).map_err(RoleError::Other)?)?;
+        let mut joiner =
+            parts.joiner(parts.prior()?, Recorder::create(s, out, run).map_err(RoleError::Other)?.with_live(live))?;
         if let Some(b) = board {
             joiner.publish_to(b);
         }
@@ -224,7 +226,8 @@ pub struct RecordFailure {
 pub fn run_recorder_role(s: &Scenario, opts: &RoleOptions, out: &Path) -> Result<(), ExitError> {
     let stop = AtomicBool::new(false);
     let wall = Instant::now();
-    let recording = record_run(s, &opts.run, out, &stop, opts.timeouts, None).map_err(|f| ExitError::from(f.error))?;
+    let recording =
+        record_run(s, &opts.run, out, &stop, opts.timeouts, None, None).map_err(|f| ExitError::from(f.error))?;
     let timing = merge_timing(out, &rcdpr_core::roles::STAGE_ORDER, recording.timing, &opts.run);
     let (metrics, report) =
         recording.recorder.finish(wall.elapsed().as_secs_f64(), Some(timing)).map_err(ExitError::failed)?;
