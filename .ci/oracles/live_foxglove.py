@@ -342,7 +342,16 @@ def check_live(out, reader, stalled, late):
 
     total = sum(reader.count("/" + c) for c in EVERY)
     got_stalled = sum(stalled.count("/" + c) for c in EVERY)
-    print(f"stalled client (2 s without reading): {got_stalled} data messages, the reader {total}")
+    # What the stalled client got is what the reader got, less what its queue dropped
+    # (the oldest, when more than the SDK's 1024 messages wait): in order, none altered.
+    lost = 0
+    for c in EVERY:
+        mine, all_ = stalled.got.get("/" + c, []), reader.got.get("/" + c, [])
+        it = iter(all_)
+        check(all(m in it for m in mine), f"/{c}: the stalled client's messages are the reader's, in order")
+        lost += len(all_) - len(mine)
+    print(f"stalled client (2 s without reading): {got_stalled} data messages, the reader {total}; "
+          f"{lost} dropped from its queue (none unless more than 1024 were waiting)")
     check(got_stalled > 0, "the stalled client received data")
     late_counts = {c: late.count("/" + c) for c in EVERY}
     print(f"late client (connected at t ≈ {DURATION_S / 2} s): {late_counts}")
