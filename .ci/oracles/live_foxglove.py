@@ -12,9 +12,14 @@ directory.
      schema and compares it field by field; checks the sim-time broadcasts and the JSON
      status channel;
    - a stalled client (a 4 KiB socket receive buffer) that subscribes to everything and
-     then reads nothing for 2 s;
+     then reads nothing for 2 s, and a slow one that reads nothing for 5 s (more than the
+     SDK's 1024 queued messages): what each gets is the reader's messages in order, less
+     the oldest its queue dropped;
    - a late client connecting mid-run, which must receive every data channel.
    The run must complete.
+   And a run serving every sample of the 1 kHz channels to a client that reads nothing for
+   5 s: its queue drops the oldest (counted), the run completes, and what it gets is
+   run.mcap's messages in order.
 2. The same run without `--live`: the stage roles' realtime statistics (deadline misses,
    jitter p99) side by side with run 1's, printed (a loaded machine's noise is large, so
    they are shown, not asserted).
@@ -273,6 +278,19 @@ async def live_run():
     return out, reader, stalled, late
 
 
+def in_order_less_dropped(client, reference, what):
+    """Checks that what `client` got of each data channel is `reference`'s messages (by
+    topic: [(log time, bytes)]) in order, less some (the oldest its queue dropped);
+    returns how many it lacks."""
+    lost = 0
+    for c in EVERY:
+        mine, all_ = client.got.get("/" + c, []), reference.get("/" + c, [])
+        it = iter(all_)
+        check(all(m in it for m in mine), f"/{c}: the {client.name} client's messages are {what}, in order")
+        lost += len([m for m in all_ if mine and mine[0][0] <= m[0] <= mine[-1][0]]) - len(mine)
+    return lost
+
+
 def check_live(out, reader, stalled, late):
     channels, msgs = read_mcap(f"{out}/run.mcap")
     info = reader.info
@@ -341,21 +359,43 @@ def check_live(out, reader, stalled, late):
         print(f"status messages: {len(statuses)}, phases {phases}; last: {json.dumps(statuses[-1])[:300]}")
 
     total = sum(reader.count("/" + c) for c in EVERY)
-    got_stalled = sum(stalled.count("/" + c) for c in EVERY)
-    # What the stalled client got is what the reader got, less what its queue dropped
-    # (the oldest, when more than the SDK's 1024 messages wait): in order, none altered.
-    lost = 0
-    for c in EVERY:
-        mine, all_ = stalled.got.get("/" + c, []), reader.got.get("/" + c, [])
-        it = iter(all_)
-        check(all(m in it for m in mine), f"/{c}: the stalled client's messages are the reader's, in order")
-        lost += len(all_) - len(mine)
-    print(f"stalled client (2 s without reading): {got_stalled} data messages, the reader {total}; "
-          f"{lost} dropped from its queue (none unless more than 1024 were waiting)")
-    check(got_stalled > 0, "the stalled client received data")
+    lost = in_order_less_dropped(stalled, reader.got, "the reader's")
+    print(f"stalled client (2 s without reading): {sum(stalled.count('/' + c) for c in EVERY)} data messages "
+          f"of the reader's {total}; {lost} dropped from its queue")
+    check(stalled.count("/plant/truth") > 0, "the stalled client received data")
     late_counts = {c: late.count("/" + c) for c in EVERY}
     print(f"late client (connected at t ≈ {DURATION_S / 2} s): {late_counts}")
     check(all(n > 0 for n in late_counts.values()), f"the late client received every data channel: {late_counts}")
+
+
+async def drops_run():
+    """Every sample of the 1 kHz channels served (`[live] every = 1`: about 3000 messages
+    a second) to one client that reads nothing for 5 s: more than the loopback socket's
+    buffers and the SDK's 1024-message queue hold, so its queue drops the oldest. The run
+    completes; what the client gets is run.mcap's messages in order, less the dropped."""
+    scenario = f"{TMP}/every1.toml"
+    with open(SCENARIO) as f:
+        text = f.read()
+    with open(scenario, "w") as f:
+        f.write(text + '\n[live]\nevery = { "plant/measurement" = 1, "plant/truth" = 1, "estimator/estimate" = 1 }\n')
+    out = f"{TMP}/drops"
+    proc = subprocess.Popen([BIN, "launch", scenario, "--out", out, *RUN_SETS, "--live", "127.0.0.1:0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    url, lines = wait_address(proc)
+    slow = Client(url, "slow", rcvbuf=4096)
+    await slow.connect()
+    task = asyncio.create_task(slow.read(stall_at=50, stall_s=5.0))
+    code, _, stderr = await finish(proc, lines)
+    await task
+    check(code == 0, f"the run with a client stalled for 5 s completes (exit {code}): {stderr[-2000:]}")
+    if code != 0:
+        return out
+    _, msgs = read_mcap(f"{out}/run.mcap")
+    lost = in_order_less_dropped(slow, msgs, "run.mcap's")
+    got = sum(slow.count("/" + c) for c in EVERY)
+    print(f"\nslow client (every sample, 5 s without reading): {got} data messages, {lost} dropped from its "
+          f"queue (the oldest), the run completed")
+    return out
 
 
 async def plain_run(name, live):
@@ -394,12 +434,14 @@ async def main():
     out, reader, stalled, late = await live_run()
     if not failures:
         check_live(out, reader, stalled, late)
+    drops_out = await drops_run()
     base_out, base_cpu, _ = await plain_run("no-live", live=False)
     one_out, one_cpu, one_reader = await plain_run("live-one-client", live=True)
     print("\nrealtime statistics (speed 1):")
     print_stats([("live + 3 clients", realtime_stats(f"{out}/metrics.json")),
                  ("no --live", realtime_stats(f"{base_out}/metrics.json")),
-                 ("live + 1 client", realtime_stats(f"{one_out}/metrics.json"))])
+                 ("live + 1 client", realtime_stats(f"{one_out}/metrics.json")),
+                 ("every=1, 5 s stall", realtime_stats(f"{drops_out}/metrics.json"))])
     print(f"\nCPU time over the {DURATION_S:.0f} s run (schedstat), s:")
     print(f"{'thread':28}{'no --live':>14}{'--live, 1 client':>18}")
     for label, prefix in (("recorder", "recorder"), ("mcap-writer", "mcap-writer"),

@@ -4,7 +4,8 @@
 # `mcap` package (.ci/oracles/live_foxglove.py says what it checks): the advertisements are
 # run.mcap's channels, every live message is run.mcap's of the same stamp byte for byte at
 # the configured decimation, a client stalled for 2 s does not stop the run, a client
-# connecting mid-run gets every channel; prints the stage roles' realtime statistics and
+# connecting mid-run gets every channel, a client stalled 5 s while every sample is served
+# loses the oldest (its queue's) and the run completes; prints the stage roles' realtime statistics and
 # the recorder thread's CPU time with and without `--live`. Installs its tools in a venv.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
