@@ -85,9 +85,11 @@ fn lockstep_launch_is_byte_identical_to_simulate_and_to_its_rerun() {
     let _machine = MACHINE.read().unwrap_or_else(|e| e.into_inner());
     let (reference, sim_metrics) = simulated(1);
     let mut csvs = Vec::new();
-    // The rerun leaves CPU placement to the scheduler: placement must not change a bit.
+    // The rerun leaves CPU placement to the scheduler: placement must not change a bit;
+    // the third serves the run live (issue 29), which must not change a bit either.
     let cpus = rustix::thread::sched_getaffinity(None).map_or(1, |set| set.count());
-    for (i, extra) in [&[][..], &["--affinity", "off"][..]].into_iter().enumerate() {
+    let variants = [&[][..], &["--affinity", "off"][..], &["--live", "127.0.0.1:0"][..]];
+    for (i, extra) in variants.into_iter().enumerate() {
         let dir = scratch(&format!("lockstep-{i}"));
         let id = run_id(&format!("lockstep-{i}"));
         let o = ok(run(&launch_args(&dir, &id, extra), &[]));
@@ -111,7 +113,7 @@ fn lockstep_launch_is_byte_identical_to_simulate_and_to_its_rerun() {
             assert!(step.is_some_and(|s| s > 0.0) && step <= busy, "{role}: step_s within busy_s: {t}");
         }
         let placement = &t["launcher"]["affinity"];
-        if i == 0 && cpus > 1 {
+        if i != 1 && cpus > 1 {
             let stages = placement["stages"].as_array().expect("stages pinned by default");
             let recorder = placement["recorder"].as_array().expect("recorder CPUs");
             assert!(stages.len() == 1 && !recorder.is_empty() && !recorder.contains(&stages[0]), "{placement}");
@@ -125,6 +127,7 @@ fn lockstep_launch_is_byte_identical_to_simulate_and_to_its_rerun() {
     }
     assert_same_csv(&reference, &csvs[0], "launch vs simulate");
     assert_same_csv(&csvs[0], &csvs[1], "launch vs its rerun (unpinned)");
+    assert_same_csv(&reference, &csvs[2], "launch --live vs simulate");
 }
 
 #[test]
