@@ -69,6 +69,8 @@ const STATUS_SCHEMA: &str = r#"{
 pub struct LiveOptions {
     /// `host:port` to bind.
     pub address: String,
+    /// Where the address was given (`--live` or `live.address`), for the messages.
+    pub given_by: &'static str,
     /// Every how many samples one is served, per channel in the order of [`RECORD_CHANNELS`].
     pub every: [u64; 5],
 }
@@ -81,11 +83,13 @@ impl LiveOptions {
             check_address(a)
                 .map_err(|why| ExitError::msg(ExitCode::BadInput, format!("--live {a:?}: expected {why}")))?;
         }
-        let Some(address) = flag.map(str::to_owned).or_else(|| s.file.live.address.clone()) else {
-            return Ok(None);
+        let (address, given_by) = match (flag, &s.file.live.address) {
+            (Some(a), _) => (a.to_owned(), "--live"),
+            (None, Some(a)) => (a.clone(), "live.address"),
+            (None, None) => return Ok(None),
         };
         let every = RECORD_CHANNELS.map(|c| s.file.live.every_of(c, s.file.rates.plant_hz));
-        Ok(Some(LiveOptions { address, every }))
+        Ok(Some(LiveOptions { address, given_by, every }))
     }
 }
 
@@ -143,7 +147,7 @@ impl LiveServer {
             .map_err(|e| ExitError::msg(ExitCode::Failed, format!("live view: cannot create {STATUS_TOPIC}: {e}")))?;
         let (host, port) =
             opts.address.rsplit_once(':').and_then(|(h, p)| Some((h, p.parse::<u16>().ok()?))).ok_or_else(|| {
-                ExitError::msg(ExitCode::BadInput, format!("live address {:?}: expected host:port", opts.address))
+                ExitError::msg(ExitCode::BadInput, format!("{} {:?}: expected host:port", opts.given_by, opts.address))
             })?;
         let info = [
             ("run_id".to_string(), run.to_string()),
@@ -163,7 +167,10 @@ impl LiveServer {
                     foxglove::FoxgloveError::Bind(io) => io.to_string(),
                     other => other.to_string(),
                 };
-                ExitError::msg(ExitCode::BadInput, format!("--live {}: cannot serve there: {why}", opts.address))
+                ExitError::msg(
+                    ExitCode::BadInput,
+                    format!("{} {}: cannot serve there: {why}", opts.given_by, opts.address),
+                )
             })?;
         let ip = host.trim_start_matches('[').trim_end_matches(']').parse().unwrap_or([127, 0, 0, 1].into());
         let addr = SocketAddr::new(ip, server.port());

@@ -73,10 +73,10 @@ fn live_values_are_refused_by_key() {
     )
     .expect("valid [live]");
     let live = rcdpr::live::LiveOptions::of(&s, None).expect("options").expect("served");
-    assert_eq!(live.address, "127.0.0.1:0");
+    assert_eq!((live.address.as_str(), live.given_by), ("127.0.0.1:0", "live.address"));
     assert_eq!(live.every, [10, 5, 10, 1, 1], "measurement, truth, estimate, command, plan");
     let flag = rcdpr::live::LiveOptions::of(&s, Some("[::1]:9000")).expect("options").expect("served");
-    assert_eq!(flag.address, "[::1]:9000", "the flag wins");
+    assert_eq!((flag.address.as_str(), flag.given_by), ("[::1]:9000", "--live"), "the flag wins");
 }
 
 #[test]
