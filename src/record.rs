@@ -61,6 +61,8 @@ pub struct Recorder {
     mcap: McapWriter<BufWriter<File>>,
     /// Which data channels go into `run.mcap` (`[record] channels`), by [`TopicKind`].
     in_mcap: InMcap,
+    /// `run.mcap`'s messages put in the one order of [`McapOrder`] before they are written.
+    order: McapOrder,
     decimate: u64,
     /// The streams joined by tick: the metrics' ticks, and each complete tick for its row.
     join: TickJoin,
@@ -106,6 +108,7 @@ impl Recorder {
             csv: Some(csv),
             mcap,
             in_mcap: InMcap::of(scenario),
+            order: McapOrder::default(),
             decimate,
             join,
             line: String::with_capacity(2048),
@@ -121,9 +124,8 @@ impl Recorder {
 
     /// A plant truth sample.
     pub fn truth(&mut self, s: &Truth) -> Result<()> {
-        if self.in_mcap.truth {
-            self.mcap.write(TopicKind::Truth, s).with_context(|| mcap_failed(&self.dir))?;
-        }
+        self.order.arrived(Pending::Truth(*s), self.in_mcap.truth);
+        self.write_ordered(false)?;
         if let Some(l) = &mut self.live {
             l.sample(TopicKind::Truth, s);
         }
@@ -131,9 +133,8 @@ impl Recorder {
     }
     /// A measurement.
     pub fn measurement(&mut self, s: &Measurement) -> Result<()> {
-        if self.in_mcap.meas {
-            self.mcap.write(TopicKind::Measurement, s).with_context(|| mcap_failed(&self.dir))?;
-        }
+        self.order.arrived(Pending::Meas(*s), self.in_mcap.meas);
+        self.write_ordered(false)?;
         if let Some(l) = &mut self.live {
             l.sample(TopicKind::Measurement, s);
         }
@@ -141,9 +142,8 @@ impl Recorder {
     }
     /// An estimate.
     pub fn estimate(&mut self, s: &Estimate) -> Result<()> {
-        if self.in_mcap.est {
-            self.mcap.write(TopicKind::Estimate, s).with_context(|| mcap_failed(&self.dir))?;
-        }
+        self.order.arrived(Pending::Est(*s), self.in_mcap.est);
+        self.write_ordered(false)?;
         if let Some(l) = &mut self.live {
             l.sample(TopicKind::Estimate, s);
         }
@@ -151,9 +151,8 @@ impl Recorder {
     }
     /// A command.
     pub fn command(&mut self, s: &Command) -> Result<()> {
-        if self.in_mcap.cmd {
-            self.mcap.write(TopicKind::Command, s).with_context(|| mcap_failed(&self.dir))?;
-        }
+        self.order.arrived(Pending::Cmd(*s), self.in_mcap.cmd);
+        self.write_ordered(false)?;
         if let Some(l) = &mut self.live {
             l.sample(TopicKind::Command, s);
         }
@@ -161,13 +160,28 @@ impl Recorder {
     }
     /// A plan.
     pub fn plan(&mut self, s: &Plan) -> Result<()> {
-        if self.in_mcap.plan {
-            self.mcap.write(TopicKind::Plan, s).with_context(|| mcap_failed(&self.dir))?;
-        }
+        self.order.arrived(Pending::Plan(*s), self.in_mcap.plan);
+        self.write_ordered(false)?;
         if let Some(l) = &mut self.live {
             l.sample(TopicKind::Plan, s);
         }
         Ok(self.join.plan(s)?)
+    }
+
+    /// Writes to `run.mcap` every message no later arrival can precede in [`McapOrder`]'s
+    /// order (`all`: every message held, at the end of the run).
+    fn write_ordered(&mut self, all: bool) -> Result<()> {
+        while let Some(m) = self.order.next(all) {
+            let w = match &m {
+                Pending::Meas(s) => self.mcap.write(TopicKind::Measurement, s),
+                Pending::Truth(s) => self.mcap.write(TopicKind::Truth, s),
+                Pending::Est(s) => self.mcap.write(TopicKind::Estimate, s),
+                Pending::Plan(s) => self.mcap.write(TopicKind::Plan, s),
+                Pending::Cmd(s) => self.mcap.write(TopicKind::Command, s),
+            };
+            w.with_context(|| mcap_failed(&self.dir))?;
+        }
+        Ok(())
     }
 
     /// Write every complete tick up to `upto` (inclusive). Commands and plans stamped ≤ a
@@ -324,6 +338,9 @@ impl Recorder {
             let _ = std::fs::remove_file(&metrics_path);
             failed.push(e.context(format!("write {}", metrics_path.display())));
         }
+        if let Err(e) = self.write_ordered(true) {
+            failed.push(e);
+        }
         if let Err(e) = self.mcap.finish() {
             failed.push(anyhow::Error::new(e).context(format!(
                 "finish {} (it holds what was written before; `rcdpr recover {}` makes a finished file of \
@@ -344,6 +361,76 @@ impl Recorder {
                 anyhow::bail!("{}", list.join("; "))
             }
         }
+    }
+}
+
+/// A message for `run.mcap`, held until its place in the order is certain.
+enum Pending {
+    Meas(Measurement),
+    Truth(Truth),
+    Est(Estimate),
+    Plan(Plan),
+    Cmd(Command),
+}
+
+impl Pending {
+    /// Its stream, in the order messages of one stamp are written (the order `simulate`'s
+    /// stages publish them in a tick: the plant's measurement and truth, the estimate, the
+    /// plan, the command).
+    fn rank(&self) -> usize {
+        match self {
+            Pending::Meas(_) => 0,
+            Pending::Truth(_) => 1,
+            Pending::Est(_) => 2,
+            Pending::Plan(_) => 3,
+            Pending::Cmd(_) => 4,
+        }
+    }
+    fn stamp(&self) -> u64 {
+        match self {
+            Pending::Meas(s) => s.header.t_sim_ns,
+            Pending::Truth(s) => s.header.t_sim_ns,
+            Pending::Est(s) => s.header.t_sim_ns,
+            Pending::Plan(s) => s.header.t_sim_ns,
+            Pending::Cmd(s) => s.header.t_sim_ns,
+        }
+    }
+}
+
+/// The one order of `run.mcap`'s messages, whatever order the five streams arrive in: by
+/// stamp, then by stream ([`Pending::rank`]), then by arrival. `simulate` feeds the recorder
+/// in that order already; the launcher's recorder drains five subscriptions as they come
+/// (a command before the truth of its tick, a burst of truths before their estimates), so
+/// without it a launched run's `run.mcap` held the same messages as the simulated one's in
+/// another interleaving. Each stream arrives in stamp order, so once every stream has
+/// reached a stamp no later arrival can go before a message of that stamp: it is written
+/// then. What waits is at most one plan period of samples (the plan is the sparsest
+/// stream); the rest is written when the run ends.
+#[derive(Default)]
+struct McapOrder {
+    /// Per stream, the stamp of its latest sample (recorded in `run.mcap` or not).
+    latest: [Option<u64>; 5],
+    held: std::collections::BTreeMap<(u64, usize, u64), Pending>,
+    arrivals: u64,
+}
+
+impl McapOrder {
+    /// A sample arrived; `record`: it goes into `run.mcap` (its channel is recorded).
+    fn arrived(&mut self, m: Pending, record: bool) {
+        let (rank, stamp) = (m.rank(), m.stamp());
+        self.latest[rank] = Some(self.latest[rank].map_or(stamp, |l| l.max(stamp)));
+        if record {
+            self.arrivals += 1;
+            self.held.insert((stamp, rank, self.arrivals), m);
+        }
+    }
+
+    /// The next message to write: the first held one, if every stream has reached its
+    /// stamp (or `all`).
+    fn next(&mut self, all: bool) -> Option<Pending> {
+        let (&(stamp, _, _), _) = self.held.first_key_value()?;
+        let reached = self.latest.iter().all(|l| l.is_some_and(|l| l >= stamp));
+        (all || reached).then(|| self.held.pop_first().expect("a first entry").1)
     }
 }
 

@@ -5,10 +5,9 @@
 //! - an address already in use is refused by name before the run starts (exit 2, no role
 //!   started, no run id printed);
 //! - `rcdpr simulate --live` is refused with what to use instead;
-//! - a lockstep launch with `--live` is the run `simulate` makes: `timeseries.csv` byte for
-//!   byte, the judgement, and every `run.mcap` channel's messages in order byte for byte
-//!   (how the recorder interleaves the channels is its drain order, which differs between
-//!   two launches with or without `--live`; within a channel the bytes are the same).
+//! - a lockstep launch, with `--live` and without, is the run `simulate` makes:
+//!   `timeseries.csv` and `run.mcap` byte for byte (with simulate's run id, which the file
+//!   names), the judgement, and every `run.mcap` channel's messages in order byte for byte.
 
 mod common;
 
@@ -136,7 +135,7 @@ fn mcap_channels(dir: &Path) -> (Channels, Vec<ChannelRecord>) {
 }
 
 #[test]
-fn a_lockstep_launch_with_live_is_the_simulated_run() {
+fn a_lockstep_launch_with_live_or_without_is_the_simulated_run_byte_for_byte() {
     // The scenario's name gives simulate its run id (`simulate-<name>`); the launch takes the
     // same id, so the channels' metadata match, and a name of this test's own keeps its
     // iceoryx2 services apart from any other run.
@@ -173,6 +172,13 @@ fn a_lockstep_launch_with_live_is_the_simulated_run() {
     for (topic, msgs) in &sim_msgs {
         assert!(live_msgs.get(topic) == Some(msgs), "{topic}: the same messages, in order, byte for byte");
     }
+    // The whole file: the recorder writes the channels in one order, whatever order its
+    // subscriptions deliver them in (`record.rs`, `McapOrder`); the same without --live.
+    assert!(read(&sim, "run.mcap") == read(&launched, "run.mcap"), "launch --live: run.mcap byte for byte");
+    let plain = dir.join("launch-plain");
+    ok(run(&["launch", file, "--run-id", &id, "--out", plain.to_str().expect("utf-8")]));
+    assert!(read(&sim, "run.mcap") == read(&plain, "run.mcap"), "launch: run.mcap byte for byte");
+    assert_same_csv(&read(&sim, "timeseries.csv"), &read(&plain, "timeseries.csv"), "launch vs simulate");
 }
 
 /// The fields of a ros2msg definition of ours: name → element count.
