@@ -108,7 +108,7 @@ impl Recorder {
             csv: Some(csv),
             mcap,
             in_mcap: InMcap::of(scenario),
-            order: McapOrder::default(),
+            order: McapOrder::new(&sched),
             decimate,
             join,
             line: String::with_capacity(2048),
@@ -398,39 +398,64 @@ impl Pending {
 }
 
 /// The one order of `run.mcap`'s messages, whatever order the five streams arrive in: by
-/// stamp, then by stream ([`Pending::rank`]), then by arrival. `simulate` feeds the recorder
-/// in that order already; the launcher's recorder drains five subscriptions as they come
-/// (a command before the truth of its tick, a burst of truths before their estimates), so
-/// without it a launched run's `run.mcap` held the same messages as the simulated one's in
-/// another interleaving. Each stream arrives in stamp order, so once every stream has
-/// reached a stamp no later arrival can go before a message of that stamp: it is written
-/// then. What waits is at most one plan period of samples (the plan is the sparsest
-/// stream); the rest is written when the run ends.
-#[derive(Default)]
+/// stamp, then by stream ([`Pending::rank`]), then by arrival (a stream's own order).
+/// `simulate` feeds the recorder in that order already; the launcher's recorder drains five
+/// subscriptions as they come (a command before the truth of its tick, a burst of truths
+/// before their estimates), so without it a launched run's `run.mcap` held the same
+/// messages as the simulated one's in another interleaving. Each stream arrives in stamp
+/// order and on its schedule, so a message is written as soon as no stream can still bring
+/// one that goes before it — in `simulate` within its own tick; what is held when the run
+/// ends (a fault included) is written then. Holding every message until the sparsest
+/// stream (the 2 Hz plan) had passed its stamp cost `simulate` 8–20 % of its time.
 struct McapOrder {
     /// Per stream, the stamp of its latest sample (recorded in `run.mcap` or not).
     latest: [Option<u64>; 5],
-    held: std::collections::BTreeMap<(u64, usize, u64), Pending>,
-    arrivals: u64,
+    /// Per stream, the sim time between two of its samples on the schedule, ns: the
+    /// recorder's measurement, truth and estimate streams have one every plant tick (the
+    /// join fills the estimate between estimator ticks), commands one every LQR tick,
+    /// plans one every feedforward tick. No sample of a stream can come stamped between
+    /// its latest and the latest plus this.
+    period_ns: [u64; 5],
+    /// Per stream, its messages not yet written, in arrival (= stamp) order: the next one
+    /// to write is the head first in (stamp, stream).
+    held: [std::collections::VecDeque<Pending>; 5],
 }
 
 impl McapOrder {
+    fn new(sched: &Schedule) -> McapOrder {
+        let dt = sched.dt_ns();
+        let lqr = sched.every(rcdpr_bridge::Role::Controller) * dt;
+        McapOrder { latest: [None; 5], period_ns: [dt, dt, dt, sched.plan_every() * dt, lqr], held: Default::default() }
+    }
+
     /// A sample arrived; `record`: it goes into `run.mcap` (its channel is recorded).
     fn arrived(&mut self, m: Pending, record: bool) {
         let (rank, stamp) = (m.rank(), m.stamp());
         self.latest[rank] = Some(self.latest[rank].map_or(stamp, |l| l.max(stamp)));
         if record {
-            self.arrivals += 1;
-            self.held.insert((stamp, rank, self.arrivals), m);
+            self.held[rank].push_back(m);
         }
     }
 
-    /// The next message to write: the first held one, if every stream has reached its
-    /// stamp (or `all`).
+    /// The next message to write: the first held one in (stamp, stream), once no stream
+    /// can still bring a sample stamped at or before it (or `all`).
     fn next(&mut self, all: bool) -> Option<Pending> {
-        let (&(stamp, _, _), _) = self.held.first_key_value()?;
-        let reached = self.latest.iter().all(|l| l.is_some_and(|l| l >= stamp));
-        (all || reached).then(|| self.held.pop_first().expect("a first entry").1)
+        let (rank, stamp) = self
+            .held
+            .iter()
+            .enumerate()
+            .filter_map(|(rank, q)| q.front().map(|m| (rank, m.stamp())))
+            .min_by_key(|&(rank, stamp)| (stamp, rank))?;
+        // Stream `s` can still bring one before it if its next sample on the schedule
+        // could be stamped earlier, or as early from a stream written before it.
+        let settled = |(s, l): (usize, &Option<u64>)| {
+            l.is_some_and(|l| {
+                let next = l.saturating_add(self.period_ns[s]);
+                l >= stamp || next > stamp || (next == stamp && s > rank)
+            })
+        };
+        let ready = self.latest.iter().enumerate().all(settled);
+        (all || ready).then(|| self.held[rank].pop_front().expect("a head"))
     }
 }
 
@@ -491,6 +516,40 @@ mod tests {
         let mut v = T::default();
         v.header_mut().t_sim_ns = Schedule::of(&s.run_config()).expect("schedule").t_ns(k);
         v
+    }
+
+    /// `run.mcap`'s order whatever the arrival order: by stamp, then measurement, truth,
+    /// estimate, plan, command; a message waits only while a stream could still bring one
+    /// before it on the schedule.
+    #[test]
+    fn mcap_messages_are_written_in_one_order_whatever_order_they_arrive_in() {
+        let s = crate::scenario::load(Path::new("scenarios/paper.toml"), &[]).expect("paper scenario");
+        let mut order = McapOrder::new(&Schedule::of(&s.run_config()).expect("schedule"));
+        let mut written = Vec::new();
+        let mut feed = |order: &mut McapOrder, m: Pending| {
+            order.arrived(m, true);
+            while let Some(m) = order.next(false) {
+                written.push((m.rank(), m.stamp() / 1_000_000));
+            }
+            written.len()
+        };
+        // Tick 0 as the launcher's recorder may drain it: command and plan first.
+        assert_eq!(feed(&mut order, Pending::Cmd(stamped(&s, 0))), 0);
+        assert_eq!(feed(&mut order, Pending::Plan(stamped(&s, 0))), 0);
+        assert_eq!(feed(&mut order, Pending::Truth(stamped(&s, 0))), 0);
+        assert_eq!(feed(&mut order, Pending::Meas(stamped(&s, 0))), 0, "the estimate of tick 0 can still come");
+        assert_eq!(feed(&mut order, Pending::Est(stamped(&s, 0))), 5);
+        // Tick 1: the truth waits for its measurement, which goes first; no command or
+        // plan is due before tick 20 and 500.
+        assert_eq!(feed(&mut order, Pending::Truth(stamped(&s, 1))), 5);
+        assert_eq!(feed(&mut order, Pending::Meas(stamped(&s, 1))), 7);
+        assert_eq!(feed(&mut order, Pending::Est(stamped(&s, 1))), 8);
+        assert_eq!(written, [(0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (0, 1), (1, 1), (2, 1)]);
+        // What is held at the end is written in the same order.
+        order.arrived(Pending::Est(stamped(&s, 2)), true);
+        order.arrived(Pending::Truth(stamped(&s, 2)), true);
+        let rest: Vec<_> = std::iter::from_fn(|| order.next(true)).map(|m| m.rank()).collect();
+        assert_eq!(rest, [1, 2]);
     }
 
     #[test]
