@@ -16,28 +16,19 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use common::{Output, assert_same_csv, metrics};
 use rcdpr_bridge::{Estimate, TopicKind};
 use rcdpr_core::{Fate, Impaired, Impairments, Inbox, MemBus, Outbox, ReleaseClock, Sample, Schedule};
 
-const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
 const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");
 
 fn scratch(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("impair-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch");
-    d
+    common::scratch_dir("impair", name)
 }
 
 fn run(args: &[&str]) -> Output {
-    let mut cmd = Command::new(BIN);
-    cmd.args(args);
-    let o = common::spawn(cmd, format!("rcdpr {}", args.join(" "))).finish();
-    assert!(o.status.success(), "expected success: {}", o.describe());
-    o
+    common::rcdpr_ok(args)
 }
 
 /// The short scenario with `tables` (TOML) appended, written into `dir`.

@@ -12,28 +12,19 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use common::{Output, assert_same_csv, metrics, read, refused_scenario};
 
-const BIN: &str = env!("CARGO_BIN_EXE_rcdpr");
 const SHORT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/short.toml");
 /// A position the short run (20 s at 5 mm/s) passes at about 9.8 s, before its own 10 s.
 const AT: f64 = 0.05;
 
 fn scratch(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("placed-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch");
-    d
+    common::scratch_dir("placed", name)
 }
 
 fn run(args: &[&str]) -> Output {
-    let mut cmd = Command::new(BIN);
-    cmd.args(args);
-    let o = common::spawn(cmd, format!("rcdpr {}", args.join(" "))).finish();
-    assert!(o.status.success(), "expected success: {}", o.describe());
-    o
+    common::rcdpr_ok(args)
 }
 
 fn s(p: &Path) -> &str {

@@ -123,3 +123,21 @@ pub fn refused_scenario(text: &str, file: &str, overrides: &[&str]) -> String {
         Err(e) => e.to_string(),
     }
 }
+
+/// An empty scratch directory `<prefix>-<name>-<pid>` under the test target's tmp dir
+/// (removed first if a previous run left it).
+pub fn scratch_dir(prefix: &str, name: &str) -> std::path::PathBuf {
+    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{prefix}-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch");
+    d
+}
+
+/// Runs `rcdpr args…` under the watchdog and asserts that it succeeded.
+pub fn rcdpr_ok(args: &[&str]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_rcdpr"));
+    cmd.args(args);
+    let o = spawn(cmd, format!("rcdpr {}", args.join(" "))).finish();
+    assert!(o.status.success(), "expected success: {}", o.describe());
+    o
+}
